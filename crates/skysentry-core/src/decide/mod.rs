@@ -1,0 +1,1 @@
+//! Image-parameter collision decision of seed 001 (issue 3).

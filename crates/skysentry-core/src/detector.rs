@@ -1,0 +1,1 @@
+//! (detection stage: implemented in the detection work, issue 2)

@@ -1,0 +1,29 @@
+"""skysentry — vision-based detect-and-avoid for unmanned aircraft.
+
+Stages (one sub-package each, data flowing one way):
+``detect`` → ``imageparams`` → ``decide`` → ``sim`` → ``evaluate`` / ``report``.
+"""
+
+from __future__ import annotations
+
+from . import errors
+from ._core import __version__
+from .errors import (
+    DtypeError,
+    InputError,
+    InvalidValueError,
+    ShapeError,
+    SkysentryError,
+    StateError,
+)
+
+__all__ = [
+    "DtypeError",
+    "InputError",
+    "InvalidValueError",
+    "ShapeError",
+    "SkysentryError",
+    "StateError",
+    "__version__",
+    "errors",
+]

@@ -1,0 +1,1 @@
+"""skysentry.decide stage."""

@@ -1,0 +1,1 @@
+"""skysentry.detect stage."""

@@ -1,0 +1,1 @@
+"""skysentry.evaluate stage."""

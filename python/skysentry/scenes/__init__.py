@@ -1,0 +1,1 @@
+"""skysentry.scenes stage."""

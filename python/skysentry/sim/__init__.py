@@ -1,0 +1,1 @@
+"""skysentry.sim stage."""

@@ -1,0 +1,55 @@
+"""Package-level checks: public API, error hierarchy, CLI wiring."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+import skysentry
+from skysentry import errors
+from skysentry._io import atomic_open
+
+
+def test_version_matches_native_module() -> None:
+    from skysentry import _core
+
+    assert skysentry.__version__ == _core.__version__
+    assert skysentry.__version__.count(".") == 2
+
+
+@pytest.mark.parametrize(
+    ("cls", "builtin"),
+    [
+        (errors.ShapeError, ValueError),
+        (errors.InvalidValueError, ValueError),
+        (errors.DtypeError, TypeError),
+        (errors.StateError, RuntimeError),
+        (errors.InputError, OSError),
+    ],
+)
+def test_error_hierarchy(cls: type[Exception], builtin: type[Exception]) -> None:
+    assert issubclass(cls, errors.SkysentryError)
+    assert issubclass(cls, builtin)
+
+
+def test_atomic_open_leaves_nothing_on_failure(tmp_path) -> None:
+    target = tmp_path / "out.csv"
+    with pytest.raises(RuntimeError), atomic_open(target) as fh:
+        fh.write("partial")
+        raise RuntimeError("boom")
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == []
+    with atomic_open(target) as fh:
+        fh.write("whole")
+    assert target.read_text() == "whole"
+
+
+def test_cli_help_and_unknown_command() -> None:
+    ok = subprocess.run([sys.executable, "-m", "skysentry.cli", "--help"], capture_output=True, text=True)
+    assert ok.returncode == 0
+    assert "skysentry" in ok.stdout
+    bad = subprocess.run([sys.executable, "-m", "skysentry.cli", "no-such-command"], capture_output=True, text=True)
+    assert bad.returncode != 0
+    assert "invalid choice" in bad.stderr
