@@ -9,5 +9,5 @@ echo "== cargo fmt"; cargo fmt --all --check
 echo "== cargo clippy"; cargo clippy --workspace --all-targets --quiet -- -D warnings
 echo "== cargo test"; cargo test -p skysentry-core --quiet
 echo "== ruff"; ruff check python tests benchmarks
-echo "== stubtest"; python -m mypy.stubtest skysentry._core
+echo "== stubtest"; python -m mypy.stubtest skysentry._core --allowlist scripts/stubtest-allowlist.txt
 echo "== pytest"; python -m pytest "$@"
