@@ -1,0 +1,385 @@
+//! Streaming collision / non-collision decision, Sections II, V and VII.
+//!
+//! Per sample the [`Decider`] estimates the rates `dx/dt, dy/dt, dS_x/dt, dS_y/dt` with four
+//! [`QuadraticRate`] estimators, computes `k_b` from the measured image angles (eq. (7)), the limits
+//! `S_LIM = k_b S_LIM0` and `x_LIM(k_b)` (eq. (10) or the modified rule), and classifies:
+//!
+//! * **NC** if a position rate leaves the band, `|dx/dt| > x_LIM` or `|dy/dt| > x_LIM` — even when the
+//!   size rates exceed their limit as well ("all thresholds violated ⇒ NC", Section VII, raid 1);
+//! * **C** if both position rates stay within `±x_LIM` and the size rate exceeds `S_LIM`
+//!   ([`SizeRule::Either`]: `dS_x/dt > S_LIM` or `dS_y/dt > S_LIM`, default; [`SizeRule::Both`]: both);
+//! * **undecided** otherwise (and before `N` samples).
+//!
+//! The size test is one-sided (a growing image); a shrinking intruder is never C.
+//! The first C or NC is latched in [`DecisionStep::first_decision`] (the paper acts on the first
+//! decision: an avoidance manoeuvre starts there); `state` keeps reporting the current classification.
+//!
+//! Hysteresis: with these limits CPA < CPA_C is guaranteed to be decided C and CPA > CPA_NC to be
+//! decided NC (Section V); between CPA_C and CPA_NC either may happen.
+
+use crate::CoreError;
+use crate::error::{CoreResult, ensure_finite};
+
+use super::geometry::k_b_eq7;
+use super::rates::QuadraticRate;
+use super::thresholds::{x_lim_eq10, x_lim_modified};
+
+/// Which rule gives `x_LIM(k_b)` (Section V).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum XLimRule {
+    /// Corrected eq. (10) with `t_Sdel = (1 + max r) ΔT`.
+    Original { cpa_c: f64, r_max: f64 },
+    /// The modified rule with `t_Sdel = ΔT` (used in the Section VI campaign with CPA_C = 20).
+    Modified { cpa_c: f64 },
+    /// A fixed limit [px/s], independent of `k_b`.
+    Fixed { x_lim: f64 },
+}
+
+/// Whether one or both size rates must exceed `S_LIM` for a collision decision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SizeRule {
+    /// `dS_x/dt > S_LIM` or `dS_y/dt > S_LIM` (default: no missed collision, the paper's priority).
+    Either,
+    /// Both size rates must exceed.
+    Both,
+}
+
+impl SizeRule {
+    /// Parse `"either"` / `"both"`.
+    pub fn parse(s: &str) -> CoreResult<Self> {
+        match s {
+            "either" => Ok(Self::Either),
+            "both" => Ok(Self::Both),
+            other => Err(CoreError::choice("size_rule", other, &["either", "both"])),
+        }
+    }
+    /// The option string.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Either => "either",
+            Self::Both => "both",
+        }
+    }
+}
+
+/// Configuration of the [`Decider`]. [`Default`]: the paper's Section VI campaign values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecisionConfig {
+    /// Focal length [px] (600).
+    pub focal_px: f64,
+    /// Fit horizon N [samples] (20).
+    pub horizon: usize,
+    /// Size-rate limit for `k_b = 1` [px/s] (0.51, Section V).
+    pub s_lim0: f64,
+    /// `min √(k f R_V0)` [√(px·s)] (2.1822 = √(600 · 0.5/63), Section V).
+    pub sqrt_kfrv0_min: f64,
+    /// Rule for `x_LIM(k_b)` (modified rule, CPA_C = 20).
+    pub x_lim_rule: XLimRule,
+    /// Exponent of eq. (7) (0.8).
+    pub kb_exponent: f64,
+    /// Use `k_b` from the measured angles (true); false = `k_b = 1` always.
+    pub use_kb: bool,
+    /// Fixed size-rate limit [px/s] overriding `k_b S_LIM0`.
+    pub fixed_s_lim: Option<f64>,
+    /// One or both size rates ([`SizeRule::Either`]).
+    pub size_rule: SizeRule,
+    /// Reset the rate windows after a gap longer than this [s] (`None`: never).
+    pub max_gap: Option<f64>,
+}
+
+impl Default for DecisionConfig {
+    fn default() -> Self {
+        // Derived as in Section V: min √(k f R_V0) at R = 0.5 m, V_o + V_i = 23 + 40 m/s, k = 1.
+        let focal_px: f64 = 600.0;
+        let sqrt_kfrv0_min = (focal_px * 0.5 / (23.0 + 40.0)).sqrt();
+        Self {
+            focal_px,
+            horizon: 20,
+            s_lim0: 0.51,
+            sqrt_kfrv0_min,
+            x_lim_rule: XLimRule::Modified { cpa_c: 20.0 },
+            kb_exponent: 0.8,
+            use_kb: true,
+            fixed_s_lim: None,
+            size_rule: SizeRule::Either,
+            max_gap: None,
+        }
+    }
+}
+
+fn positive(arg: &str, v: f64) -> CoreResult<f64> {
+    ensure_finite(arg, v)?;
+    if v <= 0.0 {
+        return Err(CoreError::value(arg, format!("must be > 0, got {v}")));
+    }
+    Ok(v)
+}
+
+impl DecisionConfig {
+    /// Check every field; errors name the field.
+    pub fn validate(&self) -> CoreResult<()> {
+        positive("focal_px", self.focal_px)?;
+        if self.horizon < 3 {
+            return Err(CoreError::value(
+                "horizon",
+                format!(
+                    "the quadratic fit needs at least 3 samples, got {}",
+                    self.horizon
+                ),
+            ));
+        }
+        positive("s_lim0", self.s_lim0)?;
+        positive("sqrt_kfrv0_min", self.sqrt_kfrv0_min)?;
+        ensure_finite("kb_exponent", self.kb_exponent)?;
+        if self.kb_exponent < 0.0 {
+            return Err(CoreError::value(
+                "kb_exponent",
+                format!("must be >= 0, got {}", self.kb_exponent),
+            ));
+        }
+        if let Some(s) = self.fixed_s_lim {
+            positive("fixed_s_lim", s)?;
+        }
+        if let Some(g) = self.max_gap {
+            positive("max_gap", g)?;
+        }
+        match self.x_lim_rule {
+            XLimRule::Original { cpa_c, r_max } => {
+                positive("cpa_c", cpa_c)?;
+                ensure_finite("r_max", r_max)?;
+                // the denominator must be positive for k_b = 1 (it grows with k_b)
+                x_lim_eq10(cpa_c, 1.0, self.s_lim0, self.sqrt_kfrv0_min, r_max)?;
+            }
+            XLimRule::Modified { cpa_c } => {
+                positive("cpa_c", cpa_c)?;
+            }
+            XLimRule::Fixed { x_lim } => {
+                positive("x_lim", x_lim)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// `k_b` of eq. (7) at image position `(x, y)` (1 when `use_kb` is false).
+    pub fn k_b(&self, x: f64, y: f64) -> CoreResult<f64> {
+        if self.use_kb {
+            k_b_eq7(self.focal_px, x, y, self.kb_exponent)
+        } else {
+            Ok(1.0)
+        }
+    }
+
+    /// Size-rate limit `S_LIM = k_b S_LIM0` (or the fixed one).
+    pub fn s_lim(&self, k_b: f64) -> f64 {
+        self.fixed_s_lim.unwrap_or(k_b * self.s_lim0)
+    }
+
+    /// Position-rate limit `x_LIM(k_b)`.
+    pub fn x_lim(&self, k_b: f64) -> CoreResult<f64> {
+        match self.x_lim_rule {
+            XLimRule::Original { cpa_c, r_max } => {
+                x_lim_eq10(cpa_c, k_b, self.s_lim0, self.sqrt_kfrv0_min, r_max)
+            }
+            XLimRule::Modified { cpa_c } => {
+                x_lim_modified(cpa_c, k_b, self.s_lim0, self.sqrt_kfrv0_min)
+            }
+            XLimRule::Fixed { x_lim } => Ok(x_lim),
+        }
+    }
+}
+
+/// Decision state of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DecisionState {
+    Undecided,
+    Collision,
+    NonCollision,
+}
+
+impl DecisionState {
+    /// `"undecided"`, `"collision"`, `"non-collision"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Undecided => "undecided",
+            Self::Collision => "collision",
+            Self::NonCollision => "non-collision",
+        }
+    }
+}
+
+/// Everything the decider knows after one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecisionStep {
+    /// Time stamp [s].
+    pub t: f64,
+    /// `[dx/dt, dy/dt, dS_x/dt, dS_y/dt]` [px/s] once `N` samples are in the window.
+    pub rates: Option<[f64; 4]>,
+    /// `k_b` of eq. (7) at this sample.
+    pub k_b: f64,
+    /// `S_LIM` in force [px/s].
+    pub s_lim: f64,
+    /// `x_LIM` in force [px/s].
+    pub x_lim: f64,
+    /// Estimated time to collision `S_x / (dS_x/dt)` [s] (fitted `S_x`; only when `dS_x/dt > 0`).
+    pub t_tc: Option<f64>,
+    /// Estimated `[CPA_x, CPA_y] = [(dx/dt)/(dS_x/dt), (dy/dt)/(dS_y/dt)]`, eq. (3) (when both size rates > 0).
+    pub cpa: Option<[f64; 2]>,
+    /// Classification of this step.
+    pub state: DecisionState,
+    /// First C / NC decision so far (time, state), latched.
+    pub first_decision: Option<(f64, DecisionState)>,
+}
+
+/// Streaming decider; feed one sample per camera frame with [`Decider::step`].
+#[derive(Debug, Clone)]
+pub struct Decider {
+    cfg: DecisionConfig,
+    est: [QuadraticRate; 4],
+    first: Option<(f64, DecisionState)>,
+}
+
+impl Decider {
+    /// Validate `cfg` and build the decider.
+    pub fn new(cfg: DecisionConfig) -> CoreResult<Self> {
+        cfg.validate()?;
+        let mk = || QuadraticRate::with_max_gap(cfg.horizon, cfg.max_gap);
+        let est = [mk()?, mk()?, mk()?, mk()?];
+        Ok(Self {
+            cfg,
+            est,
+            first: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DecisionConfig {
+        &self.cfg
+    }
+
+    /// First decision so far.
+    pub fn first_decision(&self) -> Option<(f64, DecisionState)> {
+        self.first
+    }
+
+    /// Forget all samples and the latched decision.
+    pub fn reset(&mut self) {
+        for e in &mut self.est {
+            e.reset();
+        }
+        self.first = None;
+    }
+
+    /// Process one sample: time `t` [s], centroid `(x, y)` [px, relative to the principal point,
+    /// ego-motion compensated], image sizes `(sx, sy)` [px, > 0].
+    ///
+    /// Errors (state unchanged): non-finite values, sizes ≤ 0, `t` not after the previous sample.
+    pub fn step(&mut self, t: f64, x: f64, y: f64, sx: f64, sy: f64) -> CoreResult<DecisionStep> {
+        ensure_finite("t", t)?;
+        ensure_finite("x", x)?;
+        ensure_finite("y", y)?;
+        positive("sx", sx)?;
+        positive("sy", sy)?;
+        // time check once, on the first estimator (all four share their time stamps)
+        let k_b = self.cfg.k_b(x, y)?;
+        let s_lim = self.cfg.s_lim(k_b);
+        let x_lim = self.cfg.x_lim(k_b)?;
+        let [ex, ey, esx, esy] = &mut self.est;
+        let rx = ex.push_fit(t, x)?;
+        // after the first push succeeded, the others accept the same stamp
+        let ry = ey.push_fit(t, y)?;
+        let rsx = esx.push_fit(t, sx)?;
+        let rsy = esy.push_fit(t, sy)?;
+        let (rates, t_tc, cpa, state) = match (rx, ry, rsx, rsy) {
+            (Some(a), Some(b), Some(c), Some(d)) => {
+                let rates = [a.rate, b.rate, c.rate, d.rate];
+                let t_tc = (c.rate > 0.0 && c.value > 0.0).then(|| c.value / c.rate);
+                let cpa =
+                    (c.rate > 0.0 && d.rate > 0.0).then(|| [a.rate / c.rate, b.rate / d.rate]);
+                let pos_out = a.rate.abs() > x_lim || b.rate.abs() > x_lim;
+                let size_hit = match self.cfg.size_rule {
+                    SizeRule::Either => c.rate > s_lim || d.rate > s_lim,
+                    SizeRule::Both => c.rate > s_lim && d.rate > s_lim,
+                };
+                let state = if pos_out {
+                    DecisionState::NonCollision
+                } else if size_hit {
+                    DecisionState::Collision
+                } else {
+                    DecisionState::Undecided
+                };
+                (Some(rates), t_tc, cpa, state)
+            }
+            _ => (None, None, None, DecisionState::Undecided),
+        };
+        if self.first.is_none() && state != DecisionState::Undecided {
+            self.first = Some((t, state));
+        }
+        Ok(DecisionStep {
+            t,
+            rates,
+            k_b,
+            s_lim,
+            x_lim,
+            t_tc,
+            cpa,
+            state,
+            first_decision: self.first,
+        })
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// Straight-line head-on encounter sampled at 0.07 s, exact (unpixelised) image parameters.
+    fn run(cpa: f64, r: f64, v: f64) -> (Vec<DecisionStep>, f64) {
+        let f = 600.0;
+        let mut d = Decider::new(DecisionConfig::default()).unwrap();
+        let t_end = 20.0;
+        let mut out = Vec::new();
+        let mut s = 0.0;
+        while s < t_end - 0.3 {
+            let ttc = t_end - s;
+            let z = v * ttc;
+            let x = f * cpa * r / z;
+            let size = f * r / z;
+            out.push(d.step(s, x, 0.0, size, size).unwrap());
+            s += 0.07;
+        }
+        (out, t_end)
+    }
+
+    #[test]
+    fn collision_for_cpa0_and_nc_for_cpa200() {
+        let (steps, t_end) = run(0.0, 1.0, 63.0);
+        let (t, st) = steps.last().unwrap().first_decision.unwrap();
+        assert_eq!(st, DecisionState::Collision);
+        // dS/dt = f R/(V t²) = 0.51 at t_TC = √(600/63/0.51) = 4.32 s; fit lag is small
+        let ttc = t_end - t;
+        assert!(ttc < 4.33 && ttc > 3.9, "{ttc}");
+        let (steps, _) = run(200.0, 1.0, 63.0);
+        assert_eq!(
+            steps.last().unwrap().first_decision.unwrap().1,
+            DecisionState::NonCollision
+        );
+    }
+
+    #[test]
+    fn bad_inputs_leave_state() {
+        let mut d = Decider::new(DecisionConfig::default()).unwrap();
+        d.step(0.0, 0.0, 0.0, 1.0, 1.0).unwrap();
+        assert!(d.step(0.0, 0.0, 0.0, 1.0, 1.0).is_err());
+        assert!(d.step(0.1, f64::NAN, 0.0, 1.0, 1.0).is_err());
+        assert!(d.step(0.1, 0.0, 0.0, 0.0, 1.0).is_err());
+        assert!(d.step(0.1, 0.0, 0.0, 1.0, -1.0).is_err());
+        assert!(d.step(0.1, 0.0, 0.0, 1.0, 1.0).is_ok());
+        let cfg = DecisionConfig {
+            horizon: 2,
+            ..DecisionConfig::default()
+        };
+        assert!(Decider::new(cfg).is_err());
+        assert!(SizeRule::parse("some").is_err());
+    }
+}
