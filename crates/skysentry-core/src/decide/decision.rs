@@ -326,6 +326,60 @@ impl Decider {
             first_decision: self.first,
         })
     }
+
+    /// Run [`step`](Self::step) over a whole track (equal-length slices); errors name the sample index.
+    pub fn run(
+        &mut self,
+        t: &[f64],
+        x: &[f64],
+        y: &[f64],
+        sx: &[f64],
+        sy: &[f64],
+    ) -> CoreResult<Vec<DecisionStep>> {
+        let n = t.len();
+        for (name, len) in [
+            ("x", x.len()),
+            ("y", y.len()),
+            ("sx", sx.len()),
+            ("sy", sy.len()),
+        ] {
+            if len != n {
+                return Err(CoreError::shape(
+                    name,
+                    format!("length {len} differs from t's length {n}"),
+                ));
+            }
+        }
+        let mut out = Vec::with_capacity(n);
+        for (i, ((((&ti, &xi), &yi), &sxi), &syi)) in
+            t.iter().zip(x).zip(y).zip(sx).zip(sy).enumerate()
+        {
+            let step = self
+                .step(ti, xi, yi, sxi, syi)
+                .map_err(|e| at_sample(e, i))?;
+            out.push(step);
+        }
+        Ok(out)
+    }
+}
+
+/// Append "(sample i)" to an error message.
+fn at_sample(e: CoreError, i: usize) -> CoreError {
+    match e {
+        CoreError::Shape { arg, msg } => CoreError::Shape {
+            arg,
+            msg: format!("{msg} (sample {i})"),
+        },
+        CoreError::Value { arg, msg } => CoreError::Value {
+            arg,
+            msg: format!("{msg} (sample {i})"),
+        },
+        CoreError::State { arg, msg } => CoreError::State {
+            arg,
+            msg: format!("{msg} (sample {i})"),
+        },
+        other => other,
+    }
 }
 
 #[cfg(test)]

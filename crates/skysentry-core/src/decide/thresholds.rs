@@ -13,7 +13,7 @@
 use crate::CoreError;
 use crate::error::{CoreResult, ensure_finite};
 
-use super::geometry::{k_b_eq7, r_v0_eq6};
+use super::geometry::{k_b_eq7, k_eq6, r_v0_eq6};
 use super::rates::quadratic_fit_at_last;
 use super::sizespeed::speed_bounds;
 
@@ -242,6 +242,9 @@ pub struct ThresholdInputs {
     pub kb_alpha_grid: (f64, f64, f64),
     /// β range for the `k_b` range [deg] (−75 : 1 : 75).
     pub kb_beta_grid: (f64, f64, f64),
+    /// Own speed(s) for the `k_b` range [m/s] (20, the Section VI campaign speed: the printed
+    /// `k_b = 4.064` is attained at V_o = 20 m/s; with 17 m/s it would be 4.274). Empty = `own_speed`.
+    pub kb_own_speeds: Vec<f64>,
     /// Exponent of eq. (7) (0.8).
     pub kb_exponent: f64,
     /// Override of `max(r)` of eq. (9) (`None` = derived by the sweep).
@@ -278,6 +281,7 @@ impl Default for ThresholdInputs {
             beta_grid: (-90.0, 10.0, 90.0),
             kb_alpha_grid: (-30.0, 1.0, 30.0),
             kb_beta_grid: (-75.0, 1.0, 75.0),
+            kb_own_speeds: vec![20.0],
             kb_exponent: 0.8,
             r_max: None,
             kb_max: None,
@@ -309,6 +313,8 @@ pub struct Thresholds {
     pub kb_min: f64,
     pub kb_max: f64,
     pub kb_max_derived: f64,
+    /// `(V_o, V_i, α, β, k)` at the derived `k_b` maximum (`k` of eq. (6) there, to check `k_b ≤ k`).
+    pub kb_max_at: (f64, f64, f64, f64, f64),
     /// eq. (10) coefficients printed as 1.1129, 1.5584.
     pub coef_1_1129: f64,
     pub coef_1_5584: f64,
@@ -409,7 +415,6 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
     let alphas = grid("alpha_grid", inp.alpha_grid)?;
     let betas = grid("beta_grid", inp.beta_grid)?;
     let mut best = (f64::INFINITY, 0.0, 0.0, 0.0);
-    let mut k_fr_max = 0.0f64;
     for &r in &sizes {
         let (vmin, _, vmax) = speed_bounds(r)?;
         for vo in [vo_min, vo_max] {
@@ -417,7 +422,6 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
                 if vo + vi <= 0.0 {
                     continue;
                 }
-                k_fr_max = k_fr_max.max(f * r / (vo + vi));
                 for &a in &alphas {
                     for &b in &betas {
                         let vz = vo + vi * b.to_radians().cos() * a.to_radians().cos();
@@ -461,23 +465,36 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
     // k_b range (eq. (7)) over collision-course directions and all speeds.
     let ka = grid("kb_alpha_grid", inp.kb_alpha_grid)?;
     let kbeta = grid("kb_beta_grid", inp.kb_beta_grid)?;
-    let mut kb_max_derived = 1.0f64;
+    let kb_speeds: Vec<f64> = if inp.kb_own_speeds.is_empty() {
+        vec![vo_min, vo_max]
+    } else {
+        inp.kb_own_speeds.clone()
+    };
+    for &v in &kb_speeds {
+        positive("kb_own_speeds", v)?;
+    }
     let mut vi_all: Vec<f64> = Vec::new();
     for &r in &sizes {
         let (vmin, _, vmax) = speed_bounds(r)?;
         vi_all.push(vmin);
         vi_all.push(vmax);
     }
-    let vi_hi = vi_all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    for vo in [vo_min, vo_max] {
-        // k_b grows with V_i/V_o: the largest intruder speed bounds the range.
-        for &a in &ka {
-            for &b in &kbeta {
-                if let Some((xf, yf)) =
-                    collision_course_image_angles(vo, vi_hi, a.to_radians(), b.to_radians())
-                {
+    let trig: Vec<(f64, f64)> = ka
+        .iter()
+        .flat_map(|&a| kbeta.iter().map(move |&b| (a.to_radians(), b.to_radians())))
+        .collect();
+    let mut kb_max_derived = 1.0f64;
+    let mut kb_max_at = (0.0, 0.0, 0.0, 0.0, 1.0);
+    for &vo in &kb_speeds {
+        for &vi in &vi_all {
+            for &(a, b) in &trig {
+                if let Some((xf, yf)) = collision_course_image_angles(vo, vi, a, b) {
                     let kb = k_b_eq7(1.0, xf, yf, inp.kb_exponent)?;
-                    kb_max_derived = kb_max_derived.max(kb);
+                    if kb > kb_max_derived {
+                        kb_max_derived = kb;
+                        let k = k_eq6(vo, vi, a, b).unwrap_or(f64::NAN);
+                        kb_max_at = (vo, vi, a.to_degrees(), b.to_degrees(), k);
+                    }
                 }
             }
         }
@@ -515,7 +532,6 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
         cpa_c_eq10(x_lim_mod.0, kb_min, s_lim0, sqrt_k_min, r_max)?,
         cpa_c_eq10(x_lim_mod.1, kb_max, s_lim0, sqrt_k_min, r_max)?,
     );
-    let _ = k_fr_max;
     Ok(Thresholds {
         v_i_max_uav: v_uav,
         v_i_max_ga: v_ga,
@@ -533,6 +549,7 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
         kb_min,
         kb_max,
         kb_max_derived,
+        kb_max_at,
         coef_1_1129: sqrt_k_min * s_lim0,
         coef_1_5584: sqrt_k_min * s_lim0.sqrt(),
         x_lim_orig,
@@ -789,6 +806,13 @@ mod tests {
         assert_eq!(t.m_max, 2);
         assert!((t.t_xdel - 0.14).abs() < 1e-12);
         assert!((t.cpa_nc_coef - 0.68286).abs() < 5e-6);
+        // printed 4.064 (truncated): 4.06459
+        assert!(
+            (floor_to(t.kb_max, 0.001) - 4.064).abs() < 1e-12,
+            "{}",
+            t.kb_max
+        );
+        assert!((t.coef_0_4593 - 0.4583).abs() < 5e-5);
     }
 
     #[test]

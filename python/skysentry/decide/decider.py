@@ -1,0 +1,417 @@
+"""Rate estimation and the streaming collision decision of Bauer et al. (seed 001).
+
+:class:`RateEstimator` is the moving-horizon quadratic fit of Section V; :class:`Decider` turns the
+image parameters ``t, x, y, S_x, S_y`` into collision (C) / non-collision (NC) decisions with the
+thresholds of Section V; :func:`decide_track` runs it over a whole track. The work is done in the
+Rust core (``crates/skysentry-core/src/decide``); see ``docs/decision.md`` for the logic.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from .._io import atomic_open
+from ..errors import InvalidValueError, ShapeError
+from . import _validate as v
+
+__all__ = [
+    "STATE_NAMES",
+    "DecisionConfig",
+    "DecisionStep",
+    "DecisionTimeline",
+    "Decider",
+    "RateEstimator",
+    "decide_track",
+]
+
+#: Names of the decision states (codes 0, 1, 2 of :attr:`DecisionTimeline.state`).
+STATE_NAMES = ("undecided", "collision", "non-collision")
+X_LIM_RULES = ("modified", "original", "fixed")
+SIZE_RULES = ("either", "both")
+
+
+def _default_sqrt_kfrv0_min(focal_px: float) -> float:
+    # min √(k f R_V0) of Section V: R = 0.5 m, V_o + V_i = 23 + 40 m/s, k = 1 (see derive_thresholds)
+    return math.sqrt(focal_px * 0.5 / (23.0 + 40.0))
+
+
+@dataclass(frozen=True)
+class DecisionConfig:
+    """Configuration of the :class:`Decider` (mirrors the Rust ``DecisionConfig``).
+
+    Defaults are the values of the paper's Section VI campaign: the modified rule with CPA_C = 20.
+
+    Parameters
+    ----------
+    focal_px : float
+        Focal length [px] (600).
+    horizon : int
+        Fit horizon N [samples] (20).
+    s_lim0 : float
+        Size-rate limit for ``k_b = 1`` [px/s] (0.51).
+    sqrt_kfrv0_min : float or None
+        ``min √(k f R_V0)`` (None: ``√(focal_px · 0.5/63)`` = 2.1822 at 600 px).
+    x_lim_rule : {'modified', 'original', 'fixed'}
+        ``'modified'``: ``x_LIM = CPA_C (√(k_b S_LIM0) + 1/(√k_b min√(f R_V0)))²``;
+        ``'original'``: corrected eq. (10) with ``r_max``; ``'fixed'``: ``x_lim``.
+    cpa_c : float
+        CPA_C of the rule (20).
+    r_max : float or None
+        ``max(r)`` of eq. (9) (required by ``'original'``; the paper prints 0.766).
+    x_lim : float or None
+        Fixed position-rate limit [px/s] (required by ``'fixed'``).
+    kb_exponent : float
+        Exponent of eq. (7) (0.8).
+    use_kb : bool
+        Scale the limits with ``k_b`` of the measured angles (True).
+    fixed_s_lim : float or None
+        Fixed size-rate limit [px/s] replacing ``k_b S_LIM0``.
+    size_rule : {'either', 'both'}
+        C needs ``dS_x/dt`` or (``'both'``: and) ``dS_y/dt`` above ``S_LIM``.
+    max_gap : float or None
+        Reset the rate windows after a time gap longer than this [s] (None: never).
+    """
+
+    focal_px: float = 600.0
+    horizon: int = 20
+    s_lim0: float = 0.51
+    sqrt_kfrv0_min: float | None = None
+    x_lim_rule: str = "modified"
+    cpa_c: float = 20.0
+    r_max: float | None = None
+    x_lim: float | None = None
+    kb_exponent: float = 0.8
+    use_kb: bool = True
+    fixed_s_lim: float | None = None
+    size_rule: str = "either"
+    max_gap: float | None = None
+
+    def validate(self) -> None:
+        """Raise :class:`~skysentry.errors.InvalidValueError` naming the first bad field."""
+        v.positive("focal_px", self.focal_px)
+        v.horizon("horizon", self.horizon)
+        v.positive("s_lim0", self.s_lim0)
+        v.optional_positive("sqrt_kfrv0_min", self.sqrt_kfrv0_min)
+        v.choice("x_lim_rule", self.x_lim_rule, X_LIM_RULES)
+        v.positive("cpa_c", self.cpa_c)
+        if self.x_lim_rule == "original":
+            if self.r_max is None:
+                raise InvalidValueError("r_max: required by x_lim_rule='original'")
+            v.finite("r_max", self.r_max)
+        if self.x_lim_rule == "fixed":
+            if self.x_lim is None:
+                raise InvalidValueError("x_lim: required by x_lim_rule='fixed'")
+            v.positive("x_lim", self.x_lim)
+        v.non_negative("kb_exponent", self.kb_exponent)
+        if not isinstance(self.use_kb, bool):
+            raise InvalidValueError(f"use_kb: expected a bool, got {type(self.use_kb).__name__}")
+        v.optional_positive("fixed_s_lim", self.fixed_s_lim)
+        v.choice("size_rule", self.size_rule, SIZE_RULES)
+        v.optional_positive("max_gap", self.max_gap)
+
+    def resolved_sqrt_kfrv0_min(self) -> float:
+        """``sqrt_kfrv0_min`` or its default for ``focal_px``."""
+        if self.sqrt_kfrv0_min is not None:
+            return float(self.sqrt_kfrv0_min)
+        return _default_sqrt_kfrv0_min(float(self.focal_px))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> DecisionConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise InvalidValueError(f"{unknown[0]}: unknown DecisionConfig field")
+        return cls(**dict(d))
+
+    @classmethod
+    def from_thresholds(cls, thresholds: Mapping[str, float], *, rule: str = "modified", **kw: Any) -> DecisionConfig:
+        """Build from a :func:`~skysentry.decide.derive_thresholds` result.
+
+        ``rule='modified'`` takes CPA_C of the modified rule, ``'original'`` CPA_C and ``max r`` of eq. (10).
+        """
+        inp = getattr(thresholds, "inputs", None)
+        base: dict[str, Any] = {
+            "s_lim0": float(thresholds["S_LIM0"]),
+            "sqrt_kfrv0_min": float(thresholds["min_sqrt_kfRV0"]),
+            "x_lim_rule": v.choice("rule", rule, ("modified", "original")),
+        }
+        if inp is not None:
+            base["focal_px"] = float(inp.focal_px)
+            base["horizon"] = int(inp.horizon)
+            base["kb_exponent"] = float(inp.kb_exponent)
+            base["cpa_c"] = float(inp.cpa_c_modified if rule == "modified" else inp.cpa_c)
+        if rule == "original":
+            base["r_max"] = float(thresholds["max_r"])
+        base.update(kw)
+        return cls(**base)
+
+
+@dataclass(frozen=True)
+class DecisionStep:
+    """What the decider knows after one sample (see the Rust ``DecisionStep``)."""
+
+    t: float
+    #: ``(dx/dt, dy/dt, dS_x/dt, dS_y/dt)`` [px/s], None before N samples.
+    rates: tuple[float, float, float, float] | None
+    k_b: float
+    s_lim: float
+    x_lim: float
+    #: ``S_x/(dS_x/dt)`` [s] when the size grows.
+    t_tc: float | None
+    #: ``(CPA_x, CPA_y)`` of eq. (3) when both sizes grow.
+    cpa: tuple[float, float] | None
+    state: str
+    first_decision: tuple[float, str] | None
+
+
+class RateEstimator:
+    """Streaming moving-horizon least-squares quadratic rate estimator (Section V).
+
+    Fits ``x_f = a2 s² + a1 s + a0`` to the last ``horizon`` samples and returns ``2 a2 s_i + a1`` at
+    the newest one. Time stamps must increase strictly and may be irregular; a gap longer than
+    ``max_gap`` restarts the window.
+
+    Parameters
+    ----------
+    horizon : int
+        N >= 3.
+    max_gap : float, optional
+        Gap [s] after which the window resets.
+
+    Examples
+    --------
+    >>> est = RateEstimator(3)
+    >>> [None if r is None else round(r, 9) for r in (est.push(t, t * t) for t in (0.0, 1.0, 2.0))]
+    [None, None, 4.0]
+    """
+
+    def __init__(self, horizon: int, *, max_gap: float | None = None) -> None:
+        n = v.horizon("horizon", horizon)
+        g = v.optional_positive("max_gap", max_gap)
+        self._inner = _core.QuadraticRate(n, g)
+        self._last: float | None = None
+
+    @property
+    def horizon(self) -> int:
+        return int(self._inner.horizon)
+
+    @property
+    def max_gap(self) -> float | None:
+        return self._inner.max_gap
+
+    def __len__(self) -> int:
+        return len(self._inner)
+
+    def push(self, t: float, value: float) -> float | None:
+        """Add one sample; the rate at ``t`` once ``horizon`` samples are in the window."""
+        tt = v.finite("t", t)
+        vv = v.finite("value", value)
+        if self._last is not None and tt <= self._last:
+            raise InvalidValueError(f"t: time must be strictly increasing, got {tt} after {self._last}")
+        r = self._inner.push(tt, vv)
+        self._last = tt
+        return r
+
+    def push_many(self, t: Any, value: Any) -> np.ndarray:
+        """Add many samples; the rates (NaN while the window is not full)."""
+        ta = v.array1d("t", t)
+        va = v.array1d("value", value)
+        if ta.size != va.size:
+            raise ShapeError(f"value: length {va.size} differs from t's length {ta.size}")
+        if ta.size:
+            prev = np.concatenate([[-np.inf if self._last is None else self._last], ta[:-1]])
+            bad = ta <= prev
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise InvalidValueError(f"t: time must be strictly increasing, got {ta[i]} at index {i}")
+        out = self._inner.push_many(ta, va)
+        if ta.size:
+            self._last = float(ta[-1])
+        return out
+
+    def reset(self) -> None:
+        """Forget every sample."""
+        self._inner.reset()
+        self._last = None
+
+
+@dataclass(frozen=True)
+class DecisionTimeline:
+    """Decision timeline of a track: one row per sample (columnar, numpy arrays).
+
+    Columns: ``t, x, y, sx, sy`` (input), ``dx, dy, dsx, dsy`` (rates, NaN before N samples), ``k_b``,
+    ``s_lim``, ``x_lim``, ``t_tc``, ``cpa_x``, ``cpa_y`` (NaN where undefined) and ``state``
+    (0/1/2 = undecided/collision/non-collision). ``first_decision`` is ``(t, state)`` or None.
+    """
+
+    columns: dict[str, np.ndarray]
+    first_decision: tuple[float, str] | None
+    config: DecisionConfig
+
+    COLUMN_ORDER = (
+        "t", "x", "y", "sx", "sy", "dx", "dy", "dsx", "dsy", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state",
+    )
+
+    def __len__(self) -> int:
+        return int(self.columns["t"].size)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    @property
+    def state_names(self) -> list[str]:
+        """The state of every row as a name."""
+        return [STATE_NAMES[int(s)] for s in self.columns["state"]]
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per sample."""
+        names = self.state_names
+        out = []
+        for i in range(len(self)):
+            row: dict[str, Any] = {k: float(self.columns[k][i]) for k in self.COLUMN_ORDER if k != "state"}
+            row["state"] = names[i]
+            out.append(row)
+        return out
+
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
+        """Write the timeline as CSV (atomically: a failure leaves no file)."""
+        names = self.state_names
+        with atomic_open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(self.COLUMN_ORDER)
+            for i in range(len(self)):
+                w.writerow([repr(float(self.columns[k][i])) for k in self.COLUMN_ORDER[:-1]] + [names[i]])
+        cfg_path = os.fspath(path) + ".config.json"
+        with atomic_open(cfg_path, "w") as fh:
+            json.dump({"decision_config": self.config.to_dict(), "first_decision": self.first_decision}, fh, indent=2)
+
+
+def _native(cfg: DecisionConfig) -> Any:
+    return _core.Decider(
+        focal_px=float(cfg.focal_px),
+        horizon=int(cfg.horizon),
+        s_lim0=float(cfg.s_lim0),
+        sqrt_kfrv0_min=cfg.resolved_sqrt_kfrv0_min(),
+        x_lim_rule=cfg.x_lim_rule,
+        cpa_c=float(cfg.cpa_c),
+        r_max=None if cfg.r_max is None else float(cfg.r_max),
+        x_lim=None if cfg.x_lim is None else float(cfg.x_lim),
+        kb_exponent=float(cfg.kb_exponent),
+        use_kb=bool(cfg.use_kb),
+        fixed_s_lim=None if cfg.fixed_s_lim is None else float(cfg.fixed_s_lim),
+        size_rule=cfg.size_rule,
+        max_gap=None if cfg.max_gap is None else float(cfg.max_gap),
+    )
+
+
+class Decider:
+    """Streaming collision / non-collision decider (Sections II, V, VII).
+
+    NC when a position rate leaves ``±x_LIM`` (even if the size rates exceed too), C when the position
+    rates stay within ``±x_LIM`` and the size rate exceeds ``S_LIM = k_b S_LIM0``, undecided otherwise.
+    The first decision is latched in ``first_decision``.
+
+    Parameters
+    ----------
+    config : DecisionConfig, optional
+        The configuration (paper defaults).
+
+    Examples
+    --------
+    >>> d = Decider()
+    >>> d.step(0.0, 0.0, 0.0, 2.0, 2.0).state
+    'undecided'
+    """
+
+    def __init__(self, config: DecisionConfig | None = None) -> None:
+        cfg = DecisionConfig() if config is None else config
+        if not isinstance(cfg, DecisionConfig):
+            raise InvalidValueError(f"config: expected DecisionConfig, got {type(cfg).__name__}")
+        cfg.validate()
+        self.config = cfg
+        self._inner = _native(cfg)
+        self._last: float | None = None
+
+    def step(self, t: float, x: float, y: float, sx: float, sy: float) -> DecisionStep:
+        """Process one sample (time [s], centroid [px] relative to the principal point, sizes [px])."""
+        tt = v.finite("t", t)
+        xx, yy = v.finite("x", x), v.finite("y", y)
+        sxx, syy = v.positive("sx", sx), v.positive("sy", sy)
+        if self._last is not None and tt <= self._last:
+            raise InvalidValueError(f"t: time must be strictly increasing, got {tt} after {self._last}")
+        d = self._inner.step(tt, xx, yy, sxx, syy)
+        self._last = tt
+        return DecisionStep(**d)
+
+    @property
+    def first_decision(self) -> tuple[float, str] | None:
+        return self._inner.first_decision
+
+    def x_lim(self, k_b: float) -> float:
+        """``x_LIM(k_b)`` of this configuration."""
+        return float(self._inner.x_lim(v.positive("k_b", k_b)))
+
+    def s_lim(self, k_b: float) -> float:
+        """``S_LIM(k_b)`` of this configuration."""
+        return float(self._inner.s_lim(v.positive("k_b", k_b)))
+
+    def k_b(self, x: float, y: float) -> float:
+        """``k_b`` of eq. (7) at image position ``(x, y)``."""
+        return float(self._inner.k_b(v.finite("x", x), v.finite("y", y)))
+
+    def reset(self) -> None:
+        """Forget all samples and the latched decision."""
+        self._inner.reset()
+        self._last = None
+
+
+def decide_track(
+    t: Any, x: Any, y: Any, sx: Any, sy: Any, *, config: DecisionConfig | None = None
+) -> DecisionTimeline:
+    """Run the decision over a whole track.
+
+    Parameters
+    ----------
+    t, x, y, sx, sy : array_like
+        Time [s] (strictly increasing), centroid [px] relative to the principal point, image sizes
+        [px] (> 0); equal-length 1-D.
+    config : DecisionConfig, optional
+        Decision configuration (paper defaults).
+
+    Returns
+    -------
+    DecisionTimeline
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = np.arange(0.0, 19.8, 0.07); z = 63.0 * (20.0 - s)
+    >>> tl = decide_track(s, 0 * s, 0 * s, 600 / z, 600 / z)
+    >>> tl.first_decision[1]
+    'collision'
+    """
+    cfg = DecisionConfig() if config is None else config
+    if not isinstance(cfg, DecisionConfig):
+        raise InvalidValueError(f"config: expected DecisionConfig, got {type(cfg).__name__}")
+    cfg.validate()
+    ta, xa, ya, sxa, sya = v.track(t, x, y, sx, sy, horizon_n=int(cfg.horizon))
+    res = _native(cfg).run(ta, xa, ya, sxa, sya)
+    cols = {"t": ta, "x": xa, "y": ya, "sx": sxa, "sy": sya}
+    for k in ("dx", "dy", "dsx", "dsy", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state"):
+        cols[k] = np.asarray(res[k])
+    return DecisionTimeline(columns=cols, first_decision=res["first_decision"], config=cfg)
