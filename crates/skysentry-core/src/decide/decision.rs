@@ -22,7 +22,7 @@ use crate::error::{CoreResult, ensure_finite};
 
 use super::geometry::k_b_eq7;
 use super::rates::QuadraticRate;
-use super::thresholds::{x_lim_eq10, x_lim_modified};
+use super::thresholds::{ThresholdInputs, Thresholds, x_lim_eq10, x_lim_modified};
 
 /// Which rule gives `x_LIM(k_b)` (Section V).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +116,31 @@ fn positive(arg: &str, v: f64) -> CoreResult<f64> {
 }
 
 impl DecisionConfig {
+    /// Configuration from a threshold derivation (Section V): `S_LIM0`, `min √(k f R_V0)`, `f`, `N`,
+    /// and the modified rule with its CPA_C (`original = false`, the Section VI campaign) or the corrected
+    /// eq. (10) with CPA_C and `max r` (`original = true`).
+    pub fn from_thresholds(th: &Thresholds, inputs: &ThresholdInputs, original: bool) -> Self {
+        let x_lim_rule = if original {
+            XLimRule::Original {
+                cpa_c: inputs.cpa_c,
+                r_max: th.r_max,
+            }
+        } else {
+            XLimRule::Modified {
+                cpa_c: inputs.cpa_c_modified,
+            }
+        };
+        Self {
+            focal_px: inputs.focal_px,
+            horizon: inputs.horizon,
+            s_lim0: th.s_lim0,
+            sqrt_kfrv0_min: th.sqrt_kfrv0_min,
+            x_lim_rule,
+            kb_exponent: inputs.kb_exponent,
+            ..Self::default()
+        }
+    }
+
     /// Check every field; errors name the field.
     pub fn validate(&self) -> CoreResult<()> {
         positive("focal_px", self.focal_px)?;
@@ -418,6 +443,53 @@ mod tests {
             steps.last().unwrap().first_decision.unwrap().1,
             DecisionState::NonCollision
         );
+    }
+
+    #[test]
+    fn default_is_the_derived_campaign_configuration() {
+        let inp = ThresholdInputs::default();
+        let th = super::super::thresholds::derive_thresholds(&inp).unwrap();
+        let cfg = DecisionConfig::from_thresholds(&th, &inp, false);
+        let d = DecisionConfig::default();
+        assert!((cfg.s_lim0 - d.s_lim0).abs() < 1e-12);
+        assert!((cfg.sqrt_kfrv0_min - d.sqrt_kfrv0_min).abs() < 1e-12);
+        assert_eq!(cfg.x_lim_rule, d.x_lim_rule);
+        assert_eq!(cfg.horizon, d.horizon);
+        let orig = DecisionConfig::from_thresholds(&th, &inp, true);
+        let x = orig.x_lim(1.0).unwrap();
+        assert!((x - th.x_lim_orig.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn size_rule_both_needs_both() {
+        let cfg = DecisionConfig {
+            size_rule: SizeRule::Both,
+            ..DecisionConfig::default()
+        };
+        let mut d = Decider::new(cfg).unwrap();
+        let mut last = None;
+        for i in 0..40 {
+            let s = i as f64 * 0.07;
+            // S_x grows at 2 px/s (> S_LIM), S_y constant
+            last = Some(d.step(s, 0.0, 0.0, 1.0 + 2.0 * s, 1.0).unwrap());
+        }
+        assert_eq!(last.unwrap().state, DecisionState::Undecided);
+        let mut d = Decider::new(DecisionConfig::default()).unwrap();
+        for i in 0..40 {
+            let s = i as f64 * 0.07;
+            last = Some(d.step(s, 0.0, 0.0, 1.0 + 2.0 * s, 1.0).unwrap());
+        }
+        assert_eq!(last.unwrap().state, DecisionState::Collision);
+    }
+
+    #[test]
+    fn run_names_the_sample() {
+        let mut d = Decider::new(DecisionConfig::default()).unwrap();
+        let e = d
+            .run(&[0.0, 0.0], &[0.0; 2], &[0.0; 2], &[1.0; 2], &[1.0; 2])
+            .unwrap_err();
+        assert!(e.to_string().contains("sample 1"), "{e}");
+        assert!(d.run(&[0.0], &[0.0; 2], &[0.0], &[1.0], &[1.0]).is_err());
     }
 
     #[test]

@@ -346,6 +346,25 @@ mod tests {
     }
 
     #[test]
+    fn no_drift_over_long_runs() {
+        // 200k samples at a large time offset: the streaming sums must match a fresh direct fit
+        let mut q = QuadraticRate::new(20).unwrap();
+        let (mut s, mut buf_s, mut buf_v) = (1.0e6, Vec::new(), Vec::new());
+        let mut got = None;
+        for i in 0..200_000 {
+            s += 0.07 + 0.01 * ((i % 7) as f64);
+            let v = 300.0 * (s * 0.01).sin() + 0.5 * ((i * 31 % 17) as f64);
+            got = q.push(s, v).unwrap();
+            buf_s.push(s);
+            buf_v.push(v);
+        }
+        let n = buf_s.len();
+        let direct = quadratic_fit_at_last(&buf_s[n - 20..], &buf_v[n - 20..]).unwrap();
+        let g = got.unwrap();
+        assert!((g - direct.rate).abs() <= 1e-9 * direct.rate.abs().max(1.0), "{g} vs {}", direct.rate);
+    }
+
+    #[test]
     fn gap_resets_window() {
         let mut q = QuadraticRate::with_max_gap(3, Some(0.5)).unwrap();
         assert!(q.push(0.0, 1.0).unwrap().is_none());
