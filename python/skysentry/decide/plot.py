@@ -41,6 +41,12 @@ def plot_timeline(timeline: DecisionTimeline, path: str | os.PathLike[str], *, t
             ax.plot(t[i], r[i], "ko", mfc="none", ms=9)
         if fd is not None:
             ax.axvline(fd[0], color="g" if fd[1] == STATE_NAMES[1] else "m", lw=1.0)
+        finite = np.isfinite(r)
+        lim_max = float(np.nanmax(lim)) if np.isfinite(lim).any() else 1.0
+        peak = float(np.abs(r[finite]).max()) if finite.any() else lim_max
+        # keep the limits readable when a rate explodes near the collision (as in Figs. 10-11)
+        span = 1.15 * max(2.5 * lim_max, min(peak, 8.0 * lim_max))
+        ax.set_ylim(-span, span)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")

@@ -361,7 +361,11 @@ mod tests {
         let n = buf_s.len();
         let direct = quadratic_fit_at_last(&buf_s[n - 20..], &buf_v[n - 20..]).unwrap();
         let g = got.unwrap();
-        assert!((g - direct.rate).abs() <= 1e-9 * direct.rate.abs().max(1.0), "{g} vs {}", direct.rate);
+        assert!(
+            (g - direct.rate).abs() <= 1e-9 * direct.rate.abs().max(1.0),
+            "{g} vs {}",
+            direct.rate
+        );
     }
 
     #[test]
