@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from skysentry import DtypeError, InvalidValueError, ShapeError
 from skysentry.decide import Decider, DecisionConfig, decide_track, derive_thresholds
@@ -215,3 +217,33 @@ def test_native_decider_rechecks():
         _core.Decider().run(np.array([0.0, 0.0]), np.zeros(2), np.zeros(2), np.ones(2), np.ones(2))
     with pytest.raises(DtypeError, match="t"):
         _core.Decider().run(np.array([0, 1]), np.zeros(2), np.zeros(2), np.ones(2), np.ones(2))
+
+
+# --- properties ---------------------------------------------------------------------------
+
+encounters = st.tuples(st.floats(0.0, 300.0), st.floats(0.5, 40.0), st.floats(30.0, 300.0))
+
+
+@settings(max_examples=30, deadline=None)
+@given(encounters, st.floats(-1e4, 1e4))
+def test_decisions_do_not_depend_on_the_time_origin(enc, shift):
+    cpa, r, v = enc
+    s, _, x, y, sx, sy = encounter(cpa, r=r, v=v)
+    a = decide_track(s, x, y, sx, sy)
+    b = decide_track(s + shift, x, y, sx, sy)
+    # equal up to decisions exactly at a limit (float round-off of the shifted stamps)
+    assert (a["state"] != b["state"]).sum() <= 1
+    if a.first_decision is not None and b.first_decision is not None:
+        assert a.first_decision[1] == b.first_decision[1]
+        assert b.first_decision[0] - shift == pytest.approx(a.first_decision[0], abs=DT + 1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(encounters)
+def test_decisions_are_mirror_symmetric(enc):
+    cpa, r, v = enc
+    s, _, x, y, sx, sy = encounter(cpa, r=r, v=v)
+    a = decide_track(s, x, y, sx, sy)
+    b = decide_track(s, -x, y, sx, sy)  # intruder passing on the other side
+    c = decide_track(s, y, x, sx, sy)  # the miss in the vertical instead of the horizontal
+    assert a.state_names == b.state_names == c.state_names

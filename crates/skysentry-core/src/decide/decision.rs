@@ -31,7 +31,7 @@ pub enum XLimRule {
     Original { cpa_c: f64, r_max: f64 },
     /// The modified rule with `t_Sdel = ΔT` (used in the Section VI campaign with CPA_C = 20).
     Modified { cpa_c: f64 },
-    /// A fixed limit [px/s], independent of `k_b`.
+    /// A fixed limit \[px/s\], independent of `k_b`.
     Fixed { x_lim: f64 },
 }
 
@@ -65,13 +65,13 @@ impl SizeRule {
 /// Configuration of the [`Decider`]. [`Default`]: the paper's Section VI campaign values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DecisionConfig {
-    /// Focal length [px] (600).
+    /// Focal length \[px\] (600).
     pub focal_px: f64,
-    /// Fit horizon N [samples] (20).
+    /// Fit horizon N \[samples\] (20).
     pub horizon: usize,
-    /// Size-rate limit for `k_b = 1` [px/s] (0.51, Section V).
+    /// Size-rate limit for `k_b = 1` \[px/s\] (0.51, Section V).
     pub s_lim0: f64,
-    /// `min √(k f R_V0)` [√(px·s)] (2.1822 = √(600 · 0.5/63), Section V).
+    /// `min √(k f R_V0)` \[√(px·s)\] (2.1822 = √(600 · 0.5/63), Section V).
     pub sqrt_kfrv0_min: f64,
     /// Rule for `x_LIM(k_b)` (modified rule, CPA_C = 20).
     pub x_lim_rule: XLimRule,
@@ -79,14 +79,22 @@ pub struct DecisionConfig {
     pub kb_exponent: f64,
     /// Use `k_b` from the measured angles (true); false = `k_b = 1` always.
     pub use_kb: bool,
-    /// Fixed size-rate limit [px/s] overriding `k_b S_LIM0`.
+    /// Fixed size-rate limit \[px/s\] overriding `k_b S_LIM0`.
     pub fixed_s_lim: Option<f64>,
     /// One or both size rates ([`SizeRule::Either`]).
     pub size_rule: SizeRule,
-    /// Reset the rate windows after a gap longer than this [s] (`None`: never).
+    /// Reset the rate windows after a gap longer than this \[s\] (`None`: never).
     pub max_gap: Option<f64>,
 }
 
+/// The paper's Section VI campaign configuration: the **modified** rule (`t_Sdel = ΔT`) with
+/// CPA_C = 20, `S_LIM0 = 0.51`, N = 20, f = 600 px, k_b with exponent 0.8.
+///
+/// Why the modified rule and not the original eq. (10) with CPA_C = 10: the paper ends Section V with
+/// it (the original gives CPA_NC = 114 … 135, "too large"), and the campaign's "selected
+/// non-conservative CPA_C limit" is 20. `S_LIM0` and `min √(k f R_V0)` equal
+/// [`derive_thresholds`](super::thresholds::derive_thresholds) of the default inputs (unit-tested);
+/// [`DecisionConfig::from_thresholds`] builds a configuration from any derivation.
 impl Default for DecisionConfig {
     fn default() -> Self {
         // Derived as in Section V: min √(k f R_V0) at R = 0.5 m, V_o + V_i = 23 + 40 m/s, k = 1.
@@ -235,17 +243,17 @@ impl DecisionState {
 /// Everything the decider knows after one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DecisionStep {
-    /// Time stamp [s].
+    /// Time stamp \[s\].
     pub t: f64,
-    /// `[dx/dt, dy/dt, dS_x/dt, dS_y/dt]` [px/s] once `N` samples are in the window.
+    /// `[dx/dt, dy/dt, dS_x/dt, dS_y/dt]` \[px/s\] once `N` samples are in the window.
     pub rates: Option<[f64; 4]>,
     /// `k_b` of eq. (7) at this sample.
     pub k_b: f64,
-    /// `S_LIM` in force [px/s].
+    /// `S_LIM` in force \[px/s\].
     pub s_lim: f64,
-    /// `x_LIM` in force [px/s].
+    /// `x_LIM` in force \[px/s\].
     pub x_lim: f64,
-    /// Estimated time to collision `S_x / (dS_x/dt)` [s] (fitted `S_x`; only when `dS_x/dt > 0`).
+    /// Estimated time to collision `S_x / (dS_x/dt)` \[s\] (fitted `S_x`; only when `dS_x/dt > 0`).
     pub t_tc: Option<f64>,
     /// Estimated `[CPA_x, CPA_y] = [(dx/dt)/(dS_x/dt), (dy/dt)/(dS_y/dt)]`, eq. (3) (when both size rates > 0).
     pub cpa: Option<[f64; 2]>,
@@ -294,8 +302,8 @@ impl Decider {
         self.first = None;
     }
 
-    /// Process one sample: time `t` [s], centroid `(x, y)` [px, relative to the principal point,
-    /// ego-motion compensated], image sizes `(sx, sy)` [px, > 0].
+    /// Process one sample: time `t` \[s\], centroid `(x, y)` [px, relative to the principal point,
+    /// ego-motion compensated], image sizes `(sx, sy)` \[px, > 0\].
     ///
     /// Errors (state unchanged): non-finite values, sizes ≤ 0, `t` not after the previous sample.
     pub fn step(&mut self, t: f64, x: f64, y: f64, sx: f64, sy: f64) -> CoreResult<DecisionStep> {

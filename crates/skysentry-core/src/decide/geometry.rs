@@ -30,13 +30,13 @@ pub fn pinhole_eq1(f: f64, xyz: [f64; 3], size: [f64; 2]) -> CoreResult<[f64; 4]
 /// Image parameters and their real-time rates of a straight-line encounter, eq. (2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Eq2Params {
-    /// `x = -f (R/V_z · CPA/t_TC - V_x/V_z)` [px].
+    /// `x = -f (R/V_z · CPA/t_TC - V_x/V_z)` \[px\].
     pub x: f64,
-    /// `S = -f R_V / t_TC` with `R_V = R/V_z` [px].
+    /// `S = -f R_V / t_TC` with `R_V = R/V_z` \[px\].
     pub s: f64,
-    /// `dx/dt = -f R_V CPA / t_TC²` [px/s].
+    /// `dx/dt = -f R_V CPA / t_TC²` \[px/s\].
     pub dx: f64,
-    /// `dS/dt = -f R_V / t_TC²` [px/s].
+    /// `dS/dt = -f R_V / t_TC²` \[px/s\].
     pub ds: f64,
 }
 

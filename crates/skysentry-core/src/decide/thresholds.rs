@@ -197,30 +197,30 @@ pub fn m_max_txdel(t0: f64, dt: f64, horizon: usize, max_steps: usize) -> CoreRe
 /// A speed range of one intruder class used for `t_Cdec` and `min R_V0` (Section V, step 1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IntruderClass {
-    /// Minimum (design) intruder size `R` [m].
+    /// Minimum (design) intruder size `R` \[m\].
     pub size_min: f64,
-    /// Maximum intruder speed [m/s]; `None` = from the size–speed curves at `size_min` (eq. (4)).
+    /// Maximum intruder speed \[m/s\]; `None` = from the size–speed curves at `size_min` (eq. (4)).
     pub speed_max: Option<f64>,
-    /// Required minimum separation after the avoidance turn [m].
+    /// Required minimum separation after the avoidance turn \[m\].
     pub separation: f64,
 }
 
 /// Inputs of the threshold selection; [`Default`] holds the paper's values (Sections III and V).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThresholdInputs {
-    /// Focal length [px] (600, see docs: follows from the printed numbers).
+    /// Focal length \[px\] (600, see docs: follows from the printed numbers).
     pub focal_px: f64,
-    /// Sampling interval Δt [s] (0.07).
+    /// Sampling interval Δt \[s\] (0.07).
     pub dt: f64,
-    /// Own-craft speed range [m/s] (17, 23).
+    /// Own-craft speed range \[m/s\] (17, 23).
     pub own_speed: (f64, f64),
-    /// Intruder size sweep `R = start : step : stop` [m] (0.5 : 0.5 : 80).
+    /// Intruder size sweep `R = start : step : stop` \[m\] (0.5 : 0.5 : 80).
     pub size_sweep: (f64, f64, f64),
     /// UAV intruder class (R = 1 m, speed from the curves = 40 m/s, 20 m).
     pub uav: IntruderClass,
     /// GA intruder class (R = 7.5 m, 72 m/s as printed, 150 m).
     pub ga: IntruderClass,
-    /// Time for the 90° avoidance turn [s] (4).
+    /// Time for the 90° avoidance turn \[s\] (4).
     pub turn_time: f64,
     /// Rounding step of the `t_Cdec` increments (0.1 s as printed; 0 = none).
     pub t_cdec_round: f64,
@@ -232,17 +232,17 @@ pub struct ThresholdInputs {
     pub cpa_c_modified: f64,
     /// Fit horizon N (20).
     pub horizon: usize,
-    /// `t_TC` around which `t_xdel` is computed [s] (4).
+    /// `t_TC` around which `t_xdel` is computed \[s\] (4).
     pub t_xdel_t0: f64,
-    /// α grid for min √(k f R_V0) [deg] (−30 : 10 : 30).
+    /// α grid for min √(k f R_V0) \[deg\] (−30 : 10 : 30).
     pub alpha_grid: (f64, f64, f64),
-    /// β grid for min √(k f R_V0) [deg] (−90 : 10 : 90).
+    /// β grid for min √(k f R_V0) \[deg\] (−90 : 10 : 90).
     pub beta_grid: (f64, f64, f64),
-    /// α range for the `k_b` range [deg] (−30 : 1 : 30).
+    /// α range for the `k_b` range \[deg\] (−30 : 1 : 30).
     pub kb_alpha_grid: (f64, f64, f64),
-    /// β range for the `k_b` range [deg] (−75 : 1 : 75).
+    /// β range for the `k_b` range \[deg\] (−75 : 1 : 75).
     pub kb_beta_grid: (f64, f64, f64),
-    /// Own speed(s) for the `k_b` range [m/s] (20, the Section VI campaign speed: the printed
+    /// Own speed(s) for the `k_b` range \[m/s\] (20, the Section VI campaign speed: the printed
     /// `k_b = 4.064` is attained at V_o = 20 m/s; with 17 m/s it would be 4.274). Empty = `own_speed`.
     pub kb_own_speeds: Vec<f64>,
     /// Exponent of eq. (7) (0.8).
