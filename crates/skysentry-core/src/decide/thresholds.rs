@@ -72,7 +72,9 @@ pub fn delta_t_pixel_eq9(k_fr: f64, t_cdec: f64) -> CoreResult<f64> {
 ///
 /// The printed radicand `t2² + t2ΔT + (Δt/ΔT)t2² + t2ΔT` is garbled; we read it as
 /// `(t2² + t2 ΔT)(1 + Δt/ΔT)` — the pixel-step interval `ΔT` at `t2 = t_Cdec + ΔT` lengthened by one
-/// sampling interval `Δt` — so `r = (−t2 + √((t2² + t2ΔT)(1 + Δt/ΔT))) / ΔT`. With the paper's sweep this
+/// sampling interval `Δt` — so `r = (−t2 + √((t2² + t2ΔT)(1 + Δt/ΔT))) / ΔT`: a one-pixel step over
+/// `[t2, t2 + ΔT]` means `K = t2 (t2 + ΔT)/ΔT`, its slowest observed secant slope is `1/(ΔT + Δt)`, and the
+/// true rate `K/T²` equals that at `T = t2 + r ΔT`. With the paper's sweep this
 /// gives `max r = 0.736` instead of the printed 0.766 (see docs/reproduction-seed001.md).
 pub fn r_eq9(k_fr: f64, t_cdec: f64, dt: f64) -> CoreResult<f64> {
     let big_dt = delta_t_pixel_eq9(k_fr, t_cdec)?;
