@@ -53,3 +53,16 @@ def test_cli_help_and_unknown_command() -> None:
     bad = subprocess.run([sys.executable, "-m", "skysentry.cli", "no-such-command"], capture_output=True, text=True)
     assert bad.returncode != 0
     assert "invalid choice" in bad.stderr
+
+
+def test_atomic_open_honours_umask(tmp_path) -> None:
+    import os
+
+    target = tmp_path / "report.html"
+    old = os.umask(0o022)
+    try:
+        with atomic_open(target) as fh:
+            fh.write("x")
+    finally:
+        os.umask(old)
+    assert (target.stat().st_mode & 0o777) == 0o644
