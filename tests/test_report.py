@@ -300,13 +300,17 @@ def test_draw_overlay_geometry() -> None:
     out = draw_overlay(frame, box=(20.0, 10.0, 10.0, 8.0), box_colour=(0, 255, 0))
     green = np.all(out == (0, 255, 0), axis=2)
     rows, cols = np.nonzero(green)
-    # box centred on pixel (row 10, col 20), 10 × 8 px: edges at x = 15, 25 and y = 6, 14
-    assert (cols.min(), cols.max(), rows.min(), rows.max()) == (15, 25, 6, 14)
+    # box centred on pixel (row 10, col 20), 10 × 8 px: edges at x = 15, 25 and y = 6, 14; outline 2 px outside
+    assert (cols.min(), cols.max(), rows.min(), rows.max()) == (13, 27, 4, 16)
+    tight = draw_overlay(frame, box=(20.0, 10.0, 10.0, 8.0), box_colour=(0, 255, 0), box_pad=0)
+    rt, ct = np.nonzero(np.all(tight == (0, 255, 0), axis=2))
+    assert (ct.min(), ct.max(), rt.min(), rt.max()) == (15, 25, 6, 14)
     # up-scaled ×3: the same box in output pixels
     out3 = draw_overlay(frame, box=(20.0, 10.0, 10.0, 8.0), box_colour=(0, 255, 0), scale=3)
     assert out3.shape == (120, 150, 3)
     r3, c3 = np.nonzero(np.all(out3 == (0, 255, 0), axis=2))
-    assert (c3.min(), c3.max(), r3.min(), r3.max()) == (46, 76, 19, 43)
+    # centre pixel (20, 10) → output (61, 31); half-sizes 15 + 2 and 12 + 2
+    assert (c3.min(), c3.max(), r3.min(), r3.max()) == (44, 78, 17, 45)
     cross = draw_overlay(frame, crosshair=(25.0, 20.0), crosshair_colour=(0, 0, 255))
     cr, cc = np.nonzero(np.all(cross == (0, 0, 255), axis=2))
     assert set(cr[cc == 25]) and np.all(cr[cc != 25] == 20)  # arms on the crosshair's row and column
@@ -319,6 +323,8 @@ def test_draw_overlay_geometry() -> None:
         draw_overlay(frame, crosshair=(1.0,))
     with pytest.raises(InvalidValueError, match="scale"):
         draw_overlay(frame, scale=0)
+    with pytest.raises(InvalidValueError, match="box_pad"):
+        draw_overlay(frame, box=(1.0, 2.0, 3.0, 4.0), box_pad=-1)
 
 
 def test_video_roundtrip_lossless(tmp_path: Path) -> None:

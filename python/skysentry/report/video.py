@@ -93,6 +93,7 @@ def draw_overlay(
     crosshair: Sequence[float] | None = None,
     text: Iterable[str] = (),
     scale: int = 1,
+    box_pad: int = 2,
     box_colour: Colour = (0, 220, 0),
     crosshair_colour: Colour = (0, 0, 255),
     text_colour: Colour = (255, 255, 255),
@@ -106,15 +107,19 @@ def draw_overlay(
         The camera frame (grey, or BGR).
     box : (x, y, w, h), optional
         Box centre (x = column, y = row, pixel centres at integers) and size in source pixels — e.g.
-        the measured (x, y, S_x, S_y). Drawn at least 7 output pixels wide so a small target shows.
+        the measured (x, y, S_x, S_y). The outline is drawn ``box_pad`` output pixels outside it.
     crosshair : (x, y), optional
         A crosshair (e.g. the declared pixel, or the truth) in source pixels.
     text : iterable of str
         Lines written top-left (with a dark outline for legibility on any sky).
     scale : int
         Integer up-scaling (nearest neighbour) before drawing, 1..16.
+    box_pad : int
+        Clearance in output pixels between the box and its outline (≥ 0).
     """
     s = _check_scale(scale)
+    if isinstance(box_pad, bool) or not isinstance(box_pad, int | np.integer) or box_pad < 0:
+        raise InvalidValueError(f"box_pad must be an integer >= 0, got {box_pad!r}")
     img = to_display(frame, display_range=display_range)
     if s > 1:
         img = cv2.resize(img, (img.shape[1] * s, img.shape[0] * s), interpolation=cv2.INTER_NEAREST)
@@ -132,7 +137,8 @@ def draw_overlay(
         if bw < 0 or bh < 0:
             raise InvalidValueError(f"box size must be >= 0, got {box!r}")
         cx, cy = to_out(bx, by)
-        hw, hh = max(bw * s / 2.0, 3.5), max(bh * s / 2.0, 3.5)
+        # the outline is drawn `box_pad` output pixels outside the box so it does not hide the target
+        hw, hh = max(bw * s / 2.0, 1.5) + box_pad, max(bh * s / 2.0, 1.5) + box_pad
         p0 = (int(math.floor(cx - hw)), int(math.floor(cy - hh)))
         p1 = (int(math.ceil(cx + hw)), int(math.ceil(cy + hh)))
         cv2.rectangle(img, p0, p1, box_colour, 1, cv2.LINE_8)
