@@ -462,3 +462,71 @@ def test_bad_compensation_inputs() -> None:
         camera_to_reference_rotation(float("inf"), 0.0, 0.0)
     with pytest.raises(ShapeError, match="camera_to_body"):
         camera_to_reference_rotation(0.0, 0.0, 0.0, camera_to_body=np.eye(4))
+
+
+# ---------------------------------------------------------------- tracker (per-frame measurement stream)
+
+
+def test_tracker_follows_a_moving_target_and_compensates() -> None:
+    """A target drifting in the image while the camera yaws: declared once, tracked, compensated."""
+    from skysentry.imageparams import ImageParamsTracker
+
+    cam = Camera.for_image(160, 120, focal_px=F)
+    trk = ImageParamsTracker(cam, track_radius=3)
+    bearing = 0.05  # rad, fixed in the reference frame
+    rows = []
+    for k in range(15):
+        yaw = 0.002 * k  # own craft yaws right: the target drifts left in the image
+        x_cam = F * math.tan(bearing - yaw)
+        cx = cam.cx + x_cam
+        img = render_box((120, 160), cx, 60.3, 4.0, 3.0, sigma=0.6)
+        declared = (60, int(round(cx))) if k == 0 else None
+        m = trk.update(
+            img, t=0.07 * k, rotation=camera_to_reference_rotation(0.0, 0.0, yaw), declared=declared
+        )
+        assert m is not None and m.frame == k
+        assert m.seeded_by == ("declaration" if k == 0 else "track")
+        assert abs(m.measured.x - cx) < 0.05
+        rows.append(m.as_row())
+    # compensated x is the fixed bearing's projection, though the image position moved by ~2 px
+    np.testing.assert_allclose([r["x"] for r in rows], F * math.tan(bearing), atol=0.05)
+    assert rows[0]["px"] - rows[-1]["px"] > 1.5
+    assert all(abs(r["sx"] - 4.0) < 1.0 for r in rows)
+
+
+def test_tracker_gaps_and_drop() -> None:
+    from skysentry.imageparams import ImageParamsTracker
+
+    cam = Camera.for_image(40, 40, focal_px=F)
+    trk = ImageParamsTracker(cam, max_misses=2)
+    blob = render_box((40, 40), 20.0, 20.0, 3.0, 3.0)
+    empty = np.zeros((40, 40))
+    assert trk.update(blob, t=0.0) is None and not trk.active  # nothing declared yet
+    assert trk.update(blob, t=0.1, declared=(20, 20)) is not None and trk.active
+    assert trk.update(empty, t=0.2) is None and trk.active  # one miss: a gap
+    assert trk.update(empty, t=0.3) is None and not trk.active  # second miss: dropped
+    assert trk.update(blob, t=0.4) is None  # no seed until the next declaration
+    with pytest.raises(InvalidValueError, match="increase"):
+        trk.update(blob, t=0.4, declared=(20, 20))
+    with pytest.raises(InvalidValueError, match="declared"):
+        trk.update(blob, t=0.5, declared=(20,))  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="t must"):
+        trk.update(blob, t=float("nan"))
+    trk.reset()
+    assert trk.update(blob, t=0.0, declared=(20, 20)) is not None
+
+
+def test_tracker_bad_arguments() -> None:
+    from skysentry.imageparams import ImageParamsTracker
+
+    cam = Camera.for_image(40, 40, focal_px=F)
+    with pytest.raises(InvalidValueError, match="camera"):
+        ImageParamsTracker(600.0)  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="track_radius"):
+        ImageParamsTracker(cam, track_radius=-1)
+    with pytest.raises(InvalidValueError, match="max_misses"):
+        ImageParamsTracker(cam, max_misses=0)
+    with pytest.raises(InvalidValueError, match="prefer"):
+        ImageParamsTracker(cam, prefer="hmm")
+    with pytest.raises(InvalidValueError, match="config"):
+        ImageParamsTracker(cam, config=3)  # type: ignore[arg-type]

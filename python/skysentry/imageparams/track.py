@@ -1,0 +1,224 @@
+"""Frame-by-frame image-parameter measurement after a declaration: the imageparams stage of the loop.
+
+The detector (seed 000) declares a pixel; the decision logic (seed 001) needs a measurement
+(t, x, y, S_x, S_y) at every camera frame from then on. :class:`ImageParamsTracker` turns the
+detector's per-frame output into that stream:
+
+* on a frame with a declaration it segments around the declared pixel;
+* on a frame without one (the statistic dipped below threshold, or the detector is only run until
+  the first declaration) it segments around the previous measurement's centroid, searching
+  ``track_radius`` pixels for the new seed — the intruder moves little between frames at 14 fps;
+* each measurement is converted to camera-centred coordinates and ego-motion compensated with the
+  frame's attitude rotation (:func:`compensate_ego_motion`);
+* after ``max_misses`` consecutive frames without a resolved target the track is dropped and the
+  tracker waits for the next declaration.
+
+A frame without a measurement returns ``None``: the rate estimator treats it as a gap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InvalidValueError
+from .egomotion import Camera, compensate_ego_motion
+from .extract import ExtractionConfig, ImageParams, segment
+
+__all__ = ["ImageParamsTracker", "Measurement"]
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One frame's image parameters.
+
+    Attributes
+    ----------
+    t : float
+        Time of the frame (s).
+    frame : int
+        Index of the frame in the stream (counted by the tracker from 0).
+    measured : ImageParams
+        As segmented, in pixel coordinates (``frame="pixel"``).
+    compensated : ImageParams
+        Camera-centred and ego-motion compensated (``frame="reference"``): what the rate estimator and
+        decision logic take (x, y, S_x, S_y).
+    seeded_by : str
+        ``"declaration"`` or ``"track"``: where the segmentation was seeded.
+    """
+
+    t: float
+    frame: int
+    measured: ImageParams
+    compensated: ImageParams
+    seeded_by: str
+
+    def as_row(self) -> dict[str, Any]:
+        """Flat dict ``t, frame, x, y, sx, sy`` (compensated) plus the pixel-frame fields, for CSV/Parquet."""
+        c, m = self.compensated, self.measured
+        return {
+            "t": self.t,
+            "frame": self.frame,
+            "x": c.x,
+            "y": c.y,
+            "sx": c.sx,
+            "sy": c.sy,
+            "px": m.x,
+            "py": m.y,
+            "psx": m.sx,
+            "psy": m.sy,
+            "row": m.row,
+            "col": m.col,
+            "area": m.area,
+            "peak": m.peak,
+            "seeded_by": self.seeded_by,
+        }
+
+
+class ImageParamsTracker:
+    """Stateful per-frame measurement of (x, y, S_x, S_y) from the morphology output (module docstring).
+
+    Parameters
+    ----------
+    camera : Camera
+        Intrinsics of the camera.
+    config : ExtractionConfig, optional
+        Segmentation parameters.
+    compensate_size : bool
+        Also ego-motion compensate S_x, S_y (by rotating the segmented outline); the paper does not.
+    track_radius : int
+        Search radius (pixels) for the seed around the previous centroid on frames without a
+        declaration, ≥ 0.
+    max_misses : int
+        Consecutive unresolved frames after which the track is dropped, ≥ 1.
+    prefer : str
+        On a frame with a declaration while a track is active: ``"declaration"`` (default) seeds from
+        the declared pixel, ``"track"`` from the previous centroid (the HMM's peak pixel can lag the
+        target).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> cam = Camera.for_image(64, 48, focal_px=600.0)
+    >>> trk = ImageParamsTracker(cam)
+    >>> img = np.zeros((48, 64), np.float32); img[20:23, 30:34] = 9.0
+    >>> m = trk.update(img, t=0.0, declared=(21, 31))
+    >>> round(m.measured.x, 2), m.measured.sx, m.seeded_by
+    (31.5, 4.0, 'declaration')
+    >>> trk.update(img, t=0.07).seeded_by
+    'track'
+    """
+
+    def __init__(
+        self,
+        camera: Camera,
+        *,
+        config: ExtractionConfig | None = None,
+        compensate_size: bool = False,
+        track_radius: int = 3,
+        max_misses: int = 5,
+        prefer: str = "declaration",
+    ) -> None:
+        if not isinstance(camera, Camera):
+            raise InvalidValueError(f"camera must be a Camera, got {type(camera).__name__}")
+        cfg = ExtractionConfig() if config is None else config
+        if not isinstance(cfg, ExtractionConfig):
+            raise InvalidValueError(f"config must be an ExtractionConfig, got {type(cfg).__name__}")
+        for name, v, lo in (("track_radius", track_radius, 0), ("max_misses", max_misses, 1)):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
+                raise InvalidValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if prefer not in ("declaration", "track"):
+            raise InvalidValueError(f"unknown prefer {prefer!r} (expected 'declaration' or 'track')")
+        self.camera = camera
+        self.config = cfg
+        self.compensate_size = bool(compensate_size)
+        self.track_radius = int(track_radius)
+        self.max_misses = int(max_misses)
+        self.prefer = prefer
+        self._track_cfg = dataclasses.replace(cfg, search_radius=self.track_radius)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track (e.g. at the start of a new encounter)."""
+        self._last: tuple[int, int] | None = None
+        self._misses = 0
+        self._frame = -1
+        self._last_t = -math.inf
+
+    @property
+    def active(self) -> bool:
+        """Whether a track is held (a previous measurement to seed from)."""
+        return self._last is not None
+
+    def update(
+        self,
+        image: NDArray[Any],
+        *,
+        t: float,
+        rotation: ArrayLike | None = None,
+        declared: tuple[int, int] | None = None,
+    ) -> Measurement | None:
+        """Measure the intruder in this frame.
+
+        Parameters
+        ----------
+        image : array (H, W)
+            This frame's morphology output (the detector's ``morphology_output()``), or another image
+            in which the target is a positive (``polarity="bright"``) or negative blob.
+        t : float
+            Frame time (s), strictly increasing.
+        rotation : array (3, 3), optional
+            ``R_Cref,C`` of this frame (:func:`camera_to_reference_rotation`); ``None``: no ego motion
+            (fixed camera, as in seed 001 Section VII).
+        declared : (row, col), optional
+            This frame's declared pixel, if the detector declared.
+
+        Returns
+        -------
+        Measurement or None
+            None when there is nothing to seed from or the target is not resolved (a gap).
+        """
+        if (
+            isinstance(t, bool)
+            or not isinstance(t, int | float | np.integer | np.floating)
+            or not math.isfinite(t)
+        ):
+            raise InvalidValueError(f"t must be a finite number, got {t!r}")
+        if float(t) <= self._last_t:
+            raise InvalidValueError(f"t must increase from frame to frame: {t} after {self._last_t}")
+        if declared is not None and (not isinstance(declared, tuple | list) or len(declared) != 2):
+            raise InvalidValueError(f"declared must be a (row, col) pair, got {declared!r}")
+        self._last_t = float(t)
+        self._frame += 1
+        rot = np.eye(3) if rotation is None else rotation
+        if declared is not None and (self._last is None or self.prefer == "declaration"):
+            seed, cfg, how = (declared[0], declared[1]), self.config, "declaration"
+        elif self._last is not None:
+            seed, cfg, how = self._last, self._track_cfg, "track"
+        else:
+            return None
+        seg = segment(image, seed[0], seed[1], config=cfg)
+        p = seg.params
+        if not p.ok:
+            if self._last is not None:
+                self._misses += 1
+                if self._misses >= self.max_misses:
+                    self._last = None
+                    self._misses = 0
+            return None
+        comp = compensate_ego_motion(
+            p,
+            self.camera,
+            rot,
+            compensate_size=self.compensate_size,
+            edge_points=seg.edge_points if self.compensate_size else None,
+        )
+        h, w = np.shape(image)
+        self._last = (min(max(int(round(p.y)), 0), h - 1), min(max(int(round(p.x)), 0), w - 1))
+        self._misses = 0
+        return Measurement(t=float(t), frame=self._frame, measured=p, compensated=comp, seeded_by=how)
