@@ -65,7 +65,9 @@ def test_report_is_self_contained(tmp_path: Path) -> None:
     fig.subplots().plot([0, 1], [1, 0])
     png = Report("p").figure(fig).html()
     r = Report("A <report>", subtitle="sub")
-    r.section("One").text("text").key_values({"range": (1234.5, "m"), "decision": "C", "nmac": False})
+    r.section("One").text("text").key_values(
+        {"range": (1234.7, "m"), "time": (4.2137, "s"), "decision": "C", "nmac": False}
+    )
     r.section("Two").table({"a": [1, 2], "b": [0.5, float("nan")]}, caption="t")
     r.figure(fig, "a figure")
     data = base64.b64decode(re.search(r"base64,([^\"]+)", png).group(1))  # type: ignore[union-attr]
@@ -91,7 +93,7 @@ def test_report_is_self_contained(tmp_path: Path) -> None:
         )
         assert decoded is not None and decoded.shape[0] > 50 and decoded.shape[1] > 50
     assert [a["id"] for t, a in tags if t == "h2"] == ["s1", "s2"]
-    assert "1234.5" in text and "<td>–</td>" in text and ">no<" in text
+    assert ">1235<" in text and ">4.21<" in text and "<td>–</td>" in text and ">no<" in text
     assert "Figure 2. from bytes" in text
 
 
@@ -392,3 +394,88 @@ def test_video_bad_arguments(tmp_path: Path) -> None:
             vw.write(np.zeros((8, 8), np.uint8), scale=2)
         vw.write(np.zeros((8, 8), np.uint8))
     assert (tmp_path / "v.mkv").is_file()
+
+
+# ---------------------------------------------------------------- encounter report
+
+
+def _straight_encounter() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = np.linspace(0.0, 20.0, 401)
+    own = np.c_[20.0 * t, np.zeros_like(t), np.full_like(t, -100.0)]
+    intruder = np.c_[800.0 - 30.0 * t, np.full_like(t, 40.0), np.full_like(t, -100.0)]
+    return t, own, intruder
+
+
+def test_range_and_nmac_helpers() -> None:
+    from skysentry.report.encounter import nmac, range_at
+
+    t, own, intr = _straight_encounter()
+    # closed form: along-track gap 800 − 50 t, lateral 40 m
+    for when in (0.0, 3.3, 16.0, 19.99):
+        assert range_at(t, own, intr, when) == pytest.approx(np.hypot(800.0 - 50.0 * when, 40.0), rel=1e-9)
+    assert nmac(own, intr)  # 40 m lateral, same altitude: inside 152.4 m / 30.48 m
+    intr_high = intr.copy()
+    intr_high[:, 2] -= 31.0  # 31 m above: outside the ±100 ft cylinder
+    assert not nmac(own, intr_high)
+    with pytest.raises(InvalidValueError, match="outside the trajectory"):
+        range_at(t, own, intr, 25.0)
+
+
+def test_encounter_report_headline_numbers(tmp_path: Path) -> None:
+    from skysentry.report import EncounterRecord, write_encounter_report
+
+    t, own0, intr = _straight_encounter()
+    own = own0.copy()
+    own[:, 1] = -np.clip(t - 10.0, 0.0, None) * 15.0  # turn away after the decision at 10 s
+    record = EncounterRecord(
+        t=t,
+        own=own,
+        intruder=intr,
+        own_no_avoid=own0,
+        intruder_no_avoid=intr,
+        decision="C",
+        decision_time=10.0,
+        first_detection_time=4.0,
+        first_detection_rule="greedy2",
+        extra={"true CPA": (40.0, "m")},
+        config={"perception": "vision"},
+    )
+    text = write_encounter_report(record, tmp_path / "r.html").read_text(encoding="utf-8")
+    r_det = np.hypot(800.0 - 200.0, 40.0)
+    r_dec = np.hypot(800.0 - 500.0, 40.0)
+    sep = float(np.min(np.linalg.norm(intr - own, axis=1)))
+    assert f"first declared at <strong>{r_det:.0f} m</strong>" in text
+    assert f"decision <strong>C</strong> came at t = 10.00 s at {r_dec:.0f} m" in text
+    assert f"missed the intruder by <strong>{sep:.0f} m</strong> (without avoidance: 40 m)" in text
+    assert "true CPA" in text and "run configuration" in text
+    # four sections without snapshots/statistics/params/video: outcome, geometry, configuration
+    assert [a["id"] for t_, a in _tags(text) if t_ == "h2"] == ["s1", "s2", "s3"]
+
+
+def test_encounter_report_bad_inputs(tmp_path: Path) -> None:
+    from skysentry.report import EncounterRecord, write_encounter_report
+
+    t, own, intr = _straight_encounter()
+    with pytest.raises(InvalidValueError, match="record"):
+        write_encounter_report({"t": t}, tmp_path / "r.html")  # type: ignore[arg-type]
+    with pytest.raises(ShapeError, match="intruder"):
+        write_encounter_report(EncounterRecord(t=t, own=own, intruder=intr[:5]), tmp_path / "r.html")
+    with pytest.raises(InvalidValueError, match="increasing"):
+        write_encounter_report(EncounterRecord(t=t[::-1], own=own, intruder=intr), tmp_path / "r.html")
+    with pytest.raises(InvalidValueError, match="together"):
+        write_encounter_report(
+            EncounterRecord(t=t, own=own, intruder=intr, own_no_avoid=own), tmp_path / "r.html"
+        )
+    with pytest.raises(InvalidValueError, match="decision"):
+        write_encounter_report(
+            EncounterRecord(t=t, own=own, intruder=intr, decision="maybe"), tmp_path / "r.html"
+        )
+    with pytest.raises(InvalidValueError, match="detection_t"):
+        write_encounter_report(
+            EncounterRecord(t=t, own=own, intruder=intr, statistics={"greedy1": t}), tmp_path / "r.html"
+        )
+    with pytest.raises(InvalidValueError, match="outside the trajectory"):
+        write_encounter_report(
+            EncounterRecord(t=t, own=own, intruder=intr, first_detection_time=-3.0), tmp_path / "r.html"
+        )
+    assert not (tmp_path / "r.html").exists()

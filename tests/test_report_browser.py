@@ -31,12 +31,12 @@ import pytest
 import websocket  # dev dependency: websocket-client
 
 from skysentry.report import (
+    EncounterRecord,
+    FrameSnapshot,
     OverlayVideoWriter,
     Report,
     plot_detection_statistics,
-    plot_encounter_views,
-    plot_frame_with_detection,
-    plot_image_parameters,
+    write_encounter_report,
 )
 
 _BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -242,14 +242,14 @@ def inspect_page(b: Browser, path: Path) -> dict[str, Any]:
 
 
 def _demo_like_report(out: Path) -> tuple[Path, int]:
-    """A report with every kind of content the closed-loop demo will put in it."""
+    """The closed-loop encounter report with every kind of content the demo puts in it."""
     rng = np.random.default_rng(0)
     n = 120
     t = np.arange(n) * 0.07
-    own = np.c_[20.0 * t, np.zeros(n), np.full(n, -100.0)]
+    own0 = np.c_[20.0 * t, np.zeros(n), np.full(n, -100.0)]
     intruder = np.c_[400.0 - 40.0 * t, np.full(n, 2.0), np.full(n, -100.0)]
-    own_avoid = own.copy()
-    own_avoid[60:, 1] = 6.0 * (t[60:] - t[60]) ** 2
+    own = own0.copy()
+    own[60:, 1] = 6.0 * (t[60:] - t[60]) ** 2
     frame = rng.normal(160.0, 2.0, (120, 160)).astype(np.float32)
     frame[60:63, 80:84] -= 35.0
     stats = {
@@ -258,52 +258,47 @@ def _demo_like_report(out: Path) -> tuple[Path, int]:
         "isd_log10": np.linspace(0, 30, n),
     }
     size = 2.0 / (10.0 - t)
-    r = Report("skysentry closed-loop demo (test)", subtitle="one head-on encounter, vision in the loop")
-    r.section("Outcome").key_values(
-        {
-            "range at first detection": (1234.5, "m"),
-            "decision": "C",
-            "decision time": (3.5, "s"),
-            "NMAC": False,
-        }
-    )
-    r.text("The intruder was **detected** at `1234 m`.\n\n- first declaration: Greedy 2\n- decision: C")
-    r.table({"rule": ["greedy1", "greedy2", "isd"], "threshold": [0.6, 0.2, 12.0]}, caption="thresholds")
-    r.section("Figures")
-    r.figure(plot_encounter_views(own, intruder, own_avoid=own_avoid, decision_index=60), "encounter")
-    r.figure(
-        plot_frame_with_detection(frame, row=61, col=81, box=(81.5, 61.0, 4.0, 3.0)), "first declaration"
-    )
-    r.figure(
-        plot_detection_statistics(t, stats, thresholds={"greedy1": 0.6}, declarations={"greedy1": 5.0}),
-        "stats",
-    )
-    r.figure(
-        plot_image_parameters(
-            t,
-            {"x": 0.1 * t, "y": 0 * t, "sx": 10 * size, "sy": 5 * size},
-            rates={"x": np.full(n, 0.1), "sx": 20.0 / (10.0 - t) ** 2},
-            limits={"x": 0.5, "sx": np.linspace(0.2, 0.5, n)},
-            decision_time=3.5,
-            decision="C",
-        ),
-        "image parameters",
-    )
-    r.section("Camera video")
     video = out / "camera.webm"
     with OverlayVideoWriter(video, fps=14.3, scale=2) as vw:
         for k in range(20):
             vw.write(
                 frame, box=(81.5, 61.0, 4.0, 3.0), crosshair=(81.0, 61.0), text=[f"t = {k * 0.07:.2f} s"]
             )
-    r.video(video, "camera view with overlays")
+    record = EncounterRecord(
+        t=t,
+        own=own,
+        intruder=intruder,
+        own_no_avoid=own0,
+        intruder_no_avoid=intruder,
+        detection_t=t,
+        statistics=stats,
+        thresholds={"greedy1": 0.6},
+        declarations={"greedy1": 2.0},
+        params_t=t,
+        params={"x": 0.1 * t, "y": 0 * t, "sx": 10 * size, "sy": 5 * size},
+        rates_t=t,
+        rates={"x": np.full(n, 0.1), "sx": 20.0 / (10.0 - t) ** 2},
+        limits={"x": 0.5, "sx": np.linspace(0.2, 0.5, n)},
+        decision="C",
+        decision_time=4.2,
+        first_detection_time=2.0,
+        first_detection_rule="greedy1",
+        snapshots=[
+            FrameSnapshot("first declaration", 2.0, frame, 61, 81, (81.5, 61.0, 4.0, 3.0)),
+            FrameSnapshot("decision", 4.2, frame, 61, 81, (81.5, 61.0, 4.0, 3.0)),
+        ],
+        video=video,
+        config={"perception": "vision", "fps": 14.3},
+        notes="Synthetic record for the browser test.",
+    )
+    path = write_encounter_report(record, out / "report.html", title="skysentry closed-loop demo (test)")
+    # a plain Report with a linked (not embedded) lossless video and a table, too
     lossless = out / "camera.mkv"
     with OverlayVideoWriter(lossless, fps=14.3) as vw:
         vw.write(frame, box=(81.5, 61.0, 4.0, 3.0))
-    r.video(lossless, "lossless copy (linked)")
-    r.json({"perception": "vision", "fps": 14.3}, caption="configuration")
-    path = r.write(out / "report.html")
-    return path, 4
+    extra = Report("extra").table({"rule": ["greedy1", "isd"], "h": [0.6, 12.0]}).video(lossless, "linked")
+    extra.text("**bold** `code`").write(out / "extra.html")
+    return path, 5
 
 
 def test_report_loads_in_chromium_with_figures(browser: Browser, tmp_path: Path) -> None:
@@ -320,6 +315,8 @@ def test_report_loads_in_chromium_with_figures(browser: Browser, tmp_path: Path)
     assert len(info["videos"]) == 1
     v = info["videos"][0]
     assert v["error"] is None and v["ready"] >= 1 and (v["w"], v["h"]) == (320, 240), v
+    extra = inspect_page(browser, tmp_path / "extra.html")
+    assert extra["problems"] == [] and extra["images"] == [] and extra["videos"] == []
 
 
 def test_checker_catches_console_error_broken_image_and_external_request(

@@ -4,11 +4,14 @@
   videos, written atomically as one HTML file with no external resources and no JavaScript.
 * Figures (plain numpy in, matplotlib ``Figure`` out): :func:`plot_encounter_views`,
   :func:`plot_frame_with_detection`, :func:`plot_detection_statistics`, :func:`plot_image_parameters`.
+* :func:`write_encounter_report`: the whole one-encounter closed-loop report from an
+  :class:`EncounterRecord` of plain arrays.
 * Video: :class:`OverlayVideoWriter` and :func:`draw_overlay` (box, crosshair, text on camera frames).
 """
 
 from __future__ import annotations
 
+from .encounter import EncounterRecord, FrameSnapshot, write_encounter_report
 from .figures import (
     NMAC_HORIZONTAL_M,
     NMAC_VERTICAL_M,
@@ -22,6 +25,8 @@ from .video import CODECS, OverlayVideoWriter, draw_overlay, to_display
 
 __all__ = [
     "CODECS",
+    "EncounterRecord",
+    "FrameSnapshot",
     "NMAC_HORIZONTAL_M",
     "NMAC_VERTICAL_M",
     "OverlayVideoWriter",
@@ -33,4 +38,5 @@ __all__ = [
     "plot_frame_with_detection",
     "plot_image_parameters",
     "to_display",
+    "write_encounter_report",
 ]

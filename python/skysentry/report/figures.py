@@ -136,7 +136,8 @@ def plot_encounter_views(
         runs.append(("with avoidance", own_b, intr_b, "tab:blue", "-"))
     top.plot(intr_a[:, 1], intr_a[:, 0], color="tab:red", lw=1.6, label="intruder")
     side.plot(along(intr_a), -intr_a[:, 2], color="tab:red", lw=1.6, label="intruder")
-    if intr_b is not None and intr_b is not intr_a:
+    same_intruder = intr_b is None or (intr_b.shape == intr_a.shape and np.allclose(intr_b, intr_a))
+    if intr_b is not None and not same_intruder:
         top.plot(intr_b[:, 1], intr_b[:, 0], color="tab:red", lw=1.0, ls=":")
         side.plot(along(intr_b), -intr_b[:, 2], color="tab:red", lw=1.0, ls=":")
     for label, o, i, colour, ls in runs:

@@ -19,6 +19,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .._io import atomic_open
 from ..errors import InputError, InvalidValueError
 
@@ -107,17 +109,12 @@ def _format_cell(value: Any, float_format: str) -> tuple[str, bool]:
         return ("yes" if value else "no"), True
     if isinstance(value, int):
         return str(value), False
-    try:
-        import numpy as np
-
-        if isinstance(value, np.generic):
-            value = value.item()
-            if isinstance(value, bool):
-                return ("yes" if value else "no"), True
-            if isinstance(value, int):
-                return str(value), False
-    except ImportError:  # pragma: no cover - numpy is a hard dependency
-        pass
+    if isinstance(value, np.generic):
+        value = value.item()
+        if isinstance(value, bool):
+            return ("yes" if value else "no"), True
+        if isinstance(value, int):
+            return str(value), False
     if isinstance(value, float):
         if math.isnan(value):
             return "–", False
@@ -183,9 +180,13 @@ class Report:
         return self.code(json.dumps(obj, indent=2, sort_keys=True, default=str), caption=caption)
 
     def key_values(
-        self, items: Mapping[str, Any] | Iterable[tuple[str, Any]], *, float_format: str = "{:.5g}"
+        self, items: Mapping[str, Any] | Iterable[tuple[str, Any]], *, float_format: str | None = None
     ) -> Report:
-        """Add headline numbers as cards. A value may be ``(value, unit)``."""
+        """Add headline numbers as cards. A value may be ``(value, unit)``.
+
+        Floats are shown with ``float_format`` if given, else whole numbers from 100 up (a range of
+        2445 m) and three significant digits below (4.21 s).
+        """
         pairs = list(items.items()) if isinstance(items, Mapping) else list(items)
         cells = []
         for pair in pairs:
@@ -197,7 +198,13 @@ class Report:
                 if len(value) != 2:
                     raise InvalidValueError(f"key_values value for {key!r} must be value or (value, unit)")
                 value, unit = value
-            text, _ = _format_cell(value, float_format)
+            if float_format is not None:
+                fmt = float_format
+            elif isinstance(value, float | np.floating) and math.isfinite(float(value)) and abs(value) >= 100:
+                fmt = "{:.0f}"
+            else:
+                fmt = "{:.3g}"
+            text, _ = _format_cell(value, fmt)
             unit_html = f'<span class="u">{html.escape(str(unit))}</span>' if unit else ""
             cells.append(
                 f'<div><div class="k">{html.escape(str(key))}</div><div class="v">{text or "–"}{unit_html}</div></div>'
