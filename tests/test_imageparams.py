@@ -104,12 +104,49 @@ def test_clean_box_exact() -> None:
 )
 def test_blurred_box_centroid_and_size(cx: float, cy: float, w: float, h: float, sigma: float) -> None:
     img = render_box((48, 48), cx, cy, w, h, sigma=sigma)
-    p = extract_image_params(img, int(round(cy)), int(round(cx)))
-    assert p.ok
-    # symmetric target, symmetric PSF: centroid essentially exact
-    assert abs(p.x - cx) < 0.05 and abs(p.y - cy) < 0.05
-    # half-maximum extent = geometric extent within a pixel (the issue's requirement)
-    assert abs(p.sx - w) < 1.0 and abs(p.sy - h) < 1.0
+    for cfg in (ExtractionConfig(), ExtractionConfig(size_method="threshold", fraction=0.5)):
+        p = extract_image_params(img, int(round(cy)), int(round(cx)), config=cfg)
+        assert p.ok
+        # symmetric target, symmetric PSF: centroid essentially exact
+        assert abs(p.x - cx) < 0.05 and abs(p.y - cy) < 0.05
+        # half-maximum extent = geometric extent within a pixel (the issue's requirement)
+        assert abs(p.sx - w) < 1.0 and abs(p.sy - h) < 1.0
+
+
+def render_aircraft(
+    shape: tuple[int, int], cx: float, cy: float, span: float, thickness: float
+) -> np.ndarray:
+    """Head-on silhouette: a 2.4 × 2.4 px fuselage disc and a wing of ``span`` × ``thickness`` px
+    (thinner than a pixel), 16×16 supersampled, blurred by a σ = 0.7 px PSF."""
+    ss = 16
+    off = (np.arange(ss) + 0.5) / ss - 0.5
+    ys = (np.arange(shape[0])[:, None] + off[None, :]).ravel()[:, None]
+    xs = (np.arange(shape[1])[:, None] + off[None, :]).ravel()[None, :]
+    inside = ((xs - cx) ** 2 + (ys - cy) ** 2 <= 1.2**2) | (
+        (np.abs(xs - cx) <= span / 2) & (np.abs(ys - cy) <= thickness / 2)
+    )
+    img = 60.0 * inside.reshape(shape[0], ss, shape[1], ss).mean(axis=(1, 3))
+    return ndimage.gaussian_filter(img, 0.7, mode="constant", truncate=5.0)
+
+
+@pytest.mark.parametrize(("span", "thickness"), [(12.0, 0.3), (16.0, 0.4), (20.0, 0.5)])
+def test_thin_wings_are_measured(span: float, thickness: float) -> None:
+    """Sub-pixel-thin wings are well below half the fuselage's contrast: the local-plateau edges
+    still measure the span; a half-maximum threshold measures the fuselage alone."""
+    rng = np.random.default_rng(int(span))
+    for _ in range(4):
+        cx, cy = rng.uniform(30, 34), rng.uniform(20, 24)
+        img = render_aircraft((44, 64), cx, cy, span, thickness)
+        p = extract_image_params(img, int(round(cy)), int(round(cx)))
+        assert p.ok and abs(p.sx - span) < 1.0, p
+        assert abs(p.sy - 2.4) < 1.0, p
+        half = extract_image_params(
+            img,
+            int(round(cy)),
+            int(round(cx)),
+            config=ExtractionConfig(size_method="threshold", fraction=0.5),
+        )
+        assert half.sx < 0.5 * span  # the failure the local method exists for
 
 
 @pytest.mark.parametrize(("a", "b"), [(1.5, 1.5), (3.0, 1.5), (2.0, 4.0), (6.0, 3.0)])
@@ -158,7 +195,7 @@ def test_dark_polarity_on_raw_frame_large_target() -> None:
     assert p.x == pytest.approx(100.4, abs=0.05) and p.y == pytest.approx(90.7, abs=0.05)
     assert abs(p.sx - 60.0) < 1.0 and abs(p.sy - 22.0) < 1.0
     assert seg.background == pytest.approx(180.0)
-    assert seg.threshold == pytest.approx(150.0)
+    assert seg.threshold == pytest.approx(180.0 - ExtractionConfig().fraction * 60.0)
     r0, r1, c0, c1 = seg.window
     assert seg.mask.shape == (r1 - r0, c1 - c0)
     assert int(seg.mask.sum()) == p.area
@@ -266,6 +303,10 @@ def test_bad_pixel(row: object, col: object, match: str) -> None:
         ({"ring": 10}, "ring"),
         ({"grow": -1}, "grow"),
         ({"polarity": "both"}, "polarity"),
+        ({"size_method": "fwhm"}, "size_method"),
+        ({"size_level": 1.0}, "size_level"),
+        ({"size_level": 0.0}, "size_level"),
+        ({"edge_width": 0}, "edge_width"),
     ],
 )
 def test_bad_config(kwargs: dict[str, object], match: str) -> None:

@@ -9,35 +9,42 @@ around the pixel the detector declared.
 Method (every number below is a field of :class:`ExtractionConfig`):
 
 1. **Seed.** The brightest pixel (largest ``polarity``-signed value) within ``search_radius`` pixels
-   (Chebyshev distance) of the declared pixel (ties: the one nearest the declared pixel). The HMM's declared pixel can lag the target by a pixel
-   or two, so the seed is searched, not assumed.
+   (Chebyshev distance) of the declared pixel (ties: the one nearest the declared pixel). The HMM's
+   declared pixel can lag the target by a pixel or two, so the seed is searched, not assumed.
 2. **Window and background.** A square window of half-size ``window`` around the seed, clipped to the
    image. The background ``b`` is the median of the window's outer ring (``ring`` pixels wide) and the
    noise ``σ`` is 1.4826 × the ring's median absolute deviation — both robust to a target or clutter
    that covers part of the ring. The ring rather than the whole window: a close, large target may cover
    most of the window, which would bias a whole-window median.
 3. **Threshold.** ``t = b + fraction · (p − b)`` with ``p`` the seed value, raised to at least
-   ``b + min_snr · σ``. The default ``fraction = 0.5`` is a half-maximum: the edge of an optically
-   blurred target of uniform contrast lies where the blurred profile crosses half its plateau, so the
-   half-maximum extent is the geometric extent (for a target wider than the blur). If ``p < b +
-   min_snr · σ`` the target is not resolved and the result has ``ok = False``.
+   ``b + min_snr · σ``. The default ``fraction = 0.15`` is low on purpose: an aircraft's wings are
+   often thinner than a pixel, so after area sampling and optical blur they are only 10–25 % of the
+   fuselage's contrast; a half-maximum threshold would measure the fuselage alone (on the renderer's
+   head-on Cessna at 800 m: S_x = 2.6 px for a true 12.1 px). If ``p < b + min_snr · σ`` the target is
+   not resolved and the result has ``ok = False``.
 4. **Component.** The 8-connected component of ``{pixel ≥ t}`` that contains the seed
    (``cv2.connectedComponentsWithStats``). If it comes within ``margin`` pixels of the background
-   ring on a window side that is not the image border, the window is doubled (up to ``max_window``) and steps 2–4 are redone; a component still truncated
-   at ``max_window`` gives ``ok = False``. An unresolved peak (step 3) also doubles the window before
+   ring on a window side that is not the image border, the window is doubled (up to ``max_window``)
+   and steps 2–4 are redone; a component still truncated at ``max_window`` gives ``ok = False``. An unresolved peak (step 3) also doubles the window before
    giving up, because a ring that lies inside a target larger than the window sees no contrast.
 5. **Centroid.** Intensity-weighted mean of pixel positions with weights ``max(v − b, 0)`` over the
    component grown by ``grow`` pixels (a (2·grow+1)² dilation, so the blurred tails below the
    threshold contribute symmetrically and a sub-pixel shift is not quantised by the threshold).
-6. **Sizes.** ``S_x`` = horizontal extent of the component measured at the threshold crossing: for every
-   row of the component the leftmost and rightmost above-threshold pixels are located, and the
-   crossing of ``t`` between each and its outside neighbour is interpolated linearly (pixel centres
-   at integer coordinates); ``S_x`` = max right crossing − min left crossing. ``S_y`` likewise per
-   column. Where the outside neighbour lies outside the image the edge is put half a pixel beyond the
-   last pixel. For a uniform target rendered with area sampling and a symmetric blur the crossings
-   are the true edges to within the linear-interpolation error, so ``S_x`` matches the projected extent
-   (the paper's "maximum horizontal size of the vertex set in the image plane", Section IV) to well
-   under a pixel once the target spans ≥ 3 pixels. The crossing points themselves are returned
+6. **Sizes** (``size_method="local"``, the default). ``S_x`` is the horizontal extent of the
+   component with each edge placed where the profile falls to ``size_level`` (½) of its *local*
+   plateau: in every row of the component, from the leftmost (rightmost) component pixel the profile
+   is followed inward up the blurred edge until it stops rising by more than the noise (at most
+   ``edge_width`` pixels) — that is the plateau of this part of the target (a wing's level, not the
+   fuselage's) — and the crossing of ``b + size_level · (plateau − b)`` is interpolated linearly
+   between pixel centres. ``S_x`` = max right edge − min left edge, over the rows that pass through
+   the core (whose maximum reaches ``size_level`` of the peak: a wing's row passes through the
+   fuselage, a row of noisy blur tail above the target does not). ``S_y`` likewise per column. At the
+   image border the edge is put half a pixel beyond the last pixel. Why half the local plateau: the
+   edge of a blurred part of uniform contrast lies where its profile crosses half its plateau (for a
+   symmetric PSF), so each part's extent is its geometric extent — the paper's "maximum horizontal
+   size of the vertex set in the image plane" (Section IV). ``size_method="threshold"`` instead puts
+   every edge at the segmentation threshold ``t`` (then use ``fraction = 0.5``: the half-maximum
+   extent of a single uniform blob). The edge points are returned
    (:attr:`Segmentation.edge_points`) so sizes can be ego-motion compensated by rotating the outline.
 
 Coordinates: pixel ``(row, col)`` has its centre at ``(x, y) = (col, row)`` — OpenCV's convention; x
@@ -73,6 +80,7 @@ __all__ = [
 
 _MAD_TO_SIGMA = 1.4826  # 1 / Phi^-1(3/4): MAD → standard deviation for Gaussian noise
 _POLARITIES = ("bright", "dark")
+_SIZE_METHODS = ("local", "threshold")
 
 
 @dataclass(frozen=True)
@@ -126,8 +134,8 @@ class ExtractionConfig:
     Attributes
     ----------
     fraction : float
-        Threshold as a fraction of the peak above background, in (0, 1). 0.5 (half maximum) makes the
-        measured extent the geometric extent of a blurred uniform target.
+        Segmentation threshold as a fraction of the peak above background, in (0, 1). Low (0.15) so
+        thin parts (wings) stay connected; with ``size_method="threshold"`` use 0.5.
     min_snr : float
         The threshold is at least ``min_snr`` robust noise levels above background, and a peak below
         that is "not resolved" (``ok = False``). ≥ 0.
@@ -150,9 +158,17 @@ class ExtractionConfig:
     polarity : str
         ``"bright"`` (target above background: morphology output, thermal) or ``"dark"`` (target below
         background: raw visible frame of an aircraft against the sky; the image is negated).
+    size_method : str
+        ``"local"`` (edges at ``size_level`` of the local plateau) or ``"threshold"`` (edges at the
+        segmentation threshold).
+    size_level : float
+        Fraction of the local plateau at which an edge is placed, in (0, 1); ½ for a symmetric PSF.
+    edge_width : int
+        Most pixels the edge search follows the profile inward to find the local plateau, ≥ 1 (covers
+        blurs up to σ ≈ edge_width / 2.5).
     """
 
-    fraction: float = 0.5
+    fraction: float = 0.15
     min_snr: float = 4.0
     search_radius: int = 2
     window: int = 10
@@ -161,6 +177,9 @@ class ExtractionConfig:
     margin: int = 3
     grow: int = 2
     polarity: str = "bright"
+    size_method: str = "local"
+    size_level: float = 0.5
+    edge_width: int = 3
 
     def __post_init__(self) -> None:
         _check_real("fraction", self.fraction)
@@ -176,6 +195,7 @@ class ExtractionConfig:
             ("ring", 1),
             ("margin", 0),
             ("grow", 0),
+            ("edge_width", 1),
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer):
@@ -186,6 +206,13 @@ class ExtractionConfig:
             raise InvalidValueError(f"max_window ({self.max_window}) must be >= window ({self.window})")
         if self.ring >= self.window:
             raise InvalidValueError(f"ring ({self.ring}) must be < window ({self.window})")
+        _check_real("size_level", self.size_level)
+        if not 0.0 < self.size_level < 1.0:
+            raise InvalidValueError(f"size_level must be in (0, 1), got {self.size_level!r}")
+        if self.size_method not in _SIZE_METHODS:
+            raise InvalidValueError(
+                f"unknown size_method {self.size_method!r} (expected 'local' or 'threshold')"
+            )
         if self.polarity not in _POLARITIES:
             raise InvalidValueError(f"unknown polarity {self.polarity!r} (expected 'bright' or 'dark')")
 
@@ -274,46 +301,98 @@ def _crossing(inside: float, outside: float, t: float) -> float:
     return float(min(max((inside - t) / denom, 0.0), 1.0))
 
 
+def _edge_1d(prof: NDArray[np.float64], j: int, step: int, level: float, reach: int, border: bool) -> float:
+    """Sub-pixel position (profile index) where ``prof`` falls through ``level`` going from pixel ``j``
+    in direction ``step`` (±1). Walks outward at most ``reach`` pixels while still above the level, or
+    inward to the first pixel at or above it. ``border``: the profile ends at the image border there."""
+    n = prof.shape[0]
+    k = j
+    if prof[k] >= level:
+        for _ in range(reach):
+            if 0 <= k + step < n and prof[k + step] >= level:
+                k += step
+            else:
+                break
+        if not 0 <= k + step < n:
+            return k + step * 0.5 if border else float(k)
+        return k + step * _crossing(float(prof[k]), float(prof[k + step]), level)
+    while 0 <= k - step < n and prof[k] < level:
+        k -= step
+    if prof[k] < level:  # pragma: no cover - the level never exceeds the inward maximum
+        return float(j)
+    return k + step * _crossing(float(prof[k]), float(prof[k + step]), level)
+
+
 def _edges(
-    values: NDArray[np.float64], mask: NDArray[np.bool_], t: float, r0: int, c0: int, shape: tuple[int, int]
+    values: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    t: float,
+    background: float,
+    peak_value: float,
+    noise: float,
+    r0: int,
+    c0: int,
+    shape: tuple[int, int],
+    cfg: ExtractionConfig,
 ) -> tuple[float, float, float, float, NDArray[np.float64]]:
-    """Sub-pixel threshold crossings of the component outline (see module docstring, step 6)."""
+    """Sub-pixel edges of the component outline, per row (left/right) and per column (top/bottom).
+
+    ``size_method="threshold"``: where the profile crosses the segmentation threshold ``t``.
+    ``size_method="local"``: where it crosses ``size_level`` of the *local* level, the largest value
+    within ``edge_width`` pixels inside the outline pixel (module docstring, step 6).
+    """
     height, width = shape
     win_h, win_w = mask.shape
     pts: list[tuple[float, float]] = []
-    left = math.inf
-    right = -math.inf
-    top = math.inf
-    bottom = -math.inf
+    ext = [math.inf, -math.inf, math.inf, -math.inf]  # left, right, top, bottom
+    local = cfg.size_method == "local"
+    ew = cfg.edge_width
+
+    # a rise of less than `tol` per pixel counts as the plateau (noise, or the flat top of a part)
+    tol = max(noise, 0.02 * (peak_value - background))
+
+    def level_for(prof: NDArray[np.float64], j: int, step: int) -> float:
+        if not local:
+            return t
+        # walk inward up the blurred edge until it flattens out (at most edge_width pixels): the
+        # local plateau of this part of the outline (a wing's level, not the fuselage's)
+        k = j
+        for _ in range(ew):
+            nxt = k - step
+            if not 0 <= nxt < prof.shape[0] or prof[nxt] <= prof[k] + tol:
+                break
+            k = nxt
+        plateau = float(prof[k])
+        if 0 <= k - step < prof.shape[0]:
+            plateau = max(plateau, float(prof[k - step]))
+        return background + cfg.size_level * (plateau - background)
+
+    # "local": only rows (columns) that pass through the core — whose maximum inside the component
+    # reaches size_level of the peak — define S_x (S_y). A thin wing's row passes through the fuselage
+    # and counts; a row made only of the blurred, noisy tail above or below the target does not.
+    core = background + cfg.size_level * (peak_value - background)
+    masked = np.where(mask, values, -np.inf)
     for i in np.flatnonzero(mask.any(axis=1)):
+        if local and masked[i].max() < core:
+            continue
         cols = np.flatnonzero(mask[i])
-        r = r0 + int(i)
-        for j, step in ((int(cols[0]), -1), (int(cols[-1]), 1)):
-            c = c0 + j
-            jn = j + step
-            if 0 <= c + step < width and 0 <= jn < win_w:
-                frac = _crossing(values[i, j], values[i, jn], t)
-            else:  # neighbour outside the image (or window at the image border): half a pixel beyond
-                frac = 0.5
-            xe = c + step * frac
-            pts.append((xe, float(r)))
-            left = min(left, xe)
-            right = max(right, xe)
+        prof = values[i]
+        for j, step, slot in ((int(cols[0]), -1, 0), (int(cols[-1]), 1, 1)):
+            border = (step < 0 and c0 == 0) or (step > 0 and c0 + win_w == width)
+            xe = c0 + _edge_1d(prof, j, step, level_for(prof, j, step), ew if local else 0, border)
+            pts.append((xe, float(r0 + int(i))))
+            ext[slot] = min(ext[slot], xe) if slot == 0 else max(ext[slot], xe)
     for j in np.flatnonzero(mask.any(axis=0)):
+        if local and masked[:, j].max() < core:
+            continue
         rows = np.flatnonzero(mask[:, j])
-        c = c0 + int(j)
-        for i, step in ((int(rows[0]), -1), (int(rows[-1]), 1)):
-            r = r0 + i
-            i_n = i + step
-            if 0 <= r + step < height and 0 <= i_n < win_h:
-                frac = _crossing(values[i, j], values[i_n, j], t)
-            else:
-                frac = 0.5
-            ye = r + step * frac
-            pts.append((float(c), ye))
-            top = min(top, ye)
-            bottom = max(bottom, ye)
-    return left, right, top, bottom, np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        prof = values[:, j]
+        for i, step, slot in ((int(rows[0]), -1, 2), (int(rows[-1]), 1, 3)):
+            border = (step < 0 and r0 == 0) or (step > 0 and r0 + win_h == height)
+            ye = r0 + _edge_1d(prof, i, step, level_for(prof, i, step), ew if local else 0, border)
+            pts.append((float(c0 + int(j)), ye))
+            ext[slot] = min(ext[slot], ye) if slot == 2 else max(ext[slot], ye)
+    return ext[0], ext[1], ext[2], ext[3], np.asarray(pts, dtype=np.float64).reshape(-1, 2)
 
 
 def segment(
@@ -435,7 +514,9 @@ def segment(
     x = float((weights * cc).sum() / wsum)
     y = float((weights * rr).sum() / wsum)
     # 6. sizes from sub-pixel threshold crossings
-    left, right, top, bottom, pts = _edges(values, mask, float(t), r0, c0, (height, width))
+    left, right, top, bottom, pts = _edges(
+        values, mask, float(t), background, peak_val, noise, r0, c0, (height, width), cfg
+    )
     params = ImageParams(
         x=x,
         y=y,
