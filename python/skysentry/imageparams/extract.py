@@ -372,25 +372,25 @@ def _edges(
     # and counts; a row made only of the blurred, noisy tail above or below the target does not.
     core = background + cfg.size_level * (peak_value - background)
     masked = np.where(mask, values, -np.inf)
-    for i in np.flatnonzero(mask.any(axis=1)):
-        if local and masked[i].max() < core:
+    for ri in np.flatnonzero(mask.any(axis=1)):
+        if local and masked[ri].max() < core:
             continue
-        cols = np.flatnonzero(mask[i])
-        prof = values[i]
+        cols = np.flatnonzero(mask[ri])
+        prof = values[ri]
         for j, step, slot in ((int(cols[0]), -1, 0), (int(cols[-1]), 1, 1)):
             border = (step < 0 and c0 == 0) or (step > 0 and c0 + win_w == width)
             xe = c0 + _edge_1d(prof, j, step, level_for(prof, j, step), ew if local else 0, border)
-            pts.append((xe, float(r0 + int(i))))
+            pts.append((xe, float(r0 + int(ri))))
             ext[slot] = min(ext[slot], xe) if slot == 0 else max(ext[slot], xe)
-    for j in np.flatnonzero(mask.any(axis=0)):
-        if local and masked[:, j].max() < core:
+    for cj in np.flatnonzero(mask.any(axis=0)):
+        if local and masked[:, cj].max() < core:
             continue
-        rows = np.flatnonzero(mask[:, j])
-        prof = values[:, j]
+        rows = np.flatnonzero(mask[:, cj])
+        prof = values[:, cj]
         for i, step, slot in ((int(rows[0]), -1, 2), (int(rows[-1]), 1, 3)):
             border = (step < 0 and r0 == 0) or (step > 0 and r0 + win_h == height)
             ye = r0 + _edge_1d(prof, i, step, level_for(prof, i, step), ew if local else 0, border)
-            pts.append((float(c0 + int(j)), ye))
+            pts.append((float(c0 + int(cj)), ye))
             ext[slot] = min(ext[slot], ye) if slot == 2 else max(ext[slot], ye)
     return ext[0], ext[1], ext[2], ext[3], np.asarray(pts, dtype=np.float64).reshape(-1, 2)
 

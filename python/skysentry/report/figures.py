@@ -407,9 +407,9 @@ def plot_image_parameters(
         raise InvalidValueError(f"params is missing key(s) {', '.join(missing)} (need x, y, sx, sy)")
     rates = dict(rates or {})
     limits = dict(limits or {})
-    for k in list(rates) + list(limits):
-        if k not in _PARAM_KEYS:
-            raise InvalidValueError(f"unknown parameter {k!r} (expected one of x, y, sx, sy)")
+    for name in list(rates) + list(limits):
+        if name not in _PARAM_KEYS:
+            raise InvalidValueError(f"unknown parameter {name!r} (expected one of x, y, sx, sy)")
     rt = _series("rate_t", rate_t) if rate_t is not None else tt
     if decision_time is not None and not math.isfinite(float(decision_time)):
         raise InvalidValueError(f"decision_time must be finite, got {decision_time!r}")

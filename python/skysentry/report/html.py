@@ -200,7 +200,11 @@ class Report:
                 value, unit = value
             if float_format is not None:
                 fmt = float_format
-            elif isinstance(value, float | np.floating) and math.isfinite(float(value)) and abs(value) >= 100:
+            elif (
+                isinstance(value, float | np.floating)
+                and math.isfinite(float(value))
+                and abs(float(value)) >= 100
+            ):
                 fmt = "{:.0f}"
             else:
                 fmt = "{:.3g}"

@@ -56,6 +56,7 @@ def to_display(frame: NDArray[Any], *, display_range: tuple[float, float] | None
         raise ShapeError(f"frame must have shape (H, W) or (H, W, 3), got {img.shape}")
     if img.size == 0:
         raise ShapeError("frame must not be empty")
+    out: NDArray[Any]
     if display_range is None:
         if img.dtype == np.uint8:
             out = img
@@ -120,7 +121,7 @@ def draw_overlay(
     s = _check_scale(scale)
     if isinstance(box_pad, bool) or not isinstance(box_pad, int | np.integer) or box_pad < 0:
         raise InvalidValueError(f"box_pad must be an integer >= 0, got {box_pad!r}")
-    img = to_display(frame, display_range=display_range)
+    img: NDArray[Any] = to_display(frame, display_range=display_range)
     if s > 1:
         img = cv2.resize(img, (img.shape[1] * s, img.shape[0] * s), interpolation=cv2.INTER_NEAREST)
     else:
@@ -165,7 +166,7 @@ def draw_overlay(
             cv2.putText(
                 img, str(line), org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, text_colour, 1, cv2.LINE_AA
             )
-    return img
+    return np.asarray(img, dtype=np.uint8)
 
 
 class OverlayVideoWriter:
@@ -247,7 +248,7 @@ class OverlayVideoWriter:
         if self._writer is None:
             tmp = self._stack.enter_context(atomic_path(self.path))
             self._tmp = tmp
-            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*self.fourcc), self.fps, size, True)
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*self.fourcc), self.fps, size, True)
             if not writer.isOpened():
                 self.abort()
                 raise InputError(f"OpenCV cannot open a {self.fourcc} video writer for {self.path}")
