@@ -307,6 +307,7 @@ def test_bad_pixel(row: object, col: object, match: str) -> None:
         ({"size_level": 1.0}, "size_level"),
         ({"size_level": 0.0}, "size_level"),
         ({"edge_width": 0}, "edge_width"),
+        ({"background": "mean"}, "background"),
     ],
 )
 def test_bad_config(kwargs: dict[str, object], match: str) -> None:
@@ -571,3 +572,52 @@ def test_tracker_bad_arguments() -> None:
         ImageParamsTracker(cam, prefer="hmm")
     with pytest.raises(InvalidValueError, match="config"):
         ImageParamsTracker(cam, config=3)  # type: ignore[arg-type]
+
+
+def test_tracker_switches_to_raw_frame_when_target_outgrows_the_element() -> None:
+    """A dark target approaching: once it is larger than the bottom-hat's 7 × 7 element the
+    morphology output hollows it out; the tracker then segments the raw frame."""
+    from skysentry.imageparams import ImageParamsTracker
+
+    shape = (100, 140)
+    yy, _ = np.mgrid[: shape[0], : shape[1]]
+    sky = 180.0 + 0.3 * yy
+    se = cv2.getStructuringElement(cv2.MORPH_RECT, (7, 7))
+    cam = Camera.for_image(shape[1], shape[0], focal_px=F)
+    plain = ImageParamsTracker(cam)
+    switching = ImageParamsTracker(cam, raw_switch_px=5.0, raw_polarity="dark")
+    errs_plain, errs_switch, sources = [], [], []
+    for k, w in enumerate(np.linspace(3.0, 30.0, 10)):
+        h = max(0.4 * w, 3.0)  # sizes are checked once the target spans a few pixels
+        raw = (sky - render_box(shape, 70.2, 50.4, w, h, contrast=60.0, sigma=0.7)).astype(np.float32)
+        morph = cv2.morphologyEx(raw, cv2.MORPH_BLACKHAT, se)
+        m1 = plain.update(morph, t=0.07 * k, declared=(50, 70))
+        m2 = switching.update(morph, t=0.07 * k, declared=(50, 70), raw=raw)
+        assert m2 is not None
+        sources.append(m2.source)
+        errs_switch.append(max(abs(m2.measured.sx - w), abs(m2.measured.sy - h)))
+        errs_plain.append(math.inf if m1 is None else max(abs(m1.measured.sx - w), abs(m1.measured.sy - h)))
+    assert sources[0] == "morphology" and sources[-1] == "raw"
+    assert max(errs_switch) < 1.0, errs_switch
+    assert max(errs_plain[-3:]) > 3.0  # what the switch is for
+    with pytest.raises(InvalidValueError, match="raw_switch_px"):
+        ImageParamsTracker(cam, raw_switch_px=0.0)
+    with pytest.raises(InvalidValueError, match="raw_polarity"):
+        ImageParamsTracker(cam, raw_polarity="grey")
+
+
+def test_plane_background_on_a_sky_gradient() -> None:
+    """A large dark target on a raw frame with a strong sky gradient: the plane fit follows the
+    gradient; a constant (median) background turns the gradient into noise and loses the target."""
+    shape = (160, 200)
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    sky = 120.0 + 0.9 * yy + 0.4 * xx
+    img = sky - render_box(shape, 100.3, 80.6, 40.0, 14.0, contrast=50.0, sigma=0.7)
+    seg = segment(img, 80, 100, config=ExtractionConfig(polarity="dark"))
+    p = seg.params
+    assert p.ok and abs(p.sx - 40.0) < 1.0 and abs(p.sy - 14.0) < 1.0
+    assert p.x == pytest.approx(100.3, abs=0.1) and p.y == pytest.approx(80.6, abs=0.1)
+    assert seg.background == pytest.approx(sky[p.row, p.col], abs=1e-6)  # the plane at the seed
+    assert seg.noise == pytest.approx(0.0, abs=1e-6)
+    q = extract_image_params(img, 80, 100, config=ExtractionConfig(polarity="dark", background="median"))
+    assert not q.ok or abs(q.sx - 40.0) > 1.0

@@ -12,10 +12,13 @@ Method (every number below is a field of :class:`ExtractionConfig`):
    (Chebyshev distance) of the declared pixel (ties: the one nearest the declared pixel). The HMM's
    declared pixel can lag the target by a pixel or two, so the seed is searched, not assumed.
 2. **Window and background.** A square window of half-size ``window`` around the seed, clipped to the
-   image. The background ``b`` is the median of the window's outer ring (``ring`` pixels wide) and the
-   noise ``σ`` is 1.4826 × the ring's median absolute deviation — both robust to a target or clutter
-   that covers part of the ring. The ring rather than the whole window: a close, large target may cover
-   most of the window, which would bias a whole-window median.
+   image. The background ``b`` is estimated from the window's outer ring (``ring`` pixels wide):
+   ``background="plane"`` (default) fits a plane by least squares and refits without the ring pixels
+   more than 3σ off (clutter, the target's tail), so a sky gradient across a large window on a raw
+   frame is not taken for contrast; ``"median"`` uses the ring's median. The noise ``σ`` is 1.4826 ×
+   the median absolute deviation of the ring about the background. The ring rather than the whole
+   window: a close, large target may cover most of the window. The window is background-subtracted
+   and b = 0 from here on.
 3. **Threshold.** ``t = b + fraction · (p − b)`` with ``p`` the seed value, raised to at least
    ``b + min_snr · σ``. The default ``fraction = 0.15`` is low on purpose: an aircraft's wings are
    often thinner than a pixel, so after area sampling and optical blur they are only 10–25 % of the
@@ -158,6 +161,9 @@ class ExtractionConfig:
     polarity : str
         ``"bright"`` (target above background: morphology output, thermal) or ``"dark"`` (target below
         background: raw visible frame of an aircraft against the sky; the image is negated).
+    background : str
+        Background model over the window, from its ring: ``"plane"`` (robust plane fit: follows sky
+        gradients on raw frames) or ``"median"`` (a constant).
     size_method : str
         ``"local"`` (edges at ``size_level`` of the local plateau) or ``"threshold"`` (edges at the
         segmentation threshold).
@@ -178,6 +184,7 @@ class ExtractionConfig:
     grow: int = 2
     polarity: str = "bright"
     size_method: str = "local"
+    background: str = "plane"
     size_level: float = 0.5
     edge_width: int = 3
 
@@ -209,6 +216,8 @@ class ExtractionConfig:
         _check_real("size_level", self.size_level)
         if not 0.0 < self.size_level < 1.0:
             raise InvalidValueError(f"size_level must be in (0, 1), got {self.size_level!r}")
+        if self.background not in ("plane", "median"):
+            raise InvalidValueError(f"unknown background {self.background!r} (expected 'plane' or 'median')")
         if self.size_method not in _SIZE_METHODS:
             raise InvalidValueError(
                 f"unknown size_method {self.size_method!r} (expected 'local' or 'threshold')"
@@ -395,6 +404,35 @@ def _edges(
     return ext[0], ext[1], ext[2], ext[3], np.asarray(pts, dtype=np.float64).reshape(-1, 2)
 
 
+def _fit_background(
+    values: NDArray[np.float64], ring: NDArray[np.bool_], model: str
+) -> tuple[NDArray[np.float64], float]:
+    """Background level over the window and the robust noise, from the ring pixels (step 2).
+
+    ``"median"``: a constant, the ring's median. ``"plane"``: a plane a0 + a1·row + a2·col fitted by
+    least squares to the ring, refitted once without the ring pixels more than 3σ from the first fit
+    (clutter or the target's tail); it follows a sky gradient across a large window, which a constant
+    would turn into false contrast and an inflated noise estimate. σ = 1.4826 × MAD of the residuals.
+    """
+    z = values[ring]
+    if model == "median":
+        b = float(np.median(z))
+        return np.full(values.shape, b), _MAD_TO_SIGMA * float(np.median(np.abs(z - b)))
+    rr, cc = np.nonzero(ring)
+    a = np.column_stack([np.ones(rr.size), rr.astype(np.float64), cc.astype(np.float64)])
+    coef = np.linalg.lstsq(a, z, rcond=None)[0]
+    resid = z - a @ coef
+    sigma = _MAD_TO_SIGMA * float(np.median(np.abs(resid - np.median(resid))))
+    keep = np.abs(resid - np.median(resid)) <= 3.0 * sigma if sigma > 0 else np.ones(z.size, dtype=bool)
+    if keep.sum() >= 6:
+        coef = np.linalg.lstsq(a[keep], z[keep], rcond=None)[0]
+        resid = z - a @ coef
+    offset = float(np.median(resid))  # least squares → median level (robust to the remaining tail)
+    sigma = _MAD_TO_SIGMA * float(np.median(np.abs(resid - offset)))
+    gr, gc = np.mgrid[0 : values.shape[0], 0 : values.shape[1]]
+    return coef[0] + offset + coef[1] * gr + coef[2] * gc, sigma
+
+
 def segment(
     image: NDArray[Any], row: int, col: int, *, config: ExtractionConfig | None = None
 ) -> Segmentation:
@@ -465,16 +503,17 @@ def segment(
         ring_mask[-ring_w:, :] = True
         ring_mask[:, :ring_w] = True
         ring_mask[:, -ring_w:] = True
-        ring_vals = values[ring_mask]
-        background = float(np.median(ring_vals))
-        noise = _MAD_TO_SIGMA * float(np.median(np.abs(ring_vals - background)))
+        level, noise = _fit_background(values, ring_mask, cfg.background)
+        seed_level = float(level[seed_r - r0, seed_c - c0])
+        values = values - level  # background-subtracted: the background is 0 from here on
+        background = 0.0
         peak_val = float(values[seed_r - r0, seed_c - c0])
         contrast = peak_val - background
         floor = cfg.min_snr * noise
         if contrast <= 0.0 or contrast < floor:
             # Not resolved — or the ring lies inside a target larger than the window: grow and retry.
             if half >= cfg.max_window or (r0 == 0 and c0 == 0 and r1 == height and c1 == width):
-                return _not_ok(seed_r, seed_c, contrast, sign * background, noise, (r0, r1, c0, c1))
+                return _not_ok(seed_r, seed_c, contrast, sign * seed_level, noise, (r0, r1, c0, c1))
             half = min(2 * half, cfg.max_window)
             continue
         # 3. threshold
@@ -498,7 +537,7 @@ def segment(
         if not touches:
             break
         if half >= cfg.max_window:
-            return _not_ok(seed_r, seed_c, contrast, sign * background, noise, (r0, r1, c0, c1))
+            return _not_ok(seed_r, seed_c, contrast, sign * seed_level, noise, (r0, r1, c0, c1))
         half = min(2 * half, cfg.max_window)
 
     mask = labels == lab
@@ -530,9 +569,9 @@ def segment(
     )
     return Segmentation(
         params=params,
-        background=sign * background,
+        background=sign * seed_level,
         noise=noise,
-        threshold=sign * float(t),
+        threshold=sign * (float(t) + seed_level),
         window=(r0, r1, c0, c1),
         mask=mask,
         edge_points=pts,

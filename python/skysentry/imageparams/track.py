@@ -10,6 +10,8 @@ detector's per-frame output into that stream:
   ``track_radius`` pixels for the new seed — the intruder moves little between frames at 14 fps;
 * each measurement is converted to camera-centred coordinates and ego-motion compensated with the
   frame's attitude rotation (:func:`compensate_ego_motion`);
+* once the target grows to ``raw_switch_px`` (close to the structuring element's size, beyond which
+  the morphology output hollows it out), the raw frame is segmented instead (``raw_polarity``);
 * after ``max_misses`` consecutive frames without a resolved target the track is dropped and the
   tracker waits for the next declaration.
 
@@ -50,6 +52,8 @@ class Measurement:
         decision logic take (x, y, S_x, S_y).
     seeded_by : str
         ``"declaration"`` or ``"track"``: where the segmentation was seeded.
+    source : str
+        ``"morphology"`` or ``"raw"``: which image was segmented.
     """
 
     t: float
@@ -57,6 +61,7 @@ class Measurement:
     measured: ImageParams
     compensated: ImageParams
     seeded_by: str
+    source: str = "morphology"
 
     def as_row(self) -> dict[str, Any]:
         """Flat dict ``t, frame, x, y, sx, sy`` (compensated) plus the pixel-frame fields, for CSV/Parquet."""
@@ -77,6 +82,7 @@ class Measurement:
             "area": m.area,
             "peak": m.peak,
             "seeded_by": self.seeded_by,
+            "source": self.source,
         }
 
 
@@ -100,6 +106,13 @@ class ImageParamsTracker:
         On a frame with a declaration while a track is active: ``"declaration"`` (default) seeds from
         the declared pixel, ``"track"`` from the previous centroid (the HMM's peak pixel can lag the
         target).
+    raw_switch_px : float, optional
+        Size (max of S_x, S_y, pixels) from which the raw frame passed to :meth:`update` is segmented
+        instead of the morphology output — set it a little below the structuring element's size.
+        None: always the morphology output.
+    raw_polarity : str
+        Polarity of the target in the raw frame: ``"dark"`` (visible camera, aircraft against the sky)
+        or ``"bright"`` (thermal).
 
     Examples
     --------
@@ -123,6 +136,8 @@ class ImageParamsTracker:
         track_radius: int = 3,
         max_misses: int = 5,
         prefer: str = "declaration",
+        raw_switch_px: float | None = None,
+        raw_polarity: str = "dark",
     ) -> None:
         if not isinstance(camera, Camera):
             raise InvalidValueError(f"camera must be a Camera, got {type(camera).__name__}")
@@ -134,12 +149,23 @@ class ImageParamsTracker:
                 raise InvalidValueError(f"{name} must be an integer >= {lo}, got {v!r}")
         if prefer not in ("declaration", "track"):
             raise InvalidValueError(f"unknown prefer {prefer!r} (expected 'declaration' or 'track')")
+        if raw_switch_px is not None and (
+            isinstance(raw_switch_px, bool)
+            or not isinstance(raw_switch_px, int | float | np.integer | np.floating)
+            or not math.isfinite(float(raw_switch_px))
+            or raw_switch_px <= 0
+        ):
+            raise InvalidValueError(f"raw_switch_px must be a positive number or None, got {raw_switch_px!r}")
+        if raw_polarity not in ("dark", "bright"):
+            raise InvalidValueError(f"unknown raw_polarity {raw_polarity!r} (expected 'dark' or 'bright')")
         self.camera = camera
         self.config = cfg
         self.compensate_size = bool(compensate_size)
         self.track_radius = int(track_radius)
         self.max_misses = int(max_misses)
         self.prefer = prefer
+        self.raw_switch_px = None if raw_switch_px is None else float(raw_switch_px)
+        self.raw_polarity = raw_polarity
         self._track_cfg = dataclasses.replace(cfg, search_radius=self.track_radius)
         self.reset()
 
@@ -162,6 +188,7 @@ class ImageParamsTracker:
         t: float,
         rotation: ArrayLike | None = None,
         declared: tuple[int, int] | None = None,
+        raw: NDArray[Any] | None = None,
     ) -> Measurement | None:
         """Measure the intruder in this frame.
 
@@ -177,6 +204,10 @@ class ImageParamsTracker:
             (fixed camera, as in seed 001 Section VII).
         declared : (row, col), optional
             This frame's declared pixel, if the detector declared.
+        raw : array (H, W), optional
+            The raw camera frame; segmented instead of ``image`` (with ``raw_polarity``) once the
+            target's size reaches ``raw_switch_px`` (the morphology output hollows out targets larger
+            than its structuring element).
 
         Returns
         -------
@@ -203,6 +234,16 @@ class ImageParamsTracker:
         else:
             return None
         seg = segment(image, seed[0], seed[1], config=cfg)
+        source = "morphology"
+        if raw is not None and self.raw_switch_px is not None:
+            # (also when the morphology output does not resolve the target at all: a target much
+            # larger than the element leaves nothing inside it)
+            big = seg.params.ok and max(seg.params.sx, seg.params.sy) >= self.raw_switch_px
+            if big or not seg.params.ok:
+                # the target outgrows the structuring element: segment the raw frame instead
+                raw_cfg = dataclasses.replace(cfg, polarity=self.raw_polarity)
+                seg = segment(raw, seed[0], seed[1], config=raw_cfg)
+                source = "raw"
         p = seg.params
         if not p.ok:
             if self._last is not None:
@@ -221,4 +262,6 @@ class ImageParamsTracker:
         h, w = np.shape(image)
         self._last = (min(max(int(round(p.y)), 0), h - 1), min(max(int(round(p.x)), 0), w - 1))
         self._misses = 0
-        return Measurement(t=float(t), frame=self._frame, measured=p, compensated=comp, seeded_by=how)
+        return Measurement(
+            t=float(t), frame=self._frame, measured=p, compensated=comp, seeded_by=how, source=source
+        )
