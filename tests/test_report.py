@@ -479,3 +479,48 @@ def test_encounter_report_bad_inputs(tmp_path: Path) -> None:
             EncounterRecord(t=t, own=own, intruder=intr, first_detection_time=-3.0), tmp_path / "r.html"
         )
     assert not (tmp_path / "r.html").exists()
+
+
+# ---------------------------------------------------------------- campaign figures
+
+
+def test_decision_vs_cpa_percentages() -> None:
+    from skysentry.report import plot_decision_vs_cpa
+
+    cpa = np.array([0, 0, 0, 0, 20, 20, 120, 120, 120, 120, 0, 120], dtype=float)
+    dec = ["C", "C", "C", "NC", "C", None, "NC", "NC", "C", "", "C", "NC"]
+    size = np.array([1.2] * 10 + [60.0, 60.0])
+    fig = plot_decision_vs_cpa(cpa, dec, groups=size, group_label="R")
+    top, bottom = fig.axes
+    lines = {ln.get_label(): ln for ln in top.lines}
+    small = lines["R 1.2"]
+    np.testing.assert_array_equal(small.get_xdata(), [0.0, 20.0, 120.0])
+    np.testing.assert_allclose(small.get_ydata(), [75.0, 50.0, 25.0])  # 3/4, 1/2, 1/4 C
+    np.testing.assert_allclose(lines["R 60.0"].get_ydata(), [100.0, 0.0])
+    undecided = {ln.get_label(): ln for ln in bottom.lines}["R 1.2"]
+    np.testing.assert_allclose(undecided.get_ydata(), [0.0, 50.0, 25.0])
+    with pytest.raises(InvalidValueError, match="decision values"):
+        plot_decision_vs_cpa([0.0], ["maybe"])
+    with pytest.raises(ShapeError, match="decision"):
+        plot_decision_vs_cpa([0.0, 1.0], ["C"])
+    with pytest.raises(ShapeError, match="groups"):
+        plot_decision_vs_cpa([0.0, 1.0], ["C", "NC"], groups=[1.0])
+
+
+def test_detection_ranges_histogram() -> None:
+    from skysentry.report import plot_detection_ranges
+
+    ranges = np.array([2400.0, 2500.0, np.nan, 1800.0, 1900.0, 2000.0])
+    groups = np.array(["a", "a", "a", "b", "b", "b"])
+    fig = plot_detection_ranges(ranges, groups=groups, group_label="sky", bins=4)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["sky a: 67 % detected, median 2450 m", "sky b: 100 % detected, median 1900 m"]
+    counts = [p.get_xy() for p in fig.axes[0].patches]
+    assert len(counts) == 2
+    assert plot_detection_ranges([np.nan, np.nan]).axes[0].get_legend().get_texts()[0].get_text() == (
+        "0 % detected"
+    )
+    with pytest.raises(InvalidValueError, match=">= 0"):
+        plot_detection_ranges([-1.0])
+    with pytest.raises(InvalidValueError, match="bins"):
+        plot_detection_ranges([1.0], bins=0)

@@ -3,7 +3,8 @@
 * :class:`Report`: sections, Markdown-ish text, tables, headline numbers, figures (PNG data URIs) and
   videos, written atomically as one HTML file with no external resources and no JavaScript.
 * Figures (plain numpy in, matplotlib ``Figure`` out): :func:`plot_encounter_views`,
-  :func:`plot_frame_with_detection`, :func:`plot_detection_statistics`, :func:`plot_image_parameters`.
+  :func:`plot_frame_with_detection`, :func:`plot_detection_statistics`, :func:`plot_image_parameters`;
+  for campaigns :func:`plot_detection_ranges` and :func:`plot_decision_vs_cpa`.
 * :func:`write_encounter_report`: the whole one-encounter closed-loop report from an
   :class:`EncounterRecord` of plain arrays.
 * Video: :class:`OverlayVideoWriter` and :func:`draw_overlay` (box, crosshair, text on camera frames).
@@ -15,6 +16,8 @@ from .encounter import EncounterRecord, FrameSnapshot, write_encounter_report
 from .figures import (
     NMAC_HORIZONTAL_M,
     NMAC_VERTICAL_M,
+    plot_decision_vs_cpa,
+    plot_detection_ranges,
     plot_detection_statistics,
     plot_encounter_views,
     plot_frame_with_detection,
@@ -33,6 +36,8 @@ __all__ = [
     "Report",
     "draw_overlay",
     "markdown_to_html",
+    "plot_decision_vs_cpa",
+    "plot_detection_ranges",
     "plot_detection_statistics",
     "plot_encounter_views",
     "plot_frame_with_detection",

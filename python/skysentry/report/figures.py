@@ -23,6 +23,8 @@ from ..errors import InvalidValueError, ShapeError
 __all__ = [
     "NMAC_HORIZONTAL_M",
     "NMAC_VERTICAL_M",
+    "plot_decision_vs_cpa",
+    "plot_detection_ranges",
     "plot_detection_statistics",
     "plot_encounter_views",
     "plot_frame_with_detection",
@@ -464,4 +466,126 @@ def plot_image_parameters(
         )
     if title:
         fig.suptitle(title)
+    return fig
+
+
+def _groups(name: str, groups: ArrayLike | None, n: int) -> tuple[NDArray[Any], list[Any]]:
+    if groups is None:
+        g = np.zeros(n, dtype=np.int64)
+        return g, [0]
+    g = np.asarray(groups)
+    if g.shape != (n,):
+        raise ShapeError(f"{name} must have {n} entries like the data, got shape {g.shape}")
+    return g, sorted(set(g.tolist()))
+
+
+def plot_detection_ranges(
+    ranges_m: ArrayLike,
+    *,
+    groups: ArrayLike | None = None,
+    group_label: str = "group",
+    bins: int = 20,
+    title: str | None = None,
+) -> Figure:
+    """Distribution of the range at first detection over a campaign (issue 6, item 3).
+
+    Parameters
+    ----------
+    ranges_m : array (n,)
+        Range at first detection of each encounter (m); NaN = never detected.
+    groups : array (n,), optional
+        A label per encounter (e.g. the intruder size R); one histogram per group.
+    group_label : str
+        Name of the grouping for the legend.
+    bins : int
+        Number of histogram bins over the detected ranges, ≥ 1.
+
+    Returns
+    -------
+    Figure
+        Step histograms; the legend gives each group's detection rate and median detection range.
+    """
+    r = _series("ranges_m", ranges_m)
+    if np.any(np.isinf(r)) or np.any(r[np.isfinite(r)] < 0):
+        raise InvalidValueError("ranges_m must be >= 0 (NaN for not detected)")
+    if isinstance(bins, bool) or not isinstance(bins, int | np.integer) or bins < 1:
+        raise InvalidValueError(f"bins must be an integer >= 1, got {bins!r}")
+    g, labels = _groups("groups", groups, r.size)
+    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    det = np.isfinite(r)
+    edges = (
+        np.histogram_bin_edges(r[det], bins=int(bins)) if det.any() else np.linspace(0.0, 1.0, int(bins) + 1)
+    )
+    for lab in labels:
+        sel = g == lab
+        rr = r[sel & det]
+        rate = 100.0 * rr.size / max(int(sel.sum()), 1)
+        med = f", median {np.median(rr):.0f} m" if rr.size else ""
+        name = f"{group_label} {lab}: " if groups is not None else ""
+        ax.hist(rr, bins=edges, histtype="step", lw=1.5, label=f"{name}{rate:.0f} % detected{med}")
+    ax.set_xlabel("range at first detection [m]")
+    ax.set_ylabel("encounters")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_decision_vs_cpa(
+    cpa: ArrayLike,
+    decision: Sequence[str | None] | NDArray[Any],
+    *,
+    groups: ArrayLike | None = None,
+    group_label: str = "group",
+    title: str | None = None,
+) -> Figure:
+    """Percentage of collision (C) decisions against the relative miss distance CPA (seed 001, Table I).
+
+    Parameters
+    ----------
+    cpa : array (n,)
+        CPA of each encounter (miss distance / intruder size, seed 001 eq. (3)).
+    decision : sequence (n,) of ``"C"``, ``"NC"`` or None/``""`` (undecided)
+    groups : array (n,), optional
+        A label per encounter (e.g. the intruder size R): one line per group.
+
+    Returns
+    -------
+    Figure
+        Top: percent C decisions per CPA value (a miss for small CPA, a false alarm for large).
+        Bottom: percent undecided.
+    """
+    c = _series("cpa", cpa)
+    if not np.all(np.isfinite(c)):
+        raise InvalidValueError("cpa must be finite")
+    d = ["" if v is None else str(v) for v in decision]
+    if len(d) != c.size:
+        raise ShapeError(f"decision must have {c.size} entries like cpa, got {len(d)}")
+    bad = sorted({v for v in d if v not in ("C", "NC", "")})
+    if bad:
+        raise InvalidValueError(f"decision values must be 'C', 'NC' or empty, got {bad}")
+    dec = np.asarray(d)
+    g, labels = _groups("groups", groups, c.size)
+    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+    ax, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.0]})
+    for lab in labels:
+        sel = g == lab
+        xs = np.unique(c[sel])
+        pc = [100.0 * float(np.mean(dec[sel & (c == x)] == "C")) for x in xs]
+        pu = [100.0 * float(np.mean(dec[sel & (c == x)] == "")) for x in xs]
+        name = f"{group_label} {lab}" if groups is not None else "all"
+        ax.plot(xs, pc, "o-", ms=4, label=name)
+        ax2.plot(xs, pu, "o-", ms=3, label=name)
+    ax.set_ylabel("C decisions [%]")
+    ax.set_ylim(-3, 103)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax2.set_ylabel("undecided [%]")
+    ax2.set_xlabel("CPA (miss distance / intruder size)")
+    ax2.set_ylim(-3, 103)
+    ax2.grid(True, alpha=0.3)
+    if title:
+        ax.set_title(title)
     return fig
