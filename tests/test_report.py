@@ -524,3 +524,25 @@ def test_detection_ranges_histogram() -> None:
         plot_detection_ranges([-1.0])
     with pytest.raises(InvalidValueError, match="bins"):
         plot_detection_ranges([1.0], bins=0)
+
+
+def test_record_fields_from_timeline_feed_the_plot(tmp_path: Path) -> None:
+    from skysentry.report import EncounterRecord, record_fields_from_timeline, write_encounter_report
+
+    n = 40
+    t = np.arange(n) * 0.07
+    cols = {"t": t, "x": 0.1 * t, "y": 0 * t, "sx": 2 + t, "sy": 1 + t}
+    cols |= {"dx": np.r_[np.full(5, np.nan), np.full(n - 5, 0.1)], "dy": np.zeros(n), "dsx": np.ones(n)}
+    cols |= {"dsy": np.ones(n), "x_lim": np.full(n, 0.5), "s_lim": np.linspace(0.5, 2.0, n)}
+    fields = record_fields_from_timeline(cols)
+    np.testing.assert_array_equal(fields["limits"]["sy"], cols["s_lim"])
+    np.testing.assert_array_equal(fields["rates"]["sx"], cols["dsx"])
+    tt, own, intr = _straight_encounter()
+    text = write_encounter_report(
+        EncounterRecord(t=tt, own=own, intruder=intr, **fields), tmp_path / "r.html"
+    ).read_text(encoding="utf-8")
+    assert "Image parameters and decision" in text
+    with pytest.raises(InvalidValueError, match="missing: dsy"):
+        record_fields_from_timeline({k: v for k, v in cols.items() if k != "dsy"})
+    with pytest.raises(ShapeError, match="'x_lim'"):
+        record_fields_from_timeline(cols | {"x_lim": np.ones(3)})

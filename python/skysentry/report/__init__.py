@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from .encounter import EncounterRecord, FrameSnapshot, write_encounter_report
+from .encounter import EncounterRecord, FrameSnapshot, record_fields_from_timeline, write_encounter_report
 from .figures import (
     NMAC_HORIZONTAL_M,
     NMAC_VERTICAL_M,
@@ -42,6 +42,7 @@ __all__ = [
     "plot_encounter_views",
     "plot_frame_with_detection",
     "plot_image_parameters",
+    "record_fields_from_timeline",
     "to_display",
     "write_encounter_report",
 ]

@@ -35,7 +35,14 @@ from .figures import (
 )
 from .html import Report
 
-__all__ = ["EncounterRecord", "FrameSnapshot", "nmac", "range_at", "write_encounter_report"]
+__all__ = [
+    "EncounterRecord",
+    "FrameSnapshot",
+    "nmac",
+    "range_at",
+    "record_fields_from_timeline",
+    "write_encounter_report",
+]
 
 
 @dataclass
@@ -295,3 +302,37 @@ def write_encounter_report(
         rep.text("The configuration of this run; re-running with it reproduces the report.")
         rep.json(dict(record.config), caption="run configuration (JSON)")
     return rep.write(path)
+
+
+def record_fields_from_timeline(columns: Mapping[str, Any]) -> dict[str, Any]:
+    """EncounterRecord fields (``params_t, params, rates_t, rates, limits``) from a decision timeline.
+
+    ``columns`` maps the column names of ``skysentry.decide.DecisionTimeline`` (``t, x, y, sx, sy, dx,
+    dy, dsx, dsy, x_lim, s_lim``; pass ``timeline.columns``) to arrays. The position rates are drawn
+    against ±x_lim and the size rates against ±s_lim, both per sample (k_b varies with time).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(3) * 0.07
+    >>> cols = {k: np.zeros(3) for k in ("x", "y", "sx", "sy", "dx", "dy", "dsx", "dsy", "x_lim", "s_lim")}
+    >>> f = record_fields_from_timeline({"t": t, **cols})
+    >>> sorted(f), sorted(f["rates"]), sorted(f["limits"])
+    (['limits', 'params', 'params_t', 'rates', 'rates_t'], ['sx', 'sy', 'x', 'y'], ['sx', 'sy', 'x', 'y'])
+    """
+    need = ("t", "x", "y", "sx", "sy", "dx", "dy", "dsx", "dsy", "x_lim", "s_lim")
+    missing = [k for k in need if k not in columns]
+    if missing:
+        raise InvalidValueError(f"timeline columns missing: {', '.join(missing)}")
+    arr = {k: np.asarray(columns[k], dtype=np.float64) for k in need}
+    n = arr["t"].size
+    for k, v in arr.items():
+        if v.shape != (n,):
+            raise ShapeError(f"timeline column {k!r} must have {n} samples, got shape {v.shape}")
+    return {
+        "params_t": arr["t"],
+        "params": {k: arr[k] for k in ("x", "y", "sx", "sy")},
+        "rates_t": arr["t"],
+        "rates": {"x": arr["dx"], "y": arr["dy"], "sx": arr["dsx"], "sy": arr["dsy"]},
+        "limits": {"x": arr["x_lim"], "y": arr["x_lim"], "sx": arr["s_lim"], "sy": arr["s_lim"]},
+    }
