@@ -523,7 +523,7 @@ def plot_detection_ranges(
         rate = 100.0 * rr.size / max(int(sel.sum()), 1)
         med = f", median {np.median(rr):.0f} m" if rr.size else ""
         name = f"{group_label} {lab}: " if groups is not None else ""
-        ax.hist(rr, bins=edges, histtype="step", lw=1.5, label=f"{name}{rate:.0f} % detected{med}")
+        ax.hist(rr, bins=edges.tolist(), histtype="step", lw=1.5, label=f"{name}{rate:.0f} % detected{med}")
     ax.set_xlabel("range at first detection [m]")
     ax.set_ylabel("encounters")
     ax.grid(True, alpha=0.3)
