@@ -203,6 +203,13 @@ def compensate_points(
     return xo, yo
 
 
+def _points(name: str, a: ArrayLike) -> NDArray[np.float64]:
+    pts = np.asarray(a, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
+        raise ShapeError(f"{name} must have shape (n, 2) with n >= 1, got {pts.shape}")
+    return pts
+
+
 def to_camera_centred(params: ImageParams, camera: Camera) -> ImageParams:
     """Shift pixel-frame image parameters to the principal point: ``x - c_x``, ``y - c_y`` (sizes unchanged)."""
     if not isinstance(params, ImageParams):
@@ -237,8 +244,12 @@ def compensate_ego_motion(
         ``R_Cref,C`` for the frame's attitude (:func:`camera_to_reference_rotation`).
     compensate_size : bool
         Also compensate S_x, S_y (the fix proposed in seed 001, Section VI).
-    edge_points : array (n, 2), optional
-        Outline points in pixel coordinates used when ``compensate_size``.
+    edge_points : array (n, 2) or pair of arrays, optional
+        Outline points in pixel coordinates used when ``compensate_size``: one array (both extents
+        from all points), or ``(row_edges, col_edges)`` (:attr:`Segmentation.row_edge_points`,
+        :attr:`Segmentation.col_edge_points`) — S_x from the rotated per-row edges and S_y from the
+        rotated per-column edges, each measured across the edges that define it (better under roll,
+        where a row crosses a long, slanted, blurred side at a grazing angle).
 
     Returns
     -------
@@ -261,16 +272,26 @@ def compensate_ego_motion(
     sx, sy = params.sx, params.sy
     if compensate_size and params.ok:
         if edge_points is not None:
-            pts = np.asarray(edge_points, dtype=np.float64)
-            if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
-                raise ShapeError(f"edge_points must have shape (n, 2) with n >= 1, got {pts.shape}")
-            px = pts[:, 0] - camera.cx
-            py = pts[:, 1] - camera.cy
+            if isinstance(edge_points, tuple) and len(edge_points) == 2:
+                for_x, for_y = (_points(f"edge_points[{i}]", p) for i, p in enumerate(edge_points))
+            else:
+                for_x = for_y = _points("edge_points", edge_points)
         else:
             hx, hy = params.sx / 2.0, params.sy / 2.0
-            px = np.array([xc - hx, xc + hx, xc - hx, xc + hx])
-            py = np.array([yc - hy, yc - hy, yc + hy, yc + hy])
-        qx, qy = compensate_points(px, py, rotation, focal_px=camera.focal_px)
+            for_x = for_y = np.array(
+                [
+                    [params.x - hx, params.y - hy],
+                    [params.x + hx, params.y - hy],
+                    [params.x - hx, params.y + hy],
+                    [params.x + hx, params.y + hy],
+                ]
+            ) + ((camera.cx, camera.cy) if params.frame == "centred" else (0.0, 0.0))
+        qx, _ = compensate_points(
+            for_x[:, 0] - camera.cx, for_x[:, 1] - camera.cy, rotation, focal_px=camera.focal_px
+        )
+        _, qy = compensate_points(
+            for_y[:, 0] - camera.cx, for_y[:, 1] - camera.cy, rotation, focal_px=camera.focal_px
+        )
         sx = float(qx.max() - qx.min())
         sy = float(qy.max() - qy.min())
     return dataclasses.replace(params, x=float(xr), y=float(yr), sx=sx, sy=sy, frame="reference")

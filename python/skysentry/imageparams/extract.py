@@ -257,8 +257,11 @@ class Segmentation:
     mask : ndarray of bool
         The component, shape ``(row1 - row0, col1 - col0)`` (empty when not ``ok``).
     edge_points : ndarray, shape (n, 2)
-        Sub-pixel threshold crossings on the component outline as ``(x, y)`` image coordinates (the
-        per-row left/right and per-column top/bottom crossings). Their extents are S_x and S_y.
+        The sub-pixel edges of the outline as ``(x, y)`` image coordinates: first the per-row
+        left/right edges (``n_row_edges`` of them, which define S_x), then the per-column top/bottom
+        edges (which define S_y).
+    n_row_edges : int
+        Number of leading rows of ``edge_points`` that are per-row (left/right) edges.
     """
 
     params: ImageParams
@@ -268,6 +271,17 @@ class Segmentation:
     window: tuple[int, int, int, int]
     mask: NDArray[np.bool_] = field(repr=False)
     edge_points: NDArray[np.float64] = field(repr=False)
+    n_row_edges: int = 0
+
+    @property
+    def row_edge_points(self) -> NDArray[np.float64]:
+        """The per-row left/right edges (their x extent is S_x)."""
+        return self.edge_points[: self.n_row_edges]
+
+    @property
+    def col_edge_points(self) -> NDArray[np.float64]:
+        """The per-column top/bottom edges (their y extent is S_y)."""
+        return self.edge_points[self.n_row_edges :]
 
 
 def _check_real(name: str, value: object) -> None:
@@ -343,7 +357,7 @@ def _edges(
     c0: int,
     shape: tuple[int, int],
     cfg: ExtractionConfig,
-) -> tuple[float, float, float, float, NDArray[np.float64]]:
+) -> tuple[float, float, float, float, NDArray[np.float64], int]:
     """Sub-pixel edges of the component outline, per row (left/right) and per column (top/bottom).
 
     ``size_method="threshold"``: where the profile crosses the segmentation threshold ``t``.
@@ -391,6 +405,7 @@ def _edges(
             xe = c0 + _edge_1d(prof, j, step, level_for(prof, j, step), ew if local else 0, border)
             pts.append((xe, float(r0 + int(ri))))
             ext[slot] = min(ext[slot], xe) if slot == 0 else max(ext[slot], xe)
+    n_row = len(pts)
     for cj in np.flatnonzero(mask.any(axis=0)):
         if local and masked[:, cj].max() < core:
             continue
@@ -401,7 +416,7 @@ def _edges(
             ye = r0 + _edge_1d(prof, i, step, level_for(prof, i, step), ew if local else 0, border)
             pts.append((float(c0 + int(cj)), ye))
             ext[slot] = min(ext[slot], ye) if slot == 2 else max(ext[slot], ye)
-    return ext[0], ext[1], ext[2], ext[3], np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    return ext[0], ext[1], ext[2], ext[3], np.asarray(pts, dtype=np.float64).reshape(-1, 2), n_row
 
 
 def _fit_background(
@@ -553,7 +568,7 @@ def segment(
     x = float((weights * cc).sum() / wsum)
     y = float((weights * rr).sum() / wsum)
     # 6. sizes from sub-pixel threshold crossings
-    left, right, top, bottom, pts = _edges(
+    left, right, top, bottom, pts, n_row = _edges(
         values, mask, float(t), background, peak_val, noise, r0, c0, (height, width), cfg
     )
     params = ImageParams(
@@ -575,6 +590,7 @@ def segment(
         window=(r0, r1, c0, c1),
         mask=mask,
         edge_points=pts,
+        n_row_edges=n_row,
     )
 
 

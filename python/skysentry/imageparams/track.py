@@ -257,7 +257,7 @@ class ImageParamsTracker:
             self.camera,
             rot,
             compensate_size=self.compensate_size,
-            edge_points=seg.edge_points if self.compensate_size else None,
+            edge_points=(seg.row_edge_points, seg.col_edge_points) if self.compensate_size else None,
         )
         h, w = np.shape(image)
         self._last = (min(max(int(round(p.y)), 0), h - 1), min(max(int(round(p.x)), 0), w - 1))
