@@ -621,3 +621,19 @@ def test_plane_background_on_a_sky_gradient() -> None:
     assert seg.noise == pytest.approx(0.0, abs=1e-6)
     q = extract_image_params(img, 80, 100, config=ExtractionConfig(polarity="dark", background="median"))
     assert not q.ok or abs(q.sx - 40.0) > 1.0
+
+
+def test_split_outline_points() -> None:
+    img = render_box((40, 50), 25.0, 20.0, 12.0, 5.0, sigma=0.7)
+    seg = segment(img, 20, 25)
+    rows, cols = seg.row_edge_points, seg.col_edge_points
+    assert rows.shape[0] == seg.n_row_edges and rows.shape[0] + cols.shape[0] == seg.edge_points.shape[0]
+    assert rows[:, 0].max() - rows[:, 0].min() == pytest.approx(seg.params.sx)
+    assert cols[:, 1].max() - cols[:, 1].min() == pytest.approx(seg.params.sy)
+    cam = Camera(focal_px=F, cx=25.0, cy=20.0)
+    q = compensate_ego_motion(seg.params, cam, np.eye(3), compensate_size=True, edge_points=(rows, cols))
+    assert q.sx == pytest.approx(seg.params.sx) and q.sy == pytest.approx(seg.params.sy)
+    with pytest.raises(ShapeError, match=r"edge_points\[1\]"):
+        compensate_ego_motion(
+            seg.params, cam, np.eye(3), compensate_size=True, edge_points=(rows, np.zeros(3))
+        )
