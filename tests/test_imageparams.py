@@ -637,3 +637,19 @@ def test_split_outline_points() -> None:
         compensate_ego_motion(
             seg.params, cam, np.eye(3), compensate_size=True, edge_points=(rows, np.zeros(3))
         )
+
+
+def test_tracker_configuration_roundtrip() -> None:
+    import json
+
+    from skysentry.imageparams import ImageParamsTracker
+
+    cam = Camera.for_image(64, 48, focal_px=F)
+    trk = ImageParamsTracker(
+        cam, config=ExtractionConfig(fraction=0.2), compensate_size=True, raw_switch_px=9.0
+    )
+    data = json.loads(json.dumps(trk.to_dict()))
+    again = ImageParamsTracker.from_dict(data)
+    assert again.to_dict() == trk.to_dict() and again.camera == cam and again.config.fraction == 0.2
+    with pytest.raises(InvalidValueError, match="tracker configuration"):
+        ImageParamsTracker.from_dict({**data, "speed": 3})

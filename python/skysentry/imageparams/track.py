@@ -169,6 +169,38 @@ class ImageParamsTracker:
         self._track_cfg = dataclasses.replace(cfg, search_radius=self.track_radius)
         self.reset()
 
+    def to_dict(self) -> dict[str, Any]:
+        """The tracker's configuration (camera, extraction and tracking parameters) as a JSON-ready dict,
+        to save next to results."""
+        return {
+            "camera": dataclasses.asdict(self.camera),
+            "extraction": dataclasses.asdict(self.config),
+            "compensate_size": self.compensate_size,
+            "track_radius": self.track_radius,
+            "max_misses": self.max_misses,
+            "prefer": self.prefer,
+            "raw_switch_px": self.raw_switch_px,
+            "raw_polarity": self.raw_polarity,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ImageParamsTracker:
+        """Rebuild a tracker from :meth:`to_dict`'s output (unknown keys are an error)."""
+        known = {
+            "camera",
+            "extraction",
+            "compensate_size",
+            "track_radius",
+            "max_misses",
+            "prefer",
+            "raw_switch_px",
+            "raw_polarity",
+        }
+        if not isinstance(data, dict) or not {"camera", "extraction"} <= set(data) or set(data) - known:
+            raise InvalidValueError(f"tracker configuration must have keys {sorted(known)}, got {data!r}")
+        rest = {k: v for k, v in data.items() if k not in ("camera", "extraction")}
+        return cls(Camera(**data["camera"]), config=ExtractionConfig(**data["extraction"]), **rest)
+
     def reset(self) -> None:
         """Forget the track (e.g. at the start of a new encounter)."""
         self._last: tuple[int, int] | None = None
