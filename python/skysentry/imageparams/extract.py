@@ -28,8 +28,9 @@ Method (every number below is a field of :class:`ExtractionConfig`):
 4. **Component.** The 8-connected component of ``{pixel ≥ t}`` that contains the seed
    (``cv2.connectedComponentsWithStats``). If it comes within ``margin`` pixels of the background
    ring on a window side that is not the image border, the window is doubled (up to ``max_window``)
-   and steps 2–4 are redone; a component still truncated at ``max_window`` gives ``ok = False``. An unresolved peak (step 3) also doubles the window before
-   giving up, because a ring that lies inside a target larger than the window sees no contrast.
+   and steps 2–4 are redone; a component still truncated at ``max_window`` gives ``ok = False``. An
+   unresolved peak (step 3) also doubles the window before giving up, because a ring that lies
+   inside a target larger than the window sees no contrast.
 5. **Centroid.** Intensity-weighted mean of pixel positions with weights ``max(v − b, 0)`` over the
    component grown by ``grow`` pixels (a (2·grow+1)² dilation, so the blurred tails below the
    threshold contribute symmetrically and a sub-pixel shift is not quantised by the threshold).
@@ -55,8 +56,9 @@ grows to the right, y downwards.
 
 Note on the morphology output: a bottom-hat/top-hat with an ``s × s`` structuring element keeps only
 structures narrower than ``s``. A close intruder that outgrows the element is hollowed out in the
-morphology output; segment the background-subtracted frame instead (``polarity="dark"`` on the raw
-frame for a dark aircraft against the sky).
+morphology output; segment the raw frame instead (``polarity="dark"`` for a dark aircraft against
+the sky; the plane background removes the sky gradient) — :class:`ImageParamsTracker` switches
+automatically with ``raw_switch_px``.
 """
 
 from __future__ import annotations
