@@ -1,1 +1,246 @@
-//! (detection stage: implemented in the detection work, issue 2)
+//! The streaming detection front end (paper Fig. 2): morphology (Section II-A) → bank of HMM filters
+//! (eqs. (1)–(2)) → detection rules (eqs. (8), (9) and the ISD baseline).
+//!
+//! One fused, parallel pass per frame: each worker takes a group of rows and, band by band, computes
+//! the morphology rows into the measurement buffer while they are in cache, then the HMM prediction
+//! and measurement update of every filter for those rows, then eq. (9) on the completed rows. All
+//! buffers are allocated at construction; `step` allocates nothing.
+//!
+//! Filter bank semantics: each statistic is the maximum over the filters; its peak is the peak of the
+//! filter that attains it (ties: the lowest filter index). The ISD statistic is that of the filter with
+//! the smallest `X̂^{N+1}`, and `isd_peak` is that filter's MAP pixel (its Greedy 1 peak).
+
+use crate::error::{CoreError, CoreResult};
+use crate::hmm::{HmmBank, HmmParams, Patch, YSource};
+use crate::morphology::{MorphPlan, MorphScratch, Pixel, Polarity, StructuringElement};
+use crate::rules::{Declaration, FrameStats, Thresholds, declare};
+
+/// The whole front end over `H × W` frames.
+#[derive(Debug, Clone)]
+pub struct Detector {
+    plan: MorphPlan,
+    bank: HmmBank,
+    y: Vec<f32>,
+    thresholds: Thresholds,
+    frame: u64,
+    stats: FrameStats,
+    decls: Vec<Declaration>,
+}
+
+impl Detector {
+    /// Build a detector; fails if the shape is empty or smaller than the structuring element, or on any
+    /// invalid parameter (each error names its argument).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        height: usize,
+        width: usize,
+        se: StructuringElement,
+        polarity: Polarity,
+        patches: Vec<Patch>,
+        params: HmmParams,
+        thresholds: Thresholds,
+        mask: Option<&[bool]>,
+    ) -> CoreResult<Self> {
+        let plan = MorphPlan::new(height, width, se, polarity)?;
+        let mut bank = HmmBank::new(height, width, patches, params, mask)?;
+        bank.attach_morph(&plan);
+        let mut d = Self {
+            plan,
+            bank,
+            y: vec![0.0; height * width],
+            thresholds,
+            frame: 0,
+            stats: FrameStats {
+                frame: 0,
+                greedy1: 0.0,
+                greedy1_peak: (0, 0),
+                greedy2: 0.0,
+                greedy2_peak: (0, 0),
+                isd: 0.0,
+                isd_log10: 0.0,
+                isd_peak: (0, 0),
+            },
+            decls: Vec::with_capacity(4),
+        };
+        d.reset();
+        Ok(d)
+    }
+
+    /// Back to the initial condition (π, frame 0); the configuration is kept.
+    pub fn reset(&mut self) {
+        self.bank.reset();
+        self.y.fill(0.0);
+        self.frame = 0;
+        self.decls.clear();
+        self.stats = self.combine();
+    }
+
+    /// Frame shape `(H, W)`.
+    pub fn shape(&self) -> (usize, usize) {
+        self.bank.shape()
+    }
+    /// The HMM bank.
+    pub fn bank(&self) -> &HmmBank {
+        &self.bank
+    }
+    /// Index of the last frame stepped (0 before the first).
+    pub fn frame_index(&self) -> u64 {
+        self.frame
+    }
+    /// The last frame's statistics.
+    pub fn stats(&self) -> &FrameStats {
+        &self.stats
+    }
+    /// The last frame's declarations.
+    pub fn declarations(&self) -> &[Declaration] {
+        &self.decls
+    }
+    /// The last frame's morphology output (grey levels, row-major; zeros before the first frame).
+    pub fn morphology_output(&self) -> &[f32] {
+        &self.y
+    }
+    /// The thresholds.
+    pub fn thresholds(&self) -> Thresholds {
+        self.thresholds
+    }
+
+    /// Process one frame (row-major `H × W`). On error the detector state is unchanged.
+    pub fn step<P: Pixel>(
+        &mut self,
+        frame: &[P],
+        height: usize,
+        width: usize,
+    ) -> CoreResult<&FrameStats> {
+        let (h, w) = self.shape();
+        if (height, width) != (h, w) {
+            return Err(CoreError::shape(
+                "frame",
+                format!("shape changed from {h}x{w} to {height}x{width}"),
+            ));
+        }
+        if frame.len() != h * w {
+            return Err(CoreError::shape(
+                "frame",
+                format!("has {} pixels, expected {}", frame.len(), h * w),
+            ));
+        }
+        let plan = &self.plan;
+        let fill = |r0: usize, r1: usize, s: &mut MorphScratch, out: &mut [f32]| {
+            plan.band(frame, r0, r1, s, out)
+        };
+        // the measurement buffer is overwritten by the pass; on error, y holds a partial frame
+        self.bank.step_with(YSource::Fill {
+            buf: &mut self.y,
+            fill: &fill,
+        })?;
+        self.frame += 1;
+        self.stats = self.combine();
+        declare(&self.stats, &self.thresholds, &mut self.decls);
+        Ok(&self.stats)
+    }
+
+    /// Combine the bank's per-filter statistics (max over filters, see the module docs).
+    fn combine(&self) -> FrameStats {
+        let st = self.bank.stats();
+        let mut g1 = 0usize;
+        let mut g2 = 0usize;
+        let mut isd = 0usize;
+        for (f, s) in st.iter().enumerate() {
+            if s.greedy1 > st[g1].greedy1 {
+                g1 = f;
+            }
+            if s.greedy2 > st[g2].greedy2 {
+                g2 = f;
+            }
+            if s.log_out < st[isd].log_out {
+                isd = f;
+            }
+        }
+        let lo = st.get(isd).map(|s| s.log_out).unwrap_or(0.0);
+        FrameStats {
+            frame: self.frame,
+            greedy1: st.get(g1).map(|s| s.greedy1).unwrap_or(0.0),
+            greedy1_peak: st.get(g1).map(|s| s.greedy1_peak).unwrap_or((0, 0)),
+            greedy2: st.get(g2).map(|s| s.greedy2).unwrap_or(0.0),
+            greedy2_peak: st.get(g2).map(|s| s.greedy2_peak).unwrap_or((0, 0)),
+            isd: -lo.exp_m1(),
+            isd_log10: -lo / std::f64::consts::LN_10,
+            isd_peak: st.get(isd).map(|s| s.greedy1_peak).unwrap_or((0, 0)),
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use crate::rules::Rule;
+
+    fn det(h: usize, w: usize, th: Thresholds) -> Detector {
+        Detector::new(
+            h,
+            w,
+            StructuringElement::parse("rect:5").unwrap(),
+            Polarity::Dark,
+            vec![Patch::paper(), Patch::full()],
+            HmmParams {
+                p_enter: 0.01,
+                p_exit: 0.01,
+                scale: 1.0,
+            },
+            th,
+            None,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn dark_target_is_declared_at_its_pixel() {
+        let (h, w) = (40, 50);
+        let mut th = Thresholds::default();
+        th.set(Rule::Greedy1, 0.5).unwrap();
+        let mut d = det(h, w, th);
+        let mut frame = vec![100u8; h * w];
+        frame[20 * w + 25] = 60;
+        let mut declared = None;
+        for _ in 0..30 {
+            d.step(&frame, h, w).unwrap();
+            if let Some(x) = d.declarations().first() {
+                declared = Some((x.row, x.col));
+                break;
+            }
+        }
+        assert_eq!(declared, Some((20, 25)));
+        assert_eq!(d.morphology_output()[20 * w + 25], 40.0);
+    }
+
+    #[test]
+    fn errors_leave_state_unchanged() {
+        let mut d = det(10, 10, Thresholds::default());
+        let mut f = vec![1.0f32; 100];
+        d.step(&f, 10, 10).unwrap();
+        let before = d.bank().log_out(0);
+        f[5] = f32::INFINITY;
+        assert!(d.step(&f, 10, 10).is_err());
+        assert_eq!(d.frame_index(), 1);
+        assert_eq!(d.bank().log_out(0), before);
+        assert!(d.step(&[0u8; 90], 9, 10).is_err());
+        assert!(
+            Detector::new(
+                3,
+                3,
+                StructuringElement::parse("rect:5").unwrap(),
+                Polarity::Dark,
+                vec![Patch::paper()],
+                HmmParams {
+                    p_enter: 0.01,
+                    p_exit: 0.01,
+                    scale: 1.0
+                },
+                Thresholds::default(),
+                None
+            )
+            .is_err()
+        );
+    }
+}

@@ -1,1 +1,965 @@
-//! (detection stage: implemented in the detection work, issue 2)
+//! The HMM filter of paper Section II-B, eqs. (1)–(2), as a bank of filters run side by side.
+//!
+//! States: the N pixels (row-major, `i = r·W + c`) plus the out-of-image state N+1.
+//!
+//! Transition matrix `A^{i,j} = P(X_{k+1} = e_i | X_k = e_j)` (column-stochastic):
+//! * from pixel j: with probability `p_exit` to the out-of-image state; with `1 − p_exit` over the
+//!   patch: to pixel `j + o_m` with weight `w_m` (`Σ w_m = 1`), and the weight of every cell that falls
+//!   outside the image goes to the out-of-image state;
+//! * from the out-of-image state: with `p_enter` to the pixels, uniformly (`p_enter / N` each), and
+//!   with `1 − p_enter` it stays.
+//!
+//! So the prediction at pixel i gathers from `j = i − o_m`:
+//! `(A X̂)^i = (1 − p_exit) Σ_m w_m X̂^{i−o_m} + (p_enter / N) X̂^{N+1}` and
+//! `(A X̂)^{N+1} = (1 − p_enter) X̂^{N+1} + p_exit (1 − X̂^{N+1}) + (1 − p_exit) Σ_j L_j X̂^j`, with
+//! `L_j = Σ_m w_m [j + o_m outside]` the leak of border pixel j.
+//!
+//! Measurement (Section II-B.3): `b^i = s·y^i + 1` (pixel i, y the morphology output in grey levels,
+//! `s` the scale; `s = 1` is the paper), `b^{N+1} = 1`; masked pixels get `b = 1`.
+//! eq. (1): `X̂_k = N_k B(y_k) A X̂_{k−1}`, eq. (2): `N_k^{-1} = ⟨1, B(y_k) A X̂_{k−1}⟩`.
+//!
+//! Representation (chosen for speed and range, see docs/detection.md):
+//! * pixel states are stored **unnormalised** in f32, `X̂^i = n_k · u^i` with the normaliser `n_k = N_k`
+//!   kept in f64; eq. (2)'s normalisation is folded into the next step's prediction, so one pass over
+//!   memory per frame does prediction, measurement update, the normalising sum and the rule statistics;
+//! * the out-of-image state is carried as `ℓ_k = ln X̂_k^{N+1}` in f64 and updated by log-sum-exp, so
+//!   `−log10 X̂^{N+1}` keeps its resolution far below 1e−300 (no underflow, no drift: `Σ_i pred^i +
+//!   pred^{N+1} = 1` exactly and `S_k ≥ 1` because every `b ≥ 1`).
+
+use crate::error::{CoreError, CoreResult, ensure_probability};
+use crate::rules::greedy2_row;
+use rayon::prelude::*;
+
+/// Fills rows `r0..r1` of the measurement into `out` using worker scratch; returns whether the
+/// input rows were finite.
+pub(crate) type BandFill<'a> =
+    dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32]) -> bool + Sync + 'a;
+
+/// Largest accepted patch offset (rows or columns).
+pub const MAX_PATCH_OFFSET: i64 = 64;
+
+/// A transition patch: offsets `(dr, dc)` a target can move by in one frame (row −1 = up) with
+/// their probabilities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    offsets: Vec<(isize, isize)>,
+    weights: Vec<f64>,
+}
+
+impl Patch {
+    /// A patch from offsets and weights. Errors: empty, length mismatch, duplicate or too large
+    /// offsets, negative/non-finite weights, weights not summing to 1 (tolerance 1e−9).
+    pub fn new(offsets: Vec<(i64, i64)>, weights: Vec<f64>) -> CoreResult<Self> {
+        if offsets.is_empty() {
+            return Err(CoreError::value("patch", "must have at least one offset"));
+        }
+        if offsets.len() != weights.len() {
+            return Err(CoreError::value(
+                "patch",
+                format!("{} offsets but {} weights", offsets.len(), weights.len()),
+            ));
+        }
+        for (k, &(dr, dc)) in offsets.iter().enumerate() {
+            if dr.abs() > MAX_PATCH_OFFSET || dc.abs() > MAX_PATCH_OFFSET {
+                return Err(CoreError::value(
+                    "patch",
+                    format!("offset ({dr}, {dc}) exceeds ±{MAX_PATCH_OFFSET}"),
+                ));
+            }
+            if offsets[..k].contains(&(dr, dc)) {
+                return Err(CoreError::value(
+                    "patch",
+                    format!("duplicate offset ({dr}, {dc})"),
+                ));
+            }
+        }
+        for &w in &weights {
+            if !w.is_finite() || w < 0.0 {
+                return Err(CoreError::value(
+                    "patch",
+                    format!("weights must be finite and ≥ 0, got {w}"),
+                ));
+            }
+        }
+        let sum: f64 = weights.iter().sum();
+        if (sum - 1.0).abs() > 1e-9 {
+            return Err(CoreError::value(
+                "patch",
+                format!("weights must sum to 1, got {sum}"),
+            ));
+        }
+        Ok(Self {
+            offsets: offsets
+                .into_iter()
+                .map(|(a, b)| (a as isize, b as isize))
+                .collect(),
+            weights,
+        })
+    }
+
+    fn equal(offsets: &[(i64, i64)]) -> Self {
+        let w = 1.0 / offsets.len() as f64;
+        Self {
+            offsets: offsets
+                .iter()
+                .map(|&(a, b)| (a as isize, b as isize))
+                .collect(),
+            weights: vec![w; offsets.len()],
+        }
+    }
+
+    /// The paper's Fig. 3 patch: stay, left, right and the three pixels above, equal weights.
+    pub fn paper() -> Self {
+        Self::equal(&[(0, 0), (0, -1), (0, 1), (-1, -1), (-1, 0), (-1, 1)])
+    }
+
+    /// The full 3×3 neighbourhood, equal weights.
+    pub fn full() -> Self {
+        let mut o = Vec::new();
+        for dr in -1..=1 {
+            for dc in -1..=1 {
+                o.push((dr, dc));
+            }
+        }
+        Self::equal(&o)
+    }
+
+    /// The offsets.
+    pub fn offsets(&self) -> &[(isize, isize)] {
+        &self.offsets
+    }
+    /// The weights.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+}
+
+/// Parameters of eqs. (1)–(2) shared by the filters of a bank.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HmmParams {
+    /// Probability per frame that the out-of-image state enters the image (spread over N pixels).
+    pub p_enter: f64,
+    /// Probability per frame that a pixel state leaves to the out-of-image state.
+    pub p_exit: f64,
+    /// Measurement scale `s` in `b = s·y + 1`.
+    pub scale: f64,
+}
+
+impl HmmParams {
+    /// Validate: probabilities in [0, 1], scale finite and ≥ 0.
+    pub fn validate(&self) -> CoreResult<()> {
+        ensure_probability("p_enter", self.p_enter)?;
+        ensure_probability("p_exit", self.p_exit)?;
+        if !self.scale.is_finite() || self.scale < 0.0 {
+            return Err(CoreError::value(
+                "scale",
+                format!("must be finite and ≥ 0, got {}", self.scale),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Statistics of one filter of the bank after a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterStats {
+    /// eq. (8) statistic `max_i X̂^i` and its pixel.
+    pub greedy1: f64,
+    pub greedy1_peak: (usize, usize),
+    /// eq. (9) statistic `max_i ζ^i` and its pixel.
+    pub greedy2: f64,
+    pub greedy2_peak: (usize, usize),
+    /// `ln X̂^{N+1}`.
+    pub log_out: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Partial {
+    sum: f64,
+    g1: f32,
+    g1_idx: usize,
+    g2: f32,
+    g2_idx: usize,
+    ok: bool,
+}
+
+impl Partial {
+    const EMPTY: Partial = Partial {
+        sum: 0.0,
+        g1: f32::NEG_INFINITY,
+        g1_idx: 0,
+        g2: f32::NEG_INFINITY,
+        g2_idx: 0,
+        ok: true,
+    };
+}
+
+/// Per-worker scratch (allocated once, reused every frame).
+#[derive(Debug, Clone)]
+struct GroupScratch {
+    partial: Vec<Partial>,
+    tmp: Vec<f32>,
+    morph: Option<crate::morphology::MorphScratch>,
+}
+
+/// Where the measurement rows come from in a step.
+pub(crate) enum YSource<'a> {
+    /// A measurement image given by the caller (`H × W`, row-major).
+    Given(&'a [f32]),
+    /// Filled band by band into `buf` by `fill(r0, r1, scratch, out) -> finite`.
+    Fill {
+        buf: &'a mut [f32],
+        fill: &'a BandFill<'a>,
+    },
+}
+
+/// A bank of HMM filters (one per patch) over `H × W` images, with fixed memory.
+#[derive(Debug, Clone)]
+pub struct HmmBank {
+    h: usize,
+    w: usize,
+    patches: Vec<Patch>,
+    params: HmmParams,
+    /// State buffers, layout `[row][filter][col]` so a band of rows of every filter is contiguous.
+    prev: Vec<f32>,
+    next: Vec<f32>,
+    norm: Vec<f64>,
+    log_out: Vec<f64>,
+    /// Border pixels with a leak: (pixel index, L_j), per filter.
+    leak: Vec<Vec<(usize, f64)>>,
+    mask: Option<Vec<f32>>,
+    /// `(1 − p_exit)·n_k·w_m` per filter and cell (recomputed each step, preallocated).
+    coef: Vec<Vec<f32>>,
+    beta: Vec<f32>,
+    band_rows: usize,
+    group_rows: usize,
+    scratch: Vec<GroupScratch>,
+    stats: Vec<FilterStats>,
+    rules: bool,
+}
+
+/// First maximum of a slice (value, index); `(-inf, 0)` for an empty slice.
+pub fn max_first(x: &[f32]) -> (f32, usize) {
+    // lane-wise maximum (vectorises), then locate the first occurrence
+    let mut lanes = [f32::NEG_INFINITY; 8];
+    let chunks = x.chunks_exact(8);
+    let rest = chunks.remainder();
+    for ch in chunks {
+        for (l, &v) in lanes.iter_mut().zip(ch) {
+            *l = if v > *l { v } else { *l };
+        }
+    }
+    let mut m = f32::NEG_INFINITY;
+    for &v in lanes.iter().chain(rest) {
+        if v > m {
+            m = v;
+        }
+    }
+    let idx = x.iter().position(|&v| v == m).unwrap_or(0);
+    (m, idx)
+}
+
+/// Sum of a slice in f64, computed as f32 lanes over blocks of 64 (error ~8 ulp per block).
+fn sum_f64(x: &[f32]) -> f64 {
+    let mut total = 0.0f64;
+    for block in x.chunks(64) {
+        let mut lanes = [0.0f32; 8];
+        let chunks = block.chunks_exact(8);
+        let rest = chunks.remainder();
+        for ch in chunks {
+            for (l, &v) in lanes.iter_mut().zip(ch) {
+                *l += v;
+            }
+        }
+        let mut s = 0.0f64;
+        for &l in &lanes {
+            s += l as f64;
+        }
+        for &v in rest {
+            s += v as f64;
+        }
+        total += s;
+    }
+    total
+}
+
+fn log_sum_exp(terms: &[f64]) -> f64 {
+    let m = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if m == f64::NEG_INFINITY {
+        return m;
+    }
+    m + terms.iter().map(|&t| (t - m).exp()).sum::<f64>().ln()
+}
+
+impl HmmBank {
+    /// A bank of filters, one per patch, over `height × width` images, initialised to π = 1/(N+1).
+    /// `mask` (row-major, `true` = sky) gives `b = 1` outside the sky.
+    pub fn new(
+        height: usize,
+        width: usize,
+        patches: Vec<Patch>,
+        params: HmmParams,
+        mask: Option<&[bool]>,
+    ) -> CoreResult<Self> {
+        if height == 0 || width == 0 {
+            return Err(CoreError::shape(
+                "shape",
+                format!("must be non-empty, got {height}x{width}"),
+            ));
+        }
+        let n = height
+            .checked_mul(width)
+            .ok_or_else(|| CoreError::shape("shape", "too large"))?;
+        if patches.is_empty() {
+            return Err(CoreError::value(
+                "patch",
+                "a filter bank needs at least one patch",
+            ));
+        }
+        params.validate()?;
+        let mask = match mask {
+            None => None,
+            Some(m) => {
+                if m.len() != n {
+                    return Err(CoreError::shape(
+                        "mask",
+                        format!("has {} pixels, the frame has {height}x{width}", m.len()),
+                    ));
+                }
+                Some(m.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect())
+            }
+        };
+        let f = patches.len();
+        let leak = patches
+            .iter()
+            .map(|p| {
+                let mut v = Vec::new();
+                for r in 0..height {
+                    for c in 0..width {
+                        let mut l = 0.0;
+                        for (&(dr, dc), &wt) in p.offsets.iter().zip(&p.weights) {
+                            let rr = r as isize + dr;
+                            let cc = c as isize + dc;
+                            if rr < 0 || cc < 0 || rr >= height as isize || cc >= width as isize {
+                                l += wt;
+                            }
+                        }
+                        if l > 0.0 {
+                            v.push((r * width + c, l));
+                        }
+                    }
+                }
+                v
+            })
+            .collect();
+        let band_rows = crate::morphology::band_rows_for(width * f, height)
+            .clamp(8, 64)
+            .min(height);
+        let threads = rayon::current_num_threads().max(1);
+        let n_groups_target = (2 * threads).min(height);
+        let group_rows = height.div_ceil(n_groups_target);
+        let n_groups = height.div_ceil(group_rows);
+        let scratch = (0..n_groups)
+            .map(|_| GroupScratch {
+                partial: vec![Partial::EMPTY; f],
+                tmp: vec![0.0; 2 * width],
+                morph: None,
+            })
+            .collect();
+        let mut bank = Self {
+            h: height,
+            w: width,
+            coef: patches.iter().map(|p| vec![0.0; p.offsets.len()]).collect(),
+            beta: vec![0.0; f],
+            patches,
+            params,
+            prev: vec![0.0; n * f],
+            next: vec![0.0; n * f],
+            norm: vec![0.0; f],
+            log_out: vec![0.0; f],
+            leak,
+            mask,
+            band_rows,
+            group_rows,
+            scratch,
+            stats: vec![
+                FilterStats {
+                    greedy1: 0.0,
+                    greedy1_peak: (0, 0),
+                    greedy2: 0.0,
+                    greedy2_peak: (0, 0),
+                    log_out: 0.0
+                };
+                f
+            ],
+            rules: true,
+        };
+        bank.reset();
+        Ok(bank)
+    }
+
+    /// Back to the initial condition π^i = 1/(N+1).
+    pub fn reset(&mut self) {
+        let n = (self.h * self.w) as f64;
+        self.prev.fill(1.0);
+        self.norm.fill(1.0 / (n + 1.0));
+        self.log_out.fill(-(n + 1.0).ln());
+        let pi = 1.0 / (n + 1.0);
+        for s in &mut self.stats {
+            *s = FilterStats {
+                greedy1: pi,
+                greedy1_peak: (0, 0),
+                greedy2: pi - 3.0 * pi,
+                greedy2_peak: (0, 0),
+                log_out: -(n + 1.0).ln(),
+            };
+        }
+    }
+
+    /// Image shape `(H, W)`.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.h, self.w)
+    }
+    /// Number of filters.
+    pub fn n_filters(&self) -> usize {
+        self.patches.len()
+    }
+    /// The patches.
+    pub fn patches(&self) -> &[Patch] {
+        &self.patches
+    }
+    /// The parameters.
+    pub fn params(&self) -> HmmParams {
+        self.params
+    }
+    /// Whether the rule statistics are computed in the pass (default true).
+    pub fn set_rules(&mut self, on: bool) {
+        self.rules = on;
+    }
+    /// Attach per-worker morphology scratch (used by the detector).
+    pub(crate) fn attach_morph(&mut self, plan: &crate::morphology::MorphPlan) {
+        for g in &mut self.scratch {
+            g.morph = Some(plan.scratch(self.band_rows));
+        }
+    }
+
+    /// `ln X̂^{N+1}` of filter `f`.
+    pub fn log_out(&self, f: usize) -> f64 {
+        self.log_out.get(f).copied().unwrap_or(f64::NAN)
+    }
+    /// The statistics of the last step of each filter.
+    pub fn stats(&self) -> &[FilterStats] {
+        &self.stats
+    }
+
+    /// The normalised pixel posterior `X̂^i` of filter `f` (row-major, length N), written into `out`.
+    pub fn posterior_into(&self, f: usize, out: &mut [f32]) -> CoreResult<()> {
+        if f >= self.n_filters() {
+            return Err(CoreError::value(
+                "filter",
+                format!("index {f} out of range (bank of {})", self.n_filters()),
+            ));
+        }
+        if out.len() != self.h * self.w {
+            return Err(CoreError::shape("out", "wrong length"));
+        }
+        let nf = self.n_filters();
+        let norm = self.norm[f];
+        for r in 0..self.h {
+            let src = &self.prev[(r * nf + f) * self.w..(r * nf + f + 1) * self.w];
+            for (o, &u) in out[r * self.w..(r + 1) * self.w].iter_mut().zip(src) {
+                *o = (u as f64 * norm) as f32;
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of eqs. (1)–(2) on a measurement image `y` (`H × W`, row-major, grey levels ≥ 0).
+    pub fn step(&mut self, y: &[f32]) -> CoreResult<&[FilterStats]> {
+        if y.len() != self.h * self.w {
+            return Err(CoreError::shape(
+                "y",
+                format!("has {} pixels, expected {}x{}", y.len(), self.h, self.w),
+            ));
+        }
+        self.step_with(YSource::Given(y))?;
+        Ok(&self.stats)
+    }
+
+    /// The fused pass. On error (non-finite or negative measurement) the state is left unchanged.
+    pub(crate) fn step_with(&mut self, src: YSource<'_>) -> CoreResult<()> {
+        let n = (self.h * self.w) as f64;
+        let p = self.params;
+        let nf = self.n_filters();
+        for f in 0..nf {
+            let alpha = (1.0 - p.p_exit) * self.norm[f];
+            for (c, &w) in self.coef[f].iter_mut().zip(&self.patches[f].weights) {
+                *c = (alpha * w) as f32;
+            }
+            self.beta[f] = (p.p_enter / n * self.log_out[f].exp()) as f32;
+        }
+        let ctx = Ctx {
+            h: self.h,
+            w: self.w,
+            nf,
+            patches: &self.patches,
+            coef: &self.coef,
+            beta: &self.beta,
+            scale: p.scale as f32,
+            mask: self.mask.as_deref(),
+            band_rows: self.band_rows,
+            rules: self.rules,
+            check_y: matches!(src, YSource::Given(_)),
+        };
+        let prev = &self.prev;
+        let gr = self.group_rows;
+        let chunk = gr * nf * self.w;
+        let w = self.w;
+        match src {
+            YSource::Given(y) => {
+                self.next
+                    .par_chunks_mut(chunk)
+                    .zip(self.scratch.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(g, (next, gs))| {
+                        let g0 = g * gr;
+                        let g1 = (g0 + gr).min(ctx.h);
+                        group_pass(&ctx, prev, next, &y[g0 * w..g1 * w], g0, g1, gs);
+                    });
+            }
+            YSource::Fill { buf, fill } => {
+                if buf.len() != self.h * self.w {
+                    return Err(CoreError::shape(
+                        "y",
+                        "measurement buffer has the wrong size",
+                    ));
+                }
+                self.next
+                    .par_chunks_mut(chunk)
+                    .zip(self.scratch.par_iter_mut())
+                    .zip(buf.par_chunks_mut(gr * w))
+                    .enumerate()
+                    .for_each(|(g, ((next, gs), ybuf))| {
+                        let g0 = g * gr;
+                        let g1 = (g0 + gr).min(ctx.h);
+                        group_pass_fill(&ctx, prev, next, ybuf, fill, g0, g1, gs);
+                    });
+            }
+        }
+        // merge partials
+        let ok = self.scratch.iter().all(|g| g.partial.iter().all(|p| p.ok));
+        if !ok {
+            return Err(if ctx.check_y {
+                CoreError::value("y", "measurements must be finite and ≥ 0")
+            } else {
+                CoreError::value("frame", "contains NaN or infinite pixels")
+            });
+        }
+        let mut tmp = std::mem::take(&mut self.scratch[0].tmp);
+        for f in 0..nf {
+            let mut sum = 0.0;
+            let mut g1 = (f32::NEG_INFINITY, 0usize);
+            let mut g2 = (f32::NEG_INFINITY, 0usize);
+            for gs in &self.scratch {
+                let pt = gs.partial[f];
+                sum += pt.sum;
+                better(&mut g1, (pt.g1, pt.g1_idx));
+                better(&mut g2, (pt.g2, pt.g2_idx));
+            }
+            if self.rules {
+                // eq. (9) on the rows at group boundaries (their neighbours lie in other groups)
+                for g in 0..self.scratch.len() {
+                    let g0 = g * gr;
+                    let g1r = (g0 + gr).min(self.h);
+                    let mut rows = [usize::MAX; 2];
+                    if g0 != 0 {
+                        rows[0] = g0;
+                    }
+                    if g1r != self.h && g1r - 1 != rows[0] {
+                        rows[1] = g1r - 1;
+                    }
+                    for r in rows.into_iter().filter(|&r| r != usize::MAX) {
+                        let row = |rr: usize| &self.next[(rr * nf + f) * w..(rr * nf + f + 1) * w];
+                        let above = if r > 0 { Some(row(r - 1)) } else { None };
+                        let below = if r + 1 < self.h {
+                            Some(row(r + 1))
+                        } else {
+                            None
+                        };
+                        let (v, c) = greedy2_row(above, row(r), below, &mut tmp);
+                        better(&mut g2, (v, r * w + c));
+                    }
+                }
+            }
+            // out-of-image state, eq. (1) row N+1, in log form
+            let lo = self.log_out[f];
+            let mut leak = 0.0f64;
+            for &(j, l) in &self.leak[f] {
+                let (r, c) = (j / w, j % w);
+                leak += self.prev[(r * nf + f) * w + c] as f64 * l;
+            }
+            let terms = [
+                (1.0 - p.p_enter).ln() + lo,
+                (p.p_exit * -lo.exp_m1()).ln(),
+                ((1.0 - p.p_exit) * self.norm[f] * leak).ln(),
+            ];
+            let log_pred_out = log_sum_exp(&terms);
+            let s_total = sum + log_pred_out.exp();
+            let norm = 1.0 / s_total;
+            self.norm[f] = norm;
+            self.log_out[f] = log_pred_out - s_total.ln();
+            let to_rc = |i: usize| (i / w, i % w);
+            self.stats[f] = FilterStats {
+                greedy1: g1.0 as f64 * norm,
+                greedy1_peak: to_rc(g1.1),
+                greedy2: g2.0 as f64 * norm,
+                greedy2_peak: to_rc(g2.1),
+                log_out: self.log_out[f],
+            };
+        }
+        self.scratch[0].tmp = tmp;
+        std::mem::swap(&mut self.prev, &mut self.next);
+        Ok(())
+    }
+}
+
+/// Keep the larger value; on ties the lower index (first in row-major order).
+fn better(best: &mut (f32, usize), cand: (f32, usize)) {
+    if cand.0 > best.0 || (cand.0 == best.0 && cand.1 < best.1) {
+        *best = cand;
+    }
+}
+
+struct Ctx<'a> {
+    h: usize,
+    w: usize,
+    nf: usize,
+    patches: &'a [Patch],
+    coef: &'a [Vec<f32>],
+    beta: &'a [f32],
+    scale: f32,
+    mask: Option<&'a [f32]>,
+    band_rows: usize,
+    rules: bool,
+    check_y: bool,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn group_pass_fill(
+    ctx: &Ctx<'_>,
+    prev: &[f32],
+    next: &mut [f32],
+    ybuf: &mut [f32],
+    fill: &BandFill<'_>,
+    g0: usize,
+    g1: usize,
+    gs: &mut GroupScratch,
+) {
+    let w = ctx.w;
+    let mut morph = gs.morph.take().unwrap_or_default();
+    let mut ok = true;
+    let mut b0 = g0;
+    for p in gs.partial.iter_mut() {
+        *p = Partial::EMPTY;
+    }
+    while b0 < g1 {
+        let b1 = (b0 + ctx.band_rows).min(g1);
+        ok &= fill(b0, b1, &mut morph, &mut ybuf[(b0 - g0) * w..(b1 - g0) * w]);
+        band_pass(ctx, prev, next, &ybuf[..], g0, g1, b0, b1, gs);
+        b0 = b1;
+    }
+    if !ok {
+        for p in gs.partial.iter_mut() {
+            p.ok = false;
+        }
+    }
+    gs.morph = Some(morph);
+}
+
+#[allow(clippy::too_many_arguments)]
+fn group_pass(
+    ctx: &Ctx<'_>,
+    prev: &[f32],
+    next: &mut [f32],
+    y: &[f32],
+    g0: usize,
+    g1: usize,
+    gs: &mut GroupScratch,
+) {
+    for p in gs.partial.iter_mut() {
+        *p = Partial::EMPTY;
+    }
+    let mut b0 = g0;
+    while b0 < g1 {
+        let b1 = (b0 + ctx.band_rows).min(g1);
+        band_pass(ctx, prev, next, y, g0, g1, b0, b1, gs);
+        b0 = b1;
+    }
+}
+
+/// Rows `b0..b1` of group `g0..g1`: prediction + measurement update for every filter (`y` and `next`
+/// are the group's chunks), then eq. (9) on the rows whose neighbours are complete.
+#[allow(clippy::too_many_arguments)]
+fn band_pass(
+    ctx: &Ctx<'_>,
+    prev: &[f32],
+    next: &mut [f32],
+    y: &[f32],
+    g0: usize,
+    g1: usize,
+    b0: usize,
+    b1: usize,
+    gs: &mut GroupScratch,
+) {
+    let (h, w, nf) = (ctx.h, ctx.w, ctx.nf);
+    for r in b0..b1 {
+        let yrow = &y[(r - g0) * w..(r - g0 + 1) * w];
+        let mrow = ctx.mask.map(|m| &m[r * w..(r + 1) * w]);
+        if ctx.check_y {
+            let bad = yrow
+                .iter()
+                .fold(false, |acc, &v| acc | !(0.0..=f32::MAX).contains(&v));
+            if bad {
+                for p in gs.partial.iter_mut() {
+                    p.ok = false;
+                }
+            }
+        }
+        for f in 0..nf {
+            let out = &mut next[((r - g0) * nf + f) * w..((r - g0) * nf + f + 1) * w];
+            out.fill(ctx.beta[f]);
+            for (&(dr, dc), &a) in ctx.patches[f].offsets.iter().zip(&ctx.coef[f]) {
+                // prediction at (r, c) gathers from (r − dr, c − dc)
+                let rs = r as isize - dr;
+                if rs < 0 || rs >= h as isize {
+                    continue;
+                }
+                let rs = rs as usize;
+                let c_lo = dc.max(0) as usize;
+                let c_hi = (w as isize + dc.min(0)).max(0) as usize;
+                if c_lo >= c_hi {
+                    continue;
+                }
+                let s_lo = (c_lo as isize - dc) as usize;
+                let src = &prev[(rs * nf + f) * w + s_lo..(rs * nf + f) * w + s_lo + (c_hi - c_lo)];
+                for (o, &v) in out[c_lo..c_hi].iter_mut().zip(src) {
+                    *o += a * v;
+                }
+            }
+            let s = ctx.scale;
+            match mrow {
+                None => {
+                    for (o, &yv) in out.iter_mut().zip(yrow) {
+                        *o *= s * yv + 1.0;
+                    }
+                }
+                Some(m) => {
+                    for ((o, &yv), &mv) in out.iter_mut().zip(yrow).zip(m) {
+                        *o *= s * yv * mv + 1.0;
+                    }
+                }
+            }
+            let pt = &mut gs.partial[f];
+            pt.sum += sum_f64(out);
+            if ctx.rules {
+                let (m, c) = max_first(out);
+                if m > pt.g1 {
+                    pt.g1 = m;
+                    pt.g1_idx = r * w + c;
+                }
+            }
+        }
+    }
+    if !ctx.rules {
+        return;
+    }
+    // eq. (9) on rows whose three rows are now complete within the group
+    let mut lo = if b0 == g0 { g0 } else { b0 - 1 };
+    if g0 != 0 {
+        // row g0 needs row g0 − 1 of another group: done after the parallel pass
+        lo = lo.max(g0 + 1);
+    }
+    let hi = if b1 == g1 {
+        if g1 == h { h } else { g1.saturating_sub(1) }
+    } else {
+        b1 - 1
+    };
+    for r in lo..hi {
+        for f in 0..nf {
+            let row = |rr: usize| &next[((rr - g0) * nf + f) * w..((rr - g0) * nf + f + 1) * w];
+            let above = if r > g0 { Some(row(r - 1)) } else { None };
+            let below = if r + 1 < h && r + 1 < g1 {
+                Some(row(r + 1))
+            } else {
+                None
+            };
+            let (v, c) = greedy2_row(above, row(r), below, &mut gs.tmp);
+            let pt = &mut gs.partial[f];
+            if v > pt.g2 {
+                pt.g2 = v;
+                pt.g2_idx = r * w + c;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    /// Dense (N+1)×(N+1) transition matrix of the module docs, f64.
+    #[allow(clippy::needless_range_loop)]
+    fn dense_a(h: usize, w: usize, p: &Patch, pe: f64, px: f64) -> Vec<Vec<f64>> {
+        let n = h * w;
+        let mut a = vec![vec![0.0; n + 1]; n + 1];
+        for j in 0..n {
+            let (r, c) = ((j / w) as isize, (j % w) as isize);
+            a[n][j] += px;
+            for (&(dr, dc), &wt) in p.offsets().iter().zip(p.weights()) {
+                let (rr, cc) = (r + dr, c + dc);
+                if rr < 0 || cc < 0 || rr >= h as isize || cc >= w as isize {
+                    a[n][j] += (1.0 - px) * wt;
+                } else {
+                    a[(rr as usize) * w + cc as usize][j] += (1.0 - px) * wt;
+                }
+            }
+        }
+        for i in 0..n {
+            a[i][n] = pe / n as f64;
+        }
+        a[n][n] = 1.0 - pe;
+        a
+    }
+
+    fn lcg(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn matches_dense_reference() {
+        let (h, w) = (6, 5);
+        let patch = Patch::new(vec![(0, 0), (-1, 1), (1, -2)], vec![0.5, 0.3, 0.2]).unwrap();
+        let params = HmmParams {
+            p_enter: 0.05,
+            p_exit: 0.02,
+            scale: 0.5,
+        };
+        let mut bank =
+            HmmBank::new(h, w, vec![patch.clone(), Patch::paper()], params, None).unwrap();
+        let n = h * w;
+        let a0 = dense_a(h, w, &patch, 0.05, 0.02);
+        let mut x = vec![1.0 / (n as f64 + 1.0); n + 1];
+        let mut seed = 1;
+        for _ in 0..60 {
+            let y: Vec<f32> = (0..n)
+                .map(|_| (lcg(&mut seed) * 20.0).floor() as f32)
+                .collect();
+            bank.step(&y).unwrap();
+            let mut u: Vec<f64> = (0..=n)
+                .map(|i| (0..=n).map(|j| a0[i][j] * x[j]).sum())
+                .collect();
+            for i in 0..n {
+                u[i] *= 0.5 * y[i] as f64 + 1.0;
+            }
+            let s: f64 = u.iter().sum();
+            x = u.iter().map(|v| v / s).collect();
+        }
+        let mut post = vec![0.0f32; n];
+        bank.posterior_into(0, &mut post).unwrap();
+        for i in 0..n {
+            assert!(
+                ((post[i] as f64) - x[i]).abs() <= 1e-6 * x[i],
+                "{i}: {} vs {}",
+                post[i],
+                x[i]
+            );
+        }
+        let lo = bank.log_out(0).exp();
+        assert!((lo - x[n]).abs() <= 1e-6 * x[n]);
+    }
+
+    #[test]
+    fn out_state_keeps_resolution_far_below_1e300() {
+        // stay-only patch, no exit, no entry, uniform evidence b = 2: X^{N+1}_k = 1/(1 + N 2^k)
+        let patch = Patch::new(vec![(0, 0)], vec![1.0]).unwrap();
+        let params = HmmParams {
+            p_enter: 0.0,
+            p_exit: 0.0,
+            scale: 1.0,
+        };
+        let mut bank = HmmBank::new(3, 4, vec![patch], params, None).unwrap();
+        let y = vec![1.0f32; 12];
+        let k = 5000;
+        for _ in 0..k {
+            bank.step(&y).unwrap();
+        }
+        // ln X^{N+1} = −ln(1 + N·2^k); f32 pixel states give a relative error ~4e−8 per step here
+        // (rounding errors of identical pixels are correlated and p_exit = 0 never forgets them)
+        let want = -((12.0f64).ln() + k as f64 * 2.0f64.ln());
+        let got = bank.log_out(0);
+        assert!(
+            got < -3000.0 && (got - want).abs() < 1e-6 * want.abs(),
+            "{got} vs {want}"
+        );
+        let mut post = vec![0.0; 12];
+        bank.posterior_into(0, &mut post).unwrap();
+        for v in post {
+            assert!((v - 1.0 / 12.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(Patch::new(vec![], vec![]).is_err());
+        assert!(Patch::new(vec![(0, 0)], vec![0.5]).is_err());
+        assert!(Patch::new(vec![(0, 0), (0, 0)], vec![0.5, 0.5]).is_err());
+        assert!(Patch::new(vec![(0, 0), (0, 1)], vec![1.5, -0.5]).is_err());
+        assert!(Patch::new(vec![(0, 0)], vec![1.0, 0.0]).is_err());
+        let bad = HmmParams {
+            p_enter: 1.5,
+            p_exit: 0.0,
+            scale: 1.0,
+        };
+        assert!(HmmBank::new(2, 2, vec![Patch::paper()], bad, None).is_err());
+        let ok = HmmParams {
+            p_enter: 0.1,
+            p_exit: 0.1,
+            scale: 1.0,
+        };
+        assert!(HmmBank::new(0, 2, vec![Patch::paper()], ok, None).is_err());
+        assert!(HmmBank::new(2, 2, vec![Patch::paper()], ok, Some(&[true; 3])).is_err());
+        let mut bank = HmmBank::new(2, 2, vec![Patch::paper()], ok, None).unwrap();
+        assert!(bank.step(&[1.0, 2.0, f32::NAN, 0.0]).is_err());
+        assert!(bank.step(&[1.0, -2.0, 0.0, 0.0]).is_err());
+        assert!(bank.step(&[1.0, 2.0]).is_err());
+        // the failed steps left the state at π
+        let mut post = vec![0.0; 4];
+        bank.posterior_into(0, &mut post).unwrap();
+        assert!(post.iter().all(|&v| (v - 0.2).abs() < 1e-7));
+    }
+
+    #[test]
+    fn posterior_normalised_with_mask() {
+        let ok = HmmParams {
+            p_enter: 0.1,
+            p_exit: 0.05,
+            scale: 1.0,
+        };
+        let mask: Vec<bool> = (0..40).map(|i| i % 3 != 0).collect();
+        let mut bank = HmmBank::new(5, 8, vec![Patch::full()], ok, Some(&mask)).unwrap();
+        let mut seed = 9;
+        for _ in 0..30 {
+            let y: Vec<f32> = (0..40).map(|_| (lcg(&mut seed) * 50.0) as f32).collect();
+            bank.step(&y).unwrap();
+        }
+        let mut post = vec![0.0; 40];
+        bank.posterior_into(0, &mut post).unwrap();
+        let total: f64 = post.iter().map(|&v| v as f64).sum::<f64>() + bank.log_out(0).exp();
+        assert!((total - 1.0).abs() < 1e-5);
+        assert!(post.iter().all(|&v| v >= 0.0));
+    }
+}

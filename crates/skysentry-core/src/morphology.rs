@@ -1,1 +1,624 @@
-//! (detection stage: implemented in the detection work, issue 2)
+//! Morphological pre-processing (paper Section II-A): bottom-hat `[I ⊕ S] ⊖ S − I` for dark targets,
+//! top-hat `I − [I ⊖ S] ⊕ S` for bright targets, and `both` (the larger of the two per pixel).
+//!
+//! Border rule: pixels outside the image are ignored (the dilation takes the max, the erosion the min,
+//! over the part of the structuring element that lies inside the image). This is OpenCV's default for
+//! `morphologyEx` (border value `morphologyDefaultBorderValue()`), so results equal
+//! `cv2.morphologyEx(I, MORPH_BLACKHAT / MORPH_TOPHAT, S)` exactly.
+//!
+//! Algorithm: a structuring element is decomposed into one horizontal segment per row offset
+//! (a rectangle: equal segments; a disk: segments of half-width `⌊√(r² − dr²)⌋`). Each erosion/dilation
+//! is a horizontal running extremum per distinct half-width followed by a vertical extremum over the
+//! row offsets. Both passes are shifted-slice loops (vectorised, `O(h + w)` per pixel for a `h × w`
+//! rectangle). The work is done in row bands so that the detector can fuse it with the HMM step
+//! while the band is still in cache ([`MorphPlan::band`]).
+
+use crate::error::{CoreError, CoreResult};
+use ndarray::{Array2, ArrayView2};
+use rayon::prelude::*;
+
+/// Which targets the pre-processing emphasises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Polarity {
+    /// Bottom-hat `[I ⊕ S] ⊖ S − I` (dark targets on a brighter sky; the paper's choice).
+    Dark,
+    /// Top-hat `I − [I ⊖ S] ⊕ S` (bright targets, e.g. thermal cameras).
+    Bright,
+    /// Per-pixel maximum of bottom-hat and top-hat.
+    Both,
+}
+
+impl Polarity {
+    /// Parse `"dark" | "bright" | "both"`.
+    pub fn parse(s: &str) -> CoreResult<Self> {
+        match s {
+            "dark" => Ok(Self::Dark),
+            "bright" => Ok(Self::Bright),
+            "both" => Ok(Self::Both),
+            _ => Err(CoreError::choice(
+                "polarity",
+                s,
+                &["dark", "bright", "both"],
+            )),
+        }
+    }
+}
+
+/// A flat, symmetric structuring element centred on its anchor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StructuringElement {
+    /// Rectangle of `rows × cols` pixels, both odd.
+    Rect { rows: usize, cols: usize },
+    /// Disk of radius `r`: offsets with `dr² + dc² ≤ r²`.
+    Disk { radius: usize },
+}
+
+/// Largest accepted structuring-element extent (rows or columns).
+pub const MAX_SE_SIZE: usize = 255;
+
+impl StructuringElement {
+    /// Parse a spec: `rect:K` (K×K), `rect:RxC` (R rows × C columns), `disk:R` (radius R).
+    pub fn parse(spec: &str) -> CoreResult<Self> {
+        let bad = |msg: &str| {
+            CoreError::value(
+                "se",
+                format!("{msg} (got '{spec}'; expected e.g. 'rect:5', 'rect:3x5' or 'disk:2')"),
+            )
+        };
+        let (kind, size) = spec.split_once(':').ok_or_else(|| bad("missing ':'"))?;
+        let num = |s: &str| -> CoreResult<usize> {
+            s.trim()
+                .parse::<usize>()
+                .map_err(|_| bad("size is not a whole number"))
+        };
+        let se = match kind.trim() {
+            "rect" => {
+                let (r, c) = match size.split_once(['x', 'X']) {
+                    Some((r, c)) => (num(r)?, num(c)?),
+                    None => {
+                        let k = num(size)?;
+                        (k, k)
+                    }
+                };
+                if r % 2 == 0 || c % 2 == 0 {
+                    return Err(bad("rectangle sides must be odd"));
+                }
+                Self::Rect { rows: r, cols: c }
+            }
+            "disk" => Self::Disk { radius: num(size)? },
+            other => return Err(CoreError::choice("se", other, &["rect", "disk"])),
+        };
+        let (h, w) = se.shape();
+        if h == 0 || w == 0 || h > MAX_SE_SIZE || w > MAX_SE_SIZE {
+            return Err(bad(&format!("size must be between 1 and {MAX_SE_SIZE}")));
+        }
+        Ok(se)
+    }
+
+    /// Extent `(rows, cols)` of the element (always odd).
+    pub fn shape(&self) -> (usize, usize) {
+        match *self {
+            Self::Rect { rows, cols } => (rows, cols),
+            Self::Disk { radius } => (2 * radius + 1, 2 * radius + 1),
+        }
+    }
+
+    /// Half-width of the horizontal segment at row offset `dr` (`|dr| ≤ rows/2`).
+    fn half_width(&self, dr: isize) -> usize {
+        match *self {
+            Self::Rect { cols, .. } => cols / 2,
+            Self::Disk { radius } => {
+                let r2 = (radius * radius) as isize - dr * dr;
+                // integer square root of r2 >= 0
+                let mut k = (r2 as f64).sqrt() as isize;
+                while k * k > r2 {
+                    k -= 1;
+                }
+                while (k + 1) * (k + 1) <= r2 {
+                    k += 1;
+                }
+                k.max(0) as usize
+            }
+        }
+    }
+
+    /// The element as a boolean mask (`true` = member), as passed to OpenCV.
+    pub fn mask(&self) -> Array2<bool> {
+        let (h, w) = self.shape();
+        let (a, b) = ((h / 2) as isize, (w / 2) as isize);
+        Array2::from_shape_fn((h, w), |(i, j)| {
+            let dr = i as isize - a;
+            let dc = j as isize - b;
+            dc.unsigned_abs() <= self.half_width(dr)
+        })
+    }
+}
+
+/// Pixel types accepted as input frames.
+pub trait Pixel: Copy + Send + Sync + 'static {
+    /// Exact conversion to f32 (u8, u16 and f32 are all exact).
+    fn to_f32(self) -> f32;
+    /// Whether the value is finite (always for integers).
+    fn is_finite_px(self) -> bool;
+}
+impl Pixel for u8 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn is_finite_px(self) -> bool {
+        true
+    }
+}
+impl Pixel for u16 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn is_finite_px(self) -> bool {
+        true
+    }
+}
+impl Pixel for f32 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn is_finite_px(self) -> bool {
+        self.is_finite()
+    }
+}
+
+#[inline(always)]
+fn fmax(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+#[inline(always)]
+fn fmin(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
+/// A planned morphology: structuring element decomposition plus polarity, for one image width.
+#[derive(Debug, Clone)]
+pub struct MorphPlan {
+    se: StructuringElement,
+    polarity: Polarity,
+    /// Half-height `a` of the element: row offsets are `-a..=a`.
+    a: usize,
+    /// The distinct half-widths, ascending.
+    hws: Vec<usize>,
+    /// For each row offset index, the index into `hws`.
+    hw_index: Vec<usize>,
+    width: usize,
+    height: usize,
+}
+
+/// Scratch buffers for one band worker (allocated once).
+#[derive(Debug, Clone, Default)]
+pub struct MorphScratch {
+    /// Horizontal extrema, one block of `rows_ext × width` per distinct half-width.
+    horiz: Vec<f32>,
+    /// The intermediate (dilated or eroded) rows.
+    mid: Vec<f32>,
+    /// Second output for `Both`.
+    other: Vec<f32>,
+    /// Converted input rows of the band (for the final subtraction).
+    input: Vec<f32>,
+}
+
+impl MorphPlan {
+    /// Plan the morphology of `height × width` frames. Errors if the frame is smaller than the element.
+    pub fn new(
+        height: usize,
+        width: usize,
+        se: StructuringElement,
+        polarity: Polarity,
+    ) -> CoreResult<Self> {
+        if height == 0 || width == 0 {
+            return Err(CoreError::shape(
+                "frame",
+                format!("must be non-empty, got {height}x{width}"),
+            ));
+        }
+        let (h, w) = se.shape();
+        if height < h || width < w {
+            return Err(CoreError::shape(
+                "frame",
+                format!("{height}x{width} is smaller than the structuring element ({h}x{w})"),
+            ));
+        }
+        let a = h / 2;
+        let hw_of_row: Vec<usize> = (0..h)
+            .map(|i| se.half_width(i as isize - a as isize))
+            .collect();
+        let mut hws = hw_of_row.clone();
+        hws.sort_unstable();
+        hws.dedup();
+        let hw_index = hw_of_row
+            .iter()
+            .map(|hw| hws.iter().position(|x| x == hw).unwrap_or(0))
+            .collect();
+        Ok(Self {
+            se,
+            polarity,
+            a,
+            hws,
+            hw_index,
+            width,
+            height,
+        })
+    }
+
+    /// The structuring element.
+    pub fn se(&self) -> StructuringElement {
+        self.se
+    }
+    /// The polarity.
+    pub fn polarity(&self) -> Polarity {
+        self.polarity
+    }
+
+    /// Allocate scratch for bands of at most `band_rows` rows.
+    pub fn scratch(&self, band_rows: usize) -> MorphScratch {
+        let rows_ext = band_rows + 4 * self.a;
+        let n = rows_ext * self.width;
+        MorphScratch {
+            horiz: vec![0.0; n * self.hws.len()],
+            mid: vec![0.0; (band_rows + 2 * self.a) * self.width],
+            other: if self.polarity == Polarity::Both {
+                vec![0.0; band_rows * self.width]
+            } else {
+                Vec::new()
+            },
+            input: vec![0.0; band_rows * self.width],
+        }
+    }
+
+    /// Horizontal running extremum (max if `MAX`) of the rows `rows` given by `src_row` into
+    /// `horiz`, one block of `rows_cap` rows per distinct half-width.
+    fn horizontal<const MAX: bool>(
+        &self,
+        src_row: &dyn Fn(usize, &mut [f32]),
+        rows: std::ops::Range<usize>,
+        horiz: &mut [f32],
+        rows_cap: usize,
+    ) {
+        let w = self.width;
+        let block = rows_cap * w;
+        for (k, &hw) in self.hws.iter().enumerate() {
+            for (ri, r) in rows.clone().enumerate() {
+                let start = k * block + ri * w;
+                let out = &mut horiz[start..start + w];
+                src_row(r, out);
+                horizontal_extremum::<MAX>(out, hw);
+            }
+        }
+    }
+
+    /// Compute rows `r0..r1` of the morphology output of `frame` into `out` (`(r1-r0) × width`).
+    /// Returns `false` if a non-finite pixel was met in the rows read (the output is then garbage).
+    pub fn band<P: Pixel>(
+        &self,
+        frame: &[P],
+        r0: usize,
+        r1: usize,
+        s: &mut MorphScratch,
+        out: &mut [f32],
+    ) -> bool {
+        let w = self.width;
+        let n_rows = r1 - r0;
+        let mut finite = true;
+        // converted input rows of the band
+        for (ri, r) in (r0..r1).enumerate() {
+            let src = &frame[r * w..(r + 1) * w];
+            let dst = &mut s.input[ri * w..(ri + 1) * w];
+            for (d, &p) in dst.iter_mut().zip(src) {
+                *d = p.to_f32();
+            }
+        }
+        for &v in &s.input[..n_rows * w] {
+            finite &= v.is_finite();
+        }
+        let load = |r: usize, dst: &mut [f32]| {
+            let src = &frame[r * w..(r + 1) * w];
+            for (d, &p) in dst.iter_mut().zip(src) {
+                *d = p.to_f32();
+            }
+        };
+        match self.polarity {
+            Polarity::Dark => {
+                self.closing_like::<true, false>(&load, r0, r1, s, out);
+                for (o, &i) in out[..n_rows * w].iter_mut().zip(&s.input[..n_rows * w]) {
+                    *o -= i;
+                }
+            }
+            Polarity::Bright => {
+                self.closing_like::<false, true>(&load, r0, r1, s, out);
+                for (o, &i) in out[..n_rows * w].iter_mut().zip(&s.input[..n_rows * w]) {
+                    *o = i - *o;
+                }
+            }
+            Polarity::Both => {
+                let mut other = std::mem::take(&mut s.other);
+                self.closing_like::<true, false>(&load, r0, r1, s, out);
+                self.closing_like::<false, true>(&load, r0, r1, s, &mut other);
+                for ((o, &c), &i) in out[..n_rows * w]
+                    .iter_mut()
+                    .zip(&other[..n_rows * w])
+                    .zip(&s.input[..n_rows * w])
+                {
+                    *o = fmax(*o - i, i - c);
+                }
+                s.other = other;
+            }
+        }
+        finite
+    }
+
+    /// `DILATE_FIRST = true`: closing `(I ⊕ S) ⊖ S`; `false`: opening `(I ⊖ S) ⊕ S`. Rows `r0..r1`.
+    fn closing_like<const DILATE_FIRST: bool, const SECOND: bool>(
+        &self,
+        load: &dyn Fn(usize, &mut [f32]),
+        r0: usize,
+        r1: usize,
+        s: &mut MorphScratch,
+        out: &mut [f32],
+    ) {
+        let a = self.a;
+        let h = self.height;
+        let w = self.width;
+        let n_rows = r1 - r0;
+        // rows of the first operation's output we need: [m0, m1)
+        let m0 = r0.saturating_sub(a);
+        let m1 = (r1 + a).min(h);
+        // input rows for those: [i0, i1)
+        let i0 = m0.saturating_sub(a);
+        let i1 = (m1 + a).min(h);
+        let cap = n_rows + 4 * a;
+        // pass 1: horizontal extremum of the input
+        self.horizontal::<DILATE_FIRST>(load, i0..i1, &mut s.horiz, cap);
+        // pass 1: vertical extremum -> mid rows m0..m1
+        self.vertical::<DILATE_FIRST>(&s.horiz, i0, i1, cap, m0, m1, &mut s.mid);
+        // pass 2 on mid
+        let mid = std::mem::take(&mut s.mid);
+        let load_mid = |r: usize, dst: &mut [f32]| {
+            let ri = r - m0;
+            dst.copy_from_slice(&mid[ri * w..(ri + 1) * w]);
+        };
+        self.horizontal::<SECOND>(&load_mid, m0..m1, &mut s.horiz, cap);
+        s.mid = mid;
+        self.vertical::<SECOND>(&s.horiz, m0, m1, cap, r0, r1, out);
+    }
+
+    /// Vertical extremum over row offsets: `out[r - o0] = ext_{dr} horiz_{hw(dr)}[r + dr]` for rows
+    /// `o0..o1`, with source rows `s0..s1` available (rows outside the image are skipped).
+    #[allow(clippy::too_many_arguments)]
+    fn vertical<const MAX: bool>(
+        &self,
+        horiz: &[f32],
+        s0: usize,
+        s1: usize,
+        cap: usize,
+        o0: usize,
+        o1: usize,
+        out: &mut [f32],
+    ) {
+        let w = self.width;
+        let a = self.a as isize;
+        let block = cap * w;
+        for (oi, r) in (o0..o1).enumerate() {
+            let dst = &mut out[oi * w..(oi + 1) * w];
+            let mut first = true;
+            for (di, &k) in self.hw_index.iter().enumerate() {
+                let sr = r as isize + di as isize - a;
+                if sr < s0 as isize || sr >= s1 as isize {
+                    continue;
+                }
+                let start = k * block + (sr as usize - s0) * w;
+                let src = &horiz[start..start + w];
+                if first {
+                    dst.copy_from_slice(src);
+                    first = false;
+                } else if MAX {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        *d = fmax(*d, v);
+                    }
+                } else {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        *d = fmin(*d, v);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// In-place horizontal running extremum with half-width `hw` (window clipped to the row).
+fn horizontal_extremum<const MAX: bool>(row: &mut [f32], hw: usize) {
+    // Forward passes: after step t, row[c] = ext(x[c..=c+t]) (clipped at the end), since
+    // row[c+1] still holds the previous step's value when row[c] is updated. Backward passes then
+    // extend each window to the left the same way, giving ext(x[c-hw..=c+hw]) clipped.
+    let n = row.len();
+    let f = |x: f32, y: f32| if MAX { fmax(x, y) } else { fmin(x, y) };
+    for _ in 0..hw {
+        // row[c] = f(row[c], row[c+1]) for c ascending uses the not-yet-updated row[c+1]: correct.
+        for c in 0..n.saturating_sub(1) {
+            row[c] = f(row[c], row[c + 1]);
+        }
+    }
+    for _ in 0..hw {
+        for c in (1..n).rev() {
+            row[c] = f(row[c], row[c - 1]);
+        }
+    }
+}
+
+/// Morphology of a whole frame (bottom-hat / top-hat / both), f32 grey levels, rows in parallel.
+pub fn morphology<P: Pixel>(
+    frame: ArrayView2<'_, P>,
+    se: StructuringElement,
+    polarity: Polarity,
+) -> CoreResult<Array2<f32>> {
+    let (h, w) = frame.dim();
+    let plan = MorphPlan::new(h, w, se, polarity)?;
+    let owned;
+    let data: &[P] = match frame.as_slice() {
+        Some(s) => s,
+        None => {
+            owned = frame.iter().copied().collect::<Vec<P>>();
+            &owned
+        }
+    };
+    let band_rows = band_rows_for(w, h);
+    let mut out = vec![0.0f32; h * w];
+    let ok: bool = out
+        .par_chunks_mut(band_rows * w)
+        .enumerate()
+        .map_init(
+            || plan.scratch(band_rows),
+            |scratch, (bi, chunk)| {
+                let r0 = bi * band_rows;
+                let r1 = (r0 + band_rows).min(h);
+                plan.band(data, r0, r1, scratch, chunk)
+            },
+        )
+        .reduce(|| true, |x, y| x && y);
+    if !ok {
+        return Err(CoreError::value("frame", "contains NaN or infinite pixels"));
+    }
+    Array2::from_shape_vec((h, w), out).map_err(|e| CoreError::shape("frame", e.to_string()))
+}
+
+/// Rows per band so that a band's f32 rows stay in a core's cache (~256 KiB), at least 16.
+pub fn band_rows_for(width: usize, height: usize) -> usize {
+    let rows = (256 * 1024) / (4 * width.max(1));
+    rows.clamp(16, 256).min(height.max(1))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    fn naive(img: &Array2<f32>, se: StructuringElement, pol: Polarity) -> Array2<f32> {
+        let (h, w) = img.dim();
+        let m = se.mask();
+        let (sh, sw) = se.shape();
+        let (a, b) = ((sh / 2) as isize, (sw / 2) as isize);
+        let op = |src: &Array2<f32>, max: bool| {
+            Array2::from_shape_fn((h, w), |(r, c)| {
+                let mut v = if max {
+                    f32::NEG_INFINITY
+                } else {
+                    f32::INFINITY
+                };
+                for i in 0..sh {
+                    for j in 0..sw {
+                        if !m[[i, j]] {
+                            continue;
+                        }
+                        let rr = r as isize + i as isize - a;
+                        let cc = c as isize + j as isize - b;
+                        if rr < 0 || cc < 0 || rr >= h as isize || cc >= w as isize {
+                            continue;
+                        }
+                        let x = src[[rr as usize, cc as usize]];
+                        v = if max { v.max(x) } else { v.min(x) };
+                    }
+                }
+                v
+            })
+        };
+        let close = op(&op(img, true), false);
+        let open = op(&op(img, false), true);
+        match pol {
+            Polarity::Dark => &close - img,
+            Polarity::Bright => img - &open,
+            Polarity::Both => Array2::from_shape_fn((h, w), |(r, c)| {
+                (close[[r, c]] - img[[r, c]]).max(img[[r, c]] - open[[r, c]])
+            }),
+        }
+    }
+
+    fn lcg_image(h: usize, w: usize, seed: u64) -> Array2<f32> {
+        let mut s = seed;
+        Array2::from_shape_fn((h, w), |_| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 33) % 256) as f32
+        })
+    }
+
+    #[test]
+    fn matches_naive_for_several_elements() {
+        for (spec, h, w) in [
+            ("rect:5", 23, 17),
+            ("rect:3x7", 9, 40),
+            ("disk:2", 30, 11),
+            ("disk:3", 7, 7),
+            ("rect:1", 3, 4),
+            ("rect:7x1", 50, 9),
+        ] {
+            let se = StructuringElement::parse(spec).unwrap();
+            let img = lcg_image(h, w, 7);
+            for pol in [Polarity::Dark, Polarity::Bright, Polarity::Both] {
+                let got = morphology(img.view(), se, pol).unwrap();
+                let want = naive(&img, se, pol);
+                assert_eq!(got, want, "{spec} {pol:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn bands_match_whole_frame() {
+        // a tall image crosses several bands
+        let img = lcg_image(300, 5, 3);
+        let se = StructuringElement::parse("rect:5").unwrap();
+        let got = morphology(img.view(), se, Polarity::Both).unwrap();
+        assert_eq!(got, naive(&img, se, Polarity::Both));
+    }
+
+    #[test]
+    fn disk_mask_shape() {
+        let m = StructuringElement::parse("disk:2").unwrap().mask();
+        let count = m.iter().filter(|&&x| x).count();
+        assert_eq!(count, 13); // |dr|<=2: widths 1,3,5,3,1
+    }
+
+    #[test]
+    fn bad_specs_and_small_frames() {
+        for bad in [
+            "rect", "rect:4", "rect:3x4", "box:3", "disk:x", "rect:0", "rect:999",
+        ] {
+            assert!(StructuringElement::parse(bad).is_err(), "{bad}");
+        }
+        let img = Array2::<f32>::zeros((3, 3));
+        let e = morphology(
+            img.view(),
+            StructuringElement::parse("rect:5").unwrap(),
+            Polarity::Dark,
+        )
+        .unwrap_err();
+        assert!(matches!(e, CoreError::Shape { .. }));
+        assert!(Polarity::parse("grey").is_err());
+    }
+
+    #[test]
+    fn nan_is_an_error() {
+        let mut img = Array2::<f32>::zeros((8, 8));
+        img[[3, 3]] = f32::NAN;
+        assert!(
+            morphology(
+                img.view(),
+                StructuringElement::parse("rect:3").unwrap(),
+                Polarity::Dark
+            )
+            .is_err()
+        );
+    }
+}
