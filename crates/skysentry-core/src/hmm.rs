@@ -238,27 +238,6 @@ pub struct HmmBank {
     rules: bool,
 }
 
-/// First maximum of a slice (value, index); `(-inf, 0)` for an empty slice.
-pub fn max_first(x: &[f32]) -> (f32, usize) {
-    // lane-wise maximum (vectorises), then locate the first occurrence
-    let mut lanes = [f32::NEG_INFINITY; 8];
-    let chunks = x.chunks_exact(8);
-    let rest = chunks.remainder();
-    for ch in chunks {
-        for (l, &v) in lanes.iter_mut().zip(ch) {
-            *l = if v > *l { v } else { *l };
-        }
-    }
-    let mut m = f32::NEG_INFINITY;
-    for &v in lanes.iter().chain(rest) {
-        if v > m {
-            m = v;
-        }
-    }
-    let idx = x.iter().position(|&v| v == m).unwrap_or(0);
-    (m, idx)
-}
-
 /// Sum of a slice in f64, computed as f32 lanes over blocks of 64 (error ~8 ulp per block).
 fn sum_f64(x: &[f32]) -> f64 {
     let mut total = 0.0f64;
@@ -586,8 +565,11 @@ impl HmmBank {
                         } else {
                             None
                         };
-                        let (v, c) = greedy2_row(above, row(r), below, &mut tmp);
-                        better(&mut g2, (v, r * w + c));
+                        if let Some((v, c)) =
+                            greedy2_row(above, row(r), below, &mut tmp, f32::NEG_INFINITY)
+                        {
+                            better(&mut g2, (v, r * w + c));
+                        }
                     }
                 }
             }
@@ -621,6 +603,131 @@ impl HmmBank {
         std::mem::swap(&mut self.prev, &mut self.next);
         Ok(())
     }
+}
+
+/// Patches with at most this many cells use the fused, unrolled kernel.
+const MAX_FAST_CELLS: usize = 9;
+
+struct KernelArgs<'a> {
+    srcs: &'a [&'a [f32]],
+    coef: &'a [f32],
+    beta: f32,
+    scale: f32,
+    y: &'a [f32],
+    mask: Option<&'a [f32]>,
+}
+
+/// eq. (1) for a run of interior pixels: `out[c] = (β + Σ_m coef_m·src_m[c]) · (s·y[c]·mask[c] + 1)`,
+/// with the number of cells a compile-time constant so the loop is unrolled and vectorised.
+/// Returns the run's sum (f64) and maximum.
+fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+    macro_rules! dispatch {
+        ($($k:literal)*) => {
+            match (a.srcs.len(), a.mask) {
+                $(
+                    ($k, None) => kernel_k::<$k, false>(a, out),
+                    ($k, Some(_)) => kernel_k::<$k, true>(a, out),
+                )*
+                _ => (0.0, f32::NEG_INFINITY),
+            }
+        };
+    }
+    dispatch!(1 2 3 4 5 6 7 8 9)
+}
+
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // explicit lane/cell indices keep the loop unrolled and vectorised
+fn kernel_k<const K: usize, const MASK: bool>(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+    const ZERO: [f32; LANES] = [0.0; LANES];
+    const ONE: [f32; LANES] = [1.0; LANES];
+    let n = out.len();
+    let nb = n / LANES * LANES;
+    let coef: [f32; K] = std::array::from_fn(|k| a.coef[k]);
+    let (beta, s) = (a.beta, a.scale);
+    let lanes = |x: &[f32], c: usize, dflt: &'static [f32; LANES]| -> [f32; LANES] {
+        x.get(c..c + LANES)
+            .and_then(|v| <[f32; LANES]>::try_from(v).ok())
+            .unwrap_or(*dflt)
+    };
+    let mut total = 0.0f64;
+    let mut suml = [0.0f32; LANES];
+    let mut maxl = [f32::NEG_INFINITY; LANES];
+    for (i, c) in (0..nb).step_by(LANES).enumerate() {
+        let src: [[f32; LANES]; K] = std::array::from_fn(|k| lanes(a.srcs[k], c, &ZERO));
+        let y = lanes(a.y, c, &ZERO);
+        let m = if MASK {
+            lanes(a.mask.unwrap_or(&[]), c, &ONE)
+        } else {
+            ONE
+        };
+        let mut v = [0.0f32; LANES];
+        for l in 0..LANES {
+            let mut acc = beta;
+            for k in 0..K {
+                acc += coef[k] * src[k][l];
+            }
+            let b = if MASK {
+                s * y[l] * m[l] + 1.0
+            } else {
+                s * y[l] + 1.0
+            };
+            v[l] = acc * b;
+            suml[l] += v[l];
+            maxl[l] = if v[l] > maxl[l] { v[l] } else { maxl[l] };
+        }
+        if let Some(o) = out.get_mut(c..c + LANES) {
+            o.copy_from_slice(&v);
+        }
+        // flush the f32 lane sums to f64 every 64 columns (error ~8 ulp per block)
+        if i % 8 == 7 {
+            total += suml.iter().map(|&x| x as f64).sum::<f64>();
+            suml = [0.0; LANES];
+        }
+    }
+    total += suml.iter().map(|&x| x as f64).sum::<f64>();
+    let mut mx = maxl
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, |x, v| if v > x { v } else { x });
+    for c in nb..n {
+        let mut acc = beta;
+        for k in 0..K {
+            acc += coef[k] * a.srcs[k].get(c).copied().unwrap_or(0.0);
+        }
+        let yv = a.y.get(c).copied().unwrap_or(0.0);
+        let mv = if MASK {
+            a.mask.and_then(|m| m.get(c)).copied().unwrap_or(1.0)
+        } else {
+            1.0
+        };
+        let v = acc * (s * yv * mv + 1.0);
+        if let Some(o) = out.get_mut(c) {
+            *o = v;
+        }
+        total += v as f64;
+        mx = if v > mx { v } else { mx };
+    }
+    (total, mx)
+}
+
+/// SIMD-friendly lane count of the reductions.
+const LANES: usize = 8;
+
+/// Maximum of a slice (lane-wise, vectorises); `-inf` if empty.
+pub fn row_max(x: &[f32]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; LANES];
+    let chunks = x.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for ch in chunks {
+        for (l, &v) in lanes.iter_mut().zip(ch) {
+            *l = if v > *l { v } else { *l };
+        }
+    }
+    lanes
+        .iter()
+        .chain(rest)
+        .copied()
+        .fold(f32::NEG_INFINITY, |m, v| if v > m { v } else { m })
 }
 
 /// Keep the larger value; on ties the lower index (first in row-major order).
@@ -727,46 +834,96 @@ fn band_pass(
         }
         for f in 0..nf {
             let out = &mut next[((r - g0) * nf + f) * w..((r - g0) * nf + f + 1) * w];
-            out.fill(ctx.beta[f]);
-            for (&(dr, dc), &a) in ctx.patches[f].offsets.iter().zip(&ctx.coef[f]) {
-                // prediction at (r, c) gathers from (r − dr, c − dc)
-                let rs = r as isize - dr;
-                if rs < 0 || rs >= h as isize {
-                    continue;
-                }
-                let rs = rs as usize;
-                let c_lo = dc.max(0) as usize;
-                let c_hi = (w as isize + dc.min(0)).max(0) as usize;
-                if c_lo >= c_hi {
-                    continue;
-                }
-                let s_lo = (c_lo as isize - dc) as usize;
-                let src = &prev[(rs * nf + f) * w + s_lo..(rs * nf + f) * w + s_lo + (c_hi - c_lo)];
-                for (o, &v) in out[c_lo..c_hi].iter_mut().zip(src) {
-                    *o += a * v;
-                }
-            }
+            let offsets = &ctx.patches[f].offsets;
+            let coef = &ctx.coef[f];
             let s = ctx.scale;
-            match mrow {
-                None => {
-                    for (o, &yv) in out.iter_mut().zip(yrow) {
-                        *o *= s * yv + 1.0;
+            let rows_ok = offsets.iter().all(|&(dr, _)| {
+                let rs = r as isize - dr;
+                rs >= 0 && rs < h as isize
+            });
+            let c_lo = offsets.iter().map(|&(_, dc)| dc.max(0)).max().unwrap_or(0) as usize;
+            let c_hi = (w as isize + offsets.iter().map(|&(_, dc)| dc.min(0)).min().unwrap_or(0))
+                .max(0) as usize;
+            let fast = rows_ok && c_lo < c_hi && offsets.len() <= MAX_FAST_CELLS;
+            let mut row_sum;
+            let mut row_mx;
+            if fast {
+                // interior columns: every cell's source is inside the image — one fused pass
+                let mut srcs: [&[f32]; MAX_FAST_CELLS] = [&[]; MAX_FAST_CELLS];
+                for (k, &(dr, dc)) in offsets.iter().enumerate() {
+                    let rs = (r as isize - dr) as usize;
+                    let s_lo = (c_lo as isize - dc) as usize;
+                    let base = (rs * nf + f) * w;
+                    srcs[k] = &prev[base + s_lo..base + s_lo + (c_hi - c_lo)];
+                }
+                let args = KernelArgs {
+                    srcs: &srcs[..offsets.len()],
+                    coef,
+                    beta: ctx.beta[f],
+                    scale: s,
+                    y: &yrow[c_lo..c_hi],
+                    mask: mrow.map(|m| &m[c_lo..c_hi]),
+                };
+                let (sm, mx) = fused_kernel(&args, &mut out[c_lo..c_hi]);
+                row_sum = sm;
+                row_mx = mx;
+                // edge columns: cells whose source falls outside contribute nothing
+                for c in (0..c_lo).chain(c_hi..w) {
+                    let mut acc = ctx.beta[f];
+                    for (&(dr, dc), &a) in offsets.iter().zip(coef) {
+                        let rs = (r as isize - dr) as usize;
+                        let cs = c as isize - dc;
+                        if cs >= 0 && cs < w as isize {
+                            acc += a * prev[(rs * nf + f) * w + cs as usize];
+                        }
+                    }
+                    let m = mrow.map_or(1.0, |m| m[c]);
+                    let v = acc * (s * yrow[c] * m + 1.0);
+                    out[c] = v;
+                    row_sum += v as f64;
+                    row_mx = if v > row_mx { v } else { row_mx };
+                }
+            } else {
+                out.fill(ctx.beta[f]);
+                for (&(dr, dc), &a) in offsets.iter().zip(coef) {
+                    // prediction at (r, c) gathers from (r − dr, c − dc)
+                    let rs = r as isize - dr;
+                    if rs < 0 || rs >= h as isize {
+                        continue;
+                    }
+                    let rs = rs as usize;
+                    let c_lo = dc.max(0) as usize;
+                    let c_hi = (w as isize + dc.min(0)).max(0) as usize;
+                    if c_lo >= c_hi {
+                        continue;
+                    }
+                    let s_lo = (c_lo as isize - dc) as usize;
+                    let src =
+                        &prev[(rs * nf + f) * w + s_lo..(rs * nf + f) * w + s_lo + (c_hi - c_lo)];
+                    for (o, &v) in out[c_lo..c_hi].iter_mut().zip(src) {
+                        *o += a * v;
                     }
                 }
-                Some(m) => {
-                    for ((o, &yv), &mv) in out.iter_mut().zip(yrow).zip(m) {
-                        *o *= s * yv * mv + 1.0;
+                match mrow {
+                    None => {
+                        for (o, &yv) in out.iter_mut().zip(yrow) {
+                            *o *= s * yv + 1.0;
+                        }
+                    }
+                    Some(m) => {
+                        for ((o, &yv), &mv) in out.iter_mut().zip(yrow).zip(m) {
+                            *o *= s * yv * mv + 1.0;
+                        }
                     }
                 }
+                row_sum = sum_f64(out);
+                row_mx = row_max(out);
             }
             let pt = &mut gs.partial[f];
-            pt.sum += sum_f64(out);
-            if ctx.rules {
-                let (m, c) = max_first(out);
-                if m > pt.g1 {
-                    pt.g1 = m;
-                    pt.g1_idx = r * w + c;
-                }
+            pt.sum += row_sum;
+            if ctx.rules && row_mx > pt.g1 {
+                pt.g1 = row_mx;
+                pt.g1_idx = r * w + out.iter().position(|&v| v == row_mx).unwrap_or(0);
             }
         }
     }
@@ -793,9 +950,8 @@ fn band_pass(
             } else {
                 None
             };
-            let (v, c) = greedy2_row(above, row(r), below, &mut gs.tmp);
             let pt = &mut gs.partial[f];
-            if v > pt.g2 {
+            if let Some((v, c)) = greedy2_row(above, row(r), below, &mut gs.tmp, pt.g2) {
                 pt.g2 = v;
                 pt.g2_idx = r * w + c;
             }

@@ -134,13 +134,19 @@ impl StructuringElement {
     }
 }
 
-/// Pixel types accepted as input frames.
-pub trait Pixel: Copy + Send + Sync + 'static {
+/// Pixel types accepted as input frames. Erosion and dilation run in the pixel's own type (u8 gives
+/// 16 lanes per SSE2 vector); only the final hat is converted to f32 grey levels.
+pub trait Pixel: Copy + Send + Sync + PartialOrd + Default + 'static {
     /// Exact conversion to f32 (u8, u16 and f32 are all exact).
     fn to_f32(self) -> f32;
     /// Whether the value is finite (always for integers).
     fn is_finite_px(self) -> bool;
+    /// `a - b` for `a ≥ b` (exact; 0 if `a < b`, which the hats never produce).
+    fn diff(a: Self, b: Self) -> Self;
+    /// This type's scratch buffers.
+    fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self>;
 }
+
 impl Pixel for u8 {
     #[inline(always)]
     fn to_f32(self) -> f32 {
@@ -149,6 +155,13 @@ impl Pixel for u8 {
     #[inline(always)]
     fn is_finite_px(self) -> bool {
         true
+    }
+    #[inline(always)]
+    fn diff(a: Self, b: Self) -> Self {
+        a.saturating_sub(b)
+    }
+    fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
+        &mut s.u8
     }
 }
 impl Pixel for u16 {
@@ -160,6 +173,13 @@ impl Pixel for u16 {
     fn is_finite_px(self) -> bool {
         true
     }
+    #[inline(always)]
+    fn diff(a: Self, b: Self) -> Self {
+        a.saturating_sub(b)
+    }
+    fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
+        &mut s.u16
+    }
 }
 impl Pixel for f32 {
     #[inline(always)]
@@ -170,15 +190,26 @@ impl Pixel for f32 {
     fn is_finite_px(self) -> bool {
         self.is_finite()
     }
+    #[inline(always)]
+    fn diff(a: Self, b: Self) -> Self {
+        a - b
+    }
+    fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
+        &mut s.f32
+    }
 }
 
 #[inline(always)]
-fn fmax(a: f32, b: f32) -> f32 {
+fn pmax<P: Pixel>(a: P, b: P) -> P {
     if a > b { a } else { b }
 }
 #[inline(always)]
-fn fmin(a: f32, b: f32) -> f32 {
+fn pmin<P: Pixel>(a: P, b: P) -> P {
     if a < b { a } else { b }
+}
+#[inline(always)]
+fn ext<P: Pixel, const MAX: bool>(a: P, b: P) -> P {
+    if MAX { pmax(a, b) } else { pmin(a, b) }
 }
 
 /// A planned morphology: structuring element decomposition plus polarity, for one image width.
@@ -190,23 +221,31 @@ pub struct MorphPlan {
     a: usize,
     /// The distinct half-widths, ascending.
     hws: Vec<usize>,
-    /// For each row offset index, the index into `hws`.
+    /// For each row offset index (`dr + a`), the index into `hws`.
     hw_index: Vec<usize>,
     width: usize,
     height: usize,
 }
 
-/// Scratch buffers for one band worker (allocated once).
+/// Scratch buffers of one pixel type.
+#[derive(Debug, Clone, Default)]
+pub struct TypedScratch<P> {
+    /// Horizontal extrema, one block of `rows_cap × width` per distinct half-width.
+    horiz: Vec<P>,
+    /// The intermediate (dilated or eroded) rows.
+    mid: Vec<P>,
+    /// Closing rows of the band.
+    close: Vec<P>,
+    /// Opening rows of the band.
+    open: Vec<P>,
+}
+
+/// Scratch buffers for one band worker (allocated once, for every pixel type).
 #[derive(Debug, Clone, Default)]
 pub struct MorphScratch {
-    /// Horizontal extrema, one block of `rows_ext × width` per distinct half-width.
-    horiz: Vec<f32>,
-    /// The intermediate (dilated or eroded) rows.
-    mid: Vec<f32>,
-    /// Second output for `Both`.
-    other: Vec<f32>,
-    /// Converted input rows of the band (for the final subtraction).
-    input: Vec<f32>,
+    u8: TypedScratch<u8>,
+    u16: TypedScratch<u16>,
+    f32: TypedScratch<f32>,
 }
 
 impl MorphPlan {
@@ -261,45 +300,36 @@ impl MorphPlan {
         self.polarity
     }
 
-    /// Allocate scratch for bands of at most `band_rows` rows.
-    pub fn scratch(&self, band_rows: usize) -> MorphScratch {
-        let rows_ext = band_rows + 4 * self.a;
-        let n = rows_ext * self.width;
-        MorphScratch {
-            horiz: vec![0.0; n * self.hws.len()],
-            mid: vec![0.0; (band_rows + 2 * self.a) * self.width],
-            other: if self.polarity == Polarity::Both {
-                vec![0.0; band_rows * self.width]
+    fn typed<P: Pixel>(&self, band_rows: usize) -> TypedScratch<P> {
+        let cap = band_rows + 4 * self.a;
+        let n = band_rows * self.width;
+        TypedScratch {
+            horiz: vec![P::default(); cap * self.width * self.hws.len()],
+            mid: vec![P::default(); (band_rows + 2 * self.a) * self.width],
+            close: if self.polarity != Polarity::Bright {
+                vec![P::default(); n]
             } else {
                 Vec::new()
             },
-            input: vec![0.0; band_rows * self.width],
+            open: if self.polarity != Polarity::Dark {
+                vec![P::default(); n]
+            } else {
+                Vec::new()
+            },
         }
     }
 
-    /// Horizontal running extremum (max if `MAX`) of the rows `rows` given by `src_row` into
-    /// `horiz`, one block of `rows_cap` rows per distinct half-width.
-    fn horizontal<const MAX: bool>(
-        &self,
-        src_row: &dyn Fn(usize, &mut [f32]),
-        rows: std::ops::Range<usize>,
-        horiz: &mut [f32],
-        rows_cap: usize,
-    ) {
-        let w = self.width;
-        let block = rows_cap * w;
-        for (k, &hw) in self.hws.iter().enumerate() {
-            for (ri, r) in rows.clone().enumerate() {
-                let start = k * block + ri * w;
-                let out = &mut horiz[start..start + w];
-                src_row(r, out);
-                horizontal_extremum::<MAX>(out, hw);
-            }
+    /// Allocate scratch for bands of at most `band_rows` rows (for every pixel type).
+    pub fn scratch(&self, band_rows: usize) -> MorphScratch {
+        MorphScratch {
+            u8: self.typed(band_rows),
+            u16: self.typed(band_rows),
+            f32: self.typed(band_rows),
         }
     }
 
     /// Compute rows `r0..r1` of the morphology output of `frame` into `out` (`(r1-r0) × width`).
-    /// Returns `false` if a non-finite pixel was met in the rows read (the output is then garbage).
+    /// Returns `false` if a non-finite pixel was met in the band (the output is then garbage).
     pub fn band<P: Pixel>(
         &self,
         frame: &[P],
@@ -309,102 +339,106 @@ impl MorphPlan {
         out: &mut [f32],
     ) -> bool {
         let w = self.width;
-        let n_rows = r1 - r0;
-        let mut finite = true;
-        // converted input rows of the band
-        for (ri, r) in (r0..r1).enumerate() {
-            let src = &frame[r * w..(r + 1) * w];
-            let dst = &mut s.input[ri * w..(ri + 1) * w];
-            for (d, &p) in dst.iter_mut().zip(src) {
-                *d = p.to_f32();
-            }
-        }
-        for &v in &s.input[..n_rows * w] {
-            finite &= v.is_finite();
-        }
-        let load = |r: usize, dst: &mut [f32]| {
-            let src = &frame[r * w..(r + 1) * w];
-            for (d, &p) in dst.iter_mut().zip(src) {
-                *d = p.to_f32();
-            }
-        };
+        let n = (r1 - r0) * w;
+        let input = &frame[r0 * w..r1 * w];
+        let finite = input.iter().fold(true, |acc, &v| acc & v.is_finite_px());
+        let ts = P::scratch(s);
+        let out = &mut out[..n];
         match self.polarity {
             Polarity::Dark => {
-                self.closing_like::<true, false>(&load, r0, r1, s, out);
-                for (o, &i) in out[..n_rows * w].iter_mut().zip(&s.input[..n_rows * w]) {
-                    *o -= i;
+                let mut close = std::mem::take(&mut ts.close);
+                self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
+                for ((o, &c), &i) in out.iter_mut().zip(&close[..n]).zip(input) {
+                    *o = P::diff(c, i).to_f32();
                 }
+                ts.close = close;
             }
             Polarity::Bright => {
-                self.closing_like::<false, true>(&load, r0, r1, s, out);
-                for (o, &i) in out[..n_rows * w].iter_mut().zip(&s.input[..n_rows * w]) {
-                    *o = i - *o;
+                let mut open = std::mem::take(&mut ts.open);
+                self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
+                for ((o, &op), &i) in out.iter_mut().zip(&open[..n]).zip(input) {
+                    *o = P::diff(i, op).to_f32();
                 }
+                ts.open = open;
             }
             Polarity::Both => {
-                let mut other = std::mem::take(&mut s.other);
-                self.closing_like::<true, false>(&load, r0, r1, s, out);
-                self.closing_like::<false, true>(&load, r0, r1, s, &mut other);
-                for ((o, &c), &i) in out[..n_rows * w]
-                    .iter_mut()
-                    .zip(&other[..n_rows * w])
-                    .zip(&s.input[..n_rows * w])
+                let mut close = std::mem::take(&mut ts.close);
+                let mut open = std::mem::take(&mut ts.open);
+                self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
+                self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
+                for (((o, &c), &op), &i) in
+                    out.iter_mut().zip(&close[..n]).zip(&open[..n]).zip(input)
                 {
-                    *o = fmax(*o - i, i - c);
+                    *o = pmax(P::diff(c, i), P::diff(i, op)).to_f32();
                 }
-                s.other = other;
+                ts.close = close;
+                ts.open = open;
             }
         }
         finite
     }
 
-    /// `DILATE_FIRST = true`: closing `(I ⊕ S) ⊖ S`; `false`: opening `(I ⊖ S) ⊕ S`. Rows `r0..r1`.
-    fn closing_like<const DILATE_FIRST: bool, const SECOND: bool>(
+    /// `FIRST = true, SECOND = false`: closing `(I ⊕ S) ⊖ S`; the reverse: opening `(I ⊖ S) ⊕ S`.
+    /// Rows `r0..r1` into `res`.
+    fn closing_like<P: Pixel, const FIRST: bool, const SECOND: bool>(
         &self,
-        load: &dyn Fn(usize, &mut [f32]),
+        frame: &[P],
         r0: usize,
         r1: usize,
-        s: &mut MorphScratch,
-        out: &mut [f32],
+        ts: &mut TypedScratch<P>,
+        res: &mut [P],
     ) {
         let a = self.a;
         let h = self.height;
         let w = self.width;
-        let n_rows = r1 - r0;
-        // rows of the first operation's output we need: [m0, m1)
+        let cap = (r1 - r0) + 4 * a;
+        // rows of the first operation's output that the second needs: [m0, m1)
         let m0 = r0.saturating_sub(a);
         let m1 = (r1 + a).min(h);
         // input rows for those: [i0, i1)
         let i0 = m0.saturating_sub(a);
         let i1 = (m1 + a).min(h);
-        let cap = n_rows + 4 * a;
-        // pass 1: horizontal extremum of the input
-        self.horizontal::<DILATE_FIRST>(load, i0..i1, &mut s.horiz, cap);
-        // pass 1: vertical extremum -> mid rows m0..m1
-        self.vertical::<DILATE_FIRST>(&s.horiz, i0, i1, cap, m0, m1, &mut s.mid);
-        // pass 2 on mid
-        let mid = std::mem::take(&mut s.mid);
-        let load_mid = |r: usize, dst: &mut [f32]| {
-            let ri = r - m0;
-            dst.copy_from_slice(&mid[ri * w..(ri + 1) * w]);
-        };
-        self.horizontal::<SECOND>(&load_mid, m0..m1, &mut s.horiz, cap);
-        s.mid = mid;
-        self.vertical::<SECOND>(&s.horiz, m0, m1, cap, r0, r1, out);
+        self.horizontal::<P, FIRST>(&frame[i0 * w..i1 * w], &mut ts.horiz, cap);
+        self.vertical::<P, FIRST>(&ts.horiz, i0, i1, cap, m0, m1, &mut ts.mid);
+        self.horizontal::<P, SECOND>(&ts.mid[..(m1 - m0) * w], &mut ts.horiz, cap);
+        self.vertical::<P, SECOND>(&ts.horiz, m0, m1, cap, r0, r1, res);
     }
 
-    /// Vertical extremum over row offsets: `out[r - o0] = ext_{dr} horiz_{hw(dr)}[r + dr]` for rows
+    /// Horizontal running extremum (max if `MAX`) of every row of `src` into `horiz`, one block of
+    /// `rows_cap` rows per distinct half-width (window clipped to the row: outside ignored).
+    fn horizontal<P: Pixel, const MAX: bool>(&self, src: &[P], horiz: &mut [P], rows_cap: usize) {
+        let w = self.width;
+        let block = rows_cap * w;
+        for (k, &hw) in self.hws.iter().enumerate() {
+            for (ri, row) in src.chunks_exact(w).enumerate() {
+                let start = k * block + ri * w;
+                let out = &mut horiz[start..start + w];
+                out.copy_from_slice(row);
+                for d in 1..=hw.min(w - 1) {
+                    // out[c] = ext(out[c], row[c + d]) and out[c] = ext(out[c], row[c − d])
+                    for (o, &v) in out[..w - d].iter_mut().zip(&row[d..]) {
+                        *o = ext::<P, MAX>(*o, v);
+                    }
+                    for (o, &v) in out[d..].iter_mut().zip(&row[..w - d]) {
+                        *o = ext::<P, MAX>(*o, v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Vertical extremum over row offsets: `out[r − o0] = ext_{dr} horiz_{hw(dr)}[r + dr]` for rows
     /// `o0..o1`, with source rows `s0..s1` available (rows outside the image are skipped).
     #[allow(clippy::too_many_arguments)]
-    fn vertical<const MAX: bool>(
+    fn vertical<P: Pixel, const MAX: bool>(
         &self,
-        horiz: &[f32],
+        horiz: &[P],
         s0: usize,
         s1: usize,
         cap: usize,
         o0: usize,
         o1: usize,
-        out: &mut [f32],
+        out: &mut [P],
     ) {
         let w = self.width;
         let a = self.a as isize;
@@ -422,36 +456,12 @@ impl MorphPlan {
                 if first {
                     dst.copy_from_slice(src);
                     first = false;
-                } else if MAX {
-                    for (d, &v) in dst.iter_mut().zip(src) {
-                        *d = fmax(*d, v);
-                    }
                 } else {
                     for (d, &v) in dst.iter_mut().zip(src) {
-                        *d = fmin(*d, v);
+                        *d = ext::<P, MAX>(*d, v);
                     }
                 }
             }
-        }
-    }
-}
-
-/// In-place horizontal running extremum with half-width `hw` (window clipped to the row).
-fn horizontal_extremum<const MAX: bool>(row: &mut [f32], hw: usize) {
-    // Forward passes: after step t, row[c] = ext(x[c..=c+t]) (clipped at the end), since
-    // row[c+1] still holds the previous step's value when row[c] is updated. Backward passes then
-    // extend each window to the left the same way, giving ext(x[c-hw..=c+hw]) clipped.
-    let n = row.len();
-    let f = |x: f32, y: f32| if MAX { fmax(x, y) } else { fmin(x, y) };
-    for _ in 0..hw {
-        // row[c] = f(row[c], row[c+1]) for c ascending uses the not-yet-updated row[c+1]: correct.
-        for c in 0..n.saturating_sub(1) {
-            row[c] = f(row[c], row[c + 1]);
-        }
-    }
-    for _ in 0..hw {
-        for c in (1..n).rev() {
-            row[c] = f(row[c], row[c - 1]);
         }
     }
 }
@@ -494,7 +504,7 @@ pub fn morphology<P: Pixel>(
 
 /// Rows per band so that a band's f32 rows stay in a core's cache (~256 KiB), at least 16.
 pub fn band_rows_for(width: usize, height: usize) -> usize {
-    let rows = (256 * 1024) / (4 * width.max(1));
+    let rows = (512 * 1024) / (4 * width.max(1));
     rows.clamp(16, 256).min(height.max(1))
 }
 

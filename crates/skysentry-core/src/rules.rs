@@ -138,29 +138,33 @@ pub fn declare(stats: &FrameStats, th: &Thresholds, out: &mut Vec<Declaration>) 
 
 /// Row kernel of eq. (9) on an unnormalised state: for row `r` with neighbours `above`/`below`
 /// (`None` at the image border: zero padding), `ζ[c] = 2·x[r][c] − Σ_{3×3} x`, i.e. the centre weighted
-/// +1 and the eight neighbours −1. Returns the row maximum and its first column. `tmp` has twice the
-/// row's length.
+/// +1 and the eight neighbours −1. Returns the row maximum and its first column if the maximum
+/// exceeds `floor` (else `None`: the caller's best stands). `tmp` has twice the row's length.
 pub fn greedy2_row(
     above: Option<&[f32]>,
     row: &[f32],
     below: Option<&[f32]>,
     tmp: &mut [f32],
-) -> (f32, usize) {
+    floor: f32,
+) -> Option<(f32, usize)> {
     let w = row.len();
     let (vsum, z) = tmp.split_at_mut(w);
     let z = &mut z[..w];
-    vsum.copy_from_slice(row);
-    if let Some(a) = above {
-        for (t, &v) in vsum.iter_mut().zip(a) {
-            *t += v;
+    // vertical 3-sums (zero padding)
+    match (above, below) {
+        (Some(a), Some(b)) => {
+            for (((t, &x), &u), &d) in vsum.iter_mut().zip(row).zip(&a[..w]).zip(&b[..w]) {
+                *t = x + u + d;
+            }
         }
-    }
-    if let Some(b) = below {
-        for (t, &v) in vsum.iter_mut().zip(b) {
-            *t += v;
+        (Some(a), None) | (None, Some(a)) => {
+            for ((t, &x), &u) in vsum.iter_mut().zip(row).zip(&a[..w]) {
+                *t = x + u;
+            }
         }
+        (None, None) => vsum.copy_from_slice(row),
     }
-    // ζ[c] = 2 x[c] − (vsum[c−1] + vsum[c] + vsum[c+1]) with zero padding
+    // ζ[c] = 2 x[c] − (vsum[c−1] + vsum[c] + vsum[c+1])
     if w == 1 {
         z[0] = 2.0 * row[0] - vsum[0];
     } else {
@@ -175,8 +179,12 @@ pub fn greedy2_row(
             *zc = 2.0 * x - (l + m + r);
         }
     }
-    let (best, best_c) = crate::hmm::max_first(z);
-    (best, best_c)
+    let best = crate::hmm::row_max(z);
+    if best > floor {
+        Some((best, z.iter().position(|&v| v == best).unwrap_or(0)))
+    } else {
+        None
+    }
 }
 
 /// Reference eq. (8) on a posterior image: `(max, (row, col))`, first maximum in row-major order.
@@ -249,8 +257,7 @@ mod tests {
             } else {
                 None
             };
-            let (v, c) = greedy2_row(above, &xf[r], below, &mut tmp);
-            if v > best.0 {
+            if let Some((v, c)) = greedy2_row(above, &xf[r], below, &mut tmp, best.0) {
                 best = (v, (r, c));
             }
         }

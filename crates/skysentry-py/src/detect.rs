@@ -1,8 +1,428 @@
-//! Bindings of the detect stage.
+//! Bindings of the detect stage: morphology, the HMM filter bank and the streaming detector.
+//!
+//! Thin: convert arguments, borrow numpy frames without copying, release the GIL for the work,
+//! map [`skysentry_core::CoreError`] to the typed exceptions of `skysentry.errors`.
 
+use std::collections::HashMap;
+
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use skysentry_core::detector::Detector as CoreDetector;
+use skysentry_core::hmm::{HmmBank, HmmParams, Patch};
+use skysentry_core::morphology::{self as core_morph, Polarity, StructuringElement};
+use skysentry_core::rules::{Rule, Thresholds};
+
+use crate::errors::{CoreResultExt, dtype_error};
+
+type PatchSpec = (Vec<(i64, i64)>, Vec<f64>);
+type Peak = (usize, usize);
+
+fn patches_from(specs: Vec<PatchSpec>) -> PyResult<Vec<Patch>> {
+    specs
+        .into_iter()
+        .map(|(o, w)| Patch::new(o, w).py())
+        .collect()
+}
+
+fn thresholds_from(th: Option<HashMap<String, f64>>) -> PyResult<Thresholds> {
+    let mut t = Thresholds::default();
+    for (k, v) in th.unwrap_or_default() {
+        t.set(Rule::parse(&k).py()?, v).py()?;
+    }
+    Ok(t)
+}
+
+fn mask_from(
+    mask: &Option<PyReadonlyArray2<'_, bool>>,
+    h: usize,
+    w: usize,
+) -> PyResult<Option<Vec<bool>>> {
+    match mask {
+        None => Ok(None),
+        Some(m) => {
+            let v = m.as_array();
+            if v.dim() != (h, w) {
+                return Err(skysentry_core::CoreError::shape(
+                    "mask",
+                    format!(
+                        "shape {:?} does not match the frame shape ({h}, {w})",
+                        v.dim()
+                    ),
+                ))
+                .py();
+            }
+            Ok(Some(v.iter().copied().collect()))
+        }
+    }
+}
+
+/// A borrowed 2-D frame of one of the accepted dtypes.
+enum Frame<'py> {
+    U8(PyReadonlyArray2<'py, u8>),
+    U16(PyReadonlyArray2<'py, u16>),
+    F32(PyReadonlyArray2<'py, f32>),
+}
+
+fn frame_from<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<Frame<'py>> {
+    let f = if let Ok(a) = obj.extract::<PyReadonlyArray2<'py, u8>>() {
+        Frame::U8(a)
+    } else if let Ok(a) = obj.extract::<PyReadonlyArray2<'py, u16>>() {
+        Frame::U16(a)
+    } else if let Ok(a) = obj.extract::<PyReadonlyArray2<'py, f32>>() {
+        Frame::F32(a)
+    } else {
+        let ndim: Option<usize> = obj.getattr("ndim").ok().and_then(|n| n.extract().ok());
+        return match ndim {
+            Some(n) if n != 2 => Err(skysentry_core::CoreError::shape(
+                arg,
+                format!("expected a 2-D array, got {n}-D"),
+            ))
+            .py(),
+            _ => {
+                let dt = obj
+                    .getattr("dtype")
+                    .map(|d| d.to_string())
+                    .unwrap_or_else(|_| "a non-array".into());
+                Err(dtype_error(format!(
+                    "{arg}: expected dtype uint8, uint16 or float32, got {dt}"
+                )))
+            }
+        };
+    };
+    let c_contig = match &f {
+        Frame::U8(a) => a.is_c_contiguous(),
+        Frame::U16(a) => a.is_c_contiguous(),
+        Frame::F32(a) => a.is_c_contiguous(),
+    };
+    if !c_contig {
+        return Err(dtype_error(format!(
+            "{arg}: must be C-contiguous (use numpy.ascontiguousarray)"
+        )));
+    }
+    Ok(f)
+}
+
+fn slice_of<'a, T: numpy::Element>(a: &'a PyReadonlyArray2<'_, T>) -> PyResult<&'a [T]> {
+    a.as_slice()
+        .map_err(|_| dtype_error("frame: must be C-contiguous".into()))
+}
+
+/// Morphological pre-processing of one frame (Section II-A): f32 grey levels.
+#[pyfunction]
+#[pyo3(signature = (image, *, se = "rect:5", polarity = "dark"))]
+fn morphology<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    se: &str,
+    polarity: &str,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let se = StructuringElement::parse(se).py()?;
+    let pol = Polarity::parse(polarity).py()?;
+    let out = match frame_from("image", image)? {
+        Frame::U8(a) => {
+            let v = a.as_array();
+            py.detach(|| core_morph::morphology(v, se, pol))
+        }
+        Frame::U16(a) => {
+            let v = a.as_array();
+            py.detach(|| core_morph::morphology(v, se, pol))
+        }
+        Frame::F32(a) => {
+            let v = a.as_array();
+            py.detach(|| core_morph::morphology(v, se, pol))
+        }
+    }
+    .map_err(|e| match e {
+        skysentry_core::CoreError::Value { msg, .. } => {
+            skysentry_core::CoreError::value("image", msg)
+        }
+        skysentry_core::CoreError::Shape { msg, .. } => {
+            skysentry_core::CoreError::shape("image", msg)
+        }
+        other => other,
+    })
+    .py()?;
+    Ok(out.into_pyarray(py))
+}
+
+/// The structuring element as a boolean mask (what is passed to OpenCV in the tests).
+#[pyfunction]
+#[pyo3(signature = (se))]
+fn structuring_element<'py>(py: Python<'py>, se: &str) -> PyResult<Bound<'py, PyArray2<bool>>> {
+    Ok(StructuringElement::parse(se).py()?.mask().into_pyarray(py))
+}
+
+type FilterStatsTuple = (f64, Peak, f64, Peak, f64);
+
+/// A bank of HMM filters, eqs. (1)–(2), stepped on measurement images.
+#[pyclass(module = "skysentry._core")]
+struct HmmFilter {
+    inner: HmmBank,
+}
+
+#[pymethods]
+impl HmmFilter {
+    #[new]
+    #[pyo3(signature = (height, width, *, patches, p_enter, p_exit, scale = 1.0, mask = None))]
+    fn new(
+        height: usize,
+        width: usize,
+        patches: Vec<PatchSpec>,
+        p_enter: f64,
+        p_exit: f64,
+        scale: f64,
+        mask: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<Self> {
+        let m = mask_from(&mask, height, width)?;
+        let inner = HmmBank::new(
+            height,
+            width,
+            patches_from(patches)?,
+            HmmParams {
+                p_enter,
+                p_exit,
+                scale,
+            },
+            m.as_deref(),
+        )
+        .py()?;
+        Ok(Self { inner })
+    }
+
+    /// One step on `y` (2-D float32, C-contiguous, ≥ 0). Returns per filter
+    /// `(greedy1, greedy1_peak, greedy2, greedy2_peak, ln_out)`.
+    #[pyo3(signature = (y))]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        y: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<Vec<FilterStatsTuple>> {
+        let (h, w) = self.inner.shape();
+        if y.shape() != [h, w] {
+            return Err(skysentry_core::CoreError::shape(
+                "y",
+                format!("shape {:?} does not match ({h}, {w})", y.shape()),
+            ))
+            .py();
+        }
+        if !y.is_c_contiguous() {
+            return Err(dtype_error("y: must be C-contiguous".into()));
+        }
+        let ys = slice_of(&y)?;
+        let inner = &mut self.inner;
+        let stats = py.detach(|| inner.step(ys).map(|s| s.to_vec())).py()?;
+        Ok(stats
+            .into_iter()
+            .map(|s| {
+                (
+                    s.greedy1,
+                    s.greedy1_peak,
+                    s.greedy2,
+                    s.greedy2_peak,
+                    s.log_out,
+                )
+            })
+            .collect())
+    }
+
+    /// Back to π.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Normalised pixel posterior of filter `index` (float32 copy).
+    #[pyo3(signature = (index = 0))]
+    fn posterior<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        posterior_of(py, &self.inner, index)
+    }
+
+    /// `ln X̂^{N+1}` of filter `index`.
+    #[pyo3(signature = (index = 0))]
+    fn log_out(&self, index: usize) -> PyResult<f64> {
+        check_index(&self.inner, index)?;
+        Ok(self.inner.log_out(index))
+    }
+
+    #[getter]
+    fn n_filters(&self) -> usize {
+        self.inner.n_filters()
+    }
+}
+
+fn check_index(bank: &HmmBank, index: usize) -> PyResult<()> {
+    if index >= bank.n_filters() {
+        return Err(skysentry_core::CoreError::value(
+            "index",
+            format!("filter {index} out of range (bank of {})", bank.n_filters()),
+        ))
+        .py();
+    }
+    Ok(())
+}
+
+fn posterior_of<'py>(
+    py: Python<'py>,
+    bank: &HmmBank,
+    index: usize,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    check_index(bank, index)?;
+    let (h, w) = bank.shape();
+    let mut out = vec![0.0f32; h * w];
+    bank.posterior_into(index, &mut out).py()?;
+    let arr = ndarray::Array2::from_shape_vec((h, w), out)
+        .map_err(|e| skysentry_core::CoreError::shape("posterior", e.to_string()))
+        .py()?;
+    Ok(arr.into_pyarray(py))
+}
+
+type DeclTuple = (String, usize, usize, f64);
+type StepTuple = (u64, f64, Peak, f64, Peak, f64, f64, Peak, Vec<DeclTuple>);
+
+/// The streaming detection front end (morphology → HMM bank → rules).
+#[pyclass(module = "skysentry._core")]
+struct Detector {
+    inner: CoreDetector,
+    /// dtype code of the first frame (0 u8, 1 u16, 2 f32).
+    dtype: Option<u8>,
+}
+
+#[pymethods]
+impl Detector {
+    #[new]
+    #[pyo3(signature = (height, width, *, polarity, se, patches, p_enter, p_exit, scale = 1.0, thresholds = None, mask = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        height: usize,
+        width: usize,
+        polarity: &str,
+        se: &str,
+        patches: Vec<PatchSpec>,
+        p_enter: f64,
+        p_exit: f64,
+        scale: f64,
+        thresholds: Option<HashMap<String, f64>>,
+        mask: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<Self> {
+        let m = mask_from(&mask, height, width)?;
+        let inner = CoreDetector::new(
+            height,
+            width,
+            StructuringElement::parse(se).py()?,
+            Polarity::parse(polarity).py()?,
+            patches_from(patches)?,
+            HmmParams {
+                p_enter,
+                p_exit,
+                scale,
+            },
+            thresholds_from(thresholds)?,
+            m.as_deref(),
+        )
+        .py()?;
+        Ok(Self { inner, dtype: None })
+    }
+
+    /// Process one frame (2-D uint8/uint16/float32, C-contiguous; borrowed, not copied; GIL released).
+    /// Returns `(frame, greedy1, peak, greedy2, peak, isd, isd_log10, isd_peak, declarations)`.
+    #[pyo3(signature = (frame))]
+    fn step(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<StepTuple> {
+        let f = frame_from("frame", frame)?;
+        let (code, shape) = match &f {
+            Frame::U8(a) => (0u8, a.shape().to_vec()),
+            Frame::U16(a) => (1, a.shape().to_vec()),
+            Frame::F32(a) => (2, a.shape().to_vec()),
+        };
+        let names = ["uint8", "uint16", "float32"];
+        if let Some(d) = self.dtype
+            && d != code
+        {
+            return Err(dtype_error(format!(
+                "frame: dtype changed mid-stream from {} to {}",
+                names[d as usize], names[code as usize]
+            )));
+        }
+        let (h, w) = (shape[0], shape[1]);
+        let inner = &mut self.inner;
+        let res = match &f {
+            Frame::U8(a) => {
+                let s = slice_of(a)?;
+                py.detach(|| inner.step(s, h, w).map(|_| ()))
+            }
+            Frame::U16(a) => {
+                let s = slice_of(a)?;
+                py.detach(|| inner.step(s, h, w).map(|_| ()))
+            }
+            Frame::F32(a) => {
+                let s = slice_of(a)?;
+                py.detach(|| inner.step(s, h, w).map(|_| ()))
+            }
+        };
+        res.py()?;
+        self.dtype = Some(code);
+        let s = *self.inner.stats();
+        let decls = self
+            .inner
+            .declarations()
+            .iter()
+            .map(|d| (d.rule.name().to_string(), d.row, d.col, d.statistic))
+            .collect();
+        Ok((
+            s.frame,
+            s.greedy1,
+            s.greedy1_peak,
+            s.greedy2,
+            s.greedy2_peak,
+            s.isd,
+            s.isd_log10,
+            s.isd_peak,
+            decls,
+        ))
+    }
+
+    /// Back to the initial condition (frame 0, π); the accepted dtype is forgotten too.
+    fn reset(&mut self) {
+        self.inner.reset();
+        self.dtype = None;
+    }
+
+    /// Normalised pixel posterior of filter `index` (float32 copy).
+    #[pyo3(signature = (index = 0))]
+    fn posterior<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        posterior_of(py, self.inner.bank(), index)
+    }
+
+    /// `ln X̂^{N+1}` of filter `index`.
+    #[pyo3(signature = (index = 0))]
+    fn log_out(&self, index: usize) -> PyResult<f64> {
+        check_index(self.inner.bank(), index)?;
+        Ok(self.inner.bank().log_out(index))
+    }
+
+    /// The last frame's morphology output (float32 copy, grey levels).
+    fn morphology_output<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (h, w) = self.inner.shape();
+        let arr = ndarray::Array2::from_shape_vec((h, w), self.inner.morphology_output().to_vec())
+            .map_err(|e| skysentry_core::CoreError::shape("morphology", e.to_string()))
+            .py()?;
+        Ok(arr.into_pyarray(py))
+    }
+
+    #[getter]
+    fn frame_index(&self) -> u64 {
+        self.inner.frame_index()
+    }
+
+    #[getter]
+    fn n_filters(&self) -> usize {
+        self.inner.bank().n_filters()
+    }
+}
 
 /// Register the detect classes and functions on the module.
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(morphology, m)?)?;
+    m.add_function(wrap_pyfunction!(structuring_element, m)?)?;
+    m.add_class::<HmmFilter>()?;
+    m.add_class::<Detector>()?;
     Ok(())
 }
