@@ -1,0 +1,240 @@
+"""Benchmark of the detection front end (``skysentry bench detect``; also ``benchmarks/bench_detect.py``).
+
+Measures, at each frame size, the frames per second of each stage (morphology, HMM step + rules,
+whole front end) of skysentry and of a plain numpy + OpenCV implementation of the same pipeline
+written here the way a researcher would; the memory-bandwidth bound of the HMM step (bytes it must
+move per frame ÷ this machine's measured copy bandwidth); and the peak memory of a detector process
+at the largest size. Speed is never asserted: this prints (and optionally saves) a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["DEFAULT_SIZES", "NumpyFrontEnd", "register_bench", "run_bench"]
+
+#: (width, height) of the benchmark.
+DEFAULT_SIZES = ((1024, 768), (1920, 1080), (3840, 2160))
+
+_PAPER = [(0, 0), (0, -1), (0, 1), (-1, -1), (-1, 0), (-1, 1)]
+
+
+class NumpyFrontEnd:
+    """The same pipeline in numpy + OpenCV: bottom-hat (cv2), eq. (1)–(2) with shifted slices in
+    float32, Greedy 1 (argmax), Greedy 2 (cv2.filter2D with ω, zero border), ISD (linear)."""
+
+    def __init__(self, shape: tuple[int, int], p_enter: float = 0.01, p_exit: float = 0.01) -> None:
+        import cv2
+
+        self.cv2 = cv2
+        h, w = shape
+        self.n = h * w
+        self.x = np.full(shape, 1.0 / (self.n + 1), np.float32)
+        self.out = 1.0 / (self.n + 1)
+        self.pe, self.px = p_enter, p_exit
+        self.k = np.ones((5, 5), np.uint8)
+        self.omega = np.array([[-1, -1, -1], [-1, 1, -1], [-1, -1, -1]], np.float32)
+
+    def morphology(self, frame: np.ndarray) -> np.ndarray:
+        return self.cv2.morphologyEx(frame, self.cv2.MORPH_BLACKHAT, self.k).astype(np.float32)
+
+    def hmm(self, y: np.ndarray) -> None:
+        x = self.x
+        pred = np.zeros_like(x)
+        wgt = (1 - self.px) / len(_PAPER)
+        for dr, dc in _PAPER:
+            # prediction at (r, c) gathers from (r - dr, c - dc)
+            src = x[max(-dr, 0) : x.shape[0] - max(dr, 0), max(-dc, 0) : x.shape[1] - max(dc, 0)]
+            pred[max(dr, 0) : x.shape[0] + min(dr, 0), max(dc, 0) : x.shape[1] + min(dc, 0)] += wgt * src
+        pred += self.pe / self.n * self.out
+        pred_out = max(1.0 - float(pred.sum(dtype=np.float64)), 0.0)  # mass conservation
+        u = pred * (y + 1.0)
+        s = u.sum(dtype=np.float64) + pred_out
+        self.x = u / np.float32(s)
+        self.out = pred_out / s
+
+    def rules(self) -> tuple[float, float, float]:
+        x = self.x
+        g1 = float(x.max())
+        _ = np.unravel_index(int(x.argmax()), x.shape)
+        z = self.cv2.filter2D(x, -1, self.omega, borderType=self.cv2.BORDER_CONSTANT)
+        g2 = float(z.max())
+        _ = np.unravel_index(int(z.argmax()), z.shape)
+        return g1, g2, 1.0 - self.out
+
+    def step(self, frame: np.ndarray) -> tuple[float, float, float]:
+        self.hmm(self.morphology(frame))
+        return self.rules()
+
+
+def _frames(h: int, w: int, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    base = 120 + 30 * np.linspace(-1, 1, h, dtype=np.float32)[:, None] + np.zeros((1, w), np.float32)
+    return [np.clip(base + rng.normal(0, 3, (h, w)), 0, 255).astype(np.uint8) for _ in range(2)]
+
+
+def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200) -> float:
+    """Median seconds per call of ``fn(i)`` over repetitions filling ``budget`` seconds."""
+    fn(0)  # warm-up
+    times: list[float] = []
+    start = time.perf_counter()
+    i = 0
+    while i < max_reps and (i < min_reps or time.perf_counter() - start < budget):
+        t = time.perf_counter()
+        fn(i)
+        times.append(time.perf_counter() - t)
+        i += 1
+    return statistics.median(times)
+
+
+def copy_bandwidth(nbytes: int = 256 * 2**20, reps: int = 5) -> float:
+    """Measured copy bandwidth (bytes read + written per second) of ``numpy.copyto`` on a large array."""
+    a = np.ones(nbytes // 4, np.float32)
+    b = np.empty_like(a)
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        np.copyto(b, a)
+        best = min(best, time.perf_counter() - t)
+    return 2 * nbytes / best
+
+
+_MEM_SCRIPT = r"""
+import sys, numpy as np
+from skysentry.detect import Detector
+h, w = int(sys.argv[1]), int(sys.argv[2])
+frame = np.random.default_rng(0).integers(90, 110, (h, w), dtype=np.uint8)
+def _status(key):
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(key):
+                return int(line.split()[1]) * 1024
+    return 0
+def rss():
+    return _status("VmRSS:")
+def hwm():
+    return _status("VmHWM:")  # peak RSS of this process (ru_maxrss would inherit the parent's)
+before = rss()
+det = Detector((h, w))
+for _ in range(5):
+    det.step(frame)
+after = rss()
+peak = hwm()
+print(before, after, peak)
+"""
+
+
+def peak_memory(h: int, w: int) -> dict[str, float]:
+    """Peak RSS of a fresh process that builds a detector at ``h × w`` and steps 5 frames."""
+    out = subprocess.run([sys.executable, "-c", _MEM_SCRIPT, str(h), str(w)], capture_output=True, text=True, check=True)
+    before, after, peak = (int(x) for x in out.stdout.split())
+    return {"rss_before_mb": before / 1e6, "rss_after_mb": after / 1e6, "peak_rss_mb": peak / 1e6, "detector_mb": (after - before) / 1e6}
+
+
+def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float = 1.0, numpy_budget: float = 1.0) -> dict[str, Any]:
+    """Run the benchmark; returns the table as a dict (also printed by the CLI)."""
+    from .. import _core
+    from ..detect import Detector, HmmFilter
+
+    bw = copy_bandwidth()
+    rows = []
+    for w, h in sizes:
+        frames = _frames(h, w)
+        det = Detector((h, w))
+        hf = HmmFilter((h, w))
+        y = _core.morphology(frames[0])
+        t_morph = _time(lambda i: _core.morphology(frames[i % 2]), budget)  # noqa: B023
+        t_hmm = _time(lambda i: hf.step(y), budget)  # noqa: B023
+        t_full = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
+        ref = NumpyFrontEnd((h, w))
+        t_np_morph = _time(lambda i: ref.morphology(frames[i % 2]), numpy_budget)  # noqa: B023
+        t_np_hmm = _time(lambda i: ref.hmm(y), numpy_budget)  # noqa: B023
+        t_np_rules = _time(lambda i: ref.rules(), numpy_budget)  # noqa: B023
+        t_np_full = _time(lambda i: ref.step(frames[i % 2]), numpy_budget)  # noqa: B023
+        hmm_bytes = 12 * h * w  # read previous state + read y + write next state, f32
+        bound_fps = bw / hmm_bytes
+        rows.append(
+            {
+                "size": f"{w}x{h}",
+                "morph_fps": 1 / t_morph,
+                "hmm_fps": 1 / t_hmm,
+                "full_fps": 1 / t_full,
+                "np_morph_fps": 1 / t_np_morph,
+                "np_hmm_fps": 1 / t_np_hmm,
+                "np_rules_fps": 1 / t_np_rules,
+                "np_full_fps": 1 / t_np_full,
+                "speedup": t_np_full / t_full,
+                "hmm_bytes_per_frame": hmm_bytes,
+                "hmm_bound_fps": bound_fps,
+                "hmm_vs_bound": bound_fps * t_hmm,
+            }
+        )
+    w, h = sizes[-1]
+    mem = peak_memory(h, w)
+    return {
+        "copy_bandwidth_gbs": bw / 1e9,
+        "rayon_threads": os.environ.get("RAYON_NUM_THREADS", f"default ({os.cpu_count()} CPUs)"),
+        "rows": rows,
+        "memory": {"size": f"{w}x{h}", **mem},
+    }
+
+
+def format_table(res: dict[str, Any]) -> str:
+    lines = [
+        f"copy bandwidth (numpy.copyto, read+write): {res['copy_bandwidth_gbs']:.1f} GB/s; RAYON_NUM_THREADS={res['rayon_threads']}",
+        "",
+        "| size | morphology fps | HMM+rules fps | whole front end fps | numpy morph | numpy HMM | numpy rules | numpy whole | speed-up | HMM bound fps | HMM / bound |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in res["rows"]:
+        lines.append(
+            f"| {r['size']} | {r['morph_fps']:.0f} | {r['hmm_fps']:.0f} | {r['full_fps']:.0f} | {r['np_morph_fps']:.0f} | "
+            f"{r['np_hmm_fps']:.1f} | {r['np_rules_fps']:.1f} | {r['np_full_fps']:.1f} | {r['speedup']:.1f}× | "
+            f"{r['hmm_bound_fps']:.0f} | {r['hmm_vs_bound']:.2f}× |"
+        )
+    m = res["memory"]
+    lines += [
+        "",
+        f"memory at {m['size']}: detector +{m['detector_mb']:.0f} MB RSS (process before {m['rss_before_mb']:.0f} MB, "
+        f"after {m['rss_after_mb']:.0f} MB, peak {m['peak_rss_mb']:.0f} MB incl. interpreter, numpy, OpenCV)",
+    ]
+    return "\n".join(lines)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .._io import atomic_open
+    from ..errors import InvalidValueError
+
+    sizes = DEFAULT_SIZES
+    if args.sizes:
+        try:
+            sizes = tuple(tuple(int(v) for v in s.lower().split("x")) for s in args.sizes)  # type: ignore[misc]
+        except ValueError:
+            raise InvalidValueError(f"--sizes: expected WxH values, got {args.sizes}") from None
+        if any(len(s) != 2 or min(s) < 5 for s in sizes):
+            raise InvalidValueError(f"--sizes: expected WxH values of at least 5x5, got {args.sizes}")
+    res = run_bench(sizes, budget=args.budget, numpy_budget=args.budget)
+    print(format_table(res))
+    if args.json:
+        with atomic_open(args.json) as fh:
+            json.dump(res, fh, indent=2)
+    return 0
+
+
+def register_bench(sub: argparse._SubParsersAction) -> None:
+    """Add ``detect`` to the sub-commands of ``skysentry bench``."""
+    p = sub.add_parser("detect", help="frames per second of the detection front end vs numpy+OpenCV")
+    p.add_argument("--sizes", nargs="+", metavar="WxH", help="frame sizes (default 1024x768 1920x1080 3840x2160)")
+    p.add_argument("--budget", type=float, default=1.0, help="seconds per measurement (default 1)")
+    p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    p.set_defaults(func=_run)

@@ -1,0 +1,242 @@
+"""``skysentry detect INPUT``: run the detection front end over a video or a folder of images.
+
+Writes per-frame statistics (``--stats``), declarations (``--detections``), a Fig. 5-style plot
+(``--plot``) and the configuration used (``--save-config``), all atomically; prints a short summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+__all__ = ["STATS_COLUMNS", "DETECTION_COLUMNS", "load_patch_file", "register", "run_detect"]
+
+#: Columns of ``--stats``.
+STATS_COLUMNS = (
+    "frame",
+    "greedy1",
+    "greedy1_row",
+    "greedy1_col",
+    "greedy2",
+    "greedy2_row",
+    "greedy2_col",
+    "isd",
+    "isd_log10",
+)
+#: Columns of ``--detections``.
+DETECTION_COLUMNS = ("frame", "rule", "row", "col", "statistic")
+
+
+def _threshold(text: str) -> tuple[str, float]:
+    from ..errors import InvalidValueError
+    from .config import RULES
+
+    if "=" not in text:
+        raise InvalidValueError(f"--threshold: expected RULE=H, got '{text}'")
+    rule, _, value = text.partition("=")
+    rule = rule.strip()
+    if rule not in RULES:
+        raise InvalidValueError(f"--threshold: unknown rule '{rule}' (expected {', '.join(RULES)})")
+    try:
+        h = float(value)
+    except ValueError:
+        raise InvalidValueError(f"--threshold: threshold of {rule} is not a number: '{value}'") from None
+    if not math.isfinite(h):
+        raise InvalidValueError(f"--threshold: threshold of {rule} must be finite")
+    return rule, h
+
+
+def load_patch_file(path: str | Path) -> Any:
+    """Read ``--patch FILE``: a JSON object ``{"offsets": [[dr, dc], ...], "weights": [...]}``, a list
+    of ``[dr, dc, weight]`` triples (one patch), or a list of either (a filter bank)."""
+    from ..errors import InputError, InvalidValueError
+
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(f"--patch: {p}: no such file (expected 'paper', 'full' or a JSON file)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"--patch: {p}: not readable JSON ({exc})") from None
+
+    def is_triples(x: Any) -> bool:
+        return isinstance(x, list) and len(x) > 0 and all(isinstance(t, list) and len(t) == 3 for t in x)
+
+    def one(x: Any) -> Any:
+        if is_triples(x):
+            return {"offsets": [[t[0], t[1]] for t in x], "weights": [t[2] for t in x]}
+        return x
+
+    if isinstance(data, dict) or is_triples(data):
+        return one(data)
+    if isinstance(data, list) and data:
+        return [one(x) for x in data]
+    raise InvalidValueError(f"--patch: {p}: expected a patch object, a list of [dr, dc, w] or a list of patches")
+
+
+def _load_mask(path: str) -> Any:
+    import cv2
+    import numpy as np
+
+    from ..errors import InputError
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--mask: {p}: no such file")
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"--mask: {p}: image cannot be decoded")
+    return np.asarray(img) != 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "detect",
+        help="detect dim aircraft in a video or a folder of images (morphology + HMM + Greedy/ISD rules)",
+        description="Run the detection front end of James, Ford & Molloy over INPUT and report every declaration.",
+    )
+    p.add_argument("input", metavar="INPUT", help="video file OpenCV can read, or a folder of images (sorted by name)")
+    p.add_argument("--config", metavar="FILE.json", help="load a DetectorConfig; the options below override it")
+    p.add_argument("--polarity", help="bottom-hat (dark, default), top-hat, or both")
+    p.add_argument("--se", help="structuring element: rect:K, rect:RxC or disk:R (default rect:5)")
+    p.add_argument("--patch", help="transition patch: paper (default), full, or a JSON FILE (offsets+weights, or a list for a bank)")
+    p.add_argument("--p-enter", help="P(out-of-image → image) per frame (default 0.01)")
+    p.add_argument("--p-exit", help="P(pixel → out-of-image) per frame (default 0.01)")
+    p.add_argument("--scale", help="s in b = s·y + 1 (default 1, the paper)")
+    p.add_argument(
+        "--threshold",
+        action="append",
+        metavar="RULE=H",
+        help="threshold of greedy1, greedy2, isd (on 1−X^{N+1}) or isd_log10 (on −log10 X^{N+1}); repeatable",
+    )
+    p.add_argument("--mask", metavar="FILE", help="sky mask image: nonzero = sky (no evidence elsewhere)")
+    p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
+    p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
+    p.add_argument("--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)")
+    p.add_argument("--save-config", metavar="FILE.json", help="write the configuration used")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_detect)
+
+
+def _build_config(args: argparse.Namespace) -> Any:
+    import dataclasses
+
+    from ..errors import InvalidValueError
+    from .config import DetectorConfig
+
+    cfg = DetectorConfig.load(args.config) if args.config else DetectorConfig()
+    over: dict[str, Any] = {}
+    if args.polarity is not None:
+        over["polarity"] = args.polarity
+    if args.se is not None:
+        over["se"] = args.se
+    if args.patch is not None:
+        over["patch"] = args.patch if args.patch in ("paper", "full") else load_patch_file(args.patch)
+    for opt, name in (("--p-enter", "p_enter"), ("--p-exit", "p_exit"), ("--scale", "scale")):
+        text = getattr(args, name)
+        if text is not None:
+            try:
+                over[name] = float(text)
+            except ValueError:
+                raise InvalidValueError(f"{opt}: expected a number, got '{text}'") from None
+    if args.threshold:
+        th = dict(cfg.thresholds)
+        th.update(dict(_threshold(t) for t in args.threshold))
+        over["thresholds"] = th
+    if args.mask is not None:
+        over["mask"] = _load_mask(args.mask)
+    return dataclasses.replace(cfg, **over) if over else cfg
+
+
+def run_detect(args: argparse.Namespace) -> int:
+    from .._io import atomic_open, atomic_path, progress
+    from ..errors import InputError
+    from ..video import frame_count, read_frames
+    from .detector import Detector
+
+    cfg = _build_config(args)
+    src = Path(args.input)
+    if not src.exists():
+        raise InputError(f"{src}: no such file or folder")
+    total = frame_count(src)
+    frames = read_frames(src)
+    det: Detector | None = None
+    rows: list[tuple[Any, ...]] = []
+    decls: list[tuple[Any, ...]] = []
+    first: dict[str, Any] = {}
+    for frame in progress(frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None):
+        if det is None:
+            det = Detector(frame.shape, cfg)
+        r = det.step(frame)
+        rows.append(
+            (r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10)
+        )
+        for d in r.declarations:
+            decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
+            first.setdefault(d.rule, d)
+    if det is None:
+        raise InputError(f"{src}: no frames")
+    if args.stats:
+        with atomic_open(args.stats, newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(STATS_COLUMNS)
+            for row in rows:
+                w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in row])
+    if args.detections:
+        with atomic_open(args.detections, newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(DETECTION_COLUMNS)
+            for d in decls:
+                w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in d])
+    if args.plot:
+        with atomic_path(args.plot) as tmp:
+            plot_statistics(rows, cfg.thresholds, tmp)
+    if args.save_config:
+        cfg.save(args.save_config)
+    print(f"frames: {len(rows)} ({det.shape[0]}x{det.shape[1]})")
+    from .config import RULES
+
+    for rule in RULES:
+        if rule not in cfg.thresholds:
+            continue
+        d = first.get(rule)
+        if d is None:
+            print(f"{rule}: no declaration (threshold {cfg.thresholds[rule]:g})")
+        else:
+            print(f"{rule}: first declaration at frame {d.frame}, pixel ({d.row}, {d.col}), statistic {d.statistic:.6g}")
+    return 0
+
+
+def plot_statistics(rows: list[tuple[Any, ...]], thresholds: dict[str, float], path: Path) -> None:
+    """Fig. 5-style plot: Greedy 1 and Greedy 2 statistics (top), ISD as −log10 X̂^{N+1} (bottom)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    a = np.array([[r[0], r[1], r[4], r[8]] for r in rows], dtype=float)
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
+    ax1.plot(a[:, 0], a[:, 1], label="Greedy rule 1: max X̂ⁱ", color="tab:blue")
+    ax1.plot(a[:, 0], a[:, 2], label="Greedy rule 2: max ζⁱ", color="tab:orange")
+    for rule, color in (("greedy1", "tab:blue"), ("greedy2", "tab:orange")):
+        if rule in thresholds:
+            ax1.axhline(thresholds[rule], color=color, ls="--", lw=1, label=f"h ({rule}) = {thresholds[rule]:g}")
+    ax1.set_ylabel("test statistic")
+    ax1.legend(loc="upper left", fontsize=8)
+    ax2.plot(a[:, 0], a[:, 3], label="ISD: −log10 X̂ᴺ⁺¹", color="tab:green")
+    if "isd_log10" in thresholds:
+        ax2.axhline(thresholds["isd_log10"], color="tab:green", ls="--", lw=1, label=f"h = {thresholds['isd_log10']:g}")
+    if "isd" in thresholds and thresholds["isd"] < 1:
+        h = -math.log10(1 - thresholds["isd"])
+        ax2.axhline(h, color="tab:red", ls=":", lw=1, label=f"h (isd) = {thresholds['isd']:g}")
+    ax2.set_ylabel("−log10 X̂ᴺ⁺¹")
+    ax2.set_xlabel("frame k")
+    ax2.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,243 @@
+"""Configuration of the detection front end (a frozen dataclass that round-trips through JSON)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_open
+from ..errors import InputError, InvalidValueError, ShapeError
+
+__all__ = [
+    "DEFAULT_THRESHOLDS",
+    "FULL_PATCH",
+    "PAPER_PATCH",
+    "POLARITIES",
+    "RULES",
+    "DetectorConfig",
+    "PatchSpec",
+    "resolve_patches",
+]
+
+#: Valid polarities of the morphological pre-processing.
+POLARITIES = ("dark", "bright", "both")
+#: Rule names (thresholds keys): eq. (8), eq. (9), ISD on 1 − X̂^{N+1}, ISD on −log10 X̂^{N+1}.
+RULES = ("greedy1", "greedy2", "isd", "isd_log10")
+#: The paper's Fig. 3 patch: stay, left, right and the three pixels above (row −1 = up), equal weights.
+PAPER_PATCH: tuple[tuple[int, int], ...] = ((0, 0), (0, -1), (0, 1), (-1, -1), (-1, 0), (-1, 1))
+#: The full 3×3 neighbourhood.
+FULL_PATCH: tuple[tuple[int, int], ...] = tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1))
+#: Default thresholds, chosen on the built-in synthetic example (no declaration before the target
+#: appears on seeds 1, 2, 4 and 5 of :func:`skysentry.detect.synthetic.make_sequence`); tune them per camera.
+DEFAULT_THRESHOLDS: Mapping[str, float] = {"greedy1": 0.3, "greedy2": 0.05, "isd_log10": 2.5}
+
+#: A patch: ``'paper'``, ``'full'``, ``{"offsets": [[dr, dc], ...], "weights": [...]}`` (weights
+#: optional: equal), or a list of those for a filter bank (a bank of one is a list of one).
+PatchSpec = str | Mapping[str, Any] | Sequence[Any]
+
+_SE_RE = re.compile(r"^(rect:\d+(x\d+)?|disk:\d+)$")
+
+
+def _one_patch(spec: Any, where: str) -> tuple[list[tuple[int, int]], list[float]]:
+    if isinstance(spec, str):
+        if spec == "paper":
+            offs = list(PAPER_PATCH)
+        elif spec == "full":
+            offs = list(FULL_PATCH)
+        else:
+            raise InvalidValueError(f"{where}: unknown patch '{spec}' (expected 'paper', 'full' or offsets+weights)")
+        return offs, [1.0 / len(offs)] * len(offs)
+    if not isinstance(spec, Mapping):
+        raise InvalidValueError(f"{where}: expected 'paper', 'full' or {{'offsets': [[dr, dc], ...], 'weights': [...]}}")
+    if "offsets" not in spec or set(spec) - {"offsets", "weights"}:
+        raise InvalidValueError(f"{where}: an explicit patch has keys 'offsets' and optional 'weights'")
+    raw = spec["offsets"]
+    weights = spec.get("weights")
+    try:
+        offs = [(int(o[0]), int(o[1])) for o in raw]
+        if any(len(o) != 2 for o in raw) or any(float(o[0]) != int(o[0]) or float(o[1]) != int(o[1]) for o in raw):
+            raise ValueError
+    except (TypeError, ValueError, IndexError):
+        raise InvalidValueError(f"{where}: offsets must be a list of integer [dr, dc] pairs") from None
+    if not offs:
+        raise InvalidValueError(f"{where}: a patch needs at least one offset")
+    if len(set(offs)) != len(offs):
+        raise InvalidValueError(f"{where}: duplicate offsets")
+    if weights is None:
+        w = [1.0 / len(offs)] * len(offs)
+    else:
+        try:
+            w = [float(x) for x in weights]
+        except (TypeError, ValueError):
+            raise InvalidValueError(f"{where}: weights must be numbers") from None
+        if len(w) != len(offs):
+            raise InvalidValueError(f"{where}: {len(offs)} offsets but {len(w)} weights")
+        if any(not math.isfinite(x) or x < 0 for x in w):
+            raise InvalidValueError(f"{where}: weights must be finite and ≥ 0")
+        if abs(sum(w) - 1.0) > 1e-9:
+            raise InvalidValueError(f"{where}: patch weights must sum to 1, got {sum(w):.12g}")
+    return offs, w
+
+
+def resolve_patches(spec: PatchSpec) -> list[tuple[list[tuple[int, int]], list[float]]]:
+    """Turn a patch spec into the list of ``(offsets, weights)`` of the filter bank (validated)."""
+    if isinstance(spec, str | Mapping):
+        return [_one_patch(spec, "patch")]
+    if isinstance(spec, Sequence) and len(spec) > 0:
+        return [_one_patch(p, f"patch[{i}]") for i, p in enumerate(spec)]
+    raise InvalidValueError("patch: expected 'paper', 'full', {'offsets': ..., 'weights': ...} or a non-empty list of those")
+
+
+def _patch_to_json(spec: PatchSpec) -> Any:
+    def one(p: Any) -> Any:
+        if isinstance(p, str):
+            return p
+        offs, w = _one_patch(p, "patch")
+        return {"offsets": [list(o) for o in offs], "weights": list(w)}
+
+    if isinstance(spec, str | Mapping):
+        return one(spec)
+    return [one(p) for p in spec]
+
+
+@dataclass(frozen=True, eq=False)
+class DetectorConfig:
+    """Configuration of :class:`skysentry.detect.Detector`.
+
+    Parameters
+    ----------
+    polarity
+        ``'dark'`` bottom-hat (the paper), ``'bright'`` top-hat, ``'both'`` their per-pixel max.
+    se
+        Structuring element: ``'rect:K'`` (K×K), ``'rect:RxC'`` (R rows × C columns), ``'disk:R'``.
+        Default ``'rect:5'``: larger than the 1–10 pixel targets of interest at a few pixels across,
+        small enough to keep cloud edges out of the hat (Lai et al., ref. [12], use 5×5 elements).
+    patch
+        Transition patch (Fig. 3 by default) or a list of patches for a filter bank.
+    p_enter
+        Probability per frame that the out-of-image state enters the image (uniform over pixels).
+        Default 0.01: emergence expected within ~100 frames.
+    p_exit
+        Probability per frame that a pixel state leaves the image. Default 0.01: a target dwells
+        ~100 frames (Fig. 5's aircraft is visible for 120), and the out-of-image state never locks out
+        (its floor ≈ p_exit / E[b] lets the filter recover from clutter).
+    scale
+        ``s`` in ``b = s·y + 1`` (y in grey levels); 1 is the paper. Use ``1/256`` for 16-bit video to
+        keep the 8-bit scale.
+    thresholds
+        Rule → threshold ``h`` for ``'greedy1'``, ``'greedy2'``, ``'isd'`` (on ``1 − X̂^{N+1}``) and
+        ``'isd_log10'`` (on ``−log10 X̂^{N+1}``); a missing rule never declares.
+    mask
+        Optional boolean sky mask ``(H, W)``: outside it ``b = 1`` (no evidence).
+    """
+
+    polarity: str = "dark"
+    se: str = "rect:5"
+    patch: PatchSpec = "paper"
+    p_enter: float = 0.01
+    p_exit: float = 0.01
+    scale: float = 1.0
+    thresholds: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_THRESHOLDS))
+    mask: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.polarity not in POLARITIES:
+            raise InvalidValueError(f"polarity: unknown value '{self.polarity}' (expected 'dark', 'bright' or 'both')")
+        if not isinstance(self.se, str) or not _SE_RE.match(self.se):
+            raise InvalidValueError(f"se: expected 'rect:K', 'rect:RxC' or 'disk:R', got '{self.se}'")
+        if self.se.startswith("rect:"):
+            sizes = [int(x) for x in self.se[5:].split("x")]
+            if any(s % 2 == 0 or s < 1 or s > 255 for s in sizes):
+                raise InvalidValueError(f"se: rectangle sides must be odd and between 1 and 255, got '{self.se}'")
+        elif int(self.se[5:]) > 127:
+            raise InvalidValueError(f"se: disk radius must be at most 127, got '{self.se}'")
+        resolve_patches(self.patch)
+        for name in ("p_enter", "p_exit"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not (0.0 <= float(v) <= 1.0):
+                raise InvalidValueError(f"{name}: must be a probability in [0, 1], got {v}")
+        if not isinstance(self.scale, int | float) or not math.isfinite(self.scale) or self.scale < 0:
+            raise InvalidValueError(f"scale: must be finite and ≥ 0, got {self.scale}")
+        if not isinstance(self.thresholds, Mapping):
+            raise InvalidValueError("thresholds: expected a mapping rule → threshold")
+        th: dict[str, float] = {}
+        for k, v in self.thresholds.items():
+            if k not in RULES:
+                raise InvalidValueError(f"thresholds: unknown rule '{k}' (expected {', '.join(repr(r) for r in RULES)})")
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                raise InvalidValueError(f"thresholds[{k}]: must be a number, got {v!r}") from None
+            if not math.isfinite(fv):
+                raise InvalidValueError(f"thresholds[{k}]: must be finite, got {v}")
+            th[k] = fv
+        object.__setattr__(self, "thresholds", th)
+        if self.mask is not None:
+            m = np.asarray(self.mask)
+            if m.ndim != 2 or m.size == 0:
+                raise ShapeError(f"mask: expected a non-empty 2-D array, got shape {m.shape}")
+            m = np.ascontiguousarray(m != 0)
+            m.flags.writeable = False
+            object.__setattr__(self, "mask", m)
+
+    def patches(self) -> list[tuple[list[tuple[int, int]], list[float]]]:
+        """The bank's ``(offsets, weights)`` pairs."""
+        return resolve_patches(self.patch)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict (the mask as a list of 0/1 rows)."""
+        d = asdict(self) if self.mask is None else {f.name: getattr(self, f.name) for f in fields(self)}
+        d["patch"] = _patch_to_json(self.patch)
+        d["thresholds"] = dict(self.thresholds)
+        d["mask"] = None if self.mask is None else self.mask.astype(np.uint8).tolist()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> DetectorConfig:
+        """Inverse of :meth:`to_dict` (unknown keys are an error)."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise InvalidValueError(f"config: unknown field(s) {', '.join(unknown)}")
+        kw = dict(d)
+        if kw.get("mask") is not None:
+            kw["mask"] = np.asarray(kw["mask"], dtype=bool)
+        return cls(**kw)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the config as JSON (atomically)."""
+        with atomic_open(path) as fh:
+            fh.write(self.to_json() + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> DetectorConfig:
+        """Read a config written by :meth:`save`."""
+        p = Path(path)
+        try:
+            data = json.loads(p.read_text())
+        except FileNotFoundError:
+            raise InputError(f"{p}: no such file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"{p}: not a readable JSON config ({exc})") from None
+        if not isinstance(data, dict):
+            raise InputError(f"{p}: expected a JSON object")
+        return cls.from_dict(data)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, DetectorConfig):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self.to_dict(), sort_keys=True))

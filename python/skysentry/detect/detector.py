@@ -1,0 +1,271 @@
+"""The streaming detection front end: morphology → HMM filter bank → detection rules.
+
+:class:`Detector` wraps the Rust core (``skysentry._core.Detector``): each :meth:`Detector.step`
+borrows the numpy frame without copying, releases the GIL, and runs one fused parallel pass (see
+``docs/detection.md``). Memory is fixed after construction.
+
+Examples
+--------
+>>> from skysentry.detect import Detector
+>>> from skysentry.detect.synthetic import make_sequence
+>>> frames, truth = make_sequence((60, 80), 40, seed=2)
+>>> det = Detector(frames.shape[1:], thresholds={"greedy1": 0.3})
+>>> results = list(det.run(frames))
+>>> results[-1].frame, det.frame_index
+(40, 40)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..errors import DtypeError, InvalidValueError, ShapeError
+from .config import DetectorConfig
+
+__all__ = ["Declaration", "Detector", "FrameResult", "HmmFilter", "morphology", "structuring_element"]
+
+_DTYPES = (np.uint8, np.uint16, np.float32)
+
+
+@dataclass(frozen=True)
+class Declaration:
+    """Rule ``rule`` crossed its threshold at ``frame`` at pixel ``(row, col)`` with value ``statistic``."""
+
+    frame: int
+    rule: str
+    row: int
+    col: int
+    statistic: float
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Statistics of one frame (k = ``frame``, counted from 1).
+
+    ``greedy1`` = max_i X̂^i (eq. (8)); ``greedy2`` = max_i ζ^i (eq. (9)); ``isd`` = 1 − X̂^{N+1};
+    ``isd_log10`` = −log10 X̂^{N+1} (keeps its resolution when ``isd`` has saturated at 1.0). Peaks
+    are ``(row, col)``; ``isd_peak`` is the MAP pixel of the filter giving the ISD statistic.
+    """
+
+    frame: int
+    greedy1: float
+    greedy1_peak: tuple[int, int]
+    greedy2: float
+    greedy2_peak: tuple[int, int]
+    isd: float
+    isd_log10: float
+    isd_peak: tuple[int, int]
+    declarations: tuple[Declaration, ...]
+
+
+def _check_frame(frame: Any, arg: str = "frame") -> np.ndarray:
+    if not isinstance(frame, np.ndarray):
+        raise DtypeError(f"{arg}: expected a numpy array, got {type(frame).__name__}")
+    if frame.ndim != 2:
+        raise ShapeError(f"{arg}: expected a 2-D array, got {frame.ndim}-D")
+    if frame.size == 0:
+        raise ShapeError(f"{arg}: array is empty {frame.shape}")
+    if frame.dtype.type not in _DTYPES:
+        raise DtypeError(f"{arg}: expected dtype uint8, uint16 or float32, got {frame.dtype}")
+    if not frame.flags.c_contiguous:
+        raise DtypeError(f"{arg}: must be C-contiguous (use numpy.ascontiguousarray)")
+    return frame
+
+
+def _check_shape(shape: Any) -> tuple[int, int]:
+    try:
+        h, w = (int(x) for x in shape)
+    except (TypeError, ValueError):
+        raise ShapeError(f"shape: expected (height, width), got {shape!r}") from None
+    if h < 1 or w < 1:
+        raise ShapeError(f"shape: sizes must be positive, got {(h, w)}")
+    return h, w
+
+
+def morphology(image: np.ndarray, *, se: str = "rect:5", polarity: str = "dark") -> np.ndarray:
+    """Morphological pre-processing (Section II-A) of one frame, float32 grey levels.
+
+    ``'dark'``: bottom-hat ``[I ⊕ S] ⊖ S − I``; ``'bright'``: top-hat ``I − [I ⊖ S] ⊕ S``; ``'both'``:
+    per-pixel max. Pixels outside the image are ignored (OpenCV's ``morphologyEx`` default).
+    """
+    DetectorConfig(polarity=polarity, se=se)  # validates with argument names
+    return _core.morphology(_check_frame(image, "image"), se=se, polarity=polarity)
+
+
+def structuring_element(se: str) -> np.ndarray:
+    """The structuring element ``se`` as a boolean mask."""
+    DetectorConfig(se=se)
+    return _core.structuring_element(se)
+
+
+class Detector:
+    """Streaming detector over ``shape = (H, W)`` frames.
+
+    Parameters
+    ----------
+    shape
+        Frame shape ``(H, W)``; every frame must have it.
+    config
+        A :class:`DetectorConfig` (default: the paper's settings).
+    **overrides
+        Fields of :class:`DetectorConfig` replacing those of ``config``.
+    """
+
+    def __init__(self, shape: tuple[int, int], config: DetectorConfig | None = None, **overrides: Any) -> None:
+        cfg = config if config is not None else DetectorConfig()
+        if not isinstance(cfg, DetectorConfig):
+            raise InvalidValueError(f"config: expected a DetectorConfig, got {type(cfg).__name__}")
+        if overrides:
+            names = {f.name for f in dataclasses.fields(DetectorConfig)}
+            unknown = sorted(set(overrides) - names)
+            if unknown:
+                raise InvalidValueError(f"unknown detector option(s): {', '.join(unknown)}")
+            cfg = dataclasses.replace(cfg, **overrides)
+        h, w = _check_shape(shape)
+        if cfg.mask is not None and cfg.mask.shape != (h, w):
+            raise ShapeError(f"mask: shape {cfg.mask.shape} does not match the frame shape {(h, w)}")
+        self._config = cfg
+        self._shape = (h, w)
+        self._core = _core.Detector(
+            h,
+            w,
+            polarity=cfg.polarity,
+            se=cfg.se,
+            patches=cfg.patches(),
+            p_enter=float(cfg.p_enter),
+            p_exit=float(cfg.p_exit),
+            scale=float(cfg.scale),
+            thresholds=dict(cfg.thresholds),
+            mask=cfg.mask,
+        )
+        self._dtype: np.dtype | None = None
+
+    @property
+    def config(self) -> DetectorConfig:
+        return self._config
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._shape
+
+    @property
+    def frame_index(self) -> int:
+        """Index of the last frame processed (0 before the first)."""
+        return int(self._core.frame_index)
+
+    @property
+    def n_filters(self) -> int:
+        return int(self._core.n_filters)
+
+    def step(self, frame: np.ndarray) -> FrameResult:
+        """Process one frame (2-D uint8/uint16/float32, C-contiguous) and return its statistics.
+
+        Raises
+        ------
+        ShapeError
+            Not 2-D, empty, or a shape different from the detector's.
+        DtypeError
+            Unsupported dtype, not C-contiguous, or a dtype different from the first frame's.
+        InvalidValueError
+            NaN or infinite pixels (the detector state is then unchanged).
+        """
+        _check_frame(frame)
+        if frame.shape != self._shape:
+            raise ShapeError(f"frame: shape {frame.shape} differs from the detector's {self._shape} (changed mid-stream?)")
+        if self._dtype is not None and frame.dtype != self._dtype:
+            raise DtypeError(f"frame: dtype changed mid-stream from {self._dtype} to {frame.dtype}")
+        k, g1, p1, g2, p2, isd, isdl, pi, decl = self._core.step(frame)
+        self._dtype = frame.dtype
+        return FrameResult(
+            frame=k,
+            greedy1=g1,
+            greedy1_peak=p1,
+            greedy2=g2,
+            greedy2_peak=p2,
+            isd=isd,
+            isd_log10=isdl,
+            isd_peak=pi,
+            declarations=tuple(Declaration(k, rule, r, c, v) for rule, r, c, v in decl),
+        )
+
+    def run(self, frames: Iterable[np.ndarray]) -> Iterator[FrameResult]:
+        """Step every frame of ``frames`` lazily, yielding each result."""
+        for f in frames:
+            yield self.step(f)
+
+    def reset(self) -> None:
+        """Back to the initial condition π = 1/(N+1), frame 0 (the configuration is kept)."""
+        self._core.reset()
+        self._dtype = None
+
+    def posterior(self, index: int = 0) -> np.ndarray:
+        """Copy of the pixel posterior X̂^i (float32, ``(H, W)``) of filter ``index`` of the bank."""
+        return self._core.posterior(index)
+
+    def _min_log_out(self) -> float:
+        return min(self._core.log_out(i) for i in range(self.n_filters))
+
+    @property
+    def out_of_image_probability(self) -> float:
+        """X̂^{N+1} (the smallest over the bank: the filter the ISD statistic uses)."""
+        return math.exp(self._min_log_out())
+
+    @property
+    def out_of_image_log10(self) -> float:
+        """log10 X̂^{N+1} (carried in log form: exact far below 1e−300)."""
+        return self._min_log_out() / math.log(10.0)
+
+    def morphology_output(self) -> np.ndarray:
+        """Copy of the last frame's morphology output (float32 grey levels, ``(H, W)``)."""
+        return self._core.morphology_output()
+
+
+class HmmFilter:
+    """The HMM filter bank of eqs. (1)–(2) alone, stepped on measurement images ``y`` (float32 ≥ 0).
+
+    Exposed for tests, benchmarks and research; :class:`Detector` is the front end.
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        *,
+        patch: Any = "paper",
+        p_enter: float = 0.01,
+        p_exit: float = 0.01,
+        scale: float = 1.0,
+        mask: np.ndarray | None = None,
+    ) -> None:
+        cfg = DetectorConfig(patch=patch, p_enter=p_enter, p_exit=p_exit, scale=scale, mask=mask, se="rect:1")
+        h, w = _check_shape(shape)
+        if cfg.mask is not None and cfg.mask.shape != (h, w):
+            raise ShapeError(f"mask: shape {cfg.mask.shape} does not match the frame shape {(h, w)}")
+        self._shape = (h, w)
+        self._core = _core.HmmFilter(
+            h, w, patches=cfg.patches(), p_enter=float(p_enter), p_exit=float(p_exit), scale=float(scale), mask=cfg.mask
+        )
+
+    def step(self, y: np.ndarray) -> list[tuple[float, tuple[int, int], float, tuple[int, int], float]]:
+        """One step; per filter ``(greedy1, peak, greedy2, peak, ln X̂^{N+1})``."""
+        if not isinstance(y, np.ndarray) or y.dtype != np.float32:
+            raise DtypeError("y: expected a float32 numpy array")
+        if y.shape != self._shape:
+            raise ShapeError(f"y: shape {y.shape} differs from {self._shape}")
+        return self._core.step(np.ascontiguousarray(y))
+
+    def reset(self) -> None:
+        self._core.reset()
+
+    def posterior(self, index: int = 0) -> np.ndarray:
+        return self._core.posterior(index)
+
+    def log_out(self, index: int = 0) -> float:
+        """ln X̂^{N+1} of filter ``index``."""
+        return float(self._core.log_out(index))

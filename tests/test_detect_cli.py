@@ -1,0 +1,119 @@
+"""``skysentry detect`` end to end on a generated FFV1 video, and its bad inputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from skysentry.detect import DetectorConfig
+from skysentry.detect.cli import DETECTION_COLUMNS, STATS_COLUMNS
+from skysentry.detect.synthetic import make_sequence
+from skysentry.video import write_video
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "skysentry.cli", *args], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    frames, truth = make_sequence((120, 160), 120, seed=2)
+    path = d / "seq.avi"
+    write_video(path, frames, fps=25)
+    return path, truth
+
+
+def test_end_to_end(tmp_path, video) -> None:
+    path, truth = video
+    out = tmp_path / "out"
+    r = _cli(
+        "detect", str(path),
+        "--stats", str(out / "stats.csv"),
+        "--detections", str(out / "det.csv"),
+        "--plot", str(out / "plot.png"),
+        "--save-config", str(out / "config.json"),
+        "--threshold", "greedy1=0.3", "--threshold", "isd=0.99",
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "frames: 120" in r.stdout and "greedy1: first declaration at frame" in r.stdout
+    with open(out / "stats.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == STATS_COLUMNS and len(rows) == 121
+    assert [int(x[0]) for x in rows[1:]] == list(range(1, 121))
+    with open(out / "det.csv") as fh:
+        dets = list(csv.DictReader(fh))
+    assert tuple(dets[0].keys()) == DETECTION_COLUMNS
+    g1 = [d for d in dets if d["rule"] == "greedy1"]
+    k = int(g1[0]["frame"]) - 1
+    assert truth[k]["present"]
+    assert abs(int(g1[0]["row"]) - truth[k]["row"]) <= 1.5 and abs(int(g1[0]["col"]) - truth[k]["col"]) <= 1.5
+    img = cv2.imread(str(out / "plot.png"))
+    assert img is not None and img.shape[0] > 100
+    cfg = DetectorConfig.load(out / "config.json")
+    assert cfg.thresholds["greedy1"] == 0.3 and cfg.thresholds["isd"] == 0.99
+
+
+def test_options_patch_file_mask_and_config(tmp_path, video) -> None:
+    path, _ = video
+    patch = tmp_path / "bank.json"
+    patch.write_text(json.dumps([[[0, 0, 0.5], [-1, 0, 0.5]], {"offsets": [[0, 0], [0, 1], [0, -1]]}]))
+    mask = np.zeros((120, 160), np.uint8)
+    mask[:, 80:] = 255
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    DetectorConfig(polarity="both", se="disk:2").save(tmp_path / "cfg.json")
+    r = _cli(
+        "detect", str(path), "--config", str(tmp_path / "cfg.json"), "--patch", str(patch),
+        "--mask", str(tmp_path / "mask.png"), "--p-enter", "0.05", "--p-exit", "0.02", "--scale", "0.5",
+        "--stats", str(tmp_path / "s.csv"), "--save-config", str(tmp_path / "used.json"),
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    used = DetectorConfig.load(tmp_path / "used.json")
+    assert used.polarity == "both" and used.se == "disk:2" and used.p_enter == 0.05 and used.scale == 0.5
+    assert len(used.patches()) == 2 and used.mask is not None and not used.mask[:, :80].any()
+    with open(tmp_path / "s.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert all(int(row["greedy1_col"]) >= 80 for row in rows[1:])  # no evidence outside the sky mask
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["{missing}"], "no such file"),
+        (["{garbage}"], "not a video"),
+        (["{video}", "--polarity", "grey"], "polarity"),
+        (["{video}", "--se", "rect:4"], "se"),
+        (["{video}", "--patch", "diagonal"], "patch"),
+        (["{video}", "--p-enter", "1.5"], "p_enter"),
+        (["{video}", "--p-exit", "abc"], "--p-exit"),
+        (["{video}", "--threshold", "greedy3=0.1"], "unknown rule"),
+        (["{video}", "--threshold", "greedy1"], "RULE=H"),
+        (["{video}", "--mask", "{missing}"], "--mask"),
+        (["{video}", "--config", "{missing}"], "no such file"),
+    ],
+)
+def test_bad_input_fails_cleanly(tmp_path, video, args, match) -> None:
+    garbage = tmp_path / "garbage.mkv"
+    garbage.write_bytes(b"\x00" * 1000)
+    subs = {"video": str(video[0]), "missing": str(tmp_path / "missing.mkv"), "garbage": str(garbage)}
+    out = tmp_path / "out"
+    r = _cli("detect", *[a.format(**subs) for a in args], "--stats", str(out / "s.csv"), "--plot", str(out / "p.png"))
+    assert r.returncode != 0
+    err = [line for line in r.stderr.splitlines() if line.startswith("skysentry: error:")]
+    assert len(err) == 1 and match in err[0], r.stderr
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_truncated_video_leaves_no_output(tmp_path, video) -> None:
+    data = video[0].read_bytes()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(data[: len(data) // 2])
+    r = _cli("detect", str(cut), "--stats", str(tmp_path / "s.csv"), "--detections", str(tmp_path / "d.csv"))
+    assert r.returncode == 2 and "truncated" in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.avi"]

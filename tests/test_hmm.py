@@ -1,0 +1,183 @@
+"""The HMM filter of eqs. (1)–(2) against a dense (N+1)×(N+1) float64 implementation written here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skysentry.detect import FULL_PATCH, PAPER_PATCH, HmmFilter
+from skysentry.errors import InvalidValueError, ShapeError
+
+ASYM = {"offsets": [[0, 0], [-1, 1], [1, -2], [0, 2]], "weights": [0.4, 0.3, 0.2, 0.1]}
+
+
+def dense_transition(h: int, w: int, offsets, weights, p_enter: float, p_exit: float) -> np.ndarray:
+    """A^{i,j} = P(X_{k+1} = e_i | X_k = e_j), states row-major pixels then the out-of-image state."""
+    n = h * w
+    a = np.zeros((n + 1, n + 1))
+    for j in range(n):
+        r, c = divmod(j, w)
+        a[n, j] += p_exit
+        for (dr, dc), wt in zip(offsets, weights, strict=True):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < h and 0 <= cc < w:
+                a[rr * w + cc, j] += (1 - p_exit) * wt
+            else:
+                a[n, j] += (1 - p_exit) * wt  # mass leaving the image
+    a[:n, n] = p_enter / n
+    a[n, n] = 1 - p_enter
+    np.testing.assert_allclose(a.sum(axis=0), 1.0, rtol=0, atol=1e-12)
+    return a
+
+
+def dense_filter(y_seq, a: np.ndarray, scale: float, mask=None):
+    """eq. (1): X_k = N_k B(y_k) A X_{k-1}; eq. (2): N_k^{-1} = <1, B A X_{k-1}>; π = 1/(N+1)."""
+    n = a.shape[0] - 1
+    x = np.full(n + 1, 1.0 / (n + 1))
+    for y in y_seq:
+        b = np.ones(n + 1)
+        yy = y.ravel().astype(np.float64)
+        if mask is not None:
+            yy = yy * mask.ravel()
+        b[:n] = scale * yy + 1.0
+        u = b * (a @ x)
+        x = u / u.sum()
+    return x
+
+
+def _patch(spec):
+    if spec == "paper":
+        return list(PAPER_PATCH), [1 / 6] * 6
+    if spec == "full":
+        return list(FULL_PATCH), [1 / 9] * 9
+    return [tuple(o) for o in spec["offsets"]], spec["weights"]
+
+
+@pytest.mark.parametrize("shape", [(7, 9), (12, 5)])
+@pytest.mark.parametrize("patch", ["paper", "full", ASYM], ids=["paper", "full", "asym"])
+def test_matches_dense_reference(shape, patch) -> None:
+    h, w = shape
+    rng = np.random.default_rng(h * 100 + w)
+    pe, px, s = 0.03, 0.02, 0.7
+    offs, wts = _patch(patch)
+    a = dense_transition(h, w, offs, wts, pe, px)
+    hf = HmmFilter(shape, patch=[patch], p_enter=pe, p_exit=px, scale=s)
+    ys = [rng.integers(0, 30, shape).astype(np.float32) for _ in range(60)]
+    for k, y in enumerate(ys, 1):
+        hf.step(y)
+        if k in (1, 7, 60):
+            ref = dense_filter(ys[:k], a, s)
+            np.testing.assert_allclose(hf.posterior().ravel(), ref[:-1], rtol=1e-6, atol=0)
+            assert math.isclose(math.exp(hf.log_out()), ref[-1], rel_tol=1e-6)
+
+
+def test_bank_and_mask_match_dense_reference() -> None:
+    h, w = 7, 9
+    rng = np.random.default_rng(5)
+    mask = rng.random((h, w)) > 0.3
+    bank = ["paper", "full", ASYM]
+    hf = HmmFilter((h, w), patch=bank, p_enter=0.1, p_exit=0.05, mask=mask)
+    ys = [rng.integers(0, 20, (h, w)).astype(np.float32) for _ in range(50)]
+    for y in ys:
+        stats = hf.step(y)
+    for i, p in enumerate(bank):
+        offs, wts = _patch(p)
+        ref = dense_filter(ys, dense_transition(h, w, offs, wts, 0.1, 0.05), 1.0, mask)
+        np.testing.assert_allclose(hf.posterior(i).ravel(), ref[:-1], rtol=1e-6, atol=0)
+        g1, peak, _, _, log_out = stats[i]
+        assert math.isclose(g1, ref[:-1].max(), rel_tol=1e-6)
+        assert peak == np.unravel_index(int(ref[:-1].argmax()), (h, w))
+        assert math.isclose(log_out, math.log(ref[-1]), rel_tol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    h=st.integers(1, 12),
+    w=st.integers(1, 12),
+    pe=st.floats(0, 1),
+    px=st.floats(0, 1),
+    scale=st.floats(0, 10),
+    seed=st.integers(0, 2**32 - 1),
+    patch=st.sampled_from(["paper", "full", ASYM]),
+)
+def test_posterior_is_a_distribution(h, w, pe, px, scale, seed, patch) -> None:
+    rng = np.random.default_rng(seed)
+    hf = HmmFilter((h, w), patch=patch, p_enter=pe, p_exit=px, scale=scale)
+    for _ in range(8):
+        y = (rng.random((h, w)) * rng.choice([1, 50, 1000])).astype(np.float32)
+        hf.step(y)
+        post = hf.posterior().astype(np.float64)
+        assert (post >= 0).all()
+        total = post.sum() + math.exp(hf.log_out())
+        assert math.isclose(total, 1.0, rel_tol=0, abs_tol=1e-5)
+
+
+def test_log_out_keeps_resolution_over_1e5_frames() -> None:
+    """Stay-only patch, p_enter = p_exit = 0, uniform y = 1 (b = 2): X^{N+1}_k = 1 / (1 + N 2^k) exactly,
+    so −log10 X^{N+1} after 1e5 frames is ≈ 30 104 — far below 1e−300 (f64 would underflow at k ≈ 1020)."""
+    h, w = 3, 4
+    hf = HmmFilter((h, w), patch={"offsets": [[0, 0]], "weights": [1.0]}, p_enter=0.0, p_exit=0.0)
+    y = np.ones((h, w), np.float32)
+    k = 100_000
+    for _ in range(k):
+        hf.step(y)
+    want = -(math.log(h * w) + k * math.log(2.0))  # ln of 1/(1 + N 2^k), 1 negligible
+    got = hf.log_out()
+    assert got / math.log(10) < -30_000
+    assert math.isclose(got, want, rel_tol=1e-6)
+    np.testing.assert_allclose(hf.posterior(), 1 / (h * w), rtol=1e-6)
+
+
+def test_no_drift_over_1e5_frames() -> None:
+    """With p_exit > 0 the filter has a unique stationary point for constant y: after 1e5 frames the
+    posterior must equal the dense float64 fixed point (no drift, no underflow)."""
+    h, w = 3, 4
+    rng = np.random.default_rng(11)
+    y = rng.integers(0, 10, (h, w)).astype(np.float32)
+    a = dense_transition(h, w, list(PAPER_PATCH), [1 / 6] * 6, 0.02, 0.01)
+    ref = dense_filter([y] * 3000, a, 1.0)
+    hf = HmmFilter((h, w), p_enter=0.02, p_exit=0.01)
+    for _ in range(100_000):
+        hf.step(y)
+    np.testing.assert_allclose(hf.posterior().ravel(), ref[:-1], rtol=1e-5)
+    assert math.isclose(math.exp(hf.log_out()), ref[-1], rel_tol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"p_enter": 1.5}, "p_enter"),
+        ({"p_enter": -0.1}, "p_enter"),
+        ({"p_exit": 2.0}, "p_exit"),
+        ({"p_exit": float("nan")}, "p_exit"),
+        ({"scale": -1.0}, "scale"),
+        ({"patch": {"offsets": [[0, 0], [0, 1]], "weights": [0.5, 0.6]}}, "sum to 1"),
+        ({"patch": {"offsets": [[0, 0], [0, 0]], "weights": [0.5, 0.5]}}, "duplicate"),
+        ({"patch": {"offsets": [[0, 0]], "weights": [1.0, 0.0]}}, "weights"),
+        ({"patch": {"offsets": [], "weights": []}}, "at least one"),
+        ({"patch": "diagonal"}, "unknown patch"),
+        ({"patch": {"offsets": [[0, 0], [0, 1]], "weights": [1.5, -0.5]}}, "≥ 0"),
+    ],
+)
+def test_bad_parameters(kwargs, match) -> None:
+    with pytest.raises(InvalidValueError, match=match):
+        HmmFilter((4, 4), **kwargs)
+
+
+def test_bad_measurements_leave_state_unchanged() -> None:
+    hf = HmmFilter((4, 4))
+    before = hf.posterior()
+    y = np.zeros((4, 4), np.float32)
+    y[1, 1] = np.nan
+    with pytest.raises(InvalidValueError, match="finite"):
+        hf.step(y)
+    y[1, 1] = -1
+    with pytest.raises(InvalidValueError, match="≥ 0"):
+        hf.step(y)
+    with pytest.raises(ShapeError):
+        hf.step(np.zeros((4, 5), np.float32))
+    np.testing.assert_array_equal(hf.posterior(), before)
