@@ -1,4 +1,5 @@
-//! Times the stages of the detector on a synthetic 3840×2160 frame (`cargo run --release --example profile_step`).
+//! Times the stages of the detector on a synthetic frame (`cargo run --release --example profile_step`;
+//! `PROFILE_SIZE=WxH`, `PROFILE_REPS=N`).
 use skysentry_core::detector::Detector;
 use skysentry_core::hmm::{HmmBank, HmmParams, Patch};
 use skysentry_core::morphology::{Polarity, StructuringElement, morphology};
@@ -6,7 +7,12 @@ use skysentry_core::rules::Thresholds;
 use std::time::Instant;
 
 fn main() -> Result<(), skysentry_core::CoreError> {
-    let (h, w) = (2160usize, 3840usize);
+    // PROFILE_SIZE=WxH (default 3840x2160), PROFILE_REPS (default 20)
+    let size = std::env::var("PROFILE_SIZE").unwrap_or_else(|_| "3840x2160".into());
+    let (w, h) = size
+        .split_once('x')
+        .and_then(|(a, b)| Some((a.parse::<usize>().ok()?, b.parse::<usize>().ok()?)))
+        .unwrap_or((3840, 2160));
     let mut s = 1u64;
     let frame: Vec<u8> = (0..h * w)
         .map(|_| {
@@ -23,7 +29,10 @@ fn main() -> Result<(), skysentry_core::CoreError> {
         scale: 1.0,
     };
     let se = StructuringElement::parse("rect:5")?;
-    let n = 20;
+    let n: usize = std::env::var("PROFILE_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
     let view = ndarray::ArrayView2::from_shape((h, w), &frame[..])
         .map_err(|e| skysentry_core::CoreError::shape("f", e.to_string()))?;
     let t = Instant::now();

@@ -619,8 +619,45 @@ struct KernelArgs<'a> {
 
 /// eq. (1) for a run of interior pixels: `out[c] = (β + Σ_m coef_m·src_m[c]) · (s·y[c]·mask[c] + 1)`,
 /// with the number of cells a compile-time constant so the loop is unrolled and vectorised.
+/// Single-loop kernel for a fixed number of cells with named, equal-length source slices (so the
+/// bounds checks vanish and the loop vectorises), followed by the lane-wise sum/max pass.
+macro_rules! fixed_kernel {
+    ($name:ident, $($s:ident $k:literal),+) => {
+        fn $name(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+            let n = out.len();
+            let y = &a.y[..n];
+            $(let $s = &a.srcs[$k][..n];)+
+            let cf: [f32; 9] = std::array::from_fn(|k| a.coef.get(k).copied().unwrap_or(0.0));
+            let (beta, sc) = (a.beta, a.scale);
+            match a.mask {
+                None => {
+                    for c in 0..n {
+                        let acc = beta $(+ cf[$k] * $s[c])+;
+                        out[c] = acc * (sc * y[c] + 1.0);
+                    }
+                }
+                Some(m) => {
+                    let m = &m[..n];
+                    for c in 0..n {
+                        let acc = beta $(+ cf[$k] * $s[c])+;
+                        out[c] = acc * (sc * y[c] * m[c] + 1.0);
+                    }
+                }
+            }
+            (sum_f64(out), row_max(out))
+        }
+    };
+}
+fixed_kernel!(kernel6, s0 0, s1 1, s2 2, s3 3, s4 4, s5 5);
+fixed_kernel!(kernel9, s0 0, s1 1, s2 2, s3 3, s4 4, s5 5, s6 6, s7 7, s8 8);
+
 /// Returns the run's sum (f64) and maximum.
 fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+    match a.srcs.len() {
+        6 => return kernel6(a, out),
+        9 => return kernel9(a, out),
+        _ => {}
+    }
     macro_rules! dispatch {
         ($($k:literal)*) => {
             match (a.srcs.len(), a.mask) {
@@ -635,78 +672,79 @@ fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
     dispatch!(1 2 3 4 5 6 7 8 9)
 }
 
+/// Columns per block of the fused kernel (the block's accumulators stay in L1).
+const BLOCK: usize = 64;
+
 #[inline(always)]
-#[allow(clippy::needless_range_loop)] // explicit lane/cell indices keep the loop unrolled and vectorised
 fn kernel_k<const K: usize, const MASK: bool>(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
-    const ZERO: [f32; LANES] = [0.0; LANES];
-    const ONE: [f32; LANES] = [1.0; LANES];
     let n = out.len();
-    let nb = n / LANES * LANES;
-    let coef: [f32; K] = std::array::from_fn(|k| a.coef[k]);
     let (beta, s) = (a.beta, a.scale);
-    let lanes = |x: &[f32], c: usize, dflt: &'static [f32; LANES]| -> [f32; LANES] {
-        x.get(c..c + LANES)
-            .and_then(|v| <[f32; LANES]>::try_from(v).ok())
-            .unwrap_or(*dflt)
-    };
+    let equal = a.coef.iter().all(|&c| c == a.coef[0]);
     let mut total = 0.0f64;
-    let mut suml = [0.0f32; LANES];
     let mut maxl = [f32::NEG_INFINITY; LANES];
-    for (i, c) in (0..nb).step_by(LANES).enumerate() {
-        let src: [[f32; LANES]; K] = std::array::from_fn(|k| lanes(a.srcs[k], c, &ZERO));
-        let y = lanes(a.y, c, &ZERO);
-        let m = if MASK {
-            lanes(a.mask.unwrap_or(&[]), c, &ONE)
-        } else {
-            ONE
-        };
-        let mut v = [0.0f32; LANES];
-        for l in 0..LANES {
-            let mut acc = beta;
-            for k in 0..K {
-                acc += coef[k] * src[k][l];
+    let mut acc = [0.0f32; BLOCK];
+    let mut c0 = 0;
+    while c0 < n {
+        let len = BLOCK.min(n - c0);
+        let acc = &mut acc[..len];
+        // Σ_m coef_m · src_m over the block (shifted-slice passes: each one vectorises)
+        if equal {
+            // equal weights (the paper's patch): sum the sources, multiply once
+            acc.copy_from_slice(&a.srcs[0][c0..c0 + len]);
+            for src in &a.srcs[1..K] {
+                for (o, &v) in acc.iter_mut().zip(&src[c0..c0 + len]) {
+                    *o += v;
+                }
             }
-            let b = if MASK {
-                s * y[l] * m[l] + 1.0
-            } else {
-                s * y[l] + 1.0
-            };
-            v[l] = acc * b;
-            suml[l] += v[l];
-            maxl[l] = if v[l] > maxl[l] { v[l] } else { maxl[l] };
+            let cf = a.coef[0];
+            for o in acc.iter_mut() {
+                *o = beta + cf * *o;
+            }
+        } else {
+            acc.fill(beta);
+            for (src, &cf) in a.srcs[..K].iter().zip(a.coef) {
+                for (o, &v) in acc.iter_mut().zip(&src[c0..c0 + len]) {
+                    *o += cf * v;
+                }
+            }
         }
-        if let Some(o) = out.get_mut(c..c + LANES) {
-            o.copy_from_slice(&v);
+        // × b = s·y·mask + 1, store, and the block's sum and max in lanes
+        let y = &a.y[c0..c0 + len];
+        let dst = &mut out[c0..c0 + len];
+        match a.mask {
+            Some(m) if MASK => {
+                for ((o, &yv), &mv) in acc.iter_mut().zip(y).zip(&m[c0..c0 + len]) {
+                    *o *= s * yv * mv + 1.0;
+                }
+            }
+            _ => {
+                for (o, &yv) in acc.iter_mut().zip(y) {
+                    *o *= s * yv + 1.0;
+                }
+            }
         }
-        // flush the f32 lane sums to f64 every 64 columns (error ~8 ulp per block)
-        if i % 8 == 7 {
-            total += suml.iter().map(|&x| x as f64).sum::<f64>();
-            suml = [0.0; LANES];
+        dst.copy_from_slice(acc);
+        let mut suml = [0.0f32; LANES];
+        let chunks = acc.chunks_exact(LANES);
+        let rest = chunks.remainder();
+        for ch in chunks {
+            for ((sl, ml), &v) in suml.iter_mut().zip(maxl.iter_mut()).zip(ch) {
+                *sl += v;
+                *ml = if v > *ml { v } else { *ml };
+            }
         }
+        let mut bs: f64 = suml.iter().map(|&x| x as f64).sum();
+        for &v in rest {
+            bs += v as f64;
+            maxl[0] = if v > maxl[0] { v } else { maxl[0] };
+        }
+        total += bs;
+        c0 += len;
     }
-    total += suml.iter().map(|&x| x as f64).sum::<f64>();
-    let mut mx = maxl
+    let mx = maxl
         .iter()
         .copied()
         .fold(f32::NEG_INFINITY, |x, v| if v > x { v } else { x });
-    for c in nb..n {
-        let mut acc = beta;
-        for k in 0..K {
-            acc += coef[k] * a.srcs[k].get(c).copied().unwrap_or(0.0);
-        }
-        let yv = a.y.get(c).copied().unwrap_or(0.0);
-        let mv = if MASK {
-            a.mask.and_then(|m| m.get(c)).copied().unwrap_or(1.0)
-        } else {
-            1.0
-        };
-        let v = acc * (s * yv * mv + 1.0);
-        if let Some(o) = out.get_mut(c) {
-            *o = v;
-        }
-        total += v as f64;
-        mx = if v > mx { v } else { mx };
-    }
     (total, mx)
 }
 
