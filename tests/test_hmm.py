@@ -94,7 +94,7 @@ def test_bank_and_mask_match_dense_reference() -> None:
         assert math.isclose(log_out, math.log(ref[-1]), rel_tol=1e-6)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(
     h=st.integers(1, 12),
     w=st.integers(1, 12),

@@ -582,14 +582,15 @@ impl HmmBank {
             }
             let terms = [
                 (1.0 - p.p_enter).ln() + lo,
-                (p.p_exit * -lo.exp_m1()).ln(),
+                (p.p_exit * (-lo.exp_m1()).max(0.0)).ln(),
                 ((1.0 - p.p_exit) * self.norm[f] * leak).ln(),
             ];
             let log_pred_out = log_sum_exp(&terms);
             let s_total = sum + log_pred_out.exp();
             let norm = 1.0 / s_total;
             self.norm[f] = norm;
-            self.log_out[f] = log_pred_out - s_total.ln();
+            // ≤ 0 in exact arithmetic; clamp the rounding so that 1 − X̂^{N+1} = −expm1(ℓ) stays ≥ 0
+            self.log_out[f] = (log_pred_out - s_total.ln()).min(0.0);
             let to_rc = |i: usize| (i / w, i % w);
             self.stats[f] = FilterStats {
                 greedy1: g1.0 as f64 * norm,
@@ -1134,6 +1135,25 @@ mod tests {
         let mut post = vec![0.0; 4];
         bank.posterior_into(0, &mut post).unwrap();
         assert!(post.iter().all(|&v| (v - 0.2).abs() < 1e-7));
+    }
+
+    #[test]
+    fn degenerate_chain_stays_finite() {
+        // 1×1 image, most of the patch leaves, nothing enters: pixel mass underflows, no NaN
+        let params = HmmParams {
+            p_enter: 0.0,
+            p_exit: 0.984375,
+            scale: 0.0,
+        };
+        let mut bank = HmmBank::new(1, 1, vec![Patch::paper()], params, None).unwrap();
+        for _ in 0..200 {
+            bank.step(&[3.0]).unwrap();
+            let lo = bank.log_out(0);
+            assert!(lo <= 0.0 && !lo.is_nan());
+            let mut post = [0.0f32];
+            bank.posterior_into(0, &mut post).unwrap();
+            assert!(post[0].is_finite() && post[0] >= 0.0);
+        }
     }
 
     #[test]
