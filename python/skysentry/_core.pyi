@@ -12,11 +12,6 @@ __version__: str
 
 # --- detection (crates/skysentry-py/src/detect.rs) ---
 
-from typing import final
-
-import numpy as np
-import numpy.typing as npt
-
 _Peak = tuple[int, int]
 _Patch = tuple[list[tuple[int, int]], list[float]]
 
