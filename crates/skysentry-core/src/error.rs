@@ -79,7 +79,10 @@ pub fn ensure_probability(arg: &str, v: f64) -> CoreResult<f64> {
     if (0.0..=1.0).contains(&v) {
         Ok(v)
     } else {
-        Err(CoreError::value(arg, format!("must be a probability in [0, 1], got {v}")))
+        Err(CoreError::value(
+            arg,
+            format!("must be a probability in [0, 1], got {v}"),
+        ))
     }
 }
 

@@ -24,9 +24,8 @@ pub fn to_pyerr(e: CoreError) -> PyErr {
     let msg = e.to_string();
     let name = class_name(&e);
     Python::attach(|py| {
-        let module = ERRORS.get_or_try_init(py, || {
-            py.import("skysentry.errors").map(|m| m.unbind())
-        });
+        let module =
+            ERRORS.get_or_try_init(py, || py.import("skysentry.errors").map(|m| m.unbind()));
         let built = module
             .and_then(|m| m.bind(py).getattr(name))
             .and_then(|cls| cls.call1((msg.clone(),)));

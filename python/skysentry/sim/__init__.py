@@ -6,7 +6,15 @@ Rust core, one call per encounter; this package configures, runs and collects th
 
 from __future__ import annotations
 
-from .campaign import VARIANTS, CampaignConfig, build_grid, load_results, run_campaign, summarize, write_summary
+from .campaign import (
+    VARIANTS,
+    CampaignConfig,
+    build_grid,
+    load_results,
+    run_campaign,
+    summarize,
+    write_summary,
+)
 from .core import (
     AvoidanceConfig,
     CameraConfig,

@@ -38,12 +38,14 @@ __all__ = [
     "VARIANTS",
     "CampaignConfig",
     "build_grid",
+    "fa_rate",
     "load_results",
     "paper_table1",
     "run_batch",
     "run_campaign",
     "summarize",
     "summary_markdown",
+    "write_summary",
 ]
 
 #: Table I's intruder speeds [m/s] per size R [m].
@@ -84,7 +86,7 @@ class CampaignConfig:
     betas: tuple[float, ...] = BETAS
     alphas: tuple[float, ...] = ALPHAS
     taus: tuple[float, ...] = TAUS
-    turbulence: str = "light"
+    turbulence: str = "none"
     t_before: float = 30.0
     t_after: float = 10.0
     pixelization: str = "centroid"
@@ -191,6 +193,10 @@ def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
     for k in THREAD_ENV:
         os.environ.setdefault(k, "1")
+    crash = os.environ.get("SKYSENTRY_TEST_CRASH_ONCE")
+    if crash and not os.path.exists(crash):  # test hook: this worker dies once, mid-campaign
+        Path(crash).touch()
+        os._exit(3)
     results = simulate_encounters([p["config_json"] for p in points])
     rows = []
     for p, (ok, text) in zip(points, results, strict=True):
@@ -287,6 +293,10 @@ def run_campaign(
     limit_batches
         Stop after this many new batches (testing interruption).
     """
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InvalidValueError(f"workers: must be at least 1, got {workers}")
+    if scheduler is not None and not scheduler.startswith("tcp://"):
+        raise InvalidValueError(f"scheduler: expected tcp://HOST:PORT, got {scheduler!r}")
     out = Path(out)
     points = build_grid(cfg)
     batches = _batches(points, cfg.batch_size)
@@ -451,3 +461,9 @@ def write_summary(out: str | os.PathLike[str], *, title: str = "") -> list[dict[
     with atomic_open(out / "summary.md") as fh:
         fh.write(summary_markdown(summary, title=title))
     return summary
+
+
+def fa_rate(summary: Iterable[dict[str, Any]], cpa: float = 120.0) -> float:
+    """Largest percent of C decisions at ``cpa`` over the rows (the paper's false-alarm rate)."""
+    vals = [s[f"pct_C_cpa_{cpa:g}"] for s in summary if f"pct_C_cpa_{cpa:g}" in s]
+    return max(vals) if vals else float("nan")

@@ -1,0 +1,105 @@
+"""Campaign tests: the CPA <= 20 slice is 100 % C, resume after interruption, a dead local worker,
+failed encounters kept, Table I layout, bad input."""
+
+from __future__ import annotations
+
+import pyarrow.parquet as pq
+import pytest
+
+from skysentry.cli import main
+from skysentry.errors import InputError, InvalidValueError
+from skysentry.sim.campaign import (
+    CampaignConfig,
+    build_grid,
+    load_results,
+    paper_table1,
+    run_campaign,
+    summarize,
+    write_summary,
+)
+
+SLICE = dict(
+    sizes=(1.2, 20.0),
+    speeds={1.2: (23.0,), 20.0: (145.0,)},
+    cpas=(0.0, 10.0, 20.0),
+    betas=(-50.0, 0.0, 75.0),
+    alphas=(-15.0, 30.0),
+    batch_size=6,
+)
+
+
+def _rows(out):
+    return load_results(out).to_pylist()
+
+
+def test_grid_size_and_tau_counter():
+    full = build_grid(CampaignConfig())
+    assert len(full) == 6 * 3 * 5 * 7 * 5 == 3150
+    assert [p["tau_deg"] for p in full[:6]] == [0.0, 90.0, 180.0, -90.0, 0.0, 90.0]
+    assert {p["beta_h_deg"] for p in full} == {-75.0, -50.0, -25.0, 0.0, 25.0, 50.0, 75.0}
+    assert {p["alpha_v_deg"] for p in full} == {-30.0, -15.0, 0.0, 15.0, 30.0}
+    paper = paper_table1()
+    assert paper[(40.0, 133.0)][120.0] == 51.4 and len(paper) == 18
+
+
+def test_slice_all_collision_for_small_cpa(tmp_path):
+    cfg = CampaignConfig(**SLICE)
+    info = run_campaign(cfg, tmp_path / "a", workers=2, show_progress=False)
+    assert info["complete"] and info["n_run"] == 36
+    rows = _rows(tmp_path / "a")
+    assert len(rows) == 36 and all(r["status"] == "ok" for r in rows)
+    assert all(r["decision"] == "C" for r in rows)  # Table I: 100 % C for CPA <= 20
+    summary = write_summary(tmp_path / "a")
+    assert all(s["pct_C_cpa_0"] == s["pct_C_cpa_10"] == s["pct_C_cpa_20"] == 100.0 for s in summary)
+    assert (tmp_path / "a" / "summary.md").read_text().count("100.0 / 100") == 6
+    assert (tmp_path / "a" / "campaign.json").exists()
+
+
+def test_resume_after_interruption_and_dead_worker(tmp_path, monkeypatch):
+    cfg = CampaignConfig(**SLICE, seed=5)
+    run_campaign(cfg, tmp_path / "ref", workers=1, show_progress=False)
+    ref = _rows(tmp_path / "ref")
+    # interrupted after 2 batches, then resumed: nothing redone, nothing lost
+    first = run_campaign(cfg, tmp_path / "b", workers=1, show_progress=False, limit_batches=2)
+    assert not first["complete"] and first["n_run"] == 12
+    parts_before = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "b" / "parts").iterdir()}
+    # a worker dies once mid-run: the pool is rebuilt and the batch resubmitted
+    monkeypatch.setenv("SKYSENTRY_TEST_CRASH_ONCE", str(tmp_path / "crashed"))
+    second = run_campaign(cfg, tmp_path / "b", workers=2, show_progress=False)
+    assert (tmp_path / "crashed").exists() and second["pool_restarts"] >= 1
+    assert second["complete"] and second["n_run"] == 24 and second["n_resumed"] == 12
+    for name, mtime in parts_before.items():
+        assert (tmp_path / "b" / "parts" / name).stat().st_mtime_ns == mtime
+    assert _rows(tmp_path / "b") == ref  # deterministic given the seed
+
+
+def test_failed_encounters_are_recorded(tmp_path):
+    cfg = CampaignConfig(**{**SLICE, "cpas": (0.0,)}, decision={"size_rule": "sometimes"})
+    run_campaign(cfg, tmp_path, workers=1, show_progress=False)
+    rows = _rows(tmp_path)
+    assert len(rows) == 12 and all(r["status"] == "failed" for r in rows)
+    assert all("size_rule" in r["error"] for r in rows)
+    assert summarize(load_results(tmp_path))[0]["failed_cpa_0"] == 6
+    assert pq.read_table(next((tmp_path / "parts").iterdir())).num_rows == 6
+
+
+def test_other_campaign_in_same_dir_rejected(tmp_path):
+    run_campaign(CampaignConfig(**{**SLICE, "cpas": (0.0,)}), tmp_path, workers=1, show_progress=False)
+    with pytest.raises(InputError, match="different campaign"):
+        run_campaign(CampaignConfig(**{**SLICE, "cpas": (10.0,)}), tmp_path, workers=1, show_progress=False)
+
+
+@pytest.mark.parametrize(
+    "kw", [{"variant": "sideways"}, {"seed": -1}, {"batch_size": 0}, {"sizes": (3.0,)}]
+)
+def test_bad_campaign_config(kw):
+    with pytest.raises(InvalidValueError):
+        CampaignConfig(**kw)
+
+
+def test_cli_bad_arguments(tmp_path, capsys):
+    assert main(["campaign", "table1", "--out", str(tmp_path), "--scheduler", "http://x:1"]) == 2
+    assert "scheduler" in capsys.readouterr().err
+    assert main(["campaign", "table1", "--out", str(tmp_path / "w"), "--workers", "0"]) == 2
+    with pytest.raises(SystemExit):
+        main(["campaign", "table1", "--out", str(tmp_path), "--variant", "nope"])
