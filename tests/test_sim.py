@@ -40,7 +40,7 @@ def test_closed_form_cpa_matches_brute_force(beta, alpha, tau, cpa, vi):
                           avoidance=AvoidanceConfig(enabled=False))
     sim = Simulation(cfg)
     s = sim.next_sample()
-    own0, intr0 = np.array(s["own_pos"]), np.array(s["intruder_pos"])
+    intr0 = np.array(s["intruder_pos"])
     # straight lines from the Section IV construction (independent numpy geometry)
     b, a = math.radians(beta), math.radians(alpha)
     u = np.array([math.cos(a) * math.cos(b), math.cos(a) * math.sin(b), -math.sin(a)])
