@@ -13,7 +13,7 @@
 use crate::CoreError;
 use crate::error::{CoreResult, ensure_finite};
 
-use super::geometry::{k_b_eq7, r_v0_eq6};
+use super::geometry::{k_b_eq7, k_eq6, r_v0_eq6};
 use super::rates::quadratic_fit_at_last;
 use super::sizespeed::speed_bounds;
 
@@ -72,7 +72,9 @@ pub fn delta_t_pixel_eq9(k_fr: f64, t_cdec: f64) -> CoreResult<f64> {
 ///
 /// The printed radicand `t2² + t2ΔT + (Δt/ΔT)t2² + t2ΔT` is garbled; we read it as
 /// `(t2² + t2 ΔT)(1 + Δt/ΔT)` — the pixel-step interval `ΔT` at `t2 = t_Cdec + ΔT` lengthened by one
-/// sampling interval `Δt` — so `r = (−t2 + √((t2² + t2ΔT)(1 + Δt/ΔT))) / ΔT`. With the paper's sweep this
+/// sampling interval `Δt` — so `r = (−t2 + √((t2² + t2ΔT)(1 + Δt/ΔT))) / ΔT`: a one-pixel step over
+/// `[t2, t2 + ΔT]` means `K = t2 (t2 + ΔT)/ΔT`, its slowest observed secant slope is `1/(ΔT + Δt)`, and the
+/// true rate `K/T²` equals that at `T = t2 + r ΔT`. With the paper's sweep this
 /// gives `max r = 0.736` instead of the printed 0.766 (see docs/reproduction-seed001.md).
 pub fn r_eq9(k_fr: f64, t_cdec: f64, dt: f64) -> CoreResult<f64> {
     let big_dt = delta_t_pixel_eq9(k_fr, t_cdec)?;
@@ -197,30 +199,30 @@ pub fn m_max_txdel(t0: f64, dt: f64, horizon: usize, max_steps: usize) -> CoreRe
 /// A speed range of one intruder class used for `t_Cdec` and `min R_V0` (Section V, step 1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IntruderClass {
-    /// Minimum (design) intruder size `R` [m].
+    /// Minimum (design) intruder size `R` \[m\].
     pub size_min: f64,
-    /// Maximum intruder speed [m/s]; `None` = from the size–speed curves at `size_min` (eq. (4)).
+    /// Maximum intruder speed \[m/s\]; `None` = from the size–speed curves at `size_min` (eq. (4)).
     pub speed_max: Option<f64>,
-    /// Required minimum separation after the avoidance turn [m].
+    /// Required minimum separation after the avoidance turn \[m\].
     pub separation: f64,
 }
 
 /// Inputs of the threshold selection; [`Default`] holds the paper's values (Sections III and V).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThresholdInputs {
-    /// Focal length [px] (600, see docs: follows from the printed numbers).
+    /// Focal length \[px\] (600, see docs: follows from the printed numbers).
     pub focal_px: f64,
-    /// Sampling interval Δt [s] (0.07).
+    /// Sampling interval Δt \[s\] (0.07).
     pub dt: f64,
-    /// Own-craft speed range [m/s] (17, 23).
+    /// Own-craft speed range \[m/s\] (17, 23).
     pub own_speed: (f64, f64),
-    /// Intruder size sweep `R = start : step : stop` [m] (0.5 : 0.5 : 80).
+    /// Intruder size sweep `R = start : step : stop` \[m\] (0.5 : 0.5 : 80).
     pub size_sweep: (f64, f64, f64),
     /// UAV intruder class (R = 1 m, speed from the curves = 40 m/s, 20 m).
     pub uav: IntruderClass,
     /// GA intruder class (R = 7.5 m, 72 m/s as printed, 150 m).
     pub ga: IntruderClass,
-    /// Time for the 90° avoidance turn [s] (4).
+    /// Time for the 90° avoidance turn \[s\] (4).
     pub turn_time: f64,
     /// Rounding step of the `t_Cdec` increments (0.1 s as printed; 0 = none).
     pub t_cdec_round: f64,
@@ -232,16 +234,19 @@ pub struct ThresholdInputs {
     pub cpa_c_modified: f64,
     /// Fit horizon N (20).
     pub horizon: usize,
-    /// `t_TC` around which `t_xdel` is computed [s] (4).
+    /// `t_TC` around which `t_xdel` is computed \[s\] (4).
     pub t_xdel_t0: f64,
-    /// α grid for min √(k f R_V0) [deg] (−30 : 10 : 30).
+    /// α grid for min √(k f R_V0) \[deg\] (−30 : 10 : 30).
     pub alpha_grid: (f64, f64, f64),
-    /// β grid for min √(k f R_V0) [deg] (−90 : 10 : 90).
+    /// β grid for min √(k f R_V0) \[deg\] (−90 : 10 : 90).
     pub beta_grid: (f64, f64, f64),
-    /// α range for the `k_b` range [deg] (−30 : 1 : 30).
+    /// α range for the `k_b` range \[deg\] (−30 : 1 : 30).
     pub kb_alpha_grid: (f64, f64, f64),
-    /// β range for the `k_b` range [deg] (−75 : 1 : 75).
+    /// β range for the `k_b` range \[deg\] (−75 : 1 : 75).
     pub kb_beta_grid: (f64, f64, f64),
+    /// Own speed(s) for the `k_b` range \[m/s\] (20, the Section VI campaign speed: the printed
+    /// `k_b = 4.064` is attained at V_o = 20 m/s; with 17 m/s it would be 4.274). Empty = `own_speed`.
+    pub kb_own_speeds: Vec<f64>,
     /// Exponent of eq. (7) (0.8).
     pub kb_exponent: f64,
     /// Override of `max(r)` of eq. (9) (`None` = derived by the sweep).
@@ -278,6 +283,7 @@ impl Default for ThresholdInputs {
             beta_grid: (-90.0, 10.0, 90.0),
             kb_alpha_grid: (-30.0, 1.0, 30.0),
             kb_beta_grid: (-75.0, 1.0, 75.0),
+            kb_own_speeds: vec![20.0],
             kb_exponent: 0.8,
             r_max: None,
             kb_max: None,
@@ -309,6 +315,8 @@ pub struct Thresholds {
     pub kb_min: f64,
     pub kb_max: f64,
     pub kb_max_derived: f64,
+    /// `(V_o, V_i, α, β, k)` at the derived `k_b` maximum (`k` of eq. (6) there, to check `k_b ≤ k`).
+    pub kb_max_at: (f64, f64, f64, f64, f64),
     /// eq. (10) coefficients printed as 1.1129, 1.5584.
     pub coef_1_1129: f64,
     pub coef_1_5584: f64,
@@ -409,7 +417,6 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
     let alphas = grid("alpha_grid", inp.alpha_grid)?;
     let betas = grid("beta_grid", inp.beta_grid)?;
     let mut best = (f64::INFINITY, 0.0, 0.0, 0.0);
-    let mut k_fr_max = 0.0f64;
     for &r in &sizes {
         let (vmin, _, vmax) = speed_bounds(r)?;
         for vo in [vo_min, vo_max] {
@@ -417,7 +424,6 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
                 if vo + vi <= 0.0 {
                     continue;
                 }
-                k_fr_max = k_fr_max.max(f * r / (vo + vi));
                 for &a in &alphas {
                     for &b in &betas {
                         let vz = vo + vi * b.to_radians().cos() * a.to_radians().cos();
@@ -461,23 +467,36 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
     // k_b range (eq. (7)) over collision-course directions and all speeds.
     let ka = grid("kb_alpha_grid", inp.kb_alpha_grid)?;
     let kbeta = grid("kb_beta_grid", inp.kb_beta_grid)?;
-    let mut kb_max_derived = 1.0f64;
+    let kb_speeds: Vec<f64> = if inp.kb_own_speeds.is_empty() {
+        vec![vo_min, vo_max]
+    } else {
+        inp.kb_own_speeds.clone()
+    };
+    for &v in &kb_speeds {
+        positive("kb_own_speeds", v)?;
+    }
     let mut vi_all: Vec<f64> = Vec::new();
     for &r in &sizes {
         let (vmin, _, vmax) = speed_bounds(r)?;
         vi_all.push(vmin);
         vi_all.push(vmax);
     }
-    let vi_hi = vi_all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    for vo in [vo_min, vo_max] {
-        // k_b grows with V_i/V_o: the largest intruder speed bounds the range.
-        for &a in &ka {
-            for &b in &kbeta {
-                if let Some((xf, yf)) =
-                    collision_course_image_angles(vo, vi_hi, a.to_radians(), b.to_radians())
-                {
+    let trig: Vec<(f64, f64)> = ka
+        .iter()
+        .flat_map(|&a| kbeta.iter().map(move |&b| (a.to_radians(), b.to_radians())))
+        .collect();
+    let mut kb_max_derived = 1.0f64;
+    let mut kb_max_at = (0.0, 0.0, 0.0, 0.0, 1.0);
+    for &vo in &kb_speeds {
+        for &vi in &vi_all {
+            for &(a, b) in &trig {
+                if let Some((xf, yf)) = collision_course_image_angles(vo, vi, a, b) {
                     let kb = k_b_eq7(1.0, xf, yf, inp.kb_exponent)?;
-                    kb_max_derived = kb_max_derived.max(kb);
+                    if kb > kb_max_derived {
+                        kb_max_derived = kb;
+                        let k = k_eq6(vo, vi, a, b).unwrap_or(f64::NAN);
+                        kb_max_at = (vo, vi, a.to_degrees(), b.to_degrees(), k);
+                    }
                 }
             }
         }
@@ -515,7 +534,6 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
         cpa_c_eq10(x_lim_mod.0, kb_min, s_lim0, sqrt_k_min, r_max)?,
         cpa_c_eq10(x_lim_mod.1, kb_max, s_lim0, sqrt_k_min, r_max)?,
     );
-    let _ = k_fr_max;
     Ok(Thresholds {
         v_i_max_uav: v_uav,
         v_i_max_ga: v_ga,
@@ -533,6 +551,7 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
         kb_min,
         kb_max,
         kb_max_derived,
+        kb_max_at,
         coef_1_1129: sqrt_k_min * s_lim0,
         coef_1_5584: sqrt_k_min * s_lim0.sqrt(),
         x_lim_orig,
@@ -789,6 +808,13 @@ mod tests {
         assert_eq!(t.m_max, 2);
         assert!((t.t_xdel - 0.14).abs() < 1e-12);
         assert!((t.cpa_nc_coef - 0.68286).abs() < 5e-6);
+        // printed 4.064 (truncated): 4.06459
+        assert!(
+            (floor_to(t.kb_max, 0.001) - 4.064).abs() < 1e-12,
+            "{}",
+            t.kb_max
+        );
+        assert!((t.coef_0_4593 - 0.4583).abs() < 5e-5);
     }
 
     #[test]
