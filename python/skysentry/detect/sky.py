@@ -1,0 +1,273 @@
+"""Automatic sky-region segmentation (horizon detection) for frames that contain ground.
+
+Seed 000 detects aircraft *above the horizon*; real frames also show ground, trees, buildings and poles
+whose static structure dominates the morphological pre-processing and captures the HMM filter. This
+module finds the sky region so that the detector searches only there.
+
+Method (per frame, on a copy downscaled to at most ``work_width`` columns):
+
+1. **Horizon line** — the straight line that best splits the frame into an upper "sky" and a lower
+   "ground" population of the features (intensity, local texture), with the criterion of Ettinger et al.
+   (2003), ``J = 1 / (|Σ_s| + |Σ_g| + (λ_s + λ_g)²)`` (Σ the 2×2 feature covariance of each side, λ its
+   largest eigenvalue); searched exhaustively over tilt angles and offsets with cumulative sums.
+2. **Is there ground?** — the best split is accepted only if the lower side covers at least
+   ``min_ground_fraction`` of the frame, is much more textured than the sky (``texture_ratio``) or
+   differs from it strongly in intensity (``min_separation`` pooled standard deviations). Otherwise the
+   frame is all sky and the function returns None.
+3. **Objects above the line** — trees, poles, masts and buildings that stick up above the horizon:
+   pixels above the line whose fine texture (3×3 standard deviation) exceeds the sky's median by
+   ``structure_k`` robust standard deviations are structure; structure connected to the ground joins it.
+4. The ground is grown by ``margin`` pixels (the morphology responds within its structuring element of
+   an edge) and the mask is the rest.
+
+For several frames the masks of up to ``max_frames`` evenly spaced frames are intersected (a pixel is
+searched only if it is sky in all of them), which also covers a slowly panning camera.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import cv2
+import numpy as np
+
+from ..errors import InvalidValueError, ShapeError
+
+__all__ = ["HorizonEstimate", "estimate_horizon", "estimate_sky_mask"]
+
+
+class HorizonEstimate:
+    """The best horizon line of one frame: ``row(c) = row0 + slope · (c - cx)`` (full-resolution pixels)."""
+
+    def __init__(
+        self, row0: float, slope: float, cx: float, score: float, has_ground: bool, stats: dict[str, float]
+    ) -> None:
+        self.row0 = row0
+        self.slope = slope
+        self.cx = cx
+        self.score = score
+        self.has_ground = has_ground
+        self.stats = stats
+
+    def row_at(self, cols: np.ndarray) -> np.ndarray:
+        return self.row0 + self.slope * (np.asarray(cols, dtype=np.float64) - self.cx)
+
+    def __repr__(self) -> str:
+        return f"HorizonEstimate(row0={self.row0:.1f}, slope={self.slope:.3f}, has_ground={self.has_ground})"
+
+
+def _as_frame(frame: np.ndarray, name: str = "frame") -> np.ndarray:
+    a = np.asarray(frame)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = cv2.cvtColor(a.astype(np.float32), cv2.COLOR_BGR2GRAY if a.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+    if a.ndim != 2:
+        raise ShapeError(f"{name} must be a 2-D grey image, got shape {a.shape}")
+    if a.shape[0] < 16 or a.shape[1] < 16:
+        raise ShapeError(f"{name} must be at least 16×16 pixels, got {a.shape}")
+    if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+        raise ShapeError(f"{name} must be a real numeric image, got dtype {a.dtype}")
+    a = a.astype(np.float32)
+    if not np.all(np.isfinite(a)):
+        raise InvalidValueError(f"{name} contains NaN or infinite values")
+    return a
+
+
+def _features(small: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    g = cv2.GaussianBlur(small, (0, 0), 1.0)
+    m = cv2.blur(g, (7, 7))
+    m2 = cv2.blur(g * g, (7, 7))
+    tex = np.sqrt(np.clip(m2 - m * m, 0, None))
+    return g, tex
+
+
+def _best_split(
+    feat: np.ndarray, h: int, w: int, angles: np.ndarray
+) -> tuple[float, float, float, np.ndarray]:
+    """Otsu (between-class scatter) criterion over lines; returns (row0 at centre column, slope, J, per-pixel 'above' mask)."""
+    rows, cols = np.mgrid[0:h, 0:w]
+    cx = (w - 1) / 2.0
+    x = feat.reshape(-1, 2).astype(np.float64)
+    n = x.shape[0]
+    best = (-math.inf, 0.0, 0.0)
+    lo, hi = int(0.02 * n), int(0.98 * n)
+    for slope in np.tan(angles):
+        d = (rows - slope * (cols - cx)).ravel()  # line offset of each pixel
+        order = np.argsort(d, kind="stable")
+        xs = x[order]
+        c1 = np.cumsum(xs, axis=0)
+        c2 = np.cumsum(xs[:, :, None] * xs[:, None, :], axis=0)
+        k = np.arange(lo, hi, max(1, (hi - lo) // 400))
+        na = (k + 1).astype(np.float64)
+        nb = n - na
+        ma = c1[k] / na[:, None]
+        mb = (c1[-1] - c1[k]) / nb[:, None]
+        sa = c2[k] / na[:, None, None] - ma[:, :, None] * ma[:, None, :]
+        sb = (c2[-1] - c2[k]) / nb[:, None, None] - mb[:, :, None] * mb[:, None, :]
+        # Otsu / Fisher: maximise the between-class scatter = minimise the weighted within-class scatter
+        within = na * np.trace(sa, axis1=1, axis2=2) + nb * np.trace(sb, axis1=1, axis2=2)
+        j = -within / n
+        i = int(np.argmax(j))
+        if j[i] > best[0]:
+            best = (float(j[i]), float(slope), float(d[order[k[i]]]))
+    jbest, slope, off = best
+    above = (rows - slope * (cols - cx)) <= off
+    return off, slope, jbest, above
+
+
+def estimate_horizon(
+    frame: np.ndarray,
+    *,
+    work_width: int = 320,
+    max_tilt_deg: float = 20.0,
+    min_ground_fraction: float = 0.03,
+    texture_ratio: float = 2.0,
+    min_separation: float = 3.0,
+) -> HorizonEstimate:
+    """Find the horizon line of one frame and decide whether the frame has ground (steps 1–2 above)."""
+    a = _as_frame(frame)
+    h0, w0 = a.shape
+    scale = min(1.0, work_width / w0)
+    small = cv2.resize(
+        a, (max(16, int(round(w0 * scale))), max(16, int(round(h0 * scale)))), interpolation=cv2.INTER_AREA
+    )
+    h, w = small.shape
+    g, tex = _features(small)
+    # normalise features so the criterion does not depend on the grey-level units
+    sd = float(g.std()) or 1.0
+    lt = np.log(tex + 0.5)
+    feat = np.stack([g / sd, lt / (float(lt.std()) or 1.0)], axis=-1)
+    angles = np.radians(np.arange(-max_tilt_deg, max_tilt_deg + 1e-9, 2.5))
+    off, slope, jbest, above = _best_split(feat, h, w, angles)
+    below = ~above
+    frac = float(below.mean())
+    tex_s = float(np.median(tex[above])) if above.any() else 0.0
+    tex_g = float(np.median(tex[below])) if below.any() else 0.0
+    gi_s, gi_g = g[above], g[below]
+    if gi_s.size > 1 and gi_g.size > 1:
+        pooled = math.sqrt(0.5 * (float(gi_s.var()) + float(gi_g.var()))) or 1e-6
+        sep = abs(float(gi_s.mean()) - float(gi_g.mean())) / pooled
+    else:
+        sep = 0.0
+    ratio = (tex_g + 1e-6) / (tex_s + 1e-6)
+    has_ground = frac >= min_ground_fraction and (ratio >= texture_ratio or sep >= min_separation)
+    stats = {"ground_fraction": frac, "texture_ratio": ratio, "separation": sep, "scale": scale}
+    cx = (w0 - 1) / 2.0
+    return HorizonEstimate(
+        row0=(off + 0.5) / scale - 0.5, slope=slope, cx=cx, score=jbest, has_ground=has_ground, stats=stats
+    )
+
+
+def _mask_one(
+    a: np.ndarray, hor: HorizonEstimate, *, work_width: int, margin: int, structure_k: float
+) -> np.ndarray:
+    h0, w0 = a.shape
+    scale = min(1.0, work_width / w0)
+    small = cv2.resize(
+        a, (max(16, int(round(w0 * scale))), max(16, int(round(h0 * scale)))), interpolation=cv2.INTER_AREA
+    )
+    h, w = small.shape
+    g, tex = _features(small)
+    rows, cols = np.mgrid[0:h, 0:w]
+    line = (hor.row0 + 0.5) * scale - 0.5 + hor.slope * (cols - (w - 1) / 2.0)
+    ground = rows > line
+    sky = ~ground
+    if sky.sum() < 32:
+        return np.zeros((h0, w0), dtype=bool)
+    # structure above the line: pixels whose fine texture (3×3 standard deviation) is far above the sky's
+    m1 = cv2.blur(g, (3, 3))
+    m2 = cv2.blur(g * g, (3, 3))
+    tex3 = np.sqrt(np.clip(m2 - m1 * m1, 0, None))
+    t_s = tex3[sky]
+    med_t = float(np.median(t_s))
+    mad_t = float(np.median(np.abs(t_s - med_t))) * 1.4826 + 1e-3
+    struct = sky & (tex3 > med_t + structure_k * mad_t)
+    seed = ground | struct
+    n, lab = cv2.connectedComponents(seed.astype(np.uint8), connectivity=8)
+    touching = np.unique(lab[ground])
+    grown = np.isin(lab, touching[touching > 0])
+    full = cv2.resize(grown.astype(np.uint8), (w0, h0), interpolation=cv2.INTER_NEAREST).astype(bool)
+    if margin > 0:
+        kern = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * margin + 1, 2 * margin + 1))
+        full = cv2.dilate(full.astype(np.uint8), kern).astype(bool)
+    return ~full
+
+
+def estimate_sky_mask(
+    frames: np.ndarray | Sequence[np.ndarray] | Iterable[np.ndarray],
+    *,
+    margin: int = 4,
+    max_frames: int = 5,
+    work_width: int = 320,
+    max_tilt_deg: float = 20.0,
+    min_ground_fraction: float = 0.03,
+    texture_ratio: float = 2.0,
+    min_separation: float = 3.0,
+    structure_k: float = 8.0,
+) -> np.ndarray | None:
+    """Estimate the region to search (True = sky) of a frame or a sequence of frames.
+
+    Parameters
+    ----------
+    frames : ndarray (H, W) or (T, H, W), or a sequence/iterable of 2-D frames
+        Grey frames (colour frames are converted).
+    margin : int
+        Pixels by which the ground (and what sticks up from it) is grown before it is removed.
+    max_frames : int
+        How many evenly spaced frames of a sequence are segmented; their sky masks are intersected.
+    work_width : int
+        Frames are segmented downscaled to at most this many columns.
+    max_tilt_deg, min_ground_fraction, texture_ratio, min_separation, structure_k
+        See the module docstring (steps 1–3).
+
+    Returns
+    -------
+    ndarray of bool (H, W) or None
+        None when no sampled frame has ground (search the whole frame).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sky = np.full((64, 80), 180.0); sky[48:] = 60 + 40 * np.random.default_rng(0).random((16, 80))
+    >>> m = estimate_sky_mask(sky, margin=2)
+    >>> bool(m[:40].all()), bool(m[50:].any())
+    (True, False)
+    """
+    if isinstance(margin, bool) or not isinstance(margin, int | np.integer) or margin < 0:
+        raise InvalidValueError(f"margin must be a non-negative integer, got {margin!r}")
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int | np.integer) or max_frames < 1:
+        raise InvalidValueError(f"max_frames must be a positive integer, got {max_frames!r}")
+    if not 0 < min_ground_fraction < 1:
+        raise InvalidValueError(f"min_ground_fraction must be in (0, 1), got {min_ground_fraction!r}")
+    if isinstance(frames, np.ndarray) and frames.ndim == 2:
+        stack: list[np.ndarray] = [frames]
+    elif isinstance(frames, np.ndarray) and frames.ndim == 3 and frames.shape[-1] not in (3, 4):
+        stack = list(frames)
+    elif isinstance(frames, np.ndarray) and frames.ndim == 3:
+        stack = [frames]
+    else:
+        stack = list(frames)
+    if not stack:
+        raise ShapeError("frames is empty")
+    idx = np.unique(np.linspace(0, len(stack) - 1, min(max_frames, len(stack))).round().astype(int))
+    mask: np.ndarray | None = None
+    shape = None
+    for i in idx:
+        a = _as_frame(stack[i], f"frames[{i}]")
+        if shape is None:
+            shape = a.shape
+        elif a.shape != shape:
+            raise ShapeError(f"frames[{i}] has shape {a.shape}, expected {shape}")
+        hor = estimate_horizon(
+            a,
+            work_width=work_width,
+            max_tilt_deg=max_tilt_deg,
+            min_ground_fraction=min_ground_fraction,
+            texture_ratio=texture_ratio,
+            min_separation=min_separation,
+        )
+        if not hor.has_ground:
+            continue
+        m = _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
+        mask = m if mask is None else (mask & m)
+    return mask

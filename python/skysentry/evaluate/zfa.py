@@ -1,0 +1,234 @@
+"""Zero-false-alarm (ZFA) thresholds and detection ranges from per-frame statistic tables (seed 000, §III-B).
+
+A rule declares at frame ``k`` when its test statistic ``s_k ≥ h`` (eqs. (8), (9); the ISD rule likewise),
+at the *peak pixel* of that rule in that frame. A declaration is **correct** when the target is present and
+the peak lies inside the target's box grown by ``margin`` pixels on every side (a blank ``w``/``h`` is a box
+of size 0, i.e. the centre grown by the margin); any other declaration is a **false alarm**.
+
+Two views:
+
+``paper``
+    only the first declaration of each sequence counts (seed 000 reports the range of the first
+    declaration of each encounter). The first declaration at threshold ``h`` is at the first frame with
+    ``s_k ≥ h``; frame ``k`` can be a first declaration only if ``s_k`` exceeds the running maximum
+    ``M_k = max_{j<k} s_j`` ("record" frames). The ZFA threshold is the lowest ``h`` such that every
+    threshold ≥ ``h`` gives zero false alarms: the next float above the largest statistic of an incorrect
+    record frame, over the whole data set.
+``continuous``
+    every frame counts (a detector running on every frame): the ZFA threshold is the next float above
+    the largest statistic of any incorrect frame.
+
+If no frame could ever be a false alarm the threshold is ``-inf``. Detections are then scored at that
+threshold: the first frame with ``s_k ≥ h`` (correct by construction), its latency from the first frame
+with the target present, and the truth range at that frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..errors import InvalidValueError, ShapeError
+from .dataset import Truth
+
+__all__ = [
+    "RuleTrack",
+    "SequenceScore",
+    "VIEWS",
+    "ZfaResult",
+    "correct_frames",
+    "false_alarm_statistics",
+    "score_rule",
+    "zfa_threshold",
+]
+
+VIEWS = ("paper", "continuous")
+
+
+@dataclass(frozen=True)
+class RuleTrack:
+    """Per-frame statistic of one rule on one sequence and its peak pixel (row, column)."""
+
+    stat: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.stat.shape
+        if self.stat.ndim != 1 or self.row.shape != n or self.col.shape != n:
+            raise ShapeError(
+                f"RuleTrack: stat, row, col must be 1-D of one length, got {self.stat.shape}, {self.row.shape}, {self.col.shape}"
+            )
+
+
+@dataclass(frozen=True)
+class SequenceScore:
+    """First correct declaration of one rule on one sequence at the ZFA threshold."""
+
+    sequence: str
+    rule: str
+    view: str
+    has_target: bool
+    detected: bool
+    frame: int | None
+    latency_frames: int | None
+    latency_s: float | None
+    range_m: float | None
+    statistic: float | None
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ZfaResult:
+    """One rule in one view over a data set."""
+
+    rule: str
+    view: str
+    threshold: float
+    sequences: tuple[SequenceScore, ...]
+
+    @property
+    def n_targets(self) -> int:
+        return sum(s.has_target for s in self.sequences)
+
+    @property
+    def n_detected(self) -> int:
+        return sum(s.detected for s in self.sequences)
+
+    @property
+    def detection_rate(self) -> float:
+        return self.n_detected / self.n_targets if self.n_targets else math.nan
+
+    def ranges(self) -> np.ndarray:
+        return np.array(
+            [
+                s.range_m
+                for s in self.sequences
+                if s.detected and s.range_m is not None and math.isfinite(s.range_m)
+            ]
+        )
+
+    @property
+    def mean_range_m(self) -> float:
+        r = self.ranges()
+        return float(r.mean()) if r.size else math.nan
+
+    @property
+    def se_range_m(self) -> float:
+        """Standard error of the mean range, ``std(ddof=1) / sqrt(n)`` (NaN below two ranges)."""
+        r = self.ranges()
+        return float(r.std(ddof=1) / math.sqrt(r.size)) if r.size >= 2 else math.nan
+
+    @property
+    def mean_latency_s(self) -> float:
+        lat = [s.latency_s for s in self.sequences if s.detected and s.latency_s is not None]
+        return float(np.mean(lat)) if lat else math.nan
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "rule": self.rule,
+            "view": self.view,
+            "zfa_threshold": self.threshold,
+            "sequences_with_target": self.n_targets,
+            "detected": self.n_detected,
+            "detection_rate": self.detection_rate,
+            "mean_range_m": self.mean_range_m,
+            "se_range_m": self.se_range_m,
+            "n_ranges": int(self.ranges().size),
+            "mean_latency_s": self.mean_latency_s,
+        }
+
+
+def correct_frames(track: RuleTrack, truth: Truth, margin: float) -> np.ndarray:
+    """Boolean per frame: would a declaration at the rule's peak pixel be correct?"""
+    if not margin >= 0:
+        raise InvalidValueError(f"margin must be >= 0, got {margin!r}")
+    if track.stat.shape[0] != truth.n_frames:
+        raise ShapeError(f"statistics have {track.stat.shape[0]} frames, truth has {truth.n_frames}")
+    hw = np.where(np.isfinite(truth.w), truth.w / 2.0, 0.0) + margin
+    hh = np.where(np.isfinite(truth.h), truth.h / 2.0, 0.0) + margin
+    with np.errstate(invalid="ignore"):
+        inside = (np.abs(track.col - truth.x) <= hw) & (np.abs(track.row - truth.y) <= hh)
+    return truth.present & inside
+
+
+def _record_frames(stat: np.ndarray) -> np.ndarray:
+    """Frames that are the first declaration for some threshold: s_k > max_{j<k} s_j (NaN never declares)."""
+    s = np.where(np.isnan(stat), -np.inf, stat)
+    prev = np.concatenate([[-np.inf], np.maximum.accumulate(s)[:-1]]) if s.size else s
+    return (s > prev) & np.isfinite(stat)
+
+
+def false_alarm_statistics(track: RuleTrack, truth: Truth, margin: float, view: str) -> np.ndarray:
+    """Statistics of the frames whose declaration would be a false alarm (for ``view``)."""
+    if view not in VIEWS:
+        raise InvalidValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    wrong = ~correct_frames(track, truth, margin) & ~np.isnan(track.stat)
+    if view == "paper":
+        wrong &= _record_frames(track.stat)
+    return track.stat[wrong]
+
+
+def zfa_threshold(tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin: float, view: str) -> float:
+    """Lowest threshold ``h`` such that every threshold ≥ ``h`` gives zero false alarms over the data set."""
+    worst = -np.inf
+    for name, tr in tracks.items():
+        fa = false_alarm_statistics(tr, truths[name], margin, view)
+        if fa.size:
+            worst = max(worst, float(fa.max()))
+    return float(np.nextafter(worst, np.inf)) if np.isfinite(worst) else -math.inf
+
+
+def score_rule(
+    rule: str,
+    tracks: dict[str, RuleTrack],
+    truths: dict[str, Truth],
+    fps: dict[str, float],
+    *,
+    margin: float,
+    view: str,
+    threshold: float | None = None,
+) -> ZfaResult:
+    """Score one rule on a data set at its ZFA threshold (or at ``threshold`` if given)."""
+    h = zfa_threshold(tracks, truths, margin, view) if threshold is None else float(threshold)
+    scores = []
+    for name, tr in tracks.items():
+        truth = truths[name]
+        correct = correct_frames(tr, truth, margin)
+        with np.errstate(invalid="ignore"):
+            decl = np.flatnonzero(tr.stat >= h)
+        onset = truth.onset
+        k, ok = -1, False
+        if decl.size:
+            if view == "paper":  # the first declaration decides (a false alarm there is a miss)
+                k, ok = int(decl[0]), bool(correct[decl[0]])
+            else:  # at the ZFA threshold every declaration is correct; at a lower one take the first correct
+                good = decl[correct[decl]]
+                if good.size:
+                    k, ok = int(good[0]), True
+        if ok:
+            rng = float(truth.range_m[k])
+            lat = k - onset if onset is not None else None
+            scores.append(
+                SequenceScore(
+                    sequence=name,
+                    rule=rule,
+                    view=view,
+                    has_target=truth.has_target,
+                    detected=True,
+                    frame=k,
+                    latency_frames=lat,
+                    latency_s=(lat / fps[name]) if lat is not None else None,
+                    range_m=rng if math.isfinite(rng) else None,
+                    statistic=float(tr.stat[k]),
+                )
+            )
+        else:
+            scores.append(
+                SequenceScore(name, rule, view, truth.has_target, False, None, None, None, None, None)
+            )
+    return ZfaResult(rule=rule, view=view, threshold=h, sequences=tuple(scores))
