@@ -58,8 +58,8 @@ def cessna172() -> AircraftModel:
     parts = (
         box_vertices((0.0, 0.0, 0.0), (8.3, 1.1, 1.5)),  # fuselage (nose at +4.15 m, tail at -4.15 m)
         box_vertices((0.9, 0.0, -0.85), (1.5, 11.0, 0.25)),  # high wing
-        box_vertices((-3.7, 0.0, -0.2), (1.0, 3.4, 0.12)),  # horizontal tail
-        box_vertices((-3.6, 0.0, -1.3), (1.2, 0.12, 1.3)),  # fin
+        box_vertices((-3.65, 0.0, -0.2), (1.0, 3.4, 0.12)),  # horizontal tail
+        box_vertices((-3.55, 0.0, -1.3), (1.2, 0.12, 1.3)),  # fin
         box_vertices((0.6, 0.0, 1.05), (0.4, 2.5, 0.6)),  # main landing gear (legs and wheels)
     )
     return AircraftModel("cessna172", parts, 60.0)

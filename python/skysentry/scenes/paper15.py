@@ -13,14 +13,20 @@ offsets vary from case to case. ``n_clutter`` extra sequences contain clouds onl
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidValueError
+from .._io import atomic_open, progress
+from ..errors import InputError, InvalidValueError
 from .config import CameraConfig, CloudConfig, EncounterConfig, SceneConfig, SequenceConfig
+from .encounter import render_sequence
 
-__all__ = ["Paper15Config", "paper15_sequences"]
+__all__ = ["Paper15Config", "paper15_sequences", "render_paper15"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -135,3 +141,27 @@ def paper15_sequences(config: Paper15Config | None = None) -> dict[str, Sequence
             scene=scene, encounter=None, n_frames=cfg.n_frames, fmt=cfg.fmt, polarity="dark"
         )
     return out
+
+
+def render_paper15(
+    out_dir: str | os.PathLike[str],
+    config: Paper15Config | None = None,
+    *,
+    overwrite: bool = False,
+    show_progress: bool | None = None,
+) -> list[Path]:
+    """Render the whole set into ``out_dir`` (one sequence folder each) and save ``paper15.json``."""
+    cfg = config or Paper15Config()
+    out = Path(out_dir)
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise InputError(f"{out}: exists and is not empty (use overwrite=True / --overwrite)")
+    seqs = paper15_sequences(cfg)
+    paths = []
+    for name, seq in progress(
+        seqs.items(), total=len(seqs), desc="paper15", unit="seq", enable=show_progress
+    ):
+        paths.append(render_sequence(seq, out / name, overwrite=overwrite, show_progress=False))
+    with atomic_open(out / "paper15.json") as fh:
+        json.dump(dataclasses.asdict(cfg), fh, indent=2)
+        fh.write("\n")
+    return paths

@@ -71,6 +71,35 @@ def _thickness(points: np.ndarray) -> float:
     return area / extent if extent > 0 else 0.0
 
 
+def _rasterise(parts2d: list[np.ndarray], r0: int, c0: int, nrows: int, ncols: int, s: int) -> np.ndarray:
+    """Point-sampled coverage (0/1, float32) of the union of convex parts on an ``s``× supersampled grid.
+
+    Sub-pixel ``j`` of pixel ``c`` has its centre at ``c - 0.5 + (j + 0.5) / s``. Each sub-row is cut by
+    each part's convex hull analytically (the x-interval between its edge crossings), so sampling is
+    exact: no boundary sub-pixels are added (unlike ``cv2.fillConvexPoly``, which inflates thin shapes).
+    """
+    ys = r0 - 0.5 + (np.arange(nrows * s) + 0.5) / s
+    xs = c0 - 0.5 + (np.arange(ncols * s) + 0.5) / s
+    inside = np.zeros((ys.size, xs.size), dtype=bool)
+    for p in parts2d:
+        hull = cv2.convexHull(p.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+        if hull.shape[0] < 3:
+            continue
+        a, b = hull, np.roll(hull, -1, axis=0)
+        dy = b[:, 1] - a[:, 1]
+        ok = dy != 0
+        a, b, dy = a[ok], b[ok], dy[ok]
+        t = (ys[None, :] - a[:, 1:2]) / dy[:, None]  # edges × rows
+        valid = (t >= 0) & (t <= 1)
+        x = a[:, 0:1] + t * (b[:, 0:1] - a[:, 0:1])
+        xl = np.where(valid, x, np.inf).min(axis=0)
+        xr = np.where(valid, x, -np.inf).max(axis=0)
+        rows = np.flatnonzero(xr > xl)
+        if rows.size:
+            inside[rows] |= (xs[None, :] >= xl[rows, None]) & (xs[None, :] < xr[rows, None])
+    return inside.astype(np.float32)
+
+
 @dataclass(frozen=True)
 class FrameTruth:
     """Ground truth of one rendered frame.
@@ -232,23 +261,12 @@ class Renderer:
         # cap the patch so a target close to the camera stays affordable
         if (c1 - c0) * (r1 - r0) > 512 * 512:
             raise InvalidValueError(f"intruder too close: projected size {bw:.0f}×{bh:.0f} px")
-        # Supersampling: fine enough that the thinnest part spans a few sub-pixels (fillConvexPoly includes
-        # boundary sub-pixels, so a too coarse grid inflates the area of thin parts such as a wing seen edge-on).
+        # Supersampling: fine enough that the thinnest part (a wing seen edge-on) spans a few sub-pixels.
         thin = min(_thickness(p) for p in parts2d)
-        s = int(min(48, max(self._supersample, math.ceil(3.0 / max(thin, 1e-6)))))
+        s = 4 * int(min(12, max(self._supersample // 4, math.ceil(0.75 / max(thin, 1e-6)))))
         while s > 2 and (c1 - c0) * (r1 - r0) * s * s > 2_000_000:
             s //= 2
-        cov_ss = np.zeros(((r1 - r0) * s, (c1 - c0) * s), dtype=np.uint8)
-        shift_bits = 4
-        scale = float(1 << shift_bits)
-        for p in parts2d:
-            # supersampled coordinates: pixel c spans [c-0.5, c+0.5]; sub-pixel j centre at (j+0.5)/s
-            ss = np.empty_like(p)
-            ss[:, 0] = (p[:, 0] - (c0 - 0.5)) * s - 0.5
-            ss[:, 1] = (p[:, 1] - (r0 - 0.5)) * s - 0.5
-            hull = cv2.convexHull(np.round(ss * scale).astype(np.int32))
-            cv2.fillConvexPoly(cov_ss, hull, 255, lineType=cv2.LINE_8, shift=shift_bits)
-        cov_f = cov_ss.astype(np.float32) / 255.0
+        cov_f = _rasterise(parts2d, r0, c0, r1 - r0, c1 - c0, s)
         area = float(cov_f.sum()) / (s * s)
         if area > 0:
             # centroid on the supersampled grid (sub-pixel j of pixel c has its centre at c - 0.5 + (j + 0.5)/s)

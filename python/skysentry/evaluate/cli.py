@@ -1,0 +1,77 @@
+"""``skysentry evaluate``: zero-false-alarm evaluation of a data set."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "evaluate",
+        help="score the detector's rules at their zero-false-alarm thresholds on a data set",
+        description=(
+            "Run the detector once per sequence of DATASET (layout: docs/datasets.md), find for each rule "
+            "the lowest threshold with zero false alarms over the data set, and report detection rate and "
+            "ranges in seed 000's view (first declaration per sequence) and in continuous operation."
+        ),
+    )
+    p.add_argument("dataset", metavar="DATASET", help="data set folder (or a single sequence folder)")
+    p.add_argument(
+        "--rules",
+        default="greedy1,greedy2,isd,baseline",
+        help="comma-separated rules (greedy1, greedy2, isd, isd_log10, baseline)",
+    )
+    p.add_argument("--out", default=None, help="output folder for tables, figures and statistics")
+    p.add_argument("--margin", type=float, default=3.0, help="pixels the truth box is grown by (default 3)")
+    p.add_argument(
+        "--keep-going", action="store_true", help="score the valid sequences when some are invalid"
+    )
+    p.add_argument(
+        "--polarity",
+        choices=("auto", "dark", "bright", "both"),
+        default="auto",
+        help="target polarity; auto = meta.json",
+    )
+    p.add_argument(
+        "--sky",
+        choices=("auto", "off"),
+        default="auto",
+        help="automatic sky masking where frames have ground",
+    )
+    p.add_argument("--mask", default=None, help="user mask image (non-zero = search), overrides --sky")
+    p.add_argument("--sky-margin", type=int, default=4, help="margin of the automatic sky mask (pixels)")
+    p.add_argument("--se", type=int, default=None, help="detector: structuring element size")
+    p.add_argument("--p-enter", type=float, default=None, help="detector: probability of entering the image")
+    p.add_argument("--p-exit", type=float, default=None, help="detector: probability of leaving the image")
+    p.add_argument("--scale", type=float, default=None, help="detector: measurement scale")
+    p.add_argument("--figure-sequence", default=None, help="sequence of the Fig. 5-like plot")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .report import summary_markdown
+    from .runner import EvaluateConfig, evaluate_dataset
+
+    det = {}
+    for key in ("se", "p_enter", "p_exit", "scale"):
+        v = getattr(args, key)
+        if v is not None:
+            det[key] = v
+    cfg = EvaluateConfig(
+        rules=tuple(r.strip() for r in args.rules.split(",") if r.strip()),
+        margin=args.margin,
+        polarity=args.polarity,
+        sky=args.sky,
+        mask=args.mask,
+        sky_margin=args.sky_margin,
+        detector=det,
+        keep_going=args.keep_going,
+        figure_sequence=args.figure_sequence,
+    )
+    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out)
+    print(summary_markdown(ev))
+    if args.out:
+        print(f"results in {args.out}")
+    return 1 if ev.errors else 0

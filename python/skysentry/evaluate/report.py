@@ -1,0 +1,231 @@
+"""Tables (CSV + Markdown) and Fig. 5 / Fig. 6-like plots of an evaluation."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._io import atomic_open, atomic_path
+
+if TYPE_CHECKING:
+    from .runner import EvaluateConfig, Evaluation
+
+__all__ = ["gain_line", "summary_markdown", "write_report"]
+
+PAPER = {"greedy1": (2295.0, 22.0), "greedy2": (2445.0, 61.0), "isd": (2227.0, 52.0)}
+
+
+def _label(rule: str) -> str:
+    from .runner import RULE_LABEL
+
+    return RULE_LABEL.get(rule, rule)
+
+
+def _f(v: Any, digits: int = 1) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "–"
+        if math.isinf(v):
+            return "-inf" if v < 0 else "inf"
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def _thr(v: float) -> str:
+    return "-inf" if math.isinf(v) else f"{v:.6g}"
+
+
+def gain_line(ev: Evaluation, view: str = "paper") -> str | None:
+    """'Greedy 2 vs ISD' mean-range gain in ``view`` (None when not computable)."""
+    g2, isd = ev.results.get(("greedy2", view)), ev.results.get(("isd", view))
+    if g2 is None or isd is None or not (math.isfinite(g2.mean_range_m) and math.isfinite(isd.mean_range_m)):
+        return None
+    d = g2.mean_range_m - isd.mean_range_m
+    return f"Greedy 2 vs ISD ({view} view): {d:+.0f} m ({100 * d / isd.mean_range_m:+.1f} %); seed 000: +218 m (+9.8 %)"
+
+
+def summary_markdown(ev: Evaluation) -> str:
+    lines = []
+    for view in ("paper", "continuous"):
+        title = (
+            "first declaration per sequence (seed 000's view)"
+            if view == "paper"
+            else "every frame counts (continuous operation)"
+        )
+        lines += [
+            f"### {view} view: {title}",
+            "",
+            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for (rule, v), r in ev.results.items():
+            if v != view:
+                continue
+            s = r.summary()
+            rng = (
+                f"{_f(s['mean_range_m'], 0)} ± {_f(s['se_range_m'], 0)} (n={s['n_ranges']})"
+                if s["n_ranges"]
+                else "–"
+            )
+            lines.append(
+                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} |"
+            )
+        g = gain_line(ev, view)
+        if g:
+            lines += ["", g]
+        lines.append("")
+    if ev.errors:
+        lines += ["### sequences not scored", ""] + [f"- `{k}`: {v}" for k, v in ev.errors.items()] + [""]
+    return "\n".join(lines)
+
+
+def _per_sequence_markdown(ev: Evaluation, view: str) -> str:
+    rules = [r for (r, v) in ev.results if v == view]
+    head = "| sequence | " + " | ".join(f"{_label(r)} frame / range (m)" for r in rules) + " |"
+    lines = [f"### {view} view", "", head, "|---" * (len(rules) + 1) + "|"]
+    for name in ev.truths:
+        cells = []
+        for r in rules:
+            s = next(x for x in ev.results[(r, view)].sequences if x.sequence == name)
+            if not s.has_target:
+                cells.append("no target" + ("" if not s.detected else " (?)"))
+            elif s.detected:
+                cells.append(f"{s.frame} / {_f(s.range_m, 0)}")
+            else:
+                cells.append("missed")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _write_csv(path: Path, rows: list[dict[str, object]]) -> None:
+    with atomic_open(path, "w", newline="") as fh:
+        if not rows:
+            return
+        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        wr.writeheader()
+        wr.writerows(rows)
+
+
+def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
+    """Statistics against frame for one sequence, ZFA thresholds drawn (like seed 000's Fig. 5)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rules = sorted({r for (r, _) in ev.results}, key=list(ev.results).index)
+    fig, axes = plt.subplots(len(rules), 1, figsize=(8, 1.9 * len(rules) + 0.6), sharex=True, squeeze=False)
+    truth = ev.truths[sequence]
+    k = np.arange(truth.n_frames)
+    for ax, rule in zip(axes[:, 0], rules, strict=True):
+        tr = ev.tracks[sequence][rule]
+        ax.plot(k, tr.stat, lw=1, color="k")
+        for view, ls in (("paper", "-"), ("continuous", "--")):
+            res = ev.results[(rule, view)]
+            if math.isfinite(res.threshold):
+                ax.axhline(res.threshold, color="tab:red", ls=ls, lw=1, label=f"ZFA h ({view})")
+            s = next(x for x in res.sequences if x.sequence == sequence)
+            if s.detected and s.frame is not None:
+                ax.plot(
+                    [s.frame],
+                    [tr.stat[s.frame]],
+                    "o",
+                    color="tab:red" if view == "paper" else "tab:orange",
+                    ms=4,
+                )
+        if truth.present.any():
+            ax.fill_between(
+                k,
+                0,
+                1,
+                where=truth.present,
+                transform=ax.get_xaxis_transform(),
+                color="tab:blue",
+                alpha=0.12,
+                lw=0,
+            )
+        ax.set_ylabel(_label(rule) + (" (−log10)" if rule == "isd" else ""), fontsize=8)
+        ax.legend(fontsize=6, loc="upper left")
+    axes[-1, 0].set_xlabel("frame k (blue: target present)")
+    fig.suptitle(f"Test statistics, {sequence}", fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+
+
+def fig6(ev: Evaluation, path: Path, view: str = "paper") -> None:
+    """Per-sequence ZFA detection ranges of every rule (like seed 000's Fig. 6); frames if no range."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rules = [r for (r, v) in ev.results if v == view]
+    names = [n for n, t in ev.truths.items() if t.has_target]
+    use_range = any(s.range_m is not None for r in rules for s in ev.results[(r, view)].sequences)
+    fig, ax = plt.subplots(figsize=(max(6, 0.45 * len(names) + 2), 4))
+    x = np.arange(len(names))
+    for i, rule in enumerate(rules):
+        res = ev.results[(rule, view)]
+        byname = {s.sequence: s for s in res.sequences}
+        vals = [
+            (byname[n].range_m if use_range else byname[n].frame) if byname[n].detected else np.nan
+            for n in names
+        ]
+        vals_f = np.array([np.nan if v is None else v for v in vals], dtype=float)
+        off = (i - (len(rules) - 1) / 2) * 0.15
+        line = ax.plot(x + off, vals_f, "o", ms=5, label=_label(rule))[0]
+        if use_range and math.isfinite(res.mean_range_m):
+            ax.axhline(res.mean_range_m, color=line.get_color(), lw=0.8, ls=":")
+        missed = np.isnan(vals_f)
+        if missed.any():
+            ax.plot(x[missed] + off, np.zeros(missed.sum()), "x", color=line.get_color(), ms=5)
+    ax.set_xticks(x, names, rotation=60, fontsize=7)
+    ax.set_ylabel("detection range (m)" if use_range else "detection frame")
+    ax.set_title(f"ZFA detections per sequence ({view} view; x at 0 = missed; dotted = mean)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+
+
+def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
+    """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``."""
+    from .runner import save_config
+
+    out.mkdir(parents=True, exist_ok=True)
+    _write_csv(out / "summary.csv", ev.summary_rows())
+    _write_csv(out / "per_sequence.csv", ev.sequence_rows())
+    md = [
+        "# skysentry evaluation",
+        "",
+        f"margin {cfg.margin} px; masks: " + ", ".join(f"{k}={v}" for k, v in ev.masks.items()),
+        "",
+    ]
+    md.append(summary_markdown(ev))
+    with atomic_open(out / "summary.md") as fh:
+        fh.write("\n".join(md))
+    with atomic_open(out / "per_sequence.md") as fh:
+        fh.write("# First correct declaration per sequence at the ZFA thresholds\n\n")
+        for view in ("paper", "continuous"):
+            fh.write(_per_sequence_markdown(ev, view) + "\n")
+    save_config(
+        out / "config.json", cfg, {"sequences": list(ev.truths), "errors": ev.errors, "masks": ev.masks}
+    )
+    seq = cfg.figure_sequence or next(
+        (n for n, t in ev.truths.items() if t.has_target), next(iter(ev.truths))
+    )
+    if seq in ev.truths:
+        fig5(ev, seq, out / f"fig5_{seq}.png")
+    fig6(ev, out / "fig6.png")
+    if ev.errors:
+        with atomic_open(out / "errors.txt") as fh:
+            fh.write("\n".join(f"{k}: {v}" for k, v in ev.errors.items()) + "\n")

@@ -1,0 +1,343 @@
+"""The evaluator: run the detector once per sequence, keep per-frame statistics, score ZFA thresholds.
+
+The detector is run once per sequence and every frame's statistic and peak pixel of every rule is kept
+(a declaration uses the peak pixel of its rule), so the zero-false-alarm thresholds of
+:mod:`skysentry.evaluate.zfa` are computed exactly instead of by a threshold sweep.
+
+Rules scored: ``greedy1`` (eq. (8): max_i X̂_k^i), ``greedy2`` (eq. (9): max_i ζ^i(X̂_k)), ``isd`` (the
+baseline ISD rule of seed 000's ref. [14]: 1 − X̂_k^{N+1}; scored on the detector's
+``isd_log10 = −log10 X̂_k^{N+1}``, a strictly increasing function of it, because 1 − X̂^{N+1} rounds to
+1.0 in floating point once the filter is confident — thresholds of ``isd`` are therefore reported on the
+−log10 scale), and ``baseline`` (single-frame: the maximum of the morphology output of the frame, at
+its arg-max; no temporal filter).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_open, progress
+from ..errors import InputError, InvalidValueError
+from .dataset import Dataset, SequenceInfo, Truth, load_dataset
+from .zfa import VIEWS, RuleTrack, ZfaResult, score_rule
+
+__all__ = [
+    "ALL_RULES",
+    "DEFAULT_RULES",
+    "EvaluateConfig",
+    "Evaluation",
+    "evaluate_dataset",
+    "evaluate_tracks",
+    "extract_statistics",
+    "read_statistics",
+    "write_statistics",
+]
+
+ALL_RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
+DEFAULT_RULES = ("greedy1", "greedy2", "isd", "baseline")
+#: which column of the statistics table each rule is scored on
+RULE_COLUMN = {
+    "greedy1": "greedy1",
+    "greedy2": "greedy2",
+    "isd": "isd_log10",
+    "isd_log10": "isd_log10",
+    "baseline": "baseline",
+}
+RULE_LABEL = {
+    "greedy1": "Greedy 1",
+    "greedy2": "Greedy 2",
+    "isd": "ISD",
+    "isd_log10": "ISD (log10)",
+    "baseline": "Single-frame",
+}
+STAT_COLUMNS = (
+    "frame",
+    "greedy1", "greedy1_row", "greedy1_col",
+    "greedy2", "greedy2_row", "greedy2_col",
+    "isd", "isd_log10", "isd_row", "isd_col",
+    "baseline", "baseline_row", "baseline_col",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvaluateConfig:
+    """Options of an evaluation (saved as ``config.json`` next to the results).
+
+    Parameters
+    ----------
+    rules : tuple of str
+        Rules to score (from :data:`ALL_RULES`).
+    margin : float
+        Pixels by which the truth box is grown before a declaration counts as correct.
+    polarity : str
+        ``'auto'`` (each sequence's ``meta.json``), ``'dark'``, ``'bright'`` or ``'both'``.
+    sky : str
+        ``'auto'``: estimate a sky mask per sequence (used only where the frames have ground);
+        ``'off'``: search the whole frame. A ``mask.png`` in a sequence folder, or ``mask``, overrides it.
+    mask : str or None
+        Path of a user mask image (non-zero = search) applied to every sequence of that size.
+    sky_margin : int
+        Margin (pixels) of the automatic sky mask.
+    detector : dict
+        Overrides of :class:`skysentry.detect.DetectorConfig` (``se``, ``patch``, ``p_enter``, ...).
+    keep_going : bool
+        Score the valid sequences when some are invalid (their errors are reported).
+    figure_sequence : str or None
+        Sequence shown in the Fig. 5-like plot (default: the first with a target).
+    """
+
+    rules: tuple[str, ...] = DEFAULT_RULES
+    margin: float = 3.0
+    polarity: str = "auto"
+    sky: str = "auto"
+    mask: str | None = None
+    sky_margin: int = 4
+    detector: dict[str, Any] = field(default_factory=dict)
+    keep_going: bool = False
+    figure_sequence: str | None = None
+
+    def __post_init__(self) -> None:
+        bad = [r for r in self.rules if r not in ALL_RULES]
+        if bad or not self.rules:
+            raise InvalidValueError(
+                f"rules: unknown rule(s) {', '.join(bad) or '(none given)'} (expected {', '.join(ALL_RULES)})"
+            )
+        if not (isinstance(self.margin, int | float) and math.isfinite(self.margin) and self.margin >= 0):
+            raise InvalidValueError(f"margin must be a finite number >= 0, got {self.margin!r}")
+        if self.polarity not in ("auto", "dark", "bright", "both"):
+            raise InvalidValueError(
+                f"polarity must be 'auto', 'dark', 'bright' or 'both', got {self.polarity!r}"
+            )
+        if self.sky not in ("auto", "off"):
+            raise InvalidValueError(f"sky must be 'auto' or 'off', got {self.sky!r}")
+        if isinstance(self.sky_margin, bool) or not isinstance(self.sky_margin, int) or self.sky_margin < 0:
+            raise InvalidValueError(f"sky_margin must be a non-negative integer, got {self.sky_margin!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Evaluation:
+    """Results of an evaluation: per rule and view a :class:`ZfaResult`, plus bookkeeping."""
+
+    results: dict[tuple[str, str], ZfaResult]
+    truths: dict[str, Truth]
+    tracks: dict[str, dict[str, RuleTrack]]
+    fps: dict[str, float]
+    errors: dict[str, str] = field(default_factory=dict)
+    masks: dict[str, str] = field(default_factory=dict)  # sequence → 'auto', 'none', 'user', 'file'
+
+    def summary_rows(self) -> list[dict[str, object]]:
+        return [r.summary() for r in self.results.values()]
+
+    def sequence_rows(self) -> list[dict[str, object]]:
+        return [s.to_dict() for r in self.results.values() for s in r.sequences]
+
+
+# -- statistics ----------------------------------------------------------------------------------------
+def _load_mask(path: str | os.PathLike[str], shape: tuple[int, int]) -> np.ndarray:
+    import cv2
+
+    p = Path(path)
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"{p}: cannot read mask image")
+    if img.shape != shape:
+        raise InputError(f"{p}: mask is {img.shape[1]}x{img.shape[0]}, frames are {shape[1]}x{shape[0]}")
+    return img > 0
+
+
+def _peak(pk: Any) -> tuple[int, int]:
+    if pk is None:
+        return (-1, -1)
+    r, c = pk
+    return int(r), int(c)
+
+
+def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[str, np.ndarray], str]:
+    """Run the detector over one sequence; return the per-frame statistics table and the mask kind used.
+
+    Table columns: :data:`STAT_COLUMNS` (rows and columns of each rule's peak pixel; -1 when none).
+    """
+    from ..detect import Detector, DetectorConfig
+    from ..detect.sky import estimate_sky_mask
+    from ._frames import read_frames
+
+    frames = read_frames(seq.source)
+    try:
+        first = next(iter(frames))
+    except StopIteration:
+        raise InputError(f"{seq.source}: no frames") from None
+    shape = first.shape[:2]
+    mask: np.ndarray | None = None
+    kind = "none"
+    if config.mask is not None:
+        mask, kind = _load_mask(config.mask, shape), "user"
+    elif seq.mask_path is not None:
+        mask, kind = _load_mask(seq.mask_path, shape), "file"
+    elif config.sky == "auto":
+        # the mask is estimated from evenly spaced frames of the sequence (read twice: frames are not kept)
+        n = seq.n_frames
+        want = set(np.unique(np.linspace(0, n - 1, min(5, n)).round().astype(int)).tolist())
+        sample = [f for k, f in enumerate(read_frames(seq.source)) if k in want]
+        mask = estimate_sky_mask(sample, margin=config.sky_margin)
+        kind = "auto" if mask is not None else "none"
+    polarity = seq.polarity if config.polarity == "auto" else config.polarity
+    overrides = dict(config.detector)
+    overrides["polarity"] = polarity
+    if mask is not None:
+        overrides["mask"] = mask
+    det_cfg = DetectorConfig(**overrides)
+    det = Detector(shape, det_cfg)
+    n = seq.n_frames
+    table = {c: np.full(n, np.nan) for c in STAT_COLUMNS}
+    table["frame"] = np.arange(n, dtype=np.float64)
+
+    def _all() -> Any:
+        yield first
+        yield from frames
+
+    k = -1
+    for k, frame in enumerate(progress(_all(), total=n, desc=seq.name, unit="frame")):
+        if k >= n:
+            raise InputError(f"{seq.source}: more frames than the {n} rows of {seq.path / 'truth.csv'}")
+        res = det.step(frame)
+        table["greedy1"][k] = res.greedy1
+        table["greedy1_row"][k], table["greedy1_col"][k] = _peak(res.greedy1_peak)
+        table["greedy2"][k] = res.greedy2
+        table["greedy2_row"][k], table["greedy2_col"][k] = _peak(res.greedy2_peak)
+        table["isd"][k] = res.isd
+        table["isd_log10"][k] = res.isd_log10
+        table["isd_row"][k], table["isd_col"][k] = _peak(res.isd_peak)
+        morph = np.asarray(det.morphology_output(), dtype=np.float64).reshape(shape)
+        if mask is not None:
+            morph = np.where(mask, morph, -np.inf)
+        idx = int(np.argmax(morph))
+        table["baseline"][k] = morph.flat[idx]
+        table["baseline_row"][k], table["baseline_col"][k] = divmod(idx, shape[1])
+    if k + 1 != n:
+        raise InputError(f"{seq.source}: {k + 1} frames read but {seq.path / 'truth.csv'} has {n} rows")
+    return table, kind
+
+
+def write_statistics(path: str | os.PathLike[str], table: dict[str, np.ndarray]) -> None:
+    """Write a statistics table as CSV (atomically)."""
+    with atomic_open(path, "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(STAT_COLUMNS)
+        n = table["frame"].shape[0]
+        for k in range(n):
+            row = []
+            for c in STAT_COLUMNS:
+                v = table[c][k]
+                row.append(
+                    int(v)
+                    if (c == "frame" or c.endswith(("_row", "_col"))) and math.isfinite(v)
+                    else repr(float(v))
+                )
+            wr.writerow(row)
+
+
+def read_statistics(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Read a statistics table written by :func:`write_statistics`."""
+    p = Path(path)
+    try:
+        with open(p, newline="") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read statistics: {exc}") from exc
+    if not rows or tuple(rows[0]) != STAT_COLUMNS:
+        raise InputError(f"{p}: line 1: expected header {','.join(STAT_COLUMNS)}")
+    try:
+        a = np.array([[float(x) for x in r] for r in rows[1:]], dtype=np.float64).reshape(
+            -1, len(STAT_COLUMNS)
+        )
+    except ValueError as exc:
+        raise InputError(f"{p}: non-numeric value: {exc}") from exc
+    return {c: a[:, i] for i, c in enumerate(STAT_COLUMNS)}
+
+
+def tracks_from_table(table: dict[str, np.ndarray], rules: tuple[str, ...]) -> dict[str, RuleTrack]:
+    """Per-rule :class:`RuleTrack` from a statistics table."""
+    out = {}
+    for r in rules:
+        col = RULE_COLUMN[r]
+        base = "isd" if r in ("isd", "isd_log10") else r
+        out[r] = RuleTrack(stat=table[col], row=table[f"{base}_row"], col=table[f"{base}_col"])
+    return out
+
+
+# -- scoring -------------------------------------------------------------------------------------------
+def evaluate_tracks(
+    tracks: dict[str, dict[str, RuleTrack]],
+    truths: dict[str, Truth],
+    fps: dict[str, float],
+    *,
+    rules: tuple[str, ...],
+    margin: float,
+) -> dict[tuple[str, str], ZfaResult]:
+    """Score every rule in both views from per-sequence tracks (``tracks[seq][rule]``)."""
+    out = {}
+    for rule in rules:
+        per_seq = {name: t[rule] for name, t in tracks.items()}
+        for view in VIEWS:
+            out[(rule, view)] = score_rule(rule, per_seq, truths, fps, margin=margin, view=view)
+    return out
+
+
+def evaluate_dataset(
+    dataset: str | os.PathLike[str] | Dataset,
+    config: EvaluateConfig | None = None,
+    *,
+    out_dir: str | os.PathLike[str] | None = None,
+    show_progress: bool | None = None,
+) -> Evaluation:
+    """Evaluate a data set: statistics per sequence, ZFA thresholds, tables and figures (if ``out_dir``)."""
+    cfg = config or EvaluateConfig()
+    ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset, keep_going=cfg.keep_going)
+    errors = dict(ds.errors)
+    tracks: dict[str, dict[str, RuleTrack]] = {}
+    truths: dict[str, Truth] = {}
+    fps: dict[str, float] = {}
+    masks: dict[str, str] = {}
+    out = Path(out_dir) if out_dir is not None else None
+    for seq in progress(
+        ds.sequences, total=len(ds.sequences), desc="sequences", unit="seq", enable=show_progress
+    ):
+        try:
+            table, kind = extract_statistics(seq, cfg)
+        except InputError as exc:
+            if not cfg.keep_going:
+                raise
+            errors[seq.name] = str(exc)
+            continue
+        if out is not None:
+            write_statistics(out / "stats" / f"{seq.name}.csv", table)
+        tracks[seq.name] = tracks_from_table(table, cfg.rules)
+        truths[seq.name] = seq.truth
+        fps[seq.name] = seq.fps
+        masks[seq.name] = kind
+    if not tracks:
+        raise InputError(f"{ds.root}: no sequence could be evaluated ({len(errors)} error(s))")
+    results = evaluate_tracks(tracks, truths, fps, rules=cfg.rules, margin=cfg.margin)
+    ev = Evaluation(results=results, truths=truths, tracks=tracks, fps=fps, errors=errors, masks=masks)
+    if out is not None:
+        from .report import write_report
+
+        write_report(ev, cfg, out)
+    return ev
+
+
+def save_config(path: Path, cfg: EvaluateConfig, extra: dict[str, Any]) -> None:
+    with atomic_open(path) as fh:
+        json.dump({"evaluate": cfg.to_dict(), **extra}, fh, indent=2, default=str)
+        fh.write("\n")

@@ -1,0 +1,129 @@
+"""ZFA thresholds and ranges on hand-built statistic tables with answers worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from skysentry.errors import InvalidValueError, ShapeError
+from skysentry.evaluate.dataset import Truth
+from skysentry.evaluate.runner import evaluate_tracks
+from skysentry.evaluate.zfa import RuleTrack, correct_frames, score_rule, zfa_threshold
+
+
+def _truth(present, x, y, w, h, rng):
+    f = lambda v: np.array(v, dtype=float)  # noqa: E731
+    return Truth(present=np.array(present, dtype=bool), x=f(x), y=f(y), w=f(w), h=f(h), range_m=f(rng))
+
+
+def _track(stat, rows, cols):
+    return RuleTrack(stat=np.array(stat, float), row=np.array(rows, float), col=np.array(cols, float))
+
+
+N = math.nan
+# Sequence A: target enters at frame 3 at (x=10, y=20), box 2x2, ranges 3000/2900/2800.
+TA = _truth(
+    [0, 0, 0, 1, 1, 1],
+    [N, N, N, 10, 10, 10],
+    [N, N, N, 20, 20, 20],
+    [N, N, N, 2, 2, 2],
+    [N, N, N, 2, 2, 2],
+    [N, N, N, 3000, 2900, 2800],
+)
+A = _track([0.1, 0.5, 0.2, 0.3, 0.6, 0.9], [5, 7, 9, 20, 21, 20], [5, 7, 9, 10, 11, 10])
+# Sequence C: target present throughout at (5, 5), w/h blank; frame 2's peak is elsewhere (a false
+# alarm in continuous operation, but never a *first* declaration because 0.75 < 0.8 came before it).
+TC = _truth([1, 1, 1, 1], [5, 5, 5, 5], [5, 5, 5, 5], [N] * 4, [N] * 4, [1000, 900, 800, 700])
+C = _track([0.3, 0.8, 0.75, 0.95], [5, 5, 40, 5], [5, 5, 40, 5])
+TRUTHS = {"A": TA, "C": TC}
+TRACKS = {"A": A, "C": C}
+FPS = {"A": 10.0, "C": 10.0}
+
+
+def test_correct_frames_uses_box_and_margin():
+    c = correct_frames(A, TA, margin=0.0)
+    # frame 4 peak (21, 11) is 1 px off-centre: inside the 2x2 box grown by 0 (|d| <= 1)
+    assert c.tolist() == [False, False, False, True, True, True]
+    far = _track([1.0] * 6, [20] * 6, [14] * 6)  # 4 px right of centre
+    assert correct_frames(far, TA, margin=3.0)[3:].all()  # 4 <= 1 + 3
+    assert not correct_frames(far, TA, margin=2.9)[3:].any()
+
+
+def test_continuous_threshold_is_just_above_largest_false_alarm():
+    h = zfa_threshold(TRACKS, TRUTHS, 0.0, "continuous")
+    assert h > 0.75 and h == np.nextafter(0.75, np.inf)
+
+
+def test_paper_threshold_counts_only_possible_first_declarations():
+    h = zfa_threshold(TRACKS, TRUTHS, 0.0, "paper")
+    assert h == np.nextafter(0.5, np.inf)
+
+
+def test_paper_view_ranges_and_summary():
+    r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
+    by = {s.sequence: s for s in r.sequences}
+    assert (by["A"].frame, by["A"].range_m, by["A"].latency_frames) == (4, 2900.0, 1)
+    assert (by["C"].frame, by["C"].range_m, by["C"].latency_frames) == (1, 900.0, 1)
+    assert by["A"].latency_s == pytest.approx(0.1)
+    assert r.detection_rate == 1.0
+    assert r.mean_range_m == pytest.approx(1900.0)
+    assert r.se_range_m == pytest.approx(1000.0)  # std([2900, 900], ddof=1) / sqrt(2)
+
+
+def test_continuous_view_detects_later():
+    r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="continuous")
+    by = {s.sequence: s for s in r.sequences}
+    assert (by["A"].frame, by["A"].range_m) == (5, 2800.0)
+    assert (by["C"].frame, by["C"].range_m) == (1, 900.0)
+
+
+def test_threshold_just_below_zfa_gives_a_false_alarm():
+    # property of the definition: at the previous float the worst false alarm declares
+    h = zfa_threshold(TRACKS, TRUTHS, 0.0, "paper")
+    r = score_rule(
+        "greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper", threshold=np.nextafter(h, -np.inf)
+    )
+    assert not {s.sequence: s for s in r.sequences}[
+        "A"
+    ].detected  # its first declaration is the FA at frame 1
+
+
+def test_no_false_alarm_candidates_gives_minus_inf():
+    t = _truth([1, 1], [5, 5], [5, 5], [N, N], [N, N], [N, N])
+    tr = _track([0.1, 0.2], [5, 5], [5, 5])
+    assert zfa_threshold({"s": tr}, {"s": t}, 1.0, "continuous") == -math.inf
+    r = score_rule("x", {"s": tr}, {"s": t}, {"s": 1.0}, margin=1.0, view="paper")
+    assert r.sequences[0].frame == 0 and r.sequences[0].range_m is None
+    assert math.isnan(r.mean_range_m)
+
+
+def test_missed_when_target_never_beats_clutter():
+    t = _truth([0, 1, 1], [N, 5, 5], [N, 5, 5], [N, 1, 1], [N, 1, 1], [N, 500, 400])
+    tr = _track([0.9, 0.5, 0.6], [0, 5, 5], [0, 5, 5])
+    r = score_rule("x", {"s": tr}, {"s": t}, {"s": 1.0}, margin=0.0, view="paper")
+    assert r.threshold > 0.9 and not r.sequences[0].detected and r.detection_rate == 0.0
+
+
+def test_nan_statistics_never_declare():
+    t = _truth([0, 1], [N, 5], [N, 5], [N, N], [N, N], [N, 10])
+    tr = _track([N, 0.4], [-1, 5], [-1, 5])
+    assert zfa_threshold({"s": tr}, {"s": t}, 0.0, "paper") == -math.inf
+
+
+def test_evaluate_tracks_scores_every_rule_in_both_views():
+    tracks = {n: {"greedy1": TRACKS[n], "greedy2": TRACKS[n]} for n in TRACKS}
+    res = evaluate_tracks(tracks, TRUTHS, FPS, rules=("greedy1", "greedy2"), margin=0.0)
+    assert set(res) == {(r, v) for r in ("greedy1", "greedy2") for v in ("paper", "continuous")}
+
+
+def test_bad_inputs():
+    with pytest.raises(InvalidValueError, match="margin"):
+        correct_frames(A, TA, margin=-1.0)
+    with pytest.raises(ShapeError):
+        correct_frames(A, TC, margin=0.0)
+    with pytest.raises(InvalidValueError, match="view"):
+        zfa_threshold(TRACKS, TRUTHS, 0.0, "sometimes")
+    with pytest.raises(ShapeError):
+        RuleTrack(stat=np.zeros(3), row=np.zeros(2), col=np.zeros(3))
