@@ -7,9 +7,13 @@ module finds the sky region so that the detector searches only there.
 Method (per frame, on a copy downscaled to at most ``work_width`` columns):
 
 1. **Horizon line** — the straight line that best splits the frame into an upper "sky" and a lower
-   "ground" population of the features (intensity, local texture), with the criterion of Ettinger et al.
-   (2003), ``J = 1 / (|Σ_s| + |Σ_g| + (λ_s + λ_g)²)`` (Σ the 2×2 feature covariance of each side, λ its
-   largest eigenvalue); searched exhaustively over tilt angles and offsets with cumulative sums.
+   "ground" population of the features (intensity, local texture), with the criterion
+   of Otsu generalised to two features — minimum weighted within-class scatter
+   ``n_s tr Σ_s + n_g tr Σ_g`` (Σ the 2×2 feature covariance of each side; features: intensity and the log
+   of the 7×7 local standard deviation, each scaled to unit variance) — searched exhaustively over tilt
+   angles and offsets with cumulative sums. (Ettinger et al.'s determinant criterion was tried first and
+   degenerates to splits at the image border on grey frames.) Because the texture window straddles the
+   boundary, the line tends to sit up to ~3 rows above the true horizon, on the safe side.
 2. **Is there ground?** — the best split is accepted only if the lower side covers at least
    ``min_ground_fraction`` of the frame, is much more textured than the sky (``texture_ratio``) or
    differs from it strongly in intensity (``min_separation`` pooled standard deviations). Otherwise the

@@ -127,9 +127,9 @@ class Background:
             g = scene.ground
             tree = np.clip(fbm((1, wc), 12.0, rng, octaves=3)[0], 0, None)
             tree = np.minimum(tree / 2.0, 1.0) * g.tree_height_px
-            top = (horizon - m) - tree  # canvas row where ground starts, per column
-            ground_mask = np.arange(hc)[:, None] >= (top[None, :] + m)
-            tex = g.texture * fbm(self.shape, 24.0, rng, octaves=5, min_scale_px=1.0)
+            # image row y is canvas row y + m; ground where the image row is below the tree-line top
+            ground_mask = np.arange(hc)[:, None] >= (horizon - tree + m)[None, :]
+            tex = g.texture * fbm(self.shape, 24.0, rng, octaves=5, persistence=0.8, min_scale_px=1.0)
             ground = g.radiance + tex
             sky = np.where(ground_mask, ground, sky)
             self.sky_truth = ~ground_mask
