@@ -90,14 +90,17 @@ class Background:
         density = np.zeros(self.shape, dtype=np.float32)
         blobs = np.zeros(self.shape, dtype=np.float32)
         if cl.coverage > 0:
-            n = fbm(self.shape, cl.scale_px, rng, octaves=6)
+            # no octave finer than min_feature_px: cloud structure smaller than that is the blobs' job
+            n = fbm(self.shape, cl.scale_px, rng, octaves=6, min_scale_px=cl.min_feature_px)
             if cl.edge_texture > 0:
-                n = n + cl.edge_texture * fbm(self.shape, max(2.0, cl.scale_px / 16), rng, octaves=3)
+                n = n + cl.edge_texture * fbm(
+                    self.shape, max(cl.min_feature_px, cl.scale_px / 16), rng, octaves=3, min_scale_px=cl.min_feature_px
+                )
                 n /= math.sqrt(1 + cl.edge_texture**2)
             tau = float(ndtri(1.0 - cl.coverage)) if cl.coverage < 1 else -1e9
             density = np.clip((n - tau) / cl.softness, 0.0, 1.0).astype(np.float32)
             if cl.shading > 0:
-                tex = fbm(self.shape, max(2.0, cl.scale_px / 12), rng, octaves=3)
+                tex = fbm(self.shape, max(cl.min_feature_px, cl.scale_px / 12), rng, octaves=3, min_scale_px=cl.min_feature_px)
                 shade = cl.shading * tex * density
             else:
                 shade = 0.0
@@ -109,7 +112,9 @@ class Background:
                 idx = rng.choice(cloudy, size=n_blobs, replace=True)
                 br, bc = np.divmod(idx, wc)
                 sig = rng.uniform(cl.blob_sigma_px[0], cl.blob_sigma_px[1], n_blobs)
-                amp = rng.uniform(cl.blob_contrast[0], cl.blob_contrast[1], n_blobs)
+                # log-uniform depths: many faint features, a few strong ones
+                lo, hi = max(cl.blob_contrast[0], 1e-6), max(cl.blob_contrast[1], 1e-6)
+                amp = np.exp(rng.uniform(np.log(lo), np.log(hi), n_blobs))
                 elong = rng.uniform(1.0, 2.0, n_blobs)
                 for r, c, s, a, e in zip(br, bc, sig, amp, elong, strict=True):
                     half = int(math.ceil(3 * s * e))

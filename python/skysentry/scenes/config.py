@@ -160,6 +160,8 @@ class CloudConfig(_Serialisable):
         Strength of the fine noise added before thresholding (ragged, textured edges), ≥ 0.
     softness : float
         Width of the cloud edge transition in noise units (> 0).
+    min_feature_px : float
+        Size of the finest noise octave of the cloud field and its texture (pixels, ≥ 1).
     brightness : float
         Radiance of a thick cloud (sky radiances are about 0.5–0.7).
     shading : float
@@ -169,7 +171,8 @@ class CloudConfig(_Serialisable):
     blob_sigma_px : tuple of float
         Range (min, max) of the blob Gaussian standard deviations (pixels).
     blob_contrast : tuple of float
-        Range (min, max) of the blob radiance drop (radiance units).
+        Range (min, max) of the blob radiance drop (radiance units; drawn log-uniformly: many faint
+        features, a few strong ones).
     drift_px_per_frame : tuple of float
         Apparent drift of the cloud field (columns, rows) per frame.
     """
@@ -178,11 +181,12 @@ class CloudConfig(_Serialisable):
     scale_px: float = 160.0
     edge_texture: float = 0.35
     softness: float = 0.35
+    min_feature_px: float = 6.0
     brightness: float = 0.85
     shading: float = 0.05
     blob_density: float = 3.0
-    blob_sigma_px: tuple[float, float] = (0.9, 2.2)
-    blob_contrast: tuple[float, float] = (0.03, 0.10)
+    blob_sigma_px: tuple[float, float] = (1.0, 2.5)
+    blob_contrast: tuple[float, float] = (0.004, 0.04)
     drift_px_per_frame: tuple[float, float] = (0.05, 0.0)
 
     def __post_init__(self) -> None:
@@ -199,6 +203,8 @@ class CloudConfig(_Serialisable):
         _check(0 <= self.coverage <= 1, "clouds.coverage", f"must be in [0, 1], got {self.coverage!r}")
         _check(self.scale_px >= 2, "clouds.scale_px", f"must be >= 2, got {self.scale_px!r}")
         _check(self.softness > 0, "clouds.softness", f"must be > 0, got {self.softness!r}")
+        _finite("clouds.min_feature_px", self.min_feature_px)
+        _check(self.min_feature_px >= 1, "clouds.min_feature_px", f"must be >= 1, got {self.min_feature_px!r}")
         for name in ("edge_texture", "shading", "blob_density"):
             _check(getattr(self, name) >= 0, f"clouds.{name}", f"must be >= 0, got {getattr(self, name)!r}")
         for name in ("blob_sigma_px", "blob_contrast", "drift_px_per_frame"):

@@ -55,9 +55,9 @@ class Paper15Config:
     """
 
     seed: int = 0
-    width: int = 640
-    height: int = 480
-    focal_px: float = 600.0
+    width: int = 480
+    height: int = 360
+    focal_px: float = 450.0
     n_frames: int = 300
     onset_fraction: float = 0.6
     n_encounters: int = 15
@@ -80,9 +80,9 @@ def _scene(rng: np.random.Generator, cfg: Paper15Config, seed: int, heavy: bool)
         height=cfg.height,
         focal_px=cfg.focal_px,
         fps=cfg.fps,
-        exposure_electrons=float(rng.uniform(15000, 30000)),
+        exposure_electrons=float(rng.uniform(30000, 60000)),
         read_noise_electrons=20.0,
-        psf_sigma_px=float(rng.uniform(0.6, 0.8)),
+        psf_sigma_px=float(rng.uniform(0.5, 0.7)),
         jitter_px=float(rng.uniform(0.15, 0.4)),
         jitter_corr=0.9,
     )
@@ -94,8 +94,8 @@ def _scene(rng: np.random.Generator, cfg: Paper15Config, seed: int, heavy: bool)
         brightness=float(rng.uniform(0.78, 0.92)),
         shading=float(rng.uniform(0.03, 0.07)),
         blob_density=float(rng.uniform(2.0, 6.0)),
-        blob_sigma_px=(0.9, 2.2),
-        blob_contrast=(0.03, 0.10),
+        blob_sigma_px=(1.0, 2.5),
+        blob_contrast=(0.002, 0.02),
         drift_px_per_frame=(float(rng.uniform(-0.06, 0.06)), float(rng.uniform(-0.02, 0.02))),
     )
     return SceneConfig(
@@ -104,9 +104,9 @@ def _scene(rng: np.random.Generator, cfg: Paper15Config, seed: int, heavy: bool)
         ground=None,
         sky_zenith=float(rng.uniform(0.5, 0.6)),
         sky_horizon=float(rng.uniform(0.66, 0.76)),
-        visibility_m=float(rng.uniform(10000, 25000)),
+        visibility_m=float(rng.uniform(20000, 40000)),
         intruder="cessna172",
-        intruder_radiance=float(rng.uniform(0.2, 0.35)),
+        intruder_radiance=float(rng.uniform(0.15, 0.3)),
         max_shift_px=max(8.0, 0.07 * cfg.n_frames + 4.0),
         seed=seed,
     )
