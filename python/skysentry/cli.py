@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "skysentry.scenes.cli",
     "skysentry.evaluate.cli",
     "skysentry.report.cli",
+    "skysentry.demo",
     "skysentry.bench",
 )
 
