@@ -59,7 +59,7 @@ from ..imageparams import (
 )
 from ..scenes import AircraftModel, CloudConfig, Renderer, SceneConfig, get_aircraft
 from ..scenes import CameraConfig as SceneCamera
-from .core import CameraConfig, EncounterConfig, EncounterResult, Simulation, simulate_encounter
+from .core import EncounterConfig, EncounterResult, Simulation, simulate_encounter
 
 __all__ = [
     "PERCEPTIONS",
@@ -68,6 +68,9 @@ __all__ = [
     "VisionRun",
     "decision_thresholds",
     "default_scene",
+    "ned_to_camera",
+    "render_radiance",
+    "FRAME_COLUMNS",
     "run_encounter",
     "run_vision_encounter",
     "scaled_aircraft",
@@ -190,7 +193,10 @@ class VisionConfig:
             _positive("raw_switch_px", self.raw_switch_px)
         if self.max_shift_px is not None:
             _positive("max_shift_px", self.max_shift_px)
-        get_aircraft(self.intruder_model)  # validates the name
+        try:
+            get_aircraft(self.intruder_model)
+        except InvalidValueError as exc:
+            raise InvalidValueError(f"intruder_model: {exc}") from None
         _positive("margin_px", self.margin_px, allow_zero=True)
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 3:
             raise InvalidValueError(f"horizon: must be an integer >= 3, got {self.horizon!r}")
@@ -526,7 +532,6 @@ def run_vision_encounter(
         raw_switch_px=vis.switch_px(),
         raw_polarity="dark" if vis.detector.polarity == "dark" else "bright",
     )
-    l0 = float(scene.intruder_radiance)
     max_shift = float(scene.max_shift_px)
     d_ref = np.array([math.cos(psi_ref), math.sin(psi_ref), 0.0])
     rows: dict[str, list[Any]] = {c: [] for c in FRAME_COLUMNS}
@@ -563,7 +568,8 @@ def run_vision_encounter(
         sx_b = float(np.clip(sx_b, -max_shift + abs(jx) + 1.0, max_shift - abs(jx) - 1.0))
         sy_b = float(np.clip(sy_b, -max_shift + abs(jy) + 1.0, max_shift - abs(jy) - 1.0))
         t0 = time.perf_counter()
-        frame, truth = _render(renderer, k, pos_cam, r_nc @ r_bn_intr, (sx_b, sy_b), l0)
+        rad, truth = render_radiance(renderer, k, pos_cam, r_nc @ r_bn_intr, (sx_b, sy_b))
+        frame = renderer.expose(rad, k)
         t1 = time.perf_counter()
         res = detector.step(frame)
         t2 = time.perf_counter()
@@ -687,15 +693,15 @@ def _near(truth: Any, rc: tuple[int, int], margin: float) -> bool:
     return abs(col - truth.x) <= hw and abs(row - truth.y) <= hh
 
 
-def _render(
+def render_radiance(
     renderer: Renderer,
     k: int,
     pos_cam: NDArray[np.float64],
     attitude: NDArray[np.float64],
     shift: tuple[float, float],
-    l0: float,
-) -> tuple[NDArray[Any], Any]:
-    """Render frame ``k``: intruder at its true actual-camera position, background moved by ``shift``.
+) -> tuple[NDArray[np.float32], Any]:
+    """Radiance of frame ``k`` (before noise) and its truth: the intruder at ``pos_cam`` (actual camera
+    frame, metres) with body → camera rotation ``attitude``, the background moved by ``shift`` pixels.
 
     The renderer moves the intruder with its ``own_shift_px`` (it models the own attitude as an image
     translation); here the intruder is already placed exactly by the full attitude, so it is rendered
@@ -705,6 +711,7 @@ def _render(
     """
     from ..errors import InvalidValueError as _IVE
 
+    l0 = float(renderer.scene.intruder_radiance)
     try:
         rad0, truth = renderer.radiance(k, pos_cam, intruder_attitude=attitude)
     except _IVE:
@@ -729,7 +736,7 @@ def _render(
         rad = bg1
     else:
         rad, _ = renderer.radiance(k, None, own_shift_px=shift)
-    return renderer.expose(rad, k), truth
+    return rad, truth
 
 
 def run_encounter(
@@ -755,5 +762,3 @@ def run_encounter(
     return run_vision_encounter(encounter, vision, record=record, **kwargs)
 
 
-__all__ += ["FRAME_COLUMNS", "ned_to_camera"]
-_ = CameraConfig  # re-exported type used in docs

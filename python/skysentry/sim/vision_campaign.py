@@ -1,0 +1,601 @@
+"""Campaigns with vision in the loop (issue 6, item 3): grid, local workers or Dask, Parquet, resume.
+
+Each encounter of a grid (R, V_i, CPA, β, α; τ cycled by the grid counter as in seed 001 Section IV
+and :mod:`skysentry.sim.campaign`) is flown twice: with ``perception="vision"`` (every camera frame
+rendered, detected, measured: :func:`skysentry.sim.vision.run_vision_encounter`) and with
+``perception="ideal"`` (the simulator's projection, same camera, same thresholds) for comparison. One
+row per encounter: range at first detection, decision and its time, true t_TC at decision, minimum
+separation with and without avoidance, NMAC, and the ideal run's decision and separation.
+
+Execution mirrors :mod:`skysentry.sim.campaign`: batches of encounters on local worker processes
+(``spawn`` start method, one thread each, all cores) or on a Dask cluster (``scheduler="tcp://..."``,
+tasks retried when a worker is lost); each finished batch is one Parquet part written atomically under
+``OUT/parts/``, so an interrupted campaign resumes without redoing a finished encounter; a failed
+encounter is a row with ``status="failed"`` and its reason.
+
+**Cost.** The vision run renders and detects every frame: at 640 × 480 about 12–15 ms per frame on one
+core of this machine (renderer ≈ 8 ms, detector ≈ 2 ms, image parameters < 1 ms), i.e. ≈ 5–8 s per
+encounter of 400–600 frames. The default grid (:data:`DEFAULT_GRID`, 72 encounters) runs in a few minutes
+on two cores; see ``docs/performance.md`` (Issue 6).
+
+**Run length.** ``t_before="auto"`` starts each encounter when the intruder's image would span
+``start_size_px`` pixels (f R / Z), capped to [``t_before_min``, ``t_before_max``]: frames before the
+intruder can be seen only cost time.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_open, atomic_path, progress
+from ..errors import InputError, InvalidValueError
+from .campaign import TABLE1_SPEEDS, TAUS, THREAD_ENV
+from .core import EncounterConfig
+from .vision import PERCEPTIONS, VisionConfig
+
+__all__ = [
+    "DEFAULT_GRID",
+    "VisionCampaignConfig",
+    "build_vision_grid",
+    "load_vision_results",
+    "run_vision_batch",
+    "run_vision_campaign",
+    "summarize_vision",
+    "write_vision_summary",
+]
+
+#: Default grid: R = 5 and 10 m with Table I's speeds, CPA 0 / 20 / 60 / 120, β = −25 / 0 / 25°, level.
+DEFAULT_GRID: dict[str, Any] = {
+    "sizes": (5.0, 10.0),
+    "speeds": {5.0: TABLE1_SPEEDS[5.0], 10.0: TABLE1_SPEEDS[10.0]},
+    "cpas": (0.0, 20.0, 60.0, 120.0),
+    "betas": (-25.0, 0.0, 25.0),
+    "alphas": (0.0,),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class VisionCampaignConfig:
+    """A vision campaign: grid, encounter settings and the vision chain (saved as JSON beside results).
+
+    Parameters
+    ----------
+    sizes, speeds, cpas, betas, alphas, taus
+        The grid (as :class:`skysentry.sim.CampaignConfig`); defaults :data:`DEFAULT_GRID`.
+    perception : str
+        ``"vision"`` (default: each encounter also flown ideally for comparison) or ``"ideal"`` only.
+    seed : int
+        Campaign seed (sampling phases; renderer seeds per encounter).
+    own_speed : float
+        V_o [m/s].
+    t_before : float or "auto"
+        Seconds before the nominal crossing, or ``"auto"`` (module docstring).
+    start_size_px, t_before_min, t_before_max : float
+        The ``"auto"`` rule.
+    t_after : float
+        Seconds after the closest approach.
+    vision : VisionConfig
+        Camera, scene, detector, tracker.
+    batch_size : int
+        Encounters per task.
+    """
+
+    sizes: tuple[float, ...] = DEFAULT_GRID["sizes"]
+    speeds: dict[float, tuple[float, ...]] = field(default_factory=lambda: dict(DEFAULT_GRID["speeds"]))
+    cpas: tuple[float, ...] = DEFAULT_GRID["cpas"]
+    betas: tuple[float, ...] = DEFAULT_GRID["betas"]
+    alphas: tuple[float, ...] = DEFAULT_GRID["alphas"]
+    taus: tuple[float, ...] = TAUS
+    perception: str = "vision"
+    seed: int = 0
+    own_speed: float = 20.0
+    t_before: float | str = "auto"
+    start_size_px: float = 1.5
+    t_before_min: float = 10.0
+    t_before_max: float = 30.0
+    t_after: float = 3.0
+    vision: VisionConfig = field(default_factory=VisionConfig)
+    batch_size: int = 2
+
+    def __post_init__(self) -> None:
+        if self.perception not in PERCEPTIONS:
+            raise InvalidValueError(
+                f"perception: unknown value {self.perception!r} (expected 'ideal' or 'vision')"
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
+            raise InvalidValueError(f"seed: must be a non-negative integer, got {self.seed!r}")
+        if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int) or self.batch_size < 1:
+            raise InvalidValueError(f"batch_size: must be a positive integer, got {self.batch_size!r}")
+        for r in self.sizes:
+            if r not in self.speeds:
+                raise InvalidValueError(f"speeds: no intruder speeds for size R = {r}")
+        for name in ("sizes", "cpas", "betas", "alphas", "taus"):
+            if not getattr(self, name):
+                raise InvalidValueError(f"{name}: need at least one value")
+        if self.t_before != "auto" and not (
+            isinstance(self.t_before, int | float) and math.isfinite(self.t_before) and self.t_before > 0
+        ):
+            raise InvalidValueError(f"t_before: must be a positive number or 'auto', got {self.t_before!r}")
+        for name in ("start_size_px", "t_before_min", "t_before_max", "t_after", "own_speed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
+                raise InvalidValueError(f"{name}: must be a positive number, got {v!r}")
+        if self.t_before_min > self.t_before_max:
+            raise InvalidValueError("t_before_min: must not exceed t_before_max")
+        if not isinstance(self.vision, VisionConfig):
+            raise InvalidValueError(f"vision: expected a VisionConfig, got {type(self.vision).__name__}")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["speeds"] = {str(k): list(v) for k, v in self.speeds.items()}
+        for k in ("sizes", "cpas", "betas", "alphas", "taus"):
+            d[k] = list(d[k])
+        d["vision"] = self.vision.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> VisionCampaignConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise InvalidValueError(f"vision campaign config: unknown parameter(s) {', '.join(unknown)}")
+        kw = dict(d)
+        if "speeds" in kw:
+            kw["speeds"] = {float(k): tuple(float(x) for x in v) for k, v in kw["speeds"].items()}
+        for k in ("sizes", "cpas", "betas", "alphas", "taus"):
+            if k in kw:
+                kw[k] = tuple(float(x) for x in kw[k])
+        if isinstance(kw.get("vision"), Mapping):
+            kw["vision"] = VisionConfig.from_dict(kw["vision"])
+        return cls(**kw)
+
+    def fingerprint(self) -> str:
+        """Hash of the configuration (a resumed run must match it)."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+    def t_before_for(self, r: float, vi: float, beta: float, alpha: float) -> float:
+        """Seconds before the crossing for one grid point (``"auto"``: module docstring)."""
+        if self.t_before != "auto":
+            return float(self.t_before)
+        closing = self.own_speed + vi * math.cos(math.radians(beta)) * math.cos(math.radians(alpha))
+        z = float(self.vision.focal_px) * r / self.start_size_px
+        return float(min(max(z / max(closing, 1.0), self.t_before_min), self.t_before_max))
+
+    def encounter(
+        self, *, index: int, r: float, vi: float, cpa: float, beta: float, alpha: float
+    ) -> EncounterConfig:
+        """The encounter configuration of one grid point (τ from the counter ``index``)."""
+        return EncounterConfig(
+            own_speed=self.own_speed,
+            intruder_size=r,
+            intruder_speed=vi,
+            cpa=cpa,
+            beta_h_deg=beta,
+            alpha_v_deg=alpha,
+            tau_deg=self.taus[index % len(self.taus)],
+            t_before=self.t_before_for(r, vi, beta, alpha),
+            t_after=self.t_after,
+            seed=(self.seed * 1_000_003 + index) % 2**64,
+        )
+
+
+def build_vision_grid(cfg: VisionCampaignConfig) -> list[dict[str, Any]]:
+    """Grid points in the counter order (R, V_i, CPA, β, α), each with its configurations as JSON."""
+    rows = []
+    i = 0
+    vis_json = json.dumps(cfg.vision.to_dict())
+    for r in cfg.sizes:
+        for vi in cfg.speeds[r]:
+            for cpa in cfg.cpas:
+                for beta in cfg.betas:
+                    for alpha in cfg.alphas:
+                        enc = cfg.encounter(index=i, r=r, vi=vi, cpa=cpa, beta=beta, alpha=alpha)
+                        rows.append(
+                            {
+                                "index": i,
+                                "R_m": r,
+                                "V_i_mps": vi,
+                                "cpa": cpa,
+                                "beta_h_deg": beta,
+                                "alpha_v_deg": alpha,
+                                "tau_deg": enc.tau_deg,
+                                "seed": enc.seed,
+                                "perception": cfg.perception,
+                                "config_json": enc.to_json(),
+                                "vision_json": vis_json,
+                            }
+                        )
+                        i += 1
+    return rows
+
+
+_SCHEMA_FIELDS: tuple[tuple[str, str], ...] = (
+    ("index", "i64"), ("R_m", "f64"), ("V_i_mps", "f64"), ("cpa", "f64"), ("beta_h_deg", "f64"),
+    ("alpha_v_deg", "f64"), ("tau_deg", "f64"), ("seed", "u64"), ("perception", "str"), ("status", "str"),
+    ("error", "str"), ("first_detection_time", "f64"), ("range_at_detection_m", "f64"),
+    ("false_declarations", "i64"), ("n_measurements", "i64"), ("decision", "str"), ("decision_time", "f64"),
+    ("range_at_decision_m", "f64"), ("t_tc_true_at_decision", "f64"), ("min_sep_avoid_m", "f64"),
+    ("min_sep_no_avoid_m", "f64"), ("nmac_avoid", "bool"), ("nmac_no_avoid", "bool"),
+    ("avoidance_started", "bool"), ("cpa_true_m", "f64"), ("n_frames", "i64"), ("wall_s", "f64"),
+    ("ideal_decision", "str"), ("ideal_decision_time", "f64"), ("ideal_t_tc_true_at_decision", "f64"),
+    ("ideal_min_sep_avoid_m", "f64"), ("ideal_nmac_avoid", "bool"), ("t_before", "f64"),
+)  # fmt: skip
+
+
+def _schema() -> Any:
+    import pyarrow as pa
+
+    types = {
+        "i64": pa.int64(),
+        "f64": pa.float64(),
+        "u64": pa.uint64(),
+        "str": pa.string(),
+        "bool": pa.bool_(),
+    }
+    return pa.schema([(n, types[t]) for n, t in _SCHEMA_FIELDS])
+
+
+def _worker_init() -> None:
+    for k in THREAD_ENV:
+        os.environ[k] = "1"
+
+
+def run_vision_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Fly a batch of grid points (worker side): one row per point, failures kept with their reason."""
+    from .core import simulate_encounter
+    from .vision import run_vision_encounter, vision_encounter_config
+
+    for k in THREAD_ENV:
+        os.environ.setdefault(k, "1")
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    crash = os.environ.get("SKYSENTRY_TEST_CRASH_ONCE")
+    if crash and not os.path.exists(crash):  # test hook: this worker dies once, mid-campaign
+        Path(crash).touch()
+        os._exit(3)
+    rows = []
+    for p in points:
+        row: dict[str, Any] = {k: v for k, v in p.items() if k not in ("config_json", "vision_json")}
+        try:
+            enc = EncounterConfig.from_dict(json.loads(p["config_json"]))
+            vis = VisionConfig.from_dict(json.loads(p["vision_json"]))
+            row["t_before"] = enc.t_before
+            t0 = time.perf_counter()
+            ideal = simulate_encounter(vision_encounter_config(enc, vis, record=False))
+            row.update(
+                ideal_decision=ideal.decision,
+                ideal_decision_time=ideal.decision_time,
+                ideal_t_tc_true_at_decision=ideal.t_tc_true_at_decision,
+                ideal_min_sep_avoid_m=ideal.min_sep_avoid_m,
+                ideal_nmac_avoid=ideal.nmac_avoid,
+                cpa_true_m=ideal.cpa_true_m,
+            )
+            if p["perception"] == "vision":
+                run = run_vision_encounter(enc, vis, record=False)
+                row.update(run.summary())
+                row["cpa_true_m"] = run.result.cpa_true_m
+            else:
+                row.update(
+                    decision=ideal.decision,
+                    decision_time=ideal.decision_time,
+                    t_tc_true_at_decision=ideal.t_tc_true_at_decision,
+                    min_sep_avoid_m=ideal.min_sep_avoid_m,
+                    min_sep_no_avoid_m=ideal.min_sep_no_avoid_m,
+                    nmac_avoid=ideal.nmac_avoid,
+                    nmac_no_avoid=ideal.nmac_no_avoid,
+                    avoidance_started=ideal.avoidance_started,
+                    wall_s=time.perf_counter() - t0,
+                )
+            row.update(status="ok", error=None)
+        except Exception as exc:  # noqa: BLE001 - recorded as a failed encounter with its reason
+            row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        rows.append(row)
+    return rows
+
+
+def _part_path(out: Path, b: int) -> Path:
+    return out / "parts" / f"part-{b:05d}.parquet"
+
+
+def _write_part(path: Path, rows: list[dict[str, Any]]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = _schema()
+    cols = {n: [r.get(n) for r in rows] for n in schema.names}
+    table = pa.table(cols, schema=schema)
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
+
+
+def _prepare_out(out: Path, cfg: VisionCampaignConfig, n: int) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_path = out / "campaign.json"
+    meta = {"campaign": cfg.to_dict(), "fingerprint": cfg.fingerprint(), "n_encounters": n, "kind": "vision"}
+    if cfg_path.exists():
+        try:
+            old = json.loads(cfg_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError(f"out: cannot read {cfg_path}: {exc}") from None
+        if old.get("fingerprint") != meta["fingerprint"]:
+            raise InputError(
+                f"out: {out} holds a different campaign (fingerprint {old.get('fingerprint')}); use a new directory"
+            )
+    else:
+        with atomic_open(cfg_path) as fh:
+            json.dump(meta, fh, indent=2)
+
+
+def run_vision_campaign(
+    cfg: VisionCampaignConfig,
+    out: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    show_progress: bool | None = None,
+    limit_batches: int | None = None,
+) -> dict[str, Any]:
+    """Run (or resume) the vision campaign into ``out``; returns timing and counts.
+
+    Parameters
+    ----------
+    workers
+        Local worker processes (default: all cores); ignored with ``scheduler``.
+    scheduler
+        ``tcp://HOST:PORT`` of a Dask distributed scheduler.
+    limit_batches
+        Stop after this many new batches (testing interruption).
+    """
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InvalidValueError(f"workers: must be at least 1, got {workers}")
+    if scheduler is not None and not scheduler.startswith("tcp://"):
+        raise InvalidValueError(f"scheduler: expected tcp://HOST:PORT, got {scheduler!r}")
+    out = Path(out)
+    points = build_vision_grid(cfg)
+    batches = [points[i : i + cfg.batch_size] for i in range(0, len(points), cfg.batch_size)]
+    _prepare_out(out, cfg, len(points))
+    todo = [b for b in range(len(batches)) if not _part_path(out, b).exists()]
+    if limit_batches is not None:
+        todo = todo[:limit_batches]
+    todo_set = set(todo)
+    done_before = sum(
+        len(batches[b]) for b in range(len(batches)) if b not in todo_set and _part_path(out, b).exists()
+    )
+    t0 = time.perf_counter()
+    bar = progress(
+        iter(()), total=len(points), desc=f"campaign ({cfg.perception})", unit="enc", enable=show_progress
+    )
+    if hasattr(bar, "update"):
+        bar.update(done_before)
+
+    def finished(b: int, rows: list[dict[str, Any]]) -> None:
+        _write_part(_part_path(out, b), rows)
+        if hasattr(bar, "update"):
+            bar.update(len(rows))
+
+    restarts = 0
+    if scheduler:
+        _run_dask(scheduler, batches, todo, finished)
+    else:
+        restarts = _run_local(batches, todo, finished, workers or os.cpu_count() or 1)
+    if hasattr(bar, "close"):
+        bar.close()
+    wall = time.perf_counter() - t0
+    n_new = sum(len(batches[b]) for b in todo)
+    return {
+        "n_encounters": len(points),
+        "n_run": n_new,
+        "n_resumed": done_before,
+        "wall_s": wall,
+        "s_per_encounter": wall / n_new if n_new else float("nan"),
+        "pool_restarts": restarts,
+        "complete": all(_part_path(out, b).exists() for b in range(len(batches))),
+    }
+
+
+def _run_local(
+    batches: list[list[dict[str, Any]]],
+    todo: list[int],
+    finished: Callable[[int, list[dict[str, Any]]], None],
+    workers: int,
+) -> int:
+    for k in THREAD_ENV:  # inherited by the spawned workers
+        os.environ[k] = "1"
+    if workers == 1:  # in-process: no pool start-up (the campaign's cost is the frames, not the pool)
+        for b in todo:
+            finished(b, run_vision_batch(batches[b]))
+        return 0
+    ctx = multiprocessing.get_context("spawn")
+    pending = list(todo)
+    restarts = 0
+    while pending:
+        remaining = set(pending)
+        try:
+            with cf.ProcessPoolExecutor(
+                max_workers=workers, mp_context=ctx, initializer=_worker_init
+            ) as pool:
+                futs = {pool.submit(run_vision_batch, batches[b]): b for b in pending}
+                for fut in cf.as_completed(futs):
+                    b = futs[fut]
+                    finished(b, fut.result())
+                    remaining.discard(b)
+        except cf.process.BrokenProcessPool:
+            restarts += 1
+            if restarts > 5:
+                raise
+        pending = sorted(remaining)
+    return restarts
+
+
+def _run_dask(
+    scheduler: str,
+    batches: list[list[dict[str, Any]]],
+    todo: list[int],
+    finished: Callable[[int, list[dict[str, Any]]], None],
+) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover
+        raise InputError("scheduler: Dask is not installed (pip install 'skysentry[dist]')") from None
+    with Client(scheduler, timeout="20s") as client:
+        futs = {
+            client.submit(
+                run_vision_batch, batches[b], key=f"skysentry-vision-{b}-{id(batches)}", retries=3, pure=False
+            ): b
+            for b in todo
+        }
+        for fut in as_completed(list(futs)):
+            finished(futs[fut], fut.result())
+
+
+def load_vision_results(out: str | os.PathLike[str]) -> Any:
+    """All rows of a vision campaign directory as a pyarrow Table, sorted by index."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    parts = sorted((Path(out) / "parts").glob("part-*.parquet"))
+    if not parts:
+        raise InputError(f"out: no results under {out}")
+    return pa.concat_tables([pq.read_table(p) for p in parts]).sort_by("index")
+
+
+def _pct(n: int, d: int) -> float:
+    return 100.0 * n / d if d else float("nan")
+
+
+def summarize_vision(table: Any) -> list[dict[str, Any]]:
+    """Per (R, V_i, CPA): encounters, detection rate and median range, % C (vision and ideal), % NMAC
+    with avoidance (vision and ideal) and without, median decision t_TC."""
+    import numpy as np
+
+    rows = table.to_pylist()
+    cells: dict[tuple[float, float, float], list[dict[str, Any]]] = {}
+    for r in rows:
+        cells.setdefault((r["R_m"], r["V_i_mps"], r["cpa"]), []).append(r)
+    out = []
+    for key in sorted(cells):
+        cell = cells[key]
+        ok = [x for x in cell if x["status"] == "ok"]
+        n = len(ok)
+        det = [x["range_at_detection_m"] for x in ok if x.get("range_at_detection_m") is not None]
+        ttc = [x["t_tc_true_at_decision"] for x in ok if x.get("t_tc_true_at_decision") is not None]
+        out.append(
+            {
+                "R_m": key[0],
+                "V_i_mps": key[1],
+                "cpa": key[2],
+                "n": len(cell),
+                "failed": len(cell) - n,
+                "detected_pct": _pct(len(det), n),
+                "median_detection_range_m": float(np.median(det)) if det else float("nan"),
+                "pct_C": _pct(sum(x["decision"] == "C" for x in ok), n),
+                "pct_NC": _pct(sum(x["decision"] == "NC" for x in ok), n),
+                "pct_C_ideal": _pct(sum(x["ideal_decision"] == "C" for x in ok), n),
+                "median_t_tc_at_decision_s": float(np.median(ttc)) if ttc else float("nan"),
+                "pct_nmac_avoid": _pct(sum(bool(x["nmac_avoid"]) for x in ok), n),
+                "pct_nmac_avoid_ideal": _pct(sum(bool(x["ideal_nmac_avoid"]) for x in ok), n),
+                "pct_nmac_no_avoid": _pct(sum(bool(x["nmac_no_avoid"]) for x in ok), n),
+                "median_wall_s": float(np.median([x["wall_s"] for x in ok])) if ok else float("nan"),
+            }
+        )
+    return out
+
+
+def _md(summary: list[dict[str, Any]]) -> str:
+    head = (
+        "| R [m] | V_i [m/s] | CPA | n | detected | median det. range [m] | C % vision / ideal | NC % vision "
+        "| median t_TC at decision [s] | NMAC % vision / ideal / no avoidance |"
+    )
+    lines = [head, "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in summary:
+        lines.append(
+            f"| {s['R_m']:g} | {s['V_i_mps']:g} | {s['cpa']:g} | {s['n']}"
+            + (f" ({s['failed']} failed)" if s["failed"] else "")
+            + f" | {s['detected_pct']:.0f} % | {_num(s['median_detection_range_m'])} "
+            f"| {s['pct_C']:.0f} / {s['pct_C_ideal']:.0f} | {s['pct_NC']:.0f} | {_num(s['median_t_tc_at_decision_s'], 1)} "
+            f"| {s['pct_nmac_avoid']:.0f} / {s['pct_nmac_avoid_ideal']:.0f} / {s['pct_nmac_no_avoid']:.0f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _num(v: float, nd: int = 0) -> str:
+    return "–" if not math.isfinite(v) else f"{v:.{nd}f}"
+
+
+def write_vision_summary(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Write ``summary.csv``, ``summary.md``, ``detection_ranges.png``, ``decision_vs_cpa.png`` and
+    ``report.html`` (table and figures, self-contained) into ``out``; return the summary rows."""
+    import io
+
+    import numpy as np
+
+    from ..report import Report, plot_decision_vs_cpa, plot_detection_ranges
+
+    out = Path(out)
+    table = load_vision_results(out)
+    summary = summarize_vision(table)
+    keys = list(summary[0]) if summary else []
+    with atomic_open(out / "summary.csv", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(summary)
+    md = _md(summary)
+    with atomic_open(out / "summary.md") as fh:
+        fh.write(md)
+    rows = [r for r in table.to_pylist() if r["status"] == "ok"]
+    rep = Report("skysentry campaign: vision in the loop")
+    rep.section("Summary")
+    n_fail = table.num_rows - len(rows)
+    rep.text(
+        f"{table.num_rows} encounters ({n_fail} failed). Per encounter: range at first detection, the decision and "
+        "its true time to collision, minimum separation and NMAC — with vision in the loop and, for the same "
+        "camera and thresholds, with the ideal projection."
+    )
+    rep.table(summary)
+    if rows:
+        ranges = np.array(
+            [np.nan if r["range_at_detection_m"] is None else r["range_at_detection_m"] for r in rows]
+        )
+        groups = np.array([f"{r['R_m']:g} m" for r in rows])
+        fig1 = plot_detection_ranges(ranges, groups=groups, group_label="R", title="range at first detection")
+        cpa = np.array([r["cpa"] for r in rows] * 2)
+        dec = [r["decision"] if r["decision"] in ("C", "NC") else "" for r in rows] + [
+            r["ideal_decision"] if r["ideal_decision"] in ("C", "NC") else "" for r in rows
+        ]
+        grp = np.array(["vision"] * len(rows) + ["ideal"] * len(rows))
+        fig2 = plot_decision_vs_cpa(
+            cpa, dec, groups=grp, group_label="perception", title="decision against CPA"
+        )
+        for name, fig in (("detection_ranges.png", fig1), ("decision_vs_cpa.png", fig2)):
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=110)
+            with atomic_open(out / name, "wb") as fh:
+                fh.write(buf.getvalue())
+        rep.section("Figures")
+        rep.figure(
+            fig1, "Range at first detection (greedy rule, on target) per intruder size; NaN = not detected."
+        )
+        rep.figure(
+            fig2, "Percent C decisions (top) and undecided (bottom) against CPA, vision and ideal perception."
+        )
+    meta = json.loads((out / "campaign.json").read_text())
+    rep.section("Configuration")
+    rep.json(meta, caption="campaign configuration (JSON)")
+    rep.write(out / "report.html")
+    return summary
