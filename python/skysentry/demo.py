@@ -293,7 +293,7 @@ def _csv(v: Any) -> Any:
     if isinstance(v, np.bool_ | bool):
         return int(v)
     if isinstance(v, float | np.floating):
-        return "" if not math.isfinite(float(v)) else f"{float(v):.6g}"
+        return "" if not math.isfinite(float(v)) else f"{float(v):.9g}"
     return v
 
 

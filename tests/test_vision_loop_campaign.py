@@ -1,0 +1,202 @@
+"""Campaigns with vision in the loop (issue 6, item 3): local workers, resume, failures, Dask, summary."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skysentry.errors import InputError, InvalidValueError
+from skysentry.sim.vision import VisionConfig
+from skysentry.sim.vision_campaign import (
+    VisionCampaignConfig,
+    build_vision_grid,
+    load_vision_results,
+    run_vision_batch,
+    run_vision_campaign,
+    summarize_vision,
+    write_vision_summary,
+)
+
+# two short head-on encounters on narrow frames (the trimmed craft looks ~100 px above the target)
+TINY = dict(
+    sizes=(10.0,),
+    speeds={10.0: (64.0,)},
+    cpas=(0.0, 20.0),
+    betas=(0.0,),
+    alphas=(0.0,),
+    taus=(0.0,),
+    t_before=10.0,
+    t_after=1.0,
+    batch_size=1,
+    vision=VisionConfig(width=192, height=288),
+)
+
+
+def _rows(out: Path) -> list[dict]:
+    rows = load_vision_results(out).to_pylist()
+    for r in rows:
+        r.pop("wall_s")
+    return rows
+
+
+def test_local_campaign_resumes_and_equals_a_fresh_pool_run(tmp_path: Path) -> None:
+    cfg = VisionCampaignConfig(**TINY)
+    a = tmp_path / "a"
+    info1 = run_vision_campaign(cfg, a, workers=1, show_progress=False, limit_batches=1)
+    assert info1["n_run"] == 1 and not info1["complete"]
+    part0 = a / "parts" / "part-00000.parquet"
+    mtime = part0.stat().st_mtime_ns
+    info2 = run_vision_campaign(cfg, a, workers=1, show_progress=False)
+    assert info2["n_resumed"] == 1 and info2["n_run"] == 1 and info2["complete"]
+    assert part0.stat().st_mtime_ns == mtime  # the finished encounter was not redone
+    b = tmp_path / "b"
+    info3 = run_vision_campaign(cfg, b, workers=2, show_progress=False)  # spawned worker processes
+    assert info3["complete"] and info3["n_run"] == 2
+    ra, rb = _rows(a), _rows(b)
+    assert ra == rb  # deterministic given the seed, whatever the execution
+    assert [r["status"] for r in ra] == ["ok", "ok"]
+    assert ra[0]["cpa"] == 0.0 and ra[0]["decision"] == "C" and ra[0]["ideal_decision"] == "C"
+    assert ra[0]["range_at_detection_m"] > ra[0]["range_at_decision_m"] > 0
+    assert ra[0]["nmac_no_avoid"] and ra[0]["avoidance_started"]
+    assert ra[0]["n_frames"] == pytest.approx((10.0 + 1.0) / 0.07, abs=2)
+
+
+def test_summary_table_and_figures(tmp_path: Path) -> None:
+    cfg = VisionCampaignConfig(**{**TINY, "cpas": (0.0,), "taus": (0.0, 180.0), "betas": (0.0, 5.0)})
+    run_vision_campaign(cfg, tmp_path, workers=1, show_progress=False)
+    summary = write_vision_summary(tmp_path)
+    for name in ("summary.csv", "summary.md", "detection_ranges.png", "decision_vs_cpa.png", "report.html"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    rows = load_vision_results(tmp_path).to_pylist()
+    assert len(rows) == 2 and len(summary) == 1
+    s = summary[0]
+    assert s["n"] == 2
+    assert s["pct_C"] == pytest.approx(100.0 * np.mean([r["decision"] == "C" for r in rows]))
+    det = [r["range_at_detection_m"] for r in rows if r["range_at_detection_m"] is not None]
+    assert s["median_detection_range_m"] == pytest.approx(float(np.median(det)))
+    assert "| 10 | 64 | 0 | 2 |" in (tmp_path / "summary.md").read_text()
+    assert summarize_vision(load_vision_results(tmp_path)) == summary
+
+
+def test_failed_encounter_is_recorded_with_its_reason() -> None:
+    pt = build_vision_grid(VisionCampaignConfig(**TINY))[0]
+    bad = {**pt, "config_json": json.dumps({"bogus_field": 1})}
+    (row,) = run_vision_batch([bad])
+    assert row["status"] == "failed" and "bogus_field" in row["error"]
+    assert row["index"] == pt["index"]
+
+
+def test_grid_counter_and_auto_run_length() -> None:
+    cfg = VisionCampaignConfig(cpas=(0.0,), betas=(0.0,))
+    pts = build_vision_grid(cfg)
+    assert len(pts) == 6  # R = 5, 10 with three Table I speeds each
+    assert [p["tau_deg"] for p in pts] == [0.0, 90.0, 180.0, -90.0, 0.0, 90.0]
+    # "auto": start when f R / Z = 1.5 px, capped to [10, 30] s
+    assert cfg.t_before_for(1.2, 20.0, 0.0, 0.0) == pytest.approx(max(600 * 1.2 / 1.5 / 40.0, 10.0))
+    assert cfg.t_before_for(10.0, 64.0, 0.0, 0.0) == 30.0
+    assert VisionCampaignConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_bad_campaign_inputs(tmp_path: Path) -> None:
+    for kw, needle in (
+        ({"perception": "psychic"}, "perception"),
+        ({"t_before": "soon"}, "t_before"),
+        ({"sizes": (7.0,)}, "speeds"),
+        ({"batch_size": 0}, "batch_size"),
+        ({"cpas": ()}, "cpas"),
+        ({"t_before_min": 40.0}, "t_before_min"),
+    ):
+        with pytest.raises(InvalidValueError, match=needle):
+            VisionCampaignConfig(**kw)
+    cfg = VisionCampaignConfig(**TINY)
+    with pytest.raises(InvalidValueError, match="workers"):
+        run_vision_campaign(cfg, tmp_path / "x", workers=0)
+    with pytest.raises(InvalidValueError, match="scheduler"):
+        run_vision_campaign(cfg, tmp_path / "x", scheduler="http://localhost:1")
+    (tmp_path / "y").mkdir()
+    (tmp_path / "y" / "campaign.json").write_text(json.dumps({"fingerprint": "other"}))
+    with pytest.raises(InputError, match="different campaign"):
+        run_vision_campaign(cfg, tmp_path / "y", workers=1)
+    with pytest.raises(InputError, match="no results"):
+        load_vision_results(tmp_path / "empty")
+
+
+# --- Dask ---------------------------------------------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _bin(name: str) -> list[str]:
+    exe = Path(sys.executable).with_name(name)
+    return [str(exe)] if exe.exists() else [shutil.which(name) or name]
+
+
+def test_dask_cluster_gives_the_local_results(tmp_path: Path) -> None:
+    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
+    from distributed import Client
+
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    procs: list[subprocess.Popen[bytes]] = []
+    try:
+        procs.append(
+            subprocess.Popen(
+                [*_bin("dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path,
+                start_new_session=True,
+            )
+        )  # fmt: skip
+        for i in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [*_bin("dask"), "worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                     "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path,
+                    start_new_session=True,
+                )
+            )  # fmt: skip
+        deadline = time.time() + 60
+        while True:
+            try:
+                with Client(addr, timeout="5s") as c:
+                    if len(c.scheduler_info()["workers"]) == 2:
+                        break
+            except OSError:
+                pass
+            if time.time() > deadline:
+                raise RuntimeError("Dask cluster did not start")
+            time.sleep(0.5)
+        cfg = VisionCampaignConfig(**TINY)
+        info = run_vision_campaign(cfg, tmp_path / "dask", scheduler=addr, show_progress=False)
+        assert info["complete"] and info["n_run"] == 2
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+    local = tmp_path / "local"
+    run_vision_campaign(cfg, local, workers=1, show_progress=False)
+    assert _rows(tmp_path / "dask") == _rows(local)
