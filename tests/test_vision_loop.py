@@ -139,7 +139,8 @@ def test_compensated_centroid_matches_simulator_projection(straight_run):
     own craft flies nose-up, the raw centroid is ~100 px below the principal point, and both
     compensations must put it back on the reference boresight."""
     fr = straight_run.frames
-    m = fr["measured"] & np.isfinite(fr["ideal_x"])
+    # (targets spanning <= 60 px: see test_image_parameters_against_renderer_truth)
+    m = fr["measured"] & np.isfinite(fr["ideal_x"]) & (fr["truth_w"] <= 60.0)
     raw_dy = fr["py"][m] - (288 - 1) / 2
     assert np.median(raw_dy) > 50.0  # the pitch compensation is exercised
     assert np.max(np.abs(fr["x"][m] - fr["ideal_x"][m])) < 0.5

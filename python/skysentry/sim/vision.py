@@ -98,7 +98,7 @@ def default_scene() -> SceneConfig:
 
 def _default_detector() -> DetectorConfig:
     return DetectorConfig(
-        polarity="dark", se="rect:7", thresholds={"greedy1": 0.05, "greedy2": 0.05, "isd_log10": 3.0}
+        polarity="dark", se="rect:7", patch="full", thresholds={"greedy1": 0.05, "greedy2": 0.05, "isd_log10": 3.0}
     )
 
 

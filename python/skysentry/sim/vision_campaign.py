@@ -49,6 +49,7 @@ __all__ = [
     "DEFAULT_GRID",
     "VisionCampaignConfig",
     "build_vision_grid",
+    "campaign_command",
     "load_vision_results",
     "run_vision_batch",
     "run_vision_campaign",
@@ -599,3 +600,32 @@ def write_vision_summary(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
     rep.json(meta, caption="campaign configuration (JSON)")
     rep.write(out / "report.html")
     return summary
+
+
+def campaign_command(args: Any) -> int:
+    """``skysentry campaign GRID --perception vision --out DIR [--seed S] [--workers N] [--scheduler ADDR]``.
+
+    Runs the vision campaign on :data:`DEFAULT_GRID` (the Table I grid, 3150 encounters, would take hours
+    with every frame rendered: about 6 s of one core per encounter) and writes the Parquet parts,
+    ``campaign.json``, ``summary.csv``/``.md``, the two figures and ``report.html`` into ``--out``.
+    """
+    if getattr(args, "variant", "paper") not in ("paper", None):
+        raise InvalidValueError("--variant: only 'paper' is available with --perception vision")
+    cfg = VisionCampaignConfig(seed=int(args.seed))
+    out = Path(args.out)
+    info = run_vision_campaign(
+        cfg,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        show_progress=False if getattr(args, "no_progress", False) else None,
+    )
+    summary = write_vision_summary(out)
+    n = sum(s["n"] for s in summary)
+    det = sum(s["detected_pct"] * s["n"] for s in summary if math.isfinite(s["detected_pct"])) / max(n, 1)
+    print(
+        f"vision: {info['n_encounters']} encounters ({info['n_run']} run, {info['n_resumed']} resumed) in "
+        f"{info['wall_s']:.1f} s ({info['s_per_encounter']:.1f} s per encounter); {det:.0f} % detected; "
+        f"summary in {out / 'summary.md'}, report {out / 'report.html'}"
+    )
+    return 0
