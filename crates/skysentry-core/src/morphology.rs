@@ -413,6 +413,27 @@ impl MorphPlan {
             for (ri, row) in src.chunks_exact(w).enumerate() {
                 let start = k * block + ri * w;
                 let out = &mut horiz[start..start + w];
+                if hw > 0 && w > 2 * hw && hw <= 2 {
+                    // interior in one pass over named shifted slices (vectorises), edges clipped
+                    let n = w - 2 * hw;
+                    if hw == 1 {
+                        let (a, b, c) = (&row[..n], &row[1..n + 1], &row[2..n + 2]);
+                        for (i, o) in out[1..1 + n].iter_mut().enumerate() {
+                            *o = ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), c[i]);
+                        }
+                    } else {
+                        let (a, b, c, d, e) = (&row[..n], &row[1..n + 1], &row[2..n + 2], &row[3..n + 3], &row[4..n + 4]);
+                        for (i, o) in out[2..2 + n].iter_mut().enumerate() {
+                            *o = ext::<P, MAX>(ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), ext::<P, MAX>(c[i], d[i])), e[i]);
+                        }
+                    }
+                    for c in (0..hw).chain(w - hw..w) {
+                        let lo = c.saturating_sub(hw);
+                        let hi = (c + hw + 1).min(w);
+                        out[c] = row[lo..hi].iter().copied().fold(row[c], ext::<P, MAX>);
+                    }
+                    continue;
+                }
                 out.copy_from_slice(row);
                 for d in 1..=hw.min(w - 1) {
                     // out[c] = ext(out[c], row[c + d]) and out[c] = ext(out[c], row[c − d])
@@ -445,6 +466,20 @@ impl MorphPlan {
         let block = cap * w;
         for (oi, r) in (o0..o1).enumerate() {
             let dst = &mut out[oi * w..(oi + 1) * w];
+            let all_rows = r as isize - a >= s0 as isize && r as isize + a < s1 as isize;
+            if all_rows && self.hw_index.len() == 5 {
+                // all five source rows present (e.g. rect:5, disk:2): one pass
+                let row = |di: usize| {
+                    let k = self.hw_index[di];
+                    let start = k * block + (r + di - self.a - s0) * w;
+                    &horiz[start..start + w]
+                };
+                let (r0, r1, r2, r3, r4) = (row(0), row(1), row(2), row(3), row(4));
+                for (i, d) in dst.iter_mut().enumerate() {
+                    *d = ext::<P, MAX>(ext::<P, MAX>(ext::<P, MAX>(r0[i], r1[i]), ext::<P, MAX>(r2[i], r3[i])), r4[i]);
+                }
+                continue;
+            }
             let mut first = true;
             for (di, &k) in self.hw_index.iter().enumerate() {
                 let sr = r as isize + di as isize - a;
