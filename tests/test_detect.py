@@ -51,12 +51,14 @@ def test_rules_match_references(patch) -> None:
     assert math.isclose(det.out_of_image_log10, -r.isd_log10, rel_tol=1e-12)
 
 
-def test_morphology_output_is_the_last_frames_hat() -> None:
-    frames = _frames(3)
-    det = Detector((40, 50), se="disk:2", polarity="bright")
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+def test_morphology_output_is_the_last_frames_hat(dtype) -> None:
+    frames = [f.astype(dtype) * 3 for f in _frames(3)]
+    det = Detector((40, 50), se="disk:2", polarity="both")
+    assert not det.morphology_output().any()
     for f in frames:
         det.step(f)
-    np.testing.assert_array_equal(det.morphology_output(), morphology(frames[-1], se="disk:2", polarity="bright"))
+    np.testing.assert_array_equal(det.morphology_output(), morphology(frames[-1], se="disk:2", polarity="both"))
 
 
 @pytest.mark.parametrize("polarity", ["dark", "bright"])

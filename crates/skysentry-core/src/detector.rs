@@ -12,7 +12,7 @@
 
 use crate::error::{CoreError, CoreResult};
 use crate::hmm::{HmmBank, HmmParams, Patch, YSource};
-use crate::morphology::{MorphPlan, MorphScratch, Pixel, Polarity, StructuringElement};
+use crate::morphology::{HatStore, MorphPlan, MorphScratch, Pixel, Polarity, StructuringElement};
 use crate::rules::{Declaration, FrameStats, Thresholds, declare};
 
 /// The whole front end over `H × W` frames.
@@ -20,7 +20,7 @@ use crate::rules::{Declaration, FrameStats, Thresholds, declare};
 pub struct Detector {
     plan: MorphPlan,
     bank: HmmBank,
-    y: Vec<f32>,
+    hats: HatStore,
     thresholds: Thresholds,
     frame: u64,
     stats: FrameStats,
@@ -47,7 +47,7 @@ impl Detector {
         let mut d = Self {
             plan,
             bank,
-            y: vec![0.0; height * width],
+            hats: HatStore::new(height * width),
             thresholds,
             frame: 0,
             stats: FrameStats {
@@ -69,7 +69,7 @@ impl Detector {
     /// Back to the initial condition (π, frame 0); the configuration is kept.
     pub fn reset(&mut self) {
         self.bank.reset();
-        self.y.fill(0.0);
+        self.hats.set_last(None);
         self.frame = 0;
         self.decls.clear();
         self.stats = self.combine();
@@ -95,9 +95,26 @@ impl Detector {
     pub fn declarations(&self) -> &[Declaration] {
         &self.decls
     }
-    /// The last frame's morphology output (grey levels, row-major; zeros before the first frame).
-    pub fn morphology_output(&self) -> &[f32] {
-        &self.y
+    /// The last frame's morphology output (f32 grey levels, row-major) written into `out`; zeros
+    /// before the first frame or after a failed step.
+    pub fn morphology_output_into(&self, out: &mut [f32]) -> CoreResult<()> {
+        let (h, w) = self.shape();
+        if out.len() != h * w {
+            return Err(CoreError::shape(
+                "out",
+                format!("has {} pixels, expected {}", out.len(), h * w),
+            ));
+        }
+        self.hats.to_f32_into(out);
+        Ok(())
+    }
+
+    /// The last frame's morphology output as a new vector (see [`Self::morphology_output_into`]).
+    pub fn morphology_output(&self) -> Vec<f32> {
+        let (h, w) = self.shape();
+        let mut out = vec![0.0; h * w];
+        self.hats.to_f32_into(&mut out);
+        out
     }
     /// The thresholds.
     pub fn thresholds(&self) -> Thresholds {
@@ -125,14 +142,16 @@ impl Detector {
             ));
         }
         let plan = &self.plan;
-        let fill = |r0: usize, r1: usize, s: &mut MorphScratch, out: &mut [f32]| {
-            plan.band(frame, r0, r1, s, out)
+        let fill = |r0: usize, r1: usize, s: &mut MorphScratch, out: &mut [f32], hat: &mut [P]| {
+            plan.band(frame, r0, r1, s, out, Some(hat))
         };
-        // the measurement buffer is overwritten by the pass; on error, y holds a partial frame
+        // the hat buffer is overwritten by the pass: after a failed step there is no morphology output
+        self.hats.set_last(None);
         self.bank.step_with(YSource::Fill {
-            buf: &mut self.y,
+            hat: P::hat_buf(&mut self.hats),
             fill: &fill,
         })?;
+        self.hats.set_last(Some(P::KIND));
         self.frame += 1;
         self.stats = self.combine();
         declare(&self.stats, &self.thresholds, &mut self.decls);
@@ -212,6 +231,9 @@ mod tests {
         }
         assert_eq!(declared, Some((20, 25)));
         assert_eq!(d.morphology_output()[20 * w + 25], 40.0);
+        let mut out = vec![0.0; h * w];
+        d.morphology_output_into(&mut out).unwrap();
+        assert_eq!(out, d.morphology_output());
     }
 
     #[test]

@@ -32,8 +32,10 @@ use rayon::prelude::*;
 
 /// Fills rows `r0..r1` of the measurement into `out` using worker scratch; returns whether the
 /// input rows were finite.
-pub(crate) type BandFill<'a> =
-    dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32]) -> bool + Sync + 'a;
+/// The hat is also stored, in the frame's own type `T`, into `hat` (for `morphology_output`).
+pub(crate) type BandFill<'a, T> = dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32], &mut [T]) -> bool
+    + Sync
+    + 'a;
 
 /// Largest accepted patch offset (rows or columns).
 pub const MAX_PATCH_OFFSET: i64 = 64;
@@ -200,16 +202,19 @@ struct GroupScratch {
     partial: Vec<Partial>,
     tmp: Vec<f32>,
     morph: Option<crate::morphology::MorphScratch>,
+    /// The band's measurement rows (f32, stays in cache) when the detector fills them.
+    yband: Vec<f32>,
 }
 
 /// Where the measurement rows come from in a step.
-pub(crate) enum YSource<'a> {
+pub(crate) enum YSource<'a, T> {
     /// A measurement image given by the caller (`H × W`, row-major).
     Given(&'a [f32]),
-    /// Filled band by band into `buf` by `fill(r0, r1, scratch, out) -> finite`.
+    /// Filled band by band by `fill(r0, r1, scratch, y_band, hat_band) -> finite`; `hat` (`H × W`)
+    /// receives the hat in the frame's type.
     Fill {
-        buf: &'a mut [f32],
-        fill: &'a BandFill<'a>,
+        hat: &'a mut [T],
+        fill: &'a BandFill<'a, T>,
     },
 }
 
@@ -343,6 +348,7 @@ impl HmmBank {
                 partial: vec![Partial::EMPTY; f],
                 tmp: vec![0.0; 2 * width],
                 morph: None,
+                yband: Vec::new(),
             })
             .collect();
         let mut bank = Self {
@@ -419,6 +425,7 @@ impl HmmBank {
     pub(crate) fn attach_morph(&mut self, plan: &crate::morphology::MorphPlan) {
         for g in &mut self.scratch {
             g.morph = Some(plan.scratch(self.band_rows));
+            g.yband = vec![0.0; self.band_rows * self.w];
         }
     }
 
@@ -461,12 +468,12 @@ impl HmmBank {
                 format!("has {} pixels, expected {}x{}", y.len(), self.h, self.w),
             ));
         }
-        self.step_with(YSource::Given(y))?;
+        self.step_with(YSource::<f32>::Given(y))?;
         Ok(&self.stats)
     }
 
     /// The fused pass. On error (non-finite or negative measurement) the state is left unchanged.
-    pub(crate) fn step_with(&mut self, src: YSource<'_>) -> CoreResult<()> {
+    pub(crate) fn step_with<T: Send>(&mut self, src: YSource<'_, T>) -> CoreResult<()> {
         let n = (self.h * self.w) as f64;
         let p = self.params;
         let nf = self.n_filters();
@@ -506,8 +513,8 @@ impl HmmBank {
                         group_pass(&ctx, prev, next, &y[g0 * w..g1 * w], g0, g1, gs);
                     });
             }
-            YSource::Fill { buf, fill } => {
-                if buf.len() != self.h * self.w {
+            YSource::Fill { hat, fill } => {
+                if hat.len() != self.h * self.w {
                     return Err(CoreError::shape(
                         "y",
                         "measurement buffer has the wrong size",
@@ -516,12 +523,12 @@ impl HmmBank {
                 self.next
                     .par_chunks_mut(chunk)
                     .zip(self.scratch.par_iter_mut())
-                    .zip(buf.par_chunks_mut(gr * w))
+                    .zip(hat.par_chunks_mut(gr * w))
                     .enumerate()
-                    .for_each(|(g, ((next, gs), ybuf))| {
+                    .for_each(|(g, ((next, gs), hat))| {
                         let g0 = g * gr;
                         let g1 = (g0 + gr).min(ctx.h);
-                        group_pass_fill(&ctx, prev, next, ybuf, fill, g0, g1, gs);
+                        group_pass_fill(&ctx, prev, next, hat, fill, g0, g1, gs);
                     });
             }
         }
@@ -791,18 +798,23 @@ struct Ctx<'a> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn group_pass_fill(
+fn group_pass_fill<T>(
     ctx: &Ctx<'_>,
     prev: &[f32],
     next: &mut [f32],
-    ybuf: &mut [f32],
-    fill: &BandFill<'_>,
+    hat: &mut [T],
+    fill: &BandFill<'_, T>,
     g0: usize,
     g1: usize,
     gs: &mut GroupScratch,
 ) {
     let w = ctx.w;
     let mut morph = gs.morph.take().unwrap_or_default();
+    let mut yband = std::mem::take(&mut gs.yband);
+    if yband.len() < ctx.band_rows * w {
+        // only reached if the bank was used without `attach_morph` (never by the detector)
+        yband = vec![0.0; ctx.band_rows * w];
+    }
     let mut ok = true;
     let mut b0 = g0;
     for p in gs.partial.iter_mut() {
@@ -810,10 +822,18 @@ fn group_pass_fill(
     }
     while b0 < g1 {
         let b1 = (b0 + ctx.band_rows).min(g1);
-        ok &= fill(b0, b1, &mut morph, &mut ybuf[(b0 - g0) * w..(b1 - g0) * w]);
-        band_pass(ctx, prev, next, &ybuf[..], g0, g1, b0, b1, gs);
+        let yb = &mut yband[..(b1 - b0) * w];
+        ok &= fill(
+            b0,
+            b1,
+            &mut morph,
+            yb,
+            &mut hat[(b0 - g0) * w..(b1 - g0) * w],
+        );
+        band_pass(ctx, prev, next, yb, b0, g0, g1, b0, b1, gs);
         b0 = b1;
     }
+    gs.yband = yband;
     if !ok {
         for p in gs.partial.iter_mut() {
             p.ok = false;
@@ -838,19 +858,20 @@ fn group_pass(
     let mut b0 = g0;
     while b0 < g1 {
         let b1 = (b0 + ctx.band_rows).min(g1);
-        band_pass(ctx, prev, next, y, g0, g1, b0, b1, gs);
+        band_pass(ctx, prev, next, y, g0, g0, g1, b0, b1, gs);
         b0 = b1;
     }
 }
 
-/// Rows `b0..b1` of group `g0..g1`: prediction + measurement update for every filter (`y` and `next`
-/// are the group's chunks), then eq. (9) on the rows whose neighbours are complete.
+/// Rows `b0..b1` of group `g0..g1`: prediction + measurement update for every filter (`next` is the
+/// group's chunk, `y` starts at row `y0`), then eq. (9) on the rows whose neighbours are complete.
 #[allow(clippy::too_many_arguments)]
 fn band_pass(
     ctx: &Ctx<'_>,
     prev: &[f32],
     next: &mut [f32],
     y: &[f32],
+    y0: usize,
     g0: usize,
     g1: usize,
     b0: usize,
@@ -859,7 +880,7 @@ fn band_pass(
 ) {
     let (h, w, nf) = (ctx.h, ctx.w, ctx.nf);
     for r in b0..b1 {
-        let yrow = &y[(r - g0) * w..(r - g0 + 1) * w];
+        let yrow = &y[(r - y0) * w..(r - y0 + 1) * w];
         let mrow = ctx.mask.map(|m| &m[r * w..(r + 1) * w]);
         if ctx.check_y {
             let bad = yrow

@@ -145,6 +145,59 @@ pub trait Pixel: Copy + Send + Sync + PartialOrd + Default + 'static {
     fn diff(a: Self, b: Self) -> Self;
     /// This type's scratch buffers.
     fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self>;
+    /// This type's full-frame hat buffer.
+    fn hat_buf(h: &mut HatStore) -> &mut Vec<Self>;
+    /// Which buffer of a [`HatStore`] this type uses.
+    const KIND: PixelKind;
+}
+
+/// The pixel type of a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PixelKind {
+    U8,
+    U16,
+    F32,
+}
+
+/// The last frame's hat (morphology output) in the frame's own type: one buffer per pixel type,
+/// all allocated up front so that memory is fixed after construction (7 bytes per pixel).
+#[derive(Debug, Clone, Default)]
+pub struct HatStore {
+    u8: Vec<u8>,
+    u16: Vec<u16>,
+    f32: Vec<f32>,
+    last: Option<PixelKind>,
+}
+
+impl HatStore {
+    /// Buffers for `n` pixels.
+    pub fn new(n: usize) -> Self {
+        Self {
+            u8: vec![0; n],
+            u16: vec![0; n],
+            f32: vec![0.0; n],
+            last: None,
+        }
+    }
+    /// Mark which buffer holds the last frame's hat (`None`: none yet, or the last step failed).
+    pub fn set_last(&mut self, kind: Option<PixelKind>) {
+        self.last = kind;
+    }
+    /// The last hat as f32 grey levels (zeros if there is none).
+    pub fn to_f32_into(&self, out: &mut [f32]) {
+        match self.last {
+            Some(PixelKind::U8) => out
+                .iter_mut()
+                .zip(&self.u8)
+                .for_each(|(o, &v)| *o = v as f32),
+            Some(PixelKind::U16) => out
+                .iter_mut()
+                .zip(&self.u16)
+                .for_each(|(o, &v)| *o = v as f32),
+            Some(PixelKind::F32) => out.iter_mut().zip(&self.f32).for_each(|(o, &v)| *o = v),
+            None => out.fill(0.0),
+        }
+    }
 }
 
 impl Pixel for u8 {
@@ -163,6 +216,10 @@ impl Pixel for u8 {
     fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
         &mut s.u8
     }
+    fn hat_buf(h: &mut HatStore) -> &mut Vec<Self> {
+        &mut h.u8
+    }
+    const KIND: PixelKind = PixelKind::U8;
 }
 impl Pixel for u16 {
     #[inline(always)]
@@ -180,6 +237,10 @@ impl Pixel for u16 {
     fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
         &mut s.u16
     }
+    fn hat_buf(h: &mut HatStore) -> &mut Vec<Self> {
+        &mut h.u16
+    }
+    const KIND: PixelKind = PixelKind::U16;
 }
 impl Pixel for f32 {
     #[inline(always)]
@@ -197,6 +258,10 @@ impl Pixel for f32 {
     fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
         &mut s.f32
     }
+    fn hat_buf(h: &mut HatStore) -> &mut Vec<Self> {
+        &mut h.f32
+    }
+    const KIND: PixelKind = PixelKind::F32;
 }
 
 #[inline(always)]
@@ -328,8 +393,9 @@ impl MorphPlan {
         }
     }
 
-    /// Compute rows `r0..r1` of the morphology output of `frame` into `out` (`(r1-r0) × width`).
-    /// Returns `false` if a non-finite pixel was met in the band (the output is then garbage).
+    /// Compute rows `r0..r1` of the morphology output of `frame` into `out` (`(r1-r0) × width`,
+    /// f32 grey levels) and, if given, into `hat` in the frame's own type. Returns `false` if a
+    /// non-finite pixel was met in the band (the output is then garbage).
     pub fn band<P: Pixel>(
         &self,
         frame: &[P],
@@ -337,6 +403,7 @@ impl MorphPlan {
         r1: usize,
         s: &mut MorphScratch,
         out: &mut [f32],
+        hat: Option<&mut [P]>,
     ) -> bool {
         let w = self.width;
         let n = (r1 - r0) * w;
@@ -344,36 +411,46 @@ impl MorphPlan {
         let finite = input.iter().fold(true, |acc, &v| acc & v.is_finite_px());
         let ts = P::scratch(s);
         let out = &mut out[..n];
-        match self.polarity {
+        // the hat, computed in place in the closing (or opening) rows
+        let mut res = match self.polarity {
             Polarity::Dark => {
                 let mut close = std::mem::take(&mut ts.close);
                 self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
-                for ((o, &c), &i) in out.iter_mut().zip(&close[..n]).zip(input) {
-                    *o = P::diff(c, i).to_f32();
+                for (c, &i) in close[..n].iter_mut().zip(input) {
+                    *c = P::diff(*c, i);
                 }
-                ts.close = close;
+                close
             }
             Polarity::Bright => {
                 let mut open = std::mem::take(&mut ts.open);
                 self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
-                for ((o, &op), &i) in out.iter_mut().zip(&open[..n]).zip(input) {
-                    *o = P::diff(i, op).to_f32();
+                for (op, &i) in open[..n].iter_mut().zip(input) {
+                    *op = P::diff(i, *op);
                 }
-                ts.open = open;
+                open
             }
             Polarity::Both => {
                 let mut close = std::mem::take(&mut ts.close);
-                let mut open = std::mem::take(&mut ts.open);
+                let open = std::mem::take(&mut ts.open);
+                let mut open = open;
                 self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
                 self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
-                for (((o, &c), &op), &i) in
-                    out.iter_mut().zip(&close[..n]).zip(&open[..n]).zip(input)
-                {
-                    *o = pmax(P::diff(c, i), P::diff(i, op)).to_f32();
+                for ((c, &op), &i) in close[..n].iter_mut().zip(&open[..n]).zip(input) {
+                    *c = pmax(P::diff(*c, i), P::diff(i, op));
                 }
-                ts.close = close;
                 ts.open = open;
+                close
             }
+        };
+        for (o, &v) in out.iter_mut().zip(&res[..n]) {
+            *o = v.to_f32();
+        }
+        if let Some(hat) = hat {
+            hat[..n].copy_from_slice(&res[..n]);
+        }
+        match self.polarity {
+            Polarity::Bright => ts.open = std::mem::take(&mut res),
+            _ => ts.close = std::mem::take(&mut res),
         }
         finite
     }
@@ -422,9 +499,18 @@ impl MorphPlan {
                             *o = ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), c[i]);
                         }
                     } else {
-                        let (a, b, c, d, e) = (&row[..n], &row[1..n + 1], &row[2..n + 2], &row[3..n + 3], &row[4..n + 4]);
+                        let (a, b, c, d, e) = (
+                            &row[..n],
+                            &row[1..n + 1],
+                            &row[2..n + 2],
+                            &row[3..n + 3],
+                            &row[4..n + 4],
+                        );
                         for (i, o) in out[2..2 + n].iter_mut().enumerate() {
-                            *o = ext::<P, MAX>(ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), ext::<P, MAX>(c[i], d[i])), e[i]);
+                            *o = ext::<P, MAX>(
+                                ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), ext::<P, MAX>(c[i], d[i])),
+                                e[i],
+                            );
                         }
                     }
                     for c in (0..hw).chain(w - hw..w) {
@@ -476,7 +562,10 @@ impl MorphPlan {
                 };
                 let (r0, r1, r2, r3, r4) = (row(0), row(1), row(2), row(3), row(4));
                 for (i, d) in dst.iter_mut().enumerate() {
-                    *d = ext::<P, MAX>(ext::<P, MAX>(ext::<P, MAX>(r0[i], r1[i]), ext::<P, MAX>(r2[i], r3[i])), r4[i]);
+                    *d = ext::<P, MAX>(
+                        ext::<P, MAX>(ext::<P, MAX>(r0[i], r1[i]), ext::<P, MAX>(r2[i], r3[i])),
+                        r4[i],
+                    );
                 }
                 continue;
             }
@@ -527,7 +616,7 @@ pub fn morphology<P: Pixel>(
             |scratch, (bi, chunk)| {
                 let r0 = bi * band_rows;
                 let r1 = (r0 + band_rows).min(h);
-                plan.band(data, r0, r1, scratch, chunk)
+                plan.band(data, r0, r1, scratch, chunk, None)
             },
         )
         .reduce(|| true, |x, y| x && y);

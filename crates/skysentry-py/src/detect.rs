@@ -401,7 +401,7 @@ impl Detector {
     /// The last frame's morphology output (float32 copy, grey levels).
     fn morphology_output<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let (h, w) = self.inner.shape();
-        let arr = ndarray::Array2::from_shape_vec((h, w), self.inner.morphology_output().to_vec())
+        let arr = ndarray::Array2::from_shape_vec((h, w), self.inner.morphology_output())
             .map_err(|e| skysentry_core::CoreError::shape("morphology", e.to_string()))
             .py()?;
         Ok(arr.into_pyarray(py))

@@ -223,7 +223,8 @@ class Detector:
         return self._min_log_out() / math.log(10.0)
 
     def morphology_output(self) -> np.ndarray:
-        """Copy of the last frame's morphology output (float32 grey levels, ``(H, W)``)."""
+        """Copy of the last frame's morphology output (float32 grey levels, ``(H, W)``; zeros before
+        the first frame and after a failed step)."""
         return self._core.morphology_output()
 
 
