@@ -83,8 +83,9 @@ def _frames(h: int, w: int, seed: int = 0) -> list[np.ndarray]:
     return [np.clip(base + rng.normal(0, 3, (h, w)), 0, 255).astype(np.uint8) for _ in range(2)]
 
 
-def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200) -> float:
-    """Median seconds per call of ``fn(i)`` over repetitions filling ``budget`` seconds."""
+def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200) -> tuple[float, float]:
+    """(best, median) seconds per call of ``fn(i)`` over repetitions filling ``budget`` seconds. The
+    machine is shared, so the best repetition is the least disturbed one (as ``timeit`` reports)."""
     fn(0)  # warm-up
     times: list[float] = []
     start = time.perf_counter()
@@ -94,7 +95,7 @@ def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: 
         fn(i)
         times.append(time.perf_counter() - t)
         i += 1
-    return statistics.median(times)
+    return min(times), statistics.median(times)
 
 
 def copy_bandwidth(nbytes: int = 256 * 2**20, reps: int = 5) -> float:
@@ -146,6 +147,7 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
     from .. import _core
     from ..detect import Detector, HmmFilter
 
+    load_start = os.getloadavg()[0]
     bw = copy_bandwidth()
     rows = []
     for w, h in sizes:
@@ -153,14 +155,14 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
         det = Detector((h, w))
         hf = HmmFilter((h, w))
         y = _core.morphology(frames[0])
-        t_morph = _time(lambda i: _core.morphology(frames[i % 2]), budget)  # noqa: B023
-        t_hmm = _time(lambda i: hf.step(y), budget)  # noqa: B023
-        t_full = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
+        t_morph, _ = _time(lambda i: _core.morphology(frames[i % 2]), budget)  # noqa: B023
+        t_hmm, _ = _time(lambda i: hf.step(y), budget)  # noqa: B023
+        t_full, t_full_med = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
         ref = NumpyFrontEnd((h, w))
-        t_np_morph = _time(lambda i: ref.morphology(frames[i % 2]), numpy_budget)  # noqa: B023
-        t_np_hmm = _time(lambda i: ref.hmm(y), numpy_budget)  # noqa: B023
-        t_np_rules = _time(lambda i: ref.rules(), numpy_budget)  # noqa: B023
-        t_np_full = _time(lambda i: ref.step(frames[i % 2]), numpy_budget)  # noqa: B023
+        t_np_morph, _ = _time(lambda i: ref.morphology(frames[i % 2]), numpy_budget)  # noqa: B023
+        t_np_hmm, _ = _time(lambda i: ref.hmm(y), numpy_budget)  # noqa: B023
+        t_np_rules, _ = _time(lambda i: ref.rules(), numpy_budget)  # noqa: B023
+        t_np_full, _ = _time(lambda i: ref.step(frames[i % 2]), numpy_budget)  # noqa: B023
         hmm_bytes = 12 * h * w  # read previous state + read y + write next state, f32
         bound_fps = bw / hmm_bytes
         rows.append(
@@ -169,6 +171,7 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
                 "morph_fps": 1 / t_morph,
                 "hmm_fps": 1 / t_hmm,
                 "full_fps": 1 / t_full,
+                "full_fps_median": 1 / t_full_med,
                 "np_morph_fps": 1 / t_np_morph,
                 "np_hmm_fps": 1 / t_np_hmm,
                 "np_rules_fps": 1 / t_np_rules,
@@ -182,6 +185,7 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
     w, h = sizes[-1]
     mem = peak_memory(h, w)
     return {
+        "load_average_1min": [load_start, os.getloadavg()[0]],
         "copy_bandwidth_gbs": bw / 1e9,
         "rayon_threads": os.environ.get("RAYON_NUM_THREADS", f"default ({os.cpu_count()} CPUs)"),
         "rows": rows,
@@ -191,14 +195,17 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
 
 def format_table(res: dict[str, Any]) -> str:
     lines = [
-        f"copy bandwidth (numpy.copyto, read+write): {res['copy_bandwidth_gbs']:.1f} GB/s; RAYON_NUM_THREADS={res['rayon_threads']}",
+        f"copy bandwidth (numpy.copyto, read+write): {res['copy_bandwidth_gbs']:.1f} GB/s; RAYON_NUM_THREADS={res['rayon_threads']}; "
+        f"1-min load average at start/end: {res['load_average_1min'][0]:.1f} / {res['load_average_1min'][1]:.1f}",
         "",
-        "| size | morphology fps | HMM+rules fps | whole front end fps | numpy morph | numpy HMM | numpy rules | numpy whole | speed-up | HMM bound fps | HMM / bound |",
+        "fps = best repetition (median of the whole front end in brackets)",
+        "",
+        "| size | morphology | HMM+rules | whole front end | numpy morph | numpy HMM | numpy rules | numpy whole | speed-up | HMM bound | HMM / bound |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in res["rows"]:
         lines.append(
-            f"| {r['size']} | {r['morph_fps']:.0f} | {r['hmm_fps']:.0f} | {r['full_fps']:.0f} | {r['np_morph_fps']:.0f} | "
+            f"| {r['size']} | {r['morph_fps']:.0f} | {r['hmm_fps']:.0f} | {r['full_fps']:.0f} ({r['full_fps_median']:.0f}) | {r['np_morph_fps']:.0f} | "
             f"{r['np_hmm_fps']:.1f} | {r['np_rules_fps']:.1f} | {r['np_full_fps']:.1f} | {r['speedup']:.1f}× | "
             f"{r['hmm_bound_fps']:.0f} | {r['hmm_vs_bound']:.2f}× |"
         )
