@@ -13,6 +13,8 @@ from skysentry.detect import FULL_PATCH, PAPER_PATCH, HmmFilter
 from skysentry.errors import InvalidValueError, ShapeError
 
 ASYM = {"offsets": [[0, 0], [-1, 1], [1, -2], [0, 2]], "weights": [0.4, 0.3, 0.2, 0.1]}
+# two-row jumps: the in-place update must read old rows across worker boundaries
+FAR = {"offsets": [[0, 0], [2, 1], [-2, 0], [-1, -1]], "weights": [0.4, 0.2, 0.3, 0.1]}
 
 
 def dense_transition(h: int, w: int, offsets, weights, p_enter: float, p_exit: float) -> np.ndarray:
@@ -58,7 +60,7 @@ def _patch(spec):
 
 
 @pytest.mark.parametrize("shape", [(7, 9), (12, 5)])
-@pytest.mark.parametrize("patch", ["paper", "full", ASYM], ids=["paper", "full", "asym"])
+@pytest.mark.parametrize("patch", ["paper", "full", ASYM, FAR], ids=["paper", "full", "asym", "far"])
 def test_matches_dense_reference(shape, patch) -> None:
     h, w = shape
     rng = np.random.default_rng(h * 100 + w)
@@ -79,7 +81,7 @@ def test_bank_and_mask_match_dense_reference() -> None:
     h, w = 7, 9
     rng = np.random.default_rng(5)
     mask = rng.random((h, w)) > 0.3
-    bank = ["paper", "full", ASYM]
+    bank = ["paper", "full", ASYM, FAR]
     hf = HmmFilter((h, w), patch=bank, p_enter=0.1, p_exit=0.05, mask=mask)
     ys = [rng.integers(0, 20, (h, w)).astype(np.float32) for _ in range(50)]
     for y in ys:

@@ -141,6 +141,10 @@ impl Detector {
                 format!("has {} pixels, expected {}", frame.len(), h * w),
             ));
         }
+        // the state is updated in place: reject non-finite frames before touching it
+        if !frame.iter().fold(true, |acc, &v| acc & v.is_finite_px()) {
+            return Err(CoreError::value("frame", "contains NaN or infinite pixels"));
+        }
         let plan = &self.plan;
         let fill = |r0: usize, r1: usize, s: &mut MorphScratch, out: &mut [f32], hat: &mut [P]| {
             plan.band(frame, r0, r1, s, out, Some(hat))

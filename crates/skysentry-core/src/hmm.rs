@@ -200,6 +200,8 @@ impl Partial {
 #[derive(Debug, Clone)]
 struct GroupScratch {
     partial: Vec<Partial>,
+    /// The old values of the last `up + 1` rows of this worker (all filters).
+    ring: Vec<f32>,
     tmp: Vec<f32>,
     morph: Option<crate::morphology::MorphScratch>,
     /// The band's measurement rows (f32, stays in cache) when the detector fills them.
@@ -226,8 +228,14 @@ pub struct HmmBank {
     patches: Vec<Patch>,
     params: HmmParams,
     /// State buffers, layout `[row][filter][col]` so a band of rows of every filter is contiguous.
-    prev: Vec<f32>,
-    next: Vec<f32>,
+    /// Updated in place, row by row; the old rows still needed are kept in per-worker ring
+    /// buffers and, at the worker boundaries, in `snap`.
+    state: Vec<f32>,
+    /// Old rows around each worker boundary, taken before the pass: `(up + down)` rows per boundary.
+    snap: Vec<f32>,
+    /// Rows above (`up`) and below (`down`) a target row that its prediction reads.
+    up: usize,
+    down: usize,
     norm: Vec<f64>,
     log_out: Vec<f64>,
     /// Border pixels with a leak: (pixel index, L_j), per filter.
@@ -339,13 +347,28 @@ impl HmmBank {
         let band_rows = crate::morphology::band_rows_for(width * f, height)
             .clamp(8, 64)
             .min(height);
+        // target row r reads old rows r − dr: `up` rows above (dr > 0), `down` below (dr < 0)
+        let up = patches
+            .iter()
+            .flat_map(|p| p.offsets.iter().map(|o| o.0))
+            .max()
+            .unwrap_or(0)
+            .max(0) as usize;
+        let down = patches
+            .iter()
+            .flat_map(|p| p.offsets.iter().map(|o| -o.0))
+            .max()
+            .unwrap_or(0)
+            .max(0) as usize;
         let threads = rayon::current_num_threads().max(1);
-        let n_groups_target = (2 * threads).min(height);
+        // a worker's rows must cover the rows its neighbours read (else one group only)
+        let n_groups_target = (2 * threads).min(height / up.max(down).max(1)).max(1);
         let group_rows = height.div_ceil(n_groups_target);
         let n_groups = height.div_ceil(group_rows);
         let scratch = (0..n_groups)
             .map(|_| GroupScratch {
                 partial: vec![Partial::EMPTY; f],
+                ring: vec![0.0; (up + 1) * f * width],
                 tmp: vec![0.0; 2 * width],
                 morph: None,
                 yband: Vec::new(),
@@ -358,8 +381,10 @@ impl HmmBank {
             beta: vec![0.0; f],
             patches,
             params,
-            prev: vec![0.0; n * f],
-            next: vec![0.0; n * f],
+            state: vec![0.0; n * f],
+            snap: vec![0.0; n_groups * (up + down) * f * width],
+            up,
+            down,
             norm: vec![0.0; f],
             log_out: vec![0.0; f],
             leak,
@@ -386,7 +411,7 @@ impl HmmBank {
     /// Back to the initial condition π^i = 1/(N+1).
     pub fn reset(&mut self) {
         let n = (self.h * self.w) as f64;
-        self.prev.fill(1.0);
+        self.state.fill(1.0);
         self.norm.fill(1.0 / (n + 1.0));
         self.log_out.fill(-(n + 1.0).ln());
         let pi = 1.0 / (n + 1.0);
@@ -452,7 +477,7 @@ impl HmmBank {
         let nf = self.n_filters();
         let norm = self.norm[f];
         for r in 0..self.h {
-            let src = &self.prev[(r * nf + f) * self.w..(r * nf + f + 1) * self.w];
+            let src = &self.state[(r * nf + f) * self.w..(r * nf + f + 1) * self.w];
             for (o, &u) in out[r * self.w..(r + 1) * self.w].iter_mut().zip(src) {
                 *o = (u as f64 * norm) as f32;
             }
@@ -472,8 +497,17 @@ impl HmmBank {
         Ok(&self.stats)
     }
 
-    /// The fused pass. On error (non-finite or negative measurement) the state is left unchanged.
+    /// The fused pass. Inputs are validated before the state is touched (the caller checks frames
+    /// for NaN; given measurements are checked here), so on error the state is left unchanged.
     pub(crate) fn step_with<T: Send>(&mut self, src: YSource<'_, T>) -> CoreResult<()> {
+        if let YSource::Given(y) = &src {
+            let bad = y
+                .iter()
+                .fold(false, |acc, &v| acc | !(0.0..=f32::MAX).contains(&v));
+            if bad {
+                return Err(CoreError::value("y", "measurements must be finite and ≥ 0"));
+            }
+        }
         let n = (self.h * self.w) as f64;
         let p = self.params;
         let nf = self.n_filters();
@@ -484,7 +518,33 @@ impl HmmBank {
             }
             self.beta[f] = (p.p_enter / n * self.log_out[f].exp()) as f32;
         }
+        // out-of-image inflow from the border (eq. (1), row N+1) needs the old state: before the pass
+        let w = self.w;
+        for f in 0..nf {
+            let mut leak = 0.0f64;
+            for &(j, l) in &self.leak[f] {
+                let (r, c) = (j / w, j % w);
+                leak += self.state[(r * nf + f) * w + c] as f64 * l;
+            }
+            self.stats[f].log_out = leak; // scratch: read back below
+        }
+        // old rows around every worker boundary
+        let gr = self.group_rows;
+        let (up, down) = (self.up, self.down);
+        let row_len = nf * w;
+        for g in 1..self.scratch.len() {
+            let g0 = g * gr;
+            let base = g * (up + down) * row_len;
+            for q in g0.saturating_sub(up)..(g0 + down).min(self.h) {
+                let slot = base + (q + up - g0) * row_len;
+                self.snap[slot..slot + row_len]
+                    .copy_from_slice(&self.state[q * row_len..(q + 1) * row_len]);
+            }
+        }
         let ctx = Ctx {
+            up,
+            snap: &self.snap,
+            n_groups: self.scratch.len(),
             h: self.h,
             w: self.w,
             nf,
@@ -497,20 +557,17 @@ impl HmmBank {
             rules: self.rules,
             check_y: matches!(src, YSource::Given(_)),
         };
-        let prev = &self.prev;
-        let gr = self.group_rows;
         let chunk = gr * nf * self.w;
-        let w = self.w;
         match src {
             YSource::Given(y) => {
-                self.next
+                self.state
                     .par_chunks_mut(chunk)
                     .zip(self.scratch.par_iter_mut())
                     .enumerate()
                     .for_each(|(g, (next, gs))| {
                         let g0 = g * gr;
                         let g1 = (g0 + gr).min(ctx.h);
-                        group_pass(&ctx, prev, next, &y[g0 * w..g1 * w], g0, g1, gs);
+                        group_pass(&ctx, next, &y[g0 * w..g1 * w], g, g0, g1, gs);
                     });
             }
             YSource::Fill { hat, fill } => {
@@ -520,7 +577,7 @@ impl HmmBank {
                         "measurement buffer has the wrong size",
                     ));
                 }
-                self.next
+                self.state
                     .par_chunks_mut(chunk)
                     .zip(self.scratch.par_iter_mut())
                     .zip(hat.par_chunks_mut(gr * w))
@@ -528,7 +585,7 @@ impl HmmBank {
                     .for_each(|(g, ((next, gs), hat))| {
                         let g0 = g * gr;
                         let g1 = (g0 + gr).min(ctx.h);
-                        group_pass_fill(&ctx, prev, next, hat, fill, g0, g1, gs);
+                        group_pass_fill(&ctx, next, hat, fill, g, g0, g1, gs);
                     });
             }
         }
@@ -565,7 +622,7 @@ impl HmmBank {
                         rows[1] = g1r - 1;
                     }
                     for r in rows.into_iter().filter(|&r| r != usize::MAX) {
-                        let row = |rr: usize| &self.next[(rr * nf + f) * w..(rr * nf + f + 1) * w];
+                        let row = |rr: usize| &self.state[(rr * nf + f) * w..(rr * nf + f + 1) * w];
                         let above = if r > 0 { Some(row(r - 1)) } else { None };
                         let below = if r + 1 < self.h {
                             Some(row(r + 1))
@@ -582,11 +639,7 @@ impl HmmBank {
             }
             // out-of-image state, eq. (1) row N+1, in log form
             let lo = self.log_out[f];
-            let mut leak = 0.0f64;
-            for &(j, l) in &self.leak[f] {
-                let (r, c) = (j / w, j % w);
-                leak += self.prev[(r * nf + f) * w + c] as f64 * l;
-            }
+            let leak = self.stats[f].log_out; // computed before the pass
             let terms = [
                 (1.0 - p.p_enter).ln() + lo,
                 (p.p_exit * (-lo.exp_m1()).max(0.0)).ln(),
@@ -608,7 +661,6 @@ impl HmmBank {
             };
         }
         self.scratch[0].tmp = tmp;
-        std::mem::swap(&mut self.prev, &mut self.next);
         Ok(())
     }
 }
@@ -784,6 +836,11 @@ fn better(best: &mut (f32, usize), cand: (f32, usize)) {
 }
 
 struct Ctx<'a> {
+    /// Rows above a target row that its prediction reads (see [`HmmBank::up`]).
+    up: usize,
+    /// Old rows around the worker boundaries.
+    snap: &'a [f32],
+    n_groups: usize,
     h: usize,
     w: usize,
     nf: usize,
@@ -800,10 +857,10 @@ struct Ctx<'a> {
 #[allow(clippy::too_many_arguments)]
 fn group_pass_fill<T>(
     ctx: &Ctx<'_>,
-    prev: &[f32],
     next: &mut [f32],
     hat: &mut [T],
     fill: &BandFill<'_, T>,
+    g: usize,
     g0: usize,
     g1: usize,
     gs: &mut GroupScratch,
@@ -830,7 +887,7 @@ fn group_pass_fill<T>(
             yb,
             &mut hat[(b0 - g0) * w..(b1 - g0) * w],
         );
-        band_pass(ctx, prev, next, yb, b0, g0, g1, b0, b1, gs);
+        band_pass(ctx, next, yb, b0, g, g0, g1, b0, b1, gs);
         b0 = b1;
     }
     gs.yband = yband;
@@ -845,9 +902,9 @@ fn group_pass_fill<T>(
 #[allow(clippy::too_many_arguments)]
 fn group_pass(
     ctx: &Ctx<'_>,
-    prev: &[f32],
     next: &mut [f32],
     y: &[f32],
+    g: usize,
     g0: usize,
     g1: usize,
     gs: &mut GroupScratch,
@@ -858,7 +915,7 @@ fn group_pass(
     let mut b0 = g0;
     while b0 < g1 {
         let b1 = (b0 + ctx.band_rows).min(g1);
-        band_pass(ctx, prev, next, y, g0, g0, g1, b0, b1, gs);
+        band_pass(ctx, next, y, g0, g, g0, g1, b0, b1, gs);
         b0 = b1;
     }
 }
@@ -868,10 +925,10 @@ fn group_pass(
 #[allow(clippy::too_many_arguments)]
 fn band_pass(
     ctx: &Ctx<'_>,
-    prev: &[f32],
     next: &mut [f32],
     y: &[f32],
     y0: usize,
+    g: usize,
     g0: usize,
     g1: usize,
     b0: usize,
@@ -882,18 +939,34 @@ fn band_pass(
     for r in b0..b1 {
         let yrow = &y[(r - y0) * w..(r - y0 + 1) * w];
         let mrow = ctx.mask.map(|m| &m[r * w..(r + 1) * w]);
-        if ctx.check_y {
-            let bad = yrow
-                .iter()
-                .fold(false, |acc, &v| acc | !(0.0..=f32::MAX).contains(&v));
-            if bad {
-                for p in gs.partial.iter_mut() {
-                    p.ok = false;
-                }
+        // in-place update: keep the old row r, then split the worker's rows at r
+        let row_len = nf * w;
+        let ring_rows = ctx.up + 1;
+        let off = (r - g0) * row_len;
+        let slot = (r % ring_rows) * row_len;
+        gs.ring[slot..slot + row_len].copy_from_slice(&next[off..off + row_len]);
+        let (head, tail) = next.split_at_mut(off + row_len);
+        let cur = &mut head[off..];
+        let ring = &gs.ring;
+        let per_boundary = ctx.snap.len() / ctx.n_groups.max(1);
+        // the old row q (all filters) a prediction of row r reads
+        let old = |q: usize| -> &[f32] {
+            if q < g0 {
+                let s = g * per_boundary + (q + ctx.up - g0) * row_len;
+                &ctx.snap[s..s + row_len]
+            } else if q <= r {
+                let s = (q % ring_rows) * row_len;
+                &ring[s..s + row_len]
+            } else if q < g1 {
+                let s = (q - r - 1) * row_len;
+                &tail[s..s + row_len]
+            } else {
+                let s = (g + 1) * per_boundary + (q + ctx.up - g1) * row_len;
+                &ctx.snap[s..s + row_len]
             }
-        }
+        };
         for f in 0..nf {
-            let out = &mut next[((r - g0) * nf + f) * w..((r - g0) * nf + f + 1) * w];
+            let out = &mut cur[f * w..(f + 1) * w];
             let offsets = &ctx.patches[f].offsets;
             let coef = &ctx.coef[f];
             let s = ctx.scale;
@@ -913,8 +986,7 @@ fn band_pass(
                 for (k, &(dr, dc)) in offsets.iter().enumerate() {
                     let rs = (r as isize - dr) as usize;
                     let s_lo = (c_lo as isize - dc) as usize;
-                    let base = (rs * nf + f) * w;
-                    srcs[k] = &prev[base + s_lo..base + s_lo + (c_hi - c_lo)];
+                    srcs[k] = &old(rs)[f * w + s_lo..f * w + s_lo + (c_hi - c_lo)];
                 }
                 let args = KernelArgs {
                     srcs: &srcs[..offsets.len()],
@@ -934,7 +1006,7 @@ fn band_pass(
                         let rs = (r as isize - dr) as usize;
                         let cs = c as isize - dc;
                         if cs >= 0 && cs < w as isize {
-                            acc += a * prev[(rs * nf + f) * w + cs as usize];
+                            acc += a * old(rs)[f * w + cs as usize];
                         }
                     }
                     let m = mrow.map_or(1.0, |m| m[c]);
@@ -958,8 +1030,7 @@ fn band_pass(
                         continue;
                     }
                     let s_lo = (c_lo as isize - dc) as usize;
-                    let src =
-                        &prev[(rs * nf + f) * w + s_lo..(rs * nf + f) * w + s_lo + (c_hi - c_lo)];
+                    let src = &old(rs)[f * w + s_lo..f * w + s_lo + (c_hi - c_lo)];
                     for (o, &v) in out[c_lo..c_hi].iter_mut().zip(src) {
                         *o += a * v;
                     }
