@@ -689,7 +689,16 @@ macro_rules! fixed_kernel {
             $(let $s = &a.srcs[$k][..n];)+
             let cf: [f32; 9] = std::array::from_fn(|k| a.coef.get(k).copied().unwrap_or(0.0));
             let (beta, sc) = (a.beta, a.scale);
+            let equal = a.coef.iter().all(|&c| c == cf[0]);
             match a.mask {
+                // equal weights (the paper's and the full patch): add the sources, multiply once
+                None if equal => {
+                    let c0 = cf[0];
+                    for c in 0..n {
+                        let acc = beta + c0 * (0.0 $(+ $s[c])+);
+                        out[c] = acc * (sc * y[c] + 1.0);
+                    }
+                }
                 None => {
                     for c in 0..n {
                         let acc = beta $(+ cf[$k] * $s[c])+;
