@@ -705,6 +705,13 @@ macro_rules! fixed_kernel {
                         out[c] = acc * (sc * y[c] + 1.0);
                     }
                 }
+                Some(m) if equal => {
+                    let (m, c0) = (&m[..n], cf[0]);
+                    for c in 0..n {
+                        let acc = beta + c0 * (0.0 $(+ $s[c])+);
+                        out[c] = acc * (sc * y[c] * m[c] + 1.0);
+                    }
+                }
                 Some(m) => {
                     let m = &m[..n];
                     for c in 0..n {
