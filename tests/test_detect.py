@@ -241,3 +241,5 @@ def test_bad_mask_shape() -> None:
 def test_bad_shape() -> None:
     with pytest.raises(ShapeError, match="shape"):
         Detector((0, 10))
+    with pytest.raises(ShapeError, match="exceeds"):
+        Detector((1 << 20, 1 << 12))  # 2^32 states: refused before allocating

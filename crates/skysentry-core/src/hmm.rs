@@ -22,6 +22,9 @@
 //! * pixel states are stored **unnormalised** in f32, `X̂^i = n_k · u^i` with the normaliser `n_k = N_k`
 //!   kept in f64; eq. (2)'s normalisation is folded into the next step's prediction, so one pass over
 //!   memory per frame does prediction, measurement update, the normalising sum and the rule statistics;
+//! * the state is updated **in place**: each worker keeps the old values of its last `up + 1` rows in a
+//!   ring (`up` = the largest downward move of the patches) and the rows around worker boundaries are
+//!   snapshotted before the pass; inputs are validated first, so a failed step changes nothing;
 //! * the out-of-image state is carried as `ℓ_k = ln X̂_k^{N+1}` in f64 and updated by log-sum-exp, so
 //!   `−log10 X̂^{N+1}` keeps its resolution far below 1e−300 (no underflow, no drift: `Σ_i pred^i +
 //!   pred^{N+1} = 1` exactly and `S_k ≥ 1` because every `b ≥ 1`).
@@ -36,6 +39,9 @@ use rayon::prelude::*;
 pub(crate) type BandFill<'a, T> = dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32], &mut [T]) -> bool
     + Sync
     + 'a;
+
+/// Largest accepted number of pixel states (pixels × filters): 2^31, i.e. 8 GiB of float32 state.
+pub const MAX_STATES: usize = 1 << 31;
 
 /// Largest accepted patch offset (rows or columns).
 pub const MAX_PATCH_OFFSET: i64 = 64;
@@ -306,6 +312,15 @@ impl HmmBank {
             return Err(CoreError::value(
                 "patch",
                 "a filter bank needs at least one patch",
+            ));
+        }
+        if n.checked_mul(patches.len()).is_none_or(|t| t > MAX_STATES) {
+            return Err(CoreError::shape(
+                "shape",
+                format!(
+                    "{height}x{width} with {} filters exceeds {MAX_STATES} states",
+                    patches.len()
+                ),
             ));
         }
         params.validate()?;
@@ -1234,6 +1249,7 @@ mod tests {
             scale: 1.0,
         };
         assert!(HmmBank::new(0, 2, vec![Patch::paper()], ok, None).is_err());
+        assert!(HmmBank::new(1 << 20, 1 << 12, vec![Patch::paper()], ok, None).is_err());
         assert!(HmmBank::new(2, 2, vec![Patch::paper()], ok, Some(&[true; 3])).is_err());
         let mut bank = HmmBank::new(2, 2, vec![Patch::paper()], ok, None).unwrap();
         assert!(bank.step(&[1.0, 2.0, f32::NAN, 0.0]).is_err());
