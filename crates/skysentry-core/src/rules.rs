@@ -170,13 +170,12 @@ pub fn greedy2_row(
     } else {
         z[0] = 2.0 * row[0] - (vsum[0] + vsum[1]);
         z[w - 1] = 2.0 * row[w - 1] - (vsum[w - 2] + vsum[w - 1]);
-        for (((zc, &x), (&l, &m)), &r) in z[1..w - 1]
-            .iter_mut()
-            .zip(&row[1..w - 1])
-            .zip(vsum[..w - 2].iter().zip(&vsum[1..w - 1]))
-            .zip(&vsum[2..])
-        {
-            *zc = 2.0 * x - (l + m + r);
+        // named equal-length slices: the bounds checks vanish and the loop vectorises
+        let n = w - 2;
+        let (x, l, m, r) = (&row[1..n + 1], &vsum[..n], &vsum[1..n + 1], &vsum[2..n + 2]);
+        let zi = &mut z[1..n + 1];
+        for c in 0..n {
+            zi[c] = 2.0 * x[c] - (l[c] + m[c] + r[c]);
         }
     }
     let best = crate::hmm::row_max(z);
