@@ -12,8 +12,11 @@
 
 use crate::error::{CoreError, CoreResult};
 use crate::hmm::{HmmBank, HmmParams, Patch, YSource};
-use crate::morphology::{HatStore, MorphPlan, MorphScratch, Pixel, Polarity, StructuringElement};
+use crate::morphology::{
+    HatStore, MorphPlan, MorphScratch, Pixel, PixelKind, Polarity, StructuringElement,
+};
 use crate::rules::{Declaration, FrameStats, Thresholds, declare};
+use rayon::prelude::*;
 
 /// The whole front end over `H × W` frames.
 #[derive(Debug, Clone)]
@@ -142,7 +145,11 @@ impl Detector {
             ));
         }
         // the state is updated in place: reject non-finite frames before touching it
-        if !frame.iter().fold(true, |acc, &v| acc & v.is_finite_px()) {
+        let finite = P::KIND != PixelKind::F32
+            || frame
+                .par_chunks(1 << 16)
+                .all(|c| c.iter().fold(true, |acc, &v| acc & v.is_finite_px()));
+        if !finite {
             return Err(CoreError::value("frame", "contains NaN or infinite pixels"));
         }
         let plan = &self.plan;

@@ -516,10 +516,13 @@ impl HmmBank {
     /// for NaN; given measurements are checked here), so on error the state is left unchanged.
     pub(crate) fn step_with<T: Send>(&mut self, src: YSource<'_, T>) -> CoreResult<()> {
         if let YSource::Given(y) = &src {
-            let bad = y
-                .iter()
-                .fold(false, |acc, &v| acc | !(0.0..=f32::MAX).contains(&v));
-            if bad {
+            // parallel, branch-free (vectorises): NaN fails `v >= 0`, +inf fails `v <= MAX`
+            #[allow(clippy::manual_range_contains)]
+            let good = y.par_chunks(1 << 16).all(|c| {
+                c.iter()
+                    .fold(true, |acc, &v| acc & (v >= 0.0) & (v <= f32::MAX))
+            });
+            if !good {
                 return Err(CoreError::value("y", "measurements must be finite and ≥ 0"));
             }
         }
