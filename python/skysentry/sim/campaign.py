@@ -45,6 +45,7 @@ __all__ = [
     "run_campaign",
     "summarize",
     "summary_markdown",
+    "variants_markdown",
     "write_summary",
 ]
 
@@ -87,7 +88,7 @@ class CampaignConfig:
     alphas: tuple[float, ...] = ALPHAS
     taus: tuple[float, ...] = TAUS
     turbulence: str = "none"
-    t_before: float = 30.0
+    t_before: float | None = None
     t_after: float = 10.0
     pixelization: str = "centroid"
     batch_size: int = 50
@@ -467,3 +468,34 @@ def fa_rate(summary: Iterable[dict[str, Any]], cpa: float = 120.0) -> float:
     """Largest percent of C decisions at ``cpa`` over the rows (the paper's false-alarm rate)."""
     vals = [s[f"pct_C_cpa_{cpa:g}"] for s in summary if f"pct_C_cpa_{cpa:g}" in s]
     return max(vals) if vals else float("nan")
+
+
+def variants_markdown(dirs: dict[str, str | os.PathLike[str]]) -> str:
+    """One Markdown table of several finished campaigns: per (R, V_i) and CPA the percent of C decisions
+    of each variant (in the order given) beside the paper's Table I, then the false-alarm rates at CPA = 120."""
+    summaries = {name: {(s["R_m"], s["V_i_mps"]): s for s in summarize(load_results(d))} for name, d in dirs.items()}
+    names = list(summaries)
+    first = summaries[names[0]]
+    cpas = sorted({float(k.split("_")[-1]) for s in first.values() for k in s if k.startswith("pct_C_cpa_")})
+    paper = paper_table1()
+    head = "| R [m] | V_i [m/s] | " + " | ".join(f"CPA {c:g}" for c in cpas) + " |"
+    lines = [
+        f"Each cell: {' / '.join(names)} / **paper** (percent of C decisions, 35 encounters per cell).",
+        "",
+        head,
+        "|---|---|" + "---|" * len(cpas),
+    ]
+    for key in sorted(first):
+        cells = []
+        for c in cpas:
+            vals = [summaries[n].get(key, {}).get(f"pct_C_cpa_{c:g}") for n in names]
+            txt = " / ".join("—" if v is None else f"{v:.1f}" for v in vals)
+            pap = paper.get(key, {}).get(c)
+            cells.append(f"{txt} / **{'—' if pap is None else f'{pap:g}'}**")
+        lines.append(f"| {key[0]:g} | {key[1]:g} | " + " | ".join(cells) + " |")
+    lines += ["", "| variant | max % C at CPA 120 (false alarms) | min % C at CPA ≤ 20 (detections) |", "|---|---|---|"]
+    for n in names:
+        rows = list(summaries[n].values())
+        det = min(min(r[f"pct_C_cpa_{c:g}"] for c in cpas if c <= 20) for r in rows)
+        lines.append(f"| {n} | {fa_rate(rows):.1f} | {det:.1f} |")
+    return "\n".join(lines) + "\n"

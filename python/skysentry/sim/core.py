@@ -134,6 +134,9 @@ class EncounterConfig:
         resolution).
     tau_deg
         Miss direction τ [deg]: 0 right, 90 down, 180 left, −90 up (reference image plane).
+    t_before
+        Start this many seconds before the crossing t_c; None (default): adaptive — where the size
+        rate of eq. (2) is ``start_rate_fraction`` · S_LIM0, clamped to [20, 90] s, plus N Δt.
     decision, autopilot
         Overrides of the decision (``horizon``, ``s_lim0``, ``x_lim_rule``, ``cpa_c``, ...) and
         autopilot (``phi_max_deg``, ...) parameters; unknown keys are rejected by the core.
@@ -156,7 +159,8 @@ class EncounterConfig:
     r0: float = 1.2
     miss_plane: str = "image"
     intruder_shape: str = "aircraft"
-    t_before: float = 30.0
+    t_before: float | None = None
+    start_rate_fraction: float = 0.25
     t_after: float = 10.0
     altitude: float = 300.0
     dt: float = 0.01
@@ -180,7 +184,9 @@ class EncounterConfig:
                 raise InvalidValueError(f"{n}: must be inside (-90, 90), got {getattr(self, n)}")
         _finite("tau_deg", self.tau_deg)
         _finite("r0", self.r0, positive=True)
-        _finite("t_before", self.t_before, positive=True)
+        if self.t_before is not None:
+            _finite("t_before", self.t_before, positive=True)
+        _finite("start_rate_fraction", self.start_rate_fraction, positive=True)
         _finite("t_after", self.t_after, positive=True)
         _finite("altitude", self.altitude, positive=True)
         _finite("dt", self.dt, positive=True)

@@ -23,6 +23,6 @@ pub mod run;
 pub mod wind;
 
 pub use run::{
-    EncounterConfig, EncounterResult, Sample, Simulation, level_turn, simulate_encounter,
-    simulate_encounter_json,
+    EncounterConfig, EncounterResult, Sample, Simulation, adaptive_t_before, level_turn,
+    simulate_encounter, simulate_encounter_json,
 };

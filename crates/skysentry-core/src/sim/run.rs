@@ -7,9 +7,10 @@
 //! Timing: the 6-DoF and the autopilot run at `dt` (default 0.01 s, RK4, controls held over a step);
 //! camera samples fall at t = φ + jΔt (Δt = 0.07 s; the phase φ ∈ [0, Δt) is drawn from the seed unless
 //! given) and the aircraft state at a sample is integrated exactly to the sample instant. The run
-//! starts `t_before` seconds before the nominal crossing t_c (default 30 s: the earliest C decisions,
-//! large slow intruders from the side, come ≈ 20 s before t_c, plus the N = 20 samples = 1.4 s fit
-//! horizon) and ends `t_after` seconds after the later of t_c and the closed-form CPA time.
+//! starts `t_before` seconds before the nominal crossing t_c and ends `t_after` seconds after the later of t_c and the closed-form CPA time.
+//! By default the start is adaptive ([`adaptive_t_before`]): the size rate of eq. (2) must be a
+//! quarter of S_LIM0 at the start, so that no decision is made on the first full fit window (a
+//! fixed 30 s start left 195 of 3150 C decisions on the first window, for large intruders).
 
 use super::aircraft::{AEROSONDE, Aircraft, Controls, Trim, mat_t_vec, trim_level};
 use super::autopilot::{Autopilot, AutopilotConfig, Commands, WaypointPath, wrap_pi};
@@ -153,8 +154,11 @@ pub struct EncounterConfig {
     pub r0: f64,
     pub miss_plane: MissPlane,
     pub intruder_shape: IntruderShape,
-    /// Seconds from the start to the nominal crossing t_c.
-    pub t_before: f64,
+    /// Seconds from the start to the nominal crossing t_c; `None`: adaptive (see
+    /// [`adaptive_t_before`]).
+    pub t_before: Option<f64>,
+    /// ρ of the adaptive start: start where the eq. (2) size rate is ρ · S_LIM0.
+    pub start_rate_fraction: f64,
     /// Seconds simulated after the later of t_c and the CPA time.
     pub t_after: f64,
     /// Own path altitude [m] (Section IV mode).
@@ -189,7 +193,8 @@ impl Default for EncounterConfig {
             r0: R0,
             miss_plane: MissPlane::Image,
             intruder_shape: IntruderShape::Aircraft,
-            t_before: 30.0,
+            t_before: None,
+            start_rate_fraction: 0.25,
             t_after: 10.0,
             altitude: 300.0,
             dt: 0.01,
@@ -368,7 +373,17 @@ impl Simulation {
                 format!("must be at least the integration step dt = {}", cfg.dt),
             ));
         }
-        for (name, v) in [("t_before", cfg.t_before), ("t_after", cfg.t_after)] {
+        if !(cfg.start_rate_fraction.is_finite() && cfg.start_rate_fraction > 0.0) {
+            return Err(CoreError::value(
+                "start_rate_fraction",
+                format!("must be positive, got {}", cfg.start_rate_fraction),
+            ));
+        }
+        let t_before = match cfg.t_before {
+            Some(t) => t,
+            None => adaptive_t_before(&cfg),
+        };
+        for (name, v) in [("t_before", t_before), ("t_after", cfg.t_after)] {
             if !(v.is_finite() && v > 0.0 && v <= 600.0) {
                 return Err(CoreError::value(
                     name,
@@ -412,7 +427,7 @@ impl Simulation {
                     tau_deg: cfg.tau_deg,
                     r0: cfg.r0,
                     miss_plane: cfg.miss_plane,
-                    t_c: cfg.t_before,
+                    t_c: t_before,
                     own_start: [0.0, 0.0, -cfg.altitude],
                     path_course: 0.0,
                 })?;
@@ -475,7 +490,7 @@ impl Simulation {
         )?;
         let ap = Autopilot::new(&AEROSONDE, trim, cfg.autopilot)?;
         // the path: from the start along the own velocity, far beyond the end of the run
-        let far = 10.0 * (cfg.t_before + cfg.t_after + 60.0).max(t_c + cfg.t_after + 60.0);
+        let far = 10.0 * (t_before + cfg.t_after + 60.0).max(t_c + cfg.t_after + 60.0);
         let path = WaypointPath::new(vec![
             own_p0,
             std::array::from_fn(|i| own_p0[i] + own_vel[i] * far),
@@ -829,6 +844,26 @@ impl Simulation {
         let r = self.camera.actual(phi, theta, psi);
         self.camera.compensate(&r, raw_x, raw_y)
     }
+}
+
+/// Adaptive start of a Section IV encounter: the time before t_c at which the continuous size rate
+/// of eq. (2), dS/dt = f R / (V_z t²) with V_z = V_o + V_i cos β cos α (eq. 6), equals
+/// ρ · S_LIM0 — so no decision is possible at the start — clamped to [20, 90] s, plus the fit
+/// horizon N Δt. (Large intruders from the side have the smallest V_z and need the longest lead:
+/// ≈ 65 s for R = 60 m, V_i = 205 m/s, β = 75°, α = 30°; a 1.2 m UAV needs ≈ 15 s → 20 s.)
+pub fn adaptive_t_before(cfg: &EncounterConfig) -> f64 {
+    let vz = cfg.own_speed
+        + cfg.intruder_speed
+            * cfg.beta_h_deg.to_radians().cos()
+            * cfg.alpha_v_deg.to_radians().cos();
+    let rate = cfg.start_rate_fraction * cfg.decision.s_lim0;
+    let t = (cfg.camera.focal_px * cfg.intruder_size / (vz.max(1e-6) * rate)).sqrt();
+    let t = if t.is_finite() {
+        t.clamp(20.0, 90.0)
+    } else {
+        90.0
+    };
+    t + cfg.decision.horizon as f64 * cfg.camera.dt
 }
 
 /// Run one encounter end to end (the campaign's unit of work).
