@@ -103,3 +103,39 @@ def test_cli_bad_arguments(tmp_path, capsys):
     assert main(["campaign", "table1", "--out", str(tmp_path / "w"), "--workers", "0"]) == 2
     with pytest.raises(SystemExit):
         main(["campaign", "table1", "--out", str(tmp_path), "--variant", "nope"])
+
+
+def test_resume_after_killed_process(tmp_path):
+    """A campaign process killed mid-run (SIGKILL) leaves only complete parts; the resumed run
+    redoes none of them and gives the same rows as an uninterrupted run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    big = dict(sizes=(60.0,), speeds={60.0: (205.0, 241.0, 257.0)}, cpas=(0.0, 10.0, 20.0, 60.0, 120.0),
+               alphas=(-30.0, 0.0, 30.0), batch_size=5, seed=2)
+    out = tmp_path / "killed"
+    code = (
+        "from skysentry.sim.campaign import CampaignConfig, run_campaign\n"
+        f"run_campaign(CampaignConfig(**{big!r}), {str(out)!r}, workers=1, show_progress=False)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True)
+    try:
+        deadline = time.time() + 60
+        while not list(out.glob("parts/part-*.parquet")):
+            assert time.time() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    done = {p.name: p.stat().st_mtime_ns for p in (out / "parts").glob("part-*.parquet")}
+    n_batches = 315 // 5
+    assert 0 < len(done) < n_batches
+    info = run_campaign(CampaignConfig(**big), out, workers=2, show_progress=False)
+    assert info["complete"] and info["n_resumed"] == 5 * len(done) and info["n_run"] == 315 - 5 * len(done)
+    for name, mtime in done.items():
+        assert (out / "parts" / name).stat().st_mtime_ns == mtime
+    run_campaign(CampaignConfig(**big), tmp_path / "ref", workers=2, show_progress=False)
+    assert load_results(out).to_pylist() == load_results(tmp_path / "ref").to_pylist()

@@ -78,3 +78,16 @@ def test_cli_simulate_plot_and_errors(tmp_path, capsys):
     assert main(["simulate", str(p), "--intruder-size", "-3"]) == 2
     assert "intruder_size" in capsys.readouterr().err
     assert main(["simulate", str(tmp_path / "missing.daa")]) == 2
+
+
+def test_section_iv_encounter_written_and_read_back(tmp_path):
+    out = tmp_path / "enc.daa"
+    assert main(["simulate", "--intruder-size", "5", "--speed", "25", "--cpa", "10", "--beta", "25",
+                 "--save-daa", str(out)]) == 0
+    cfg = EncounterConfig(intruder_size=5.0, intruder_speed=25.0, cpa=10.0, beta_h_deg=25.0)
+    direct = simulate_encounter(cfg)
+    back = simulate_encounter(EncounterConfig(intruder_size=5.0, states=read_daa(out).states))
+    # the same straight lines: same closed-form CPA and time
+    assert back.cpa_true_m == pytest.approx(direct.cpa_true_m, rel=1e-9, abs=1e-9)
+    assert back.t_cpa == pytest.approx(direct.t_cpa, rel=1e-9)
+    assert back.decision == direct.decision

@@ -15,6 +15,13 @@ fn simulate_encounter_json(py: Python<'_>, config_json: String) -> PyResult<Stri
         .py()
 }
 
+/// Straight lines (start positions, velocities, t_c, D_a, t_before) of a configuration, as JSON.
+#[pyfunction]
+#[pyo3(signature = (config_json))]
+fn straight_lines_json(config_json: String) -> PyResult<String> {
+    sim::run::straight_lines_json(&config_json).py()
+}
+
 /// Run many encounters in this thread, one after another (GIL released); returns one JSON result
 /// or the error message per configuration, in order: `(ok, text)`.
 #[pyfunction]
@@ -157,6 +164,7 @@ impl PySimulation {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_encounter_json, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch_json, m)?)?;
+    m.add_function(wrap_pyfunction!(straight_lines_json, m)?)?;
     m.add_function(wrap_pyfunction!(level_turn, m)?)?;
     m.add_function(wrap_pyfunction!(aerosonde_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(default_encounter_config_json, m)?)?;

@@ -26,9 +26,20 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=_campaign)
 
-    s = subparsers.add_parser("simulate", help="simulate one encounter from a DAIDALUS .daa scenario file")
-    s.add_argument("file", help="scenario file (.daa: NAME, sx, sy, sz, vx, vy, vz, time; own craft first)")
-    s.add_argument("--intruder-size", type=float, default=10.0, help="intruder size R [m] (not in .daa files)")
+    s = subparsers.add_parser(
+        "simulate", help="simulate one encounter: a DAIDALUS .daa scenario file, or a Section IV encounter"
+    )
+    s.add_argument("file", nargs="?", default=None,
+                   help="scenario file (.daa: NAME, sx, sy, sz, vx, vy, vz, time; own craft first); "
+                        "without it the Section IV encounter of --cpa/--beta/--alpha/--tau/--speed is run")
+    s.add_argument("--intruder-size", type=float, default=None,
+                   help="intruder size R [m] (not in .daa files; default 10 for a file, 1.2 otherwise)")
+    s.add_argument("--speed", type=float, default=20.0, help="Section IV: intruder speed V_i [m/s]")
+    s.add_argument("--cpa", type=float, default=0.0, help="Section IV: relative miss distance CPA")
+    s.add_argument("--beta", type=float, default=0.0, help="Section IV: horizontal direction angle [deg]")
+    s.add_argument("--alpha", type=float, default=0.0, help="Section IV: vertical direction angle [deg]")
+    s.add_argument("--tau", type=float, default=0.0, help="Section IV: miss direction [deg]")
+    s.add_argument("--save-daa", default=None, help="also write the encounter's straight lines as a .daa file")
     s.add_argument("--plot", default=None, help="write top/side views to this PNG")
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
@@ -63,21 +74,30 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _simulate(args: argparse.Namespace) -> int:
     from .core import AvoidanceConfig, EncounterConfig, simulate_encounter
-    from .daa import read_daa
+    from .daa import encounter_scenario, read_daa, write_daa
     from .plots import plot_encounter
 
-    sc = read_daa(args.file)
-    cfg = EncounterConfig(
-        intruder_size=args.intruder_size,
-        states=sc.states,
+    common = dict(
         turbulence=args.turbulence,
         seed=args.seed,
         record=args.plot is not None,
         avoidance=AvoidanceConfig(enabled=not args.no_avoidance),
     )
+    if args.file is not None:
+        sc = read_daa(args.file)
+        size = 10.0 if args.intruder_size is None else args.intruder_size
+        cfg = EncounterConfig(intruder_size=size, states=sc.states, **common)
+        title = f"{Path(args.file).name}: {sc.own_name} vs {sc.intruder_name}"
+    else:
+        size = 1.2 if args.intruder_size is None else args.intruder_size
+        cfg = EncounterConfig(intruder_size=size, intruder_speed=args.speed, cpa=args.cpa, beta_h_deg=args.beta,
+                              alpha_v_deg=args.alpha, tau_deg=args.tau, **common)
+        title = f"R={size:g} m, V_i={args.speed:g} m/s, CPA={args.cpa:g}, beta={args.beta:g}, alpha={args.alpha:g}, tau={args.tau:g}"
     r = simulate_encounter(cfg)
+    if args.save_daa:
+        write_daa(args.save_daa, encounter_scenario(cfg))
     if args.plot:
-        plot_encounter(r, args.plot, title=f"{Path(args.file).name}: {sc.own_name} vs {sc.intruder_name}")
+        plot_encounter(r, args.plot, title=title)
     if args.json:
         json.dump(r.scalars(), sys.stdout, indent=2)
         print()

@@ -10,15 +10,17 @@ fly straight lines). Geodetic files (``lat, lon, alt``) are rejected with a clea
 from __future__ import annotations
 
 import csv
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import _core
 from .._io import atomic_open
 from ..errors import InputError
-from .core import ExplicitStates
+from .core import EncounterConfig, ExplicitStates
 
-__all__ = ["DaaScenario", "read_daa", "write_daa"]
+__all__ = ["DaaScenario", "encounter_scenario", "read_daa", "write_daa"]
 
 _LEN = {"[m]": 1.0, "[km]": 1000.0, "[ft]": 0.3048, "[nmi]": 1852.0, "[NM]": 1852.0}
 _SPD = {"[m/s]": 1.0, "[mps]": 1.0, "[knot]": 1852.0 / 3600.0, "[kn]": 1852.0 / 3600.0, "[kts]": 1852.0 / 3600.0,
@@ -107,3 +109,13 @@ def write_daa(path: str | os.PathLike[str], scenario: DaaScenario) -> None:
         w.writerow(["unitless", "[m]", "[m]", "[m]", "[m/s]", "[m/s]", "[m/s]", "[s]"])
         for name, pos, vel in ((scenario.own_name, s.own_pos, s.own_vel), (scenario.intruder_name, s.intruder_pos, s.intruder_vel)):
             w.writerow([name, repr(pos[1]), repr(pos[0]), repr(-pos[2]), repr(vel[1]), repr(vel[0]), repr(-vel[2]), repr(scenario.time)])
+
+
+def encounter_scenario(config: EncounterConfig, *, own_name: str = "Ownship", intruder_name: str = "Intruder") -> DaaScenario:
+    """The straight lines of an encounter (Section IV geometry or explicit states) as a scenario at t = 0."""
+    d = json.loads(_core.straight_lines_json(config.to_json()))
+    st = ExplicitStates(
+        own_pos=tuple(d["own_pos"]), own_vel=tuple(d["own_vel"]),
+        intruder_pos=tuple(d["intruder_pos"]), intruder_vel=tuple(d["intruder_vel"]),
+    )  # fmt: skip
+    return DaaScenario(own_name, intruder_name, st, 0.0)

@@ -379,30 +379,16 @@ impl Simulation {
                 format!("must be positive, got {}", cfg.start_rate_fraction),
             ));
         }
-        let t_before = match cfg.t_before {
-            Some(t) => t,
-            None => adaptive_t_before(&cfg),
-        };
-        for (name, v) in [("t_before", t_before), ("t_after", cfg.t_after)] {
-            if !(v.is_finite() && v > 0.0 && v <= 600.0) {
-                return Err(CoreError::value(
-                    name,
-                    format!("must be in (0, 600] s, got {v}"),
-                ));
-            }
-        }
-        if !(cfg.altitude.is_finite() && cfg.altitude > 0.0) {
-            return Err(CoreError::value(
-                "altitude",
-                format!("must be positive, got {}", cfg.altitude),
-            ));
-        }
-        if !(cfg.intruder_size.is_finite() && cfg.intruder_size > 0.0) {
-            return Err(CoreError::value(
-                "intruder_size",
-                format!("must be positive and finite, got {}", cfg.intruder_size),
-            ));
-        }
+        let lines = straight_lines(&cfg)?;
+        let (own_p0, own_vel, intr_p0, intr_vel, t_c, d_a) = (
+            lines.own_pos,
+            lines.own_vel,
+            lines.intruder_pos,
+            lines.intruder_vel,
+            lines.t_c,
+            lines.miss_distance,
+        );
+        let t_before = lines.t_before;
         let mut rng = SplitMix64::new(cfg.seed);
         let phase = match cfg.sample_phase {
             Some(p) if p.is_finite() && (0.0..cfg.camera.dt).contains(&p) => p,
@@ -413,72 +399,6 @@ impl Simulation {
                 ));
             }
             None => rng.uniform() * cfg.camera.dt,
-        };
-        // straight-line geometry: Section IV or explicit
-        let (own_p0, own_vel, intr_p0, intr_vel, t_c, d_a) = match cfg.states {
-            None => {
-                let g = build_geometry(&GeometryInputs {
-                    own_speed: cfg.own_speed,
-                    intruder_speed: cfg.intruder_speed,
-                    intruder_size: cfg.intruder_size,
-                    cpa: cfg.cpa,
-                    beta_h_deg: cfg.beta_h_deg,
-                    alpha_v_deg: cfg.alpha_v_deg,
-                    tau_deg: cfg.tau_deg,
-                    r0: cfg.r0,
-                    miss_plane: cfg.miss_plane,
-                    t_c: t_before,
-                    own_start: [0.0, 0.0, -cfg.altitude],
-                    path_course: 0.0,
-                })?;
-                (
-                    g.own_p0,
-                    g.own_vel,
-                    g.intr_p0,
-                    g.intr_vel,
-                    g.t_c,
-                    norm3(&g.miss),
-                )
-            }
-            Some(s) => {
-                for (name, v) in [
-                    ("states.own_pos", s.own_pos),
-                    ("states.own_vel", s.own_vel),
-                    ("states.intruder_pos", s.intruder_pos),
-                    ("states.intruder_vel", s.intruder_vel),
-                ] {
-                    if v.iter().any(|c| !c.is_finite()) {
-                        return Err(CoreError::value(name, "must be finite"));
-                    }
-                }
-                if s.own_vel[0].hypot(s.own_vel[1]) < 1.0 {
-                    return Err(CoreError::value(
-                        "states.own_vel",
-                        "own horizontal speed must be at least 1 m/s",
-                    ));
-                }
-                if norm3(&s.intruder_vel) <= 0.0 {
-                    return Err(CoreError::value(
-                        "states.intruder_vel",
-                        "intruder speed must be positive",
-                    ));
-                }
-                if s.own_pos[2] >= 0.0 {
-                    return Err(CoreError::value(
-                        "states.own_pos",
-                        "own craft must be above ground (NED down < 0)",
-                    ));
-                }
-                let (t, _) = closest_approach(s.own_pos, s.own_vel, s.intruder_pos, s.intruder_vel);
-                (
-                    s.own_pos,
-                    s.own_vel,
-                    s.intruder_pos,
-                    s.intruder_vel,
-                    t.max(0.0),
-                    f64::NAN,
-                )
-            }
         };
         let own_speed = norm3(&own_vel);
         let course = own_vel[1].atan2(own_vel[0]);
@@ -846,6 +766,123 @@ impl Simulation {
     }
 }
 
+/// Straight lines of an encounter before any avoidance (NED start positions and velocities), the
+/// crossing time t_c, the miss distance D_a and the start lead `t_before`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StraightLines {
+    pub own_pos: [f64; 3],
+    pub own_vel: [f64; 3],
+    pub intruder_pos: [f64; 3],
+    pub intruder_vel: [f64; 3],
+    pub t_c: f64,
+    pub miss_distance: f64,
+    pub t_before: f64,
+}
+
+/// The encounter's straight lines: the Section IV geometry (see [`crate::sim::encounter`]) or the
+/// explicit states, validated.
+pub fn straight_lines(cfg: &EncounterConfig) -> CoreResult<StraightLines> {
+    let t_before = match cfg.t_before {
+        Some(t) => t,
+        None => adaptive_t_before(cfg),
+    };
+    for (name, v) in [("t_before", t_before), ("t_after", cfg.t_after)] {
+        if !(v.is_finite() && v > 0.0 && v <= 600.0) {
+            return Err(CoreError::value(
+                name,
+                format!("must be in (0, 600] s, got {v}"),
+            ));
+        }
+    }
+    if !(cfg.altitude.is_finite() && cfg.altitude > 0.0) {
+        return Err(CoreError::value(
+            "altitude",
+            format!("must be positive, got {}", cfg.altitude),
+        ));
+    }
+    if !(cfg.intruder_size.is_finite() && cfg.intruder_size > 0.0) {
+        return Err(CoreError::value(
+            "intruder_size",
+            format!("must be positive and finite, got {}", cfg.intruder_size),
+        ));
+    }
+    // straight-line geometry: Section IV or explicit
+    let (own_p0, own_vel, intr_p0, intr_vel, t_c, d_a) = match cfg.states {
+        None => {
+            let g = build_geometry(&GeometryInputs {
+                own_speed: cfg.own_speed,
+                intruder_speed: cfg.intruder_speed,
+                intruder_size: cfg.intruder_size,
+                cpa: cfg.cpa,
+                beta_h_deg: cfg.beta_h_deg,
+                alpha_v_deg: cfg.alpha_v_deg,
+                tau_deg: cfg.tau_deg,
+                r0: cfg.r0,
+                miss_plane: cfg.miss_plane,
+                t_c: t_before,
+                own_start: [0.0, 0.0, -cfg.altitude],
+                path_course: 0.0,
+            })?;
+            (
+                g.own_p0,
+                g.own_vel,
+                g.intr_p0,
+                g.intr_vel,
+                g.t_c,
+                norm3(&g.miss),
+            )
+        }
+        Some(s) => {
+            for (name, v) in [
+                ("states.own_pos", s.own_pos),
+                ("states.own_vel", s.own_vel),
+                ("states.intruder_pos", s.intruder_pos),
+                ("states.intruder_vel", s.intruder_vel),
+            ] {
+                if v.iter().any(|c| !c.is_finite()) {
+                    return Err(CoreError::value(name, "must be finite"));
+                }
+            }
+            if s.own_vel[0].hypot(s.own_vel[1]) < 1.0 {
+                return Err(CoreError::value(
+                    "states.own_vel",
+                    "own horizontal speed must be at least 1 m/s",
+                ));
+            }
+            if norm3(&s.intruder_vel) <= 0.0 {
+                return Err(CoreError::value(
+                    "states.intruder_vel",
+                    "intruder speed must be positive",
+                ));
+            }
+            if s.own_pos[2] >= 0.0 {
+                return Err(CoreError::value(
+                    "states.own_pos",
+                    "own craft must be above ground (NED down < 0)",
+                ));
+            }
+            let (t, _) = closest_approach(s.own_pos, s.own_vel, s.intruder_pos, s.intruder_vel);
+            (
+                s.own_pos,
+                s.own_vel,
+                s.intruder_pos,
+                s.intruder_vel,
+                t.max(0.0),
+                f64::NAN,
+            )
+        }
+    };
+    Ok(StraightLines {
+        own_pos: own_p0,
+        own_vel,
+        intruder_pos: intr_p0,
+        intruder_vel: intr_vel,
+        t_c,
+        miss_distance: d_a,
+        t_before,
+    })
+}
+
 /// Adaptive start of a Section IV encounter: the time before t_c at which the continuous size rate
 /// of eq. (2), dS/dt = f R / (V_z t²) with V_z = V_o + V_i cos β cos α (eq. 6), equals
 /// ρ · S_LIM0 — so no decision is possible at the start — clamped to [20, 90] s, plus the fit
@@ -869,6 +906,13 @@ pub fn adaptive_t_before(cfg: &EncounterConfig) -> f64 {
 /// Run one encounter end to end (the campaign's unit of work).
 pub fn simulate_encounter(cfg: EncounterConfig) -> CoreResult<EncounterResult> {
     Simulation::new(cfg)?.run_to_end()
+}
+
+/// The straight lines of a configuration as JSON (for writing scenario files).
+pub fn straight_lines_json(cfg: &str) -> CoreResult<String> {
+    let cfg = EncounterConfig::from_json(cfg)?;
+    let l = straight_lines(&cfg)?;
+    serde_json::to_string(&l).map_err(|e| CoreError::state("result", e.to_string()))
 }
 
 /// JSON in, JSON out (the binding's entry point).
