@@ -316,13 +316,19 @@ pub fn air_data(s: &State, wind_body: &[f64; 3]) -> (f64, f64, f64) {
 
 /// Lift coefficient with stall blending σ(α) (B&M Section 4.2.1, eqs. 4.9–4.10).
 pub fn c_lift(p: &AircraftParams, alpha: f64) -> f64 {
+    let (sa, ca) = alpha.sin_cos();
+    c_lift_sc(p, alpha, sa, ca)
+}
+
+/// [`c_lift`] with sin α and cos α given.
+fn c_lift_sc(p: &AircraftParams, alpha: f64, sa: f64, ca: f64) -> f64 {
     let m = p.m_blend;
     let a0 = p.alpha0;
     // exponentials clamp to keep σ finite for extreme α
     let e1 = (-m * (alpha - a0)).clamp(-50.0, 50.0).exp();
     let e2 = (m * (alpha + a0)).clamp(-50.0, 50.0).exp();
     let sigma = (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2));
-    let flat = 2.0 * alpha.signum() * alpha.sin().powi(2) * alpha.cos();
+    let flat = 2.0 * alpha.signum() * sa * sa * ca;
     (1.0 - sigma) * (p.c_l_0 + p.c_l_alpha * alpha) + sigma * flat
 }
 
@@ -341,11 +347,23 @@ pub fn forces_moments(
     c: &Controls,
     wind_body: &[f64; 3],
 ) -> [f64; 6] {
+    forces_moments_trig(p, s, c, wind_body, s.phi.sin_cos(), s.theta.sin_cos())
+}
+
+/// [`forces_moments`] with (sin φ, cos φ) and (sin θ, cos θ) given (computed once per evaluation).
+fn forces_moments_trig(
+    p: &AircraftParams,
+    s: &State,
+    c: &Controls,
+    wind_body: &[f64; 3],
+    (sf, cf): (f64, f64),
+    (st, ct): (f64, f64),
+) -> [f64; 6] {
     let (va, alpha, beta) = air_data(s, wind_body);
     let va_safe = va.max(1e-3);
     let qbar_s = 0.5 * p.rho * va * va * p.s_wing;
     let (sa, ca) = alpha.sin_cos();
-    let cl = c_lift(p, alpha);
+    let cl = c_lift_sc(p, alpha, sa, ca);
     let cd = c_drag(p, alpha);
     let cx = -cd * ca + cl * sa;
     let cxq = -p.c_d_q * ca + p.c_l_q * sa;
@@ -354,8 +372,6 @@ pub fn forces_moments(
     let czq = -p.c_d_q * sa - p.c_l_q * ca;
     let czde = -p.c_d_delta_e * sa - p.c_l_delta_e * ca;
     let mg = p.mass * GRAVITY;
-    let (sf, cf) = s.phi.sin_cos();
-    let (st, ct) = s.theta.sin_cos();
     let cq = p.c / (2.0 * va_safe);
     let bq = p.b / (2.0 * va_safe);
     let thrust = 0.5 * p.rho * p.s_prop * p.c_prop * ((p.k_motor * c.delta_t).powi(2) - va * va);
@@ -468,14 +484,19 @@ impl Aircraft {
     pub fn derivatives(&self, s: &State, c: &Controls, wind_body: &[f64; 3]) -> [f64; 12] {
         let p = &self.params;
         let g = &self.gam;
-        let [fx, fy, fz, ell, mm, nn] = forces_moments(p, s, c, wind_body);
-        let r = rot_body_to_ned(s.phi, s.theta, s.psi);
+        let (sf, cf) = s.phi.sin_cos();
+        let (st, ct) = s.theta.sin_cos();
+        let (sp, cp) = s.psi.sin_cos();
+        let [fx, fy, fz, ell, mm, nn] = forces_moments_trig(p, s, c, wind_body, (sf, cf), (st, ct));
+        let r = [
+            [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+            [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+            [-st, sf * ct, cf * ct],
+        ];
         let pos_dot = mat_vec(&r, &[s.u, s.v, s.w]);
         let u_dot = s.r * s.v - s.q * s.w + fx / p.mass;
         let v_dot = s.p * s.w - s.r * s.u + fy / p.mass;
         let w_dot = s.q * s.u - s.p * s.v + fz / p.mass;
-        let (sf, cf) = s.phi.sin_cos();
-        let (st, ct) = s.theta.sin_cos();
         let ct_safe = if ct.abs() < 1e-6 {
             1e-6_f64.copysign(ct)
         } else {
