@@ -41,7 +41,8 @@ def _bin(name: str) -> list[str]:
 def cluster(tmp_path):
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    # slow batches (test hook) so that a worker can be killed while tasks are still pending
+    env = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "SKYSENTRY_TEST_BATCH_DELAY": "0.25"}
     procs = []
     try:
         procs.append(subprocess.Popen(
@@ -95,11 +96,13 @@ def test_dask_equals_local_and_survives_worker_loss(tmp_path, cluster):
 
     def kill_one(_batch: int) -> None:
         if not killed:
+            n_parts = len(list((tmp_path / "dask" / "parts").glob("part-*.parquet")))
             os.killpg(workers[0].pid, signal.SIGKILL)  # the worker and its nanny's process group
-            killed.append(True)
+            killed.append(n_parts)
 
     info = run_campaign(cfg, tmp_path / "dask", scheduler=addr, show_progress=False, on_batch=kill_one)
-    assert killed and info["complete"]
+    assert killed and killed[0] < 12 // 2  # killed with more than half of the 12 batches pending
+    assert info["complete"]
     assert workers[0].wait(timeout=20) != 0
     remote = load_results(tmp_path / "dask").to_pylist()
     assert len(remote) == len(local) == 24

@@ -198,6 +198,9 @@ def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     if crash and not os.path.exists(crash):  # test hook: this worker dies once, mid-campaign
         Path(crash).touch()
         os._exit(3)
+    delay = os.environ.get("SKYSENTRY_TEST_BATCH_DELAY")
+    if delay:  # test hook: make batches slow enough to interrupt a campaign in the middle
+        time.sleep(float(delay))
     results = simulate_encounters([p["config_json"] for p in points])
     rows = []
     for p, (ok, text) in zip(points, results, strict=True):
