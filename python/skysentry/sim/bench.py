@@ -20,31 +20,39 @@ def run(args: argparse.Namespace) -> int:
     cfg = CampaignConfig(variant=getattr(args, "variant", "paper"))
     rows: list[dict[str, Any]] = []
     base = None
-    for w in getattr(args, "workers", [1, 2]):
-        best: dict[str, Any] | None = None
-        for _ in range(max(1, getattr(args, "repeat", 1))):
+    counts = list(getattr(args, "workers", [1, 2]))
+    best: dict[int, dict[str, Any]] = {}
+    # interleaved repeats (1, 2, 1, 2, ...), best of each: the build machine is shared and noisy
+    for _ in range(max(1, getattr(args, "repeat", 1))):
+        for w in counts:
+            load = os.getloadavg()[0]
             ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             with tempfile.TemporaryDirectory() as d:
                 info = run_campaign(cfg, d, workers=w, show_progress=False)
             ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
             info["cpu_s"] = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
-            if best is None or info["wall_s"] < best["wall_s"]:
-                best = info
-        assert best is not None
+            info["load"] = load
+            prev = best.get(w)
+            walls = ([] if prev is None else prev["all_wall"]) + [info["wall_s"]]
+            if prev is None or info["wall_s"] < prev["wall_s"]:
+                best[w] = info
+            best[w]["all_wall"] = walls
+    for w in counts:
+        b = best[w]
         if base is None:
-            base = best["wall_s"] * w
-        eff = base / (best["wall_s"] * w)
-        rows.append({"workers": w, "encounters": best["n_encounters"], "wall_s": best["wall_s"],
-                     "enc_per_s": best["rate_per_s"], "efficiency": eff, "worker_cpu_s": best["cpu_s"],
-                     "cpu_per_encounter_ms": 1000 * best["cpu_s"] / best["n_encounters"],
-                     "load_before": os.getloadavg()[0]})
+            base = b["wall_s"] * w
+        rows.append({"workers": w, "encounters": b["n_encounters"], "wall_s": b["wall_s"],
+                     "all_wall_s": b["all_wall"], "enc_per_s": b["rate_per_s"],
+                     "efficiency": base / (b["wall_s"] * w), "worker_cpu_s": b["cpu_s"],
+                     "cpu_per_encounter_ms": 1000 * b["cpu_s"] / b["n_encounters"], "load_before": b["load"]})
     if getattr(args, "json", False):
         print(json.dumps(rows, indent=2))
     else:
-        print("| workers | encounters | wall [s] | encounters/s | efficiency | worker CPU [s] | CPU/encounter [ms] | load avg |")
-        print("|---|---|---|---|---|---|---|---|")
+        print("| workers | encounters | best wall [s] | all runs [s] | encounters/s | efficiency | worker CPU [s] | CPU/encounter [ms] | load avg |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for r in rows:
-            print(f"| {r['workers']} | {r['encounters']} | {r['wall_s']:.1f} | {r['enc_per_s']:.0f} | "
+            runs = ", ".join(f"{x:.1f}" for x in r["all_wall_s"])
+            print(f"| {r['workers']} | {r['encounters']} | {r['wall_s']:.1f} | {runs} | {r['enc_per_s']:.0f} | "
                   f"{100 * r['efficiency']:.0f} % | {r['worker_cpu_s']:.1f} | {r['cpu_per_encounter_ms']:.2f} | {r['load_before']:.1f} |")
     return 0
 
