@@ -218,6 +218,11 @@ def _batches(points: list[dict[str, Any]], size: int) -> list[list[dict[str, Any
     return [points[i : i + size] for i in range(0, len(points), size)]
 
 
+def _batch_cost(points: Sequence[dict[str, Any]]) -> float:
+    """Relative cost of a batch: simulated seconds grow like √R with the adaptive start."""
+    return sum(20.0 + 6.0 * p["R_m"] ** 0.5 for p in points)
+
+
 def _part_path(out: Path, b: int) -> Path:
     return out / "parts" / f"part-{b:05d}.parquet"
 
@@ -308,6 +313,8 @@ def run_campaign(
     todo = [b for b in range(len(batches)) if not _part_path(out, b).exists()]
     if limit_batches is not None:
         todo = todo[:limit_batches]
+    # longest batches first (large intruders start earlier, so they simulate longer): a short tail
+    todo = sorted(todo, key=lambda b: -_batch_cost(batches[b]))
     done_before = sum(len(batches[b]) for b in range(len(batches)) if b not in set(todo) and _part_path(out, b).exists())
     t0 = time.perf_counter()
     bar = progress(
@@ -366,7 +373,7 @@ def _run_local(
             restarts += 1
             if restarts > 5:
                 raise
-        pending = sorted(remaining)
+        pending = [b for b in pending if b in remaining]
     return restarts
 
 
