@@ -223,15 +223,8 @@ def _source(seq: Path) -> Path:
     raise InputError(f"{seq}: no video.(mp4|avi|mkv) and no frames/ folder")
 
 
-def frame_files(folder: Path) -> list[Path]:
-    """The ``*.png`` files of a frames folder in name order."""
-    return sorted(q for q in folder.iterdir() if q.suffix.lower() == ".png" and not q.name.startswith("."))
-
-
 def count_frames(source: Path) -> int:
-    """Number of frames of a video file or frames folder."""
-    if source.is_dir():
-        return len(frame_files(source))
+    """Number of frames of a video file or frames folder (:func:`skysentry.video.frame_count`)."""
     from ._frames import frame_count
 
     return frame_count(source)

@@ -119,7 +119,7 @@ def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rules = sorted({r for (r, _) in ev.results}, key=list(ev.results).index)
+    rules = list(dict.fromkeys(r for r, _ in ev.results))
     fig, axes = plt.subplots(len(rules), 1, figsize=(8, 1.9 * len(rules) + 0.6), sharex=True, squeeze=False)
     truth = ev.truths[sequence]
     k = np.arange(truth.n_frames)

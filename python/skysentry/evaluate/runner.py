@@ -86,6 +86,9 @@ class EvaluateConfig:
         Path of a user mask image (non-zero = search) applied to every sequence of that size.
     sky_margin : int
         Margin (pixels) of the automatic sky mask.
+    border : int
+        Width of the band along the image border that is not searched (the morphology there sees padded
+        data, and the HMM's transition patch piles probability against the top edge); 0 = search all.
     detector : dict
         Overrides of :class:`skysentry.detect.DetectorConfig` (``se``, ``patch``, ``p_enter``, ...).
     keep_going : bool
@@ -100,6 +103,7 @@ class EvaluateConfig:
     sky: str = "auto"
     mask: str | None = None
     sky_margin: int = 4
+    border: int = 4
     detector: dict[str, Any] = field(default_factory=dict)
     keep_going: bool = False
     figure_sequence: str | None = None
@@ -118,8 +122,10 @@ class EvaluateConfig:
             )
         if self.sky not in ("auto", "off"):
             raise InvalidValueError(f"sky must be 'auto' or 'off', got {self.sky!r}")
-        if isinstance(self.sky_margin, bool) or not isinstance(self.sky_margin, int) or self.sky_margin < 0:
-            raise InvalidValueError(f"sky_margin must be a non-negative integer, got {self.sky_margin!r}")
+        for name in ("sky_margin", "border"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise InvalidValueError(f"{name} must be a non-negative integer, got {v!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -191,6 +197,13 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
         sample = [f for k, f in enumerate(read_frames(seq.source)) if k in want]
         mask = estimate_sky_mask(sample, margin=config.sky_margin)
         kind = "auto" if mask is not None else "none"
+    if config.border > 0:
+        b = config.border
+        if 2 * b >= min(shape):
+            raise InvalidValueError(f"border={b} leaves nothing of a {shape[1]}x{shape[0]} frame")
+        inner = np.zeros(shape, dtype=bool)
+        inner[b:-b, b:-b] = True
+        mask = inner if mask is None else (mask & inner)
     polarity = seq.polarity if config.polarity == "auto" else config.polarity
     overrides = dict(config.detector)
     overrides["polarity"] = polarity

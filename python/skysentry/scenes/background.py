@@ -94,13 +94,23 @@ class Background:
             n = fbm(self.shape, cl.scale_px, rng, octaves=6, min_scale_px=cl.min_feature_px)
             if cl.edge_texture > 0:
                 n = n + cl.edge_texture * fbm(
-                    self.shape, max(cl.min_feature_px, cl.scale_px / 16), rng, octaves=3, min_scale_px=cl.min_feature_px
+                    self.shape,
+                    max(cl.min_feature_px, cl.scale_px / 16),
+                    rng,
+                    octaves=3,
+                    min_scale_px=cl.min_feature_px,
                 )
                 n /= math.sqrt(1 + cl.edge_texture**2)
             tau = float(ndtri(1.0 - cl.coverage)) if cl.coverage < 1 else -1e9
             density = np.clip((n - tau) / cl.softness, 0.0, 1.0).astype(np.float32)
             if cl.shading > 0:
-                tex = fbm(self.shape, max(cl.min_feature_px, cl.scale_px / 12), rng, octaves=3, min_scale_px=cl.min_feature_px)
+                tex = fbm(
+                    self.shape,
+                    max(cl.min_feature_px, cl.scale_px / 12),
+                    rng,
+                    octaves=3,
+                    min_scale_px=cl.min_feature_px,
+                )
                 shade = cl.shading * tex * density
             else:
                 shade = 0.0

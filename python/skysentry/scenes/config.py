@@ -204,7 +204,9 @@ class CloudConfig(_Serialisable):
         _check(self.scale_px >= 2, "clouds.scale_px", f"must be >= 2, got {self.scale_px!r}")
         _check(self.softness > 0, "clouds.softness", f"must be > 0, got {self.softness!r}")
         _finite("clouds.min_feature_px", self.min_feature_px)
-        _check(self.min_feature_px >= 1, "clouds.min_feature_px", f"must be >= 1, got {self.min_feature_px!r}")
+        _check(
+            self.min_feature_px >= 1, "clouds.min_feature_px", f"must be >= 1, got {self.min_feature_px!r}"
+        )
         for name in ("edge_texture", "shading", "blob_density"):
             _check(getattr(self, name) >= 0, f"clouds.{name}", f"must be >= 0, got {getattr(self, name)!r}")
         for name in ("blob_sigma_px", "blob_contrast", "drift_px_per_frame"):

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._io import progress
 from ..errors import InputError, InvalidValueError
+from ..video import write_frames, write_video
 from .config import EncounterConfig, SceneConfig, SequenceConfig
 from .render import FrameTruth, Renderer
 
@@ -128,12 +129,20 @@ def render_sequence(
         frames_iter = progress(
             iter_sequence(config), total=config.n_frames, desc=out.name, unit="frame", enable=show_progress
         )
-        from ._frames import FrameSink
 
-        with FrameSink(tmp, config.fmt, config.scene.camera.fps) as sink:
+        def images() -> Iterator[np.ndarray]:
             for img, truth in frames_iter:
-                sink.write(img)
                 truths.append(truth)
+                yield img
+
+        if config.fmt == "png":
+            write_frames(tmp / "frames", images())
+        else:
+            if config.scene.camera.bit_depth != 8:
+                raise InvalidValueError(
+                    "fmt='mkv' (FFV1) is written 8-bit only; use fmt='png' for 16-bit frames"
+                )
+            write_video(tmp / "video.mkv", images(), config.scene.camera.fps)
         with open(tmp / "truth.csv", "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(TRUTH_COLUMNS)

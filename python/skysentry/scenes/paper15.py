@@ -57,7 +57,7 @@ class Paper15Config:
     seed: int = 0
     width: int = 480
     height: int = 360
-    focal_px: float = 450.0
+    focal_px: float = 900.0
     n_frames: int = 300
     onset_fraction: float = 0.6
     n_encounters: int = 15
@@ -80,19 +80,26 @@ def _scene(rng: np.random.Generator, cfg: Paper15Config, seed: int, heavy: bool)
         height=cfg.height,
         focal_px=cfg.focal_px,
         fps=cfg.fps,
-        exposure_electrons=float(rng.uniform(30000, 60000)),
+        exposure_electrons=float(rng.uniform(80000, 150000)),
         read_noise_electrons=20.0,
-        psf_sigma_px=float(rng.uniform(0.5, 0.7)),
-        jitter_px=float(rng.uniform(0.15, 0.4)),
+        psf_sigma_px=float(rng.uniform(0.5, 0.6)),
+        jitter_px=float(
+            rng.uniform(0.05, 0.2)
+        ),  # residual after stabilisation (seed 000 used GPS-INS stabilised data)
         jitter_corr=0.9,
     )
+    sky_zenith = float(rng.uniform(0.5, 0.6))
+    sky_horizon = float(rng.uniform(0.66, 0.76))
+    # Clouds a little brighter than the sky with soft edges (the hazy, textured cloud fields of Fig. 1),
+    # so that their morphology response is of the order of the aircraft's, not far above it.
     clouds = CloudConfig(
         coverage=float(rng.uniform(0.45, 0.75) if heavy else rng.uniform(0.15, 0.55)),
         scale_px=float(rng.uniform(90, 260)),
-        edge_texture=float(rng.uniform(0.2, 0.6)),
-        softness=float(rng.uniform(0.25, 0.5)),
-        brightness=float(rng.uniform(0.78, 0.92)),
-        shading=float(rng.uniform(0.03, 0.07)),
+        edge_texture=float(rng.uniform(0.2, 0.5)),
+        softness=float(rng.uniform(0.5, 0.9)),
+        min_feature_px=6.0,
+        brightness=sky_horizon + float(rng.uniform(0.04, 0.12)),
+        shading=float(rng.uniform(0.01, 0.03)),
         blob_density=float(rng.uniform(2.0, 6.0)),
         blob_sigma_px=(1.0, 2.5),
         blob_contrast=(0.002, 0.02),
@@ -102,11 +109,11 @@ def _scene(rng: np.random.Generator, cfg: Paper15Config, seed: int, heavy: bool)
         camera=cam,
         clouds=clouds,
         ground=None,
-        sky_zenith=float(rng.uniform(0.5, 0.6)),
-        sky_horizon=float(rng.uniform(0.66, 0.76)),
-        visibility_m=float(rng.uniform(20000, 40000)),
+        sky_zenith=sky_zenith,
+        sky_horizon=sky_horizon,
+        visibility_m=float(rng.uniform(8000, 15000)),
         intruder="cessna172",
-        intruder_radiance=float(rng.uniform(0.15, 0.3)),
+        intruder_radiance=float(rng.uniform(0.12, 0.25)),
         max_shift_px=max(8.0, 0.07 * cfg.n_frames + 4.0),
         seed=seed,
     )
@@ -125,8 +132,10 @@ def paper15_sequences(config: Paper15Config | None = None) -> dict[str, Sequence
             own_speed_mps=25.0,
             intruder_speed_mps=60.0,
             heading_offset_deg=float(rng.uniform(-8, 8)),
-            miss_lateral_m=float(rng.uniform(-80, 80)),
-            miss_vertical_m=float(rng.uniform(-40, 60)),
+            # The intruder passes a little above and to the side, so it drifts slowly up and sideways in
+            # the image: the motion the Fig. 3 transition patch (side and above pixels) models.
+            miss_lateral_m=float(rng.uniform(-40, 40)),
+            miss_vertical_m=float(rng.uniform(20, 80)),
             onset_frame=onset,
             onset_range_m=float(rng.uniform(2800, 3200)),
             camera_pitch_deg=float(rng.uniform(-1.0, 1.0)),
