@@ -127,3 +127,9 @@ def test_bad_inputs():
         zfa_threshold(TRACKS, TRUTHS, 0.0, "sometimes")
     with pytest.raises(ShapeError):
         RuleTrack(stat=np.zeros(3), row=np.zeros(2), col=np.zeros(3))
+
+
+def test_on_target_fraction():
+    r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
+    # A: frames 3, 4, 5 correct (3 of 3 present); C: frames 0, 1, 3 correct (3 of 4)
+    assert r.on_target == pytest.approx(6 / 7)

@@ -61,8 +61,8 @@ def summary_markdown(ev: Evaluation) -> str:
         lines += [
             f"### {view} view: {title}",
             "",
-            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) |",
-            "|---|---|---|---|---|---|",
+            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) | peak on target |",
+            "|---|---|---|---|---|---|---|",
         ]
         for (rule, v), r in ev.results.items():
             if v != view:
@@ -74,7 +74,7 @@ def summary_markdown(ev: Evaluation) -> str:
                 else "–"
             )
             lines.append(
-                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} |"
+                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | {_f(100 * r.on_target, 0)} % |"
             )
         g = gain_line(ev, view)
         if g:
@@ -151,7 +151,8 @@ def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
                 lw=0,
             )
         ax.set_ylabel(_label(rule) + (" (−log10)" if rule == "isd" else ""), fontsize=8)
-        ax.legend(fontsize=6, loc="upper left")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, loc="upper left")
     axes[-1, 0].set_xlabel("frame k (blue: target present)")
     fig.suptitle(f"Test statistics, {sequence}", fontsize=10)
     fig.tight_layout()

@@ -84,12 +84,17 @@ class SequenceScore:
 
 @dataclass(frozen=True)
 class ZfaResult:
-    """One rule in one view over a data set."""
+    """One rule in one view over a data set.
+
+    ``on_target`` is threshold-free: the fraction of the frames with the target present in which the
+    rule's peak pixel is on the target (inside the grown box).
+    """
 
     rule: str
     view: str
     threshold: float
     sequences: tuple[SequenceScore, ...]
+    on_target: float = math.nan
 
     @property
     def n_targets(self) -> int:
@@ -140,6 +145,7 @@ class ZfaResult:
             "se_range_m": self.se_range_m,
             "n_ranges": int(self.ranges().size),
             "mean_latency_s": self.mean_latency_s,
+            "peak_on_target": self.on_target,
         }
 
 
@@ -231,4 +237,12 @@ def score_rule(
             scores.append(
                 SequenceScore(name, rule, view, truth.has_target, False, None, None, None, None, None)
             )
-    return ZfaResult(rule=rule, view=view, threshold=h, sequences=tuple(scores))
+    hits = sum(int(correct_frames(tr, truths[n], margin).sum()) for n, tr in tracks.items())
+    present = sum(int(truths[n].present.sum()) for n in tracks)
+    return ZfaResult(
+        rule=rule,
+        view=view,
+        threshold=h,
+        sequences=tuple(scores),
+        on_target=hits / present if present else math.nan,
+    )

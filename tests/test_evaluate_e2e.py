@@ -1,0 +1,168 @@
+"""The evaluator end to end with the real detector, on tiny data sets written to disk."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from skysentry.cli import main
+from skysentry.detect import Detector, DetectorConfig
+from skysentry.errors import InputError, InvalidValueError
+from skysentry.evaluate import EvaluateConfig, evaluate_dataset, read_statistics
+from skysentry.scenes import (
+    CameraConfig,
+    CloudConfig,
+    GroundConfig,
+    SceneConfig,
+    SequenceConfig,
+    render_sequence,
+)
+
+META = {"fps": 10.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
+H, W, N = 40, 56, 24
+
+
+def write_seq(
+    root: Path, name: str, *, onset: int | None, seed: int, blob: bool = False
+) -> tuple[Path, list[np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    seq = root / name
+    (seq / "frames").mkdir(parents=True)
+    rows = ["frame,present,x,y,w,h,range_m"]
+    frames = []
+    for k in range(N):
+        img = 180 + rng.normal(0, 1.0, (H, W))
+        if blob:
+            img[8:11, 40:43] -= 14  # static 3x3 dark cloud feature
+        if onset is not None and k >= onset:
+            r, c = 24 - (k - onset) // 8, 20
+            img[r, c] -= 25
+            rows.append(f"{k},1,{c},{r},1,1,{3000 - 85 * (k - onset)}")
+        else:
+            rows.append(f"{k},0,,,,,")
+        f = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+        frames.append(f)
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), f)
+    (seq / "truth.csv").write_text("\n".join(rows) + "\n")
+    (seq / "meta.json").write_text(json.dumps(META))
+    return seq, frames
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    root = tmp_path / "ds"
+    _, fa = write_seq(root, "a_target", onset=8, seed=1)
+    _, fb = write_seq(root, "b_clutter", onset=None, seed=2, blob=True)
+    return root, {"a_target": fa, "b_clutter": fb}
+
+
+def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path):
+    root, frames = dataset
+    out = tmp_path / "out"
+    cfg = EvaluateConfig(border=2)
+    ev = evaluate_dataset(root, cfg, out_dir=out)
+    for name, fr in frames.items():
+        tab = read_statistics(out / "stats" / f"{name}.csv")
+        inner = np.zeros((H, W), bool)
+        inner[2:-2, 2:-2] = True
+        det = Detector((H, W), DetectorConfig(polarity="dark", mask=inner))
+        se = cv2.getStructuringElement(cv2.MORPH_RECT, (5, 5))
+        for k, f in enumerate(fr):
+            r = det.step(f)
+            assert (
+                tab["greedy1"][k] == r.greedy1
+                and (tab["greedy1_row"][k], tab["greedy1_col"][k]) == r.greedy1_peak
+            )
+            assert tab["greedy2"][k] == r.greedy2 and tab["isd_log10"][k] == r.isd_log10
+            bh = cv2.morphologyEx(f, cv2.MORPH_CLOSE, se, borderType=cv2.BORDER_REPLICATE).astype(float) - f
+            assert tab["baseline"][k] == pytest.approx(bh[2:-2, 2:-2].max())
+    assert ev.masks == {"a_target": "none", "b_clutter": "none"}
+    for f in (
+        "summary.csv",
+        "summary.md",
+        "per_sequence.csv",
+        "per_sequence.md",
+        "config.json",
+        "fig6.png",
+        "fig5_a_target.png",
+    ):
+        assert (out / f).is_file(), f
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["evaluate"]["border"] == 2
+
+
+def test_zfa_scoring_of_the_run(dataset):
+    root, _ = dataset
+    ev = evaluate_dataset(root, EvaluateConfig(border=2))
+    for (rule, view), res in ev.results.items():
+        s = {x.sequence: x for x in res.sequences}
+        assert not s["b_clutter"].has_target and not s["b_clutter"].detected
+        if s["a_target"].detected:
+            assert (
+                s["a_target"].frame >= 8 and s["a_target"].range_m == 3000 - 85 * s["a_target"].latency_frames
+            )
+        # at the threshold no false alarm may remain: every incorrect frame's statistic is below it
+        tr = ev.tracks["b_clutter"][rule]
+        assert np.all(tr.stat[np.isfinite(tr.stat)] < res.threshold), (rule, view)
+    # a 25-level one-pixel target on 1-level noise: the HMM's Greedy rule 1 must find it at zero false alarms
+    assert ev.results[("greedy1", "paper")].detection_rate == 1.0
+
+
+def test_unreadable_frame_and_keep_going(dataset, tmp_path, capsys):
+    root, _ = dataset
+    bad = root / "b_clutter" / "frames" / "000005.png"
+    bad.write_bytes(b"not a png")
+    with pytest.raises(InputError, match="000005.png"):
+        evaluate_dataset(root, EvaluateConfig())
+    ev = evaluate_dataset(root, EvaluateConfig(keep_going=True))
+    assert list(ev.truths) == ["a_target"] and "000005.png" in ev.errors["b_clutter"]
+    out = tmp_path / "o"
+    assert (
+        main(["evaluate", str(root), "--keep-going", "--out", str(out), "--rules", "greedy1,baseline"]) == 1
+    )
+    assert "000005.png" in (out / "errors.txt").read_text()
+    assert "b_clutter" in capsys.readouterr().out
+
+
+def test_masks_auto_file_and_user(tmp_path):
+    root = tmp_path / "ds"
+    sc = SceneConfig(
+        camera=CameraConfig(width=96, height=72, focal_px=300.0),
+        clouds=CloudConfig(coverage=0.0),
+        ground=GroundConfig(horizon_row=50.0, tree_height_px=3.0),
+    )
+    render_sequence(SequenceConfig(scene=sc, n_frames=6, encounter=None), root / "ground")
+    render_sequence(
+        SequenceConfig(
+            scene=SceneConfig(camera=sc.camera, clouds=CloudConfig(coverage=0.0)), n_frames=6, encounter=None
+        ),
+        root / "sky",
+    )
+    ev = evaluate_dataset(root, EvaluateConfig(rules=("greedy1", "baseline")))
+    assert ev.masks == {"ground": "auto", "sky": "none"}
+    # the baseline never peaks on the ground when the sky mask is used
+    assert np.all(ev.tracks["ground"]["baseline"].row < 50)
+    m = np.zeros((72, 96), np.uint8)
+    m[5:30, 5:90] = 255
+    cv2.imwrite(str(root / "sky" / "mask.png"), m)
+    ev = evaluate_dataset(root, EvaluateConfig(rules=("baseline",)))
+    assert ev.masks["sky"] == "file" and np.all(ev.tracks["sky"]["baseline"].row < 30)
+    user = tmp_path / "m.png"
+    cv2.imwrite(str(user), np.zeros((10, 10), np.uint8))
+    with pytest.raises(InputError, match="mask is 10x10"):
+        evaluate_dataset(root, EvaluateConfig(mask=str(user)))
+
+
+def test_bad_config():
+    with pytest.raises(InvalidValueError, match="margin"):
+        EvaluateConfig(margin=-1)
+    with pytest.raises(InvalidValueError, match="sky"):
+        EvaluateConfig(sky="maybe")
+    with pytest.raises(InvalidValueError, match="border"):
+        EvaluateConfig(border=-2)
+    with pytest.raises(InvalidValueError, match="polarity"):
+        EvaluateConfig(polarity="grey")
