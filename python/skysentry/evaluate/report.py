@@ -198,6 +198,22 @@ def fig6(ev: Evaluation, path: Path, view: str = "paper") -> None:
     plt.close(fig)
 
 
+def _figure_sequence(ev: Evaluation) -> str:
+    """Default Fig. 5 sequence: the target sequence detected (paper view) by the most rules, first on ties."""
+    names = [n for n, t in ev.truths.items() if t.has_target] or list(ev.truths)
+    count = {
+        n: sum(
+            s.detected
+            for (_, v), res in ev.results.items()
+            if v == "paper"
+            for s in res.sequences
+            if s.sequence == n
+        )
+        for n in names
+    }
+    return max(names, key=lambda n: (count[n], -names.index(n)))
+
+
 def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
     """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``."""
     from .runner import save_config
@@ -221,9 +237,7 @@ def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
     save_config(
         out / "config.json", cfg, {"sequences": list(ev.truths), "errors": ev.errors, "masks": ev.masks}
     )
-    seq = cfg.figure_sequence or next(
-        (n for n, t in ev.truths.items() if t.has_target), next(iter(ev.truths))
-    )
+    seq = cfg.figure_sequence or _figure_sequence(ev)
     if seq in ev.truths:
         fig5(ev, seq, out / f"fig5_{seq}.png")
     fig6(ev, out / "fig6.png")
