@@ -133,3 +133,51 @@ def test_on_target_fraction():
     r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
     # A: frames 3, 4, 5 correct (3 of 3 present); C: frames 0, 1, 3 correct (3 of 4)
     assert r.on_target == pytest.approx(6 / 7)
+
+
+# -- property: the ZFA threshold against a brute-force simulation of the rule --------------------------
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+def _brute_false_alarms(tracks, truths, h, margin, view):
+    """Count false alarms by running the rule frame by frame at threshold h (independent of zfa.py)."""
+    n_fa = 0
+    for name, tr in tracks.items():
+        t = truths[name]
+        for k in range(len(tr.stat)):
+            s = tr.stat[k]
+            if not (s >= h):
+                continue
+            ok = bool(t.present[k]) and abs(tr.col[k] - t.x[k]) <= (0 if math.isnan(t.w[k]) else t.w[k] / 2) + margin
+            ok = ok and abs(tr.row[k] - t.y[k]) <= (0 if math.isnan(t.h[k]) else t.h[k] / 2) + margin
+            n_fa += not ok
+            if view == "paper":
+                break  # only the first declaration counts
+    return n_fa
+
+
+@st.composite
+def datasets(draw):
+    tracks, truths = {}, {}
+    for i in range(draw(st.integers(1, 3))):
+        n = draw(st.integers(1, 12))
+        stat = draw(st.lists(st.sampled_from([0.1, 0.2, 0.3, 0.5, 0.7, 0.9]), min_size=n, max_size=n))
+        pres = draw(st.lists(st.booleans(), min_size=n, max_size=n))
+        on = draw(st.lists(st.booleans(), min_size=n, max_size=n))  # peak on the target?
+        x = [5.0 if p else N for p in pres]
+        tracks[f"s{i}"] = _track(stat, [5 if o else 30 for o in on], [5 if o else 30 for o in on])
+        truths[f"s{i}"] = _truth(pres, x, x, [N] * n, [N] * n, [100.0 * (n - k) for k in range(n)])
+    return tracks, truths
+
+
+@settings(max_examples=200, deadline=None)
+@given(datasets(), st.sampled_from(["paper", "continuous"]))
+def test_zfa_threshold_is_the_lowest_upward_closed_zero_false_alarm_threshold(ds, view):
+    tracks, truths = ds
+    h = zfa_threshold(tracks, truths, 1.0, view)
+    levels = sorted({float(s) for tr in tracks.values() for s in tr.stat})
+    for g in [h, *[v for v in levels if v >= h]]:
+        assert _brute_false_alarms(tracks, truths, g, 1.0, view) == 0
+    if math.isfinite(h):
+        assert _brute_false_alarms(tracks, truths, float(np.nextafter(h, -np.inf)), 1.0, view) > 0
