@@ -42,7 +42,9 @@ def test_tilted_horizon_line():
     rows, cols = np.mgrid[0:h, 0:w]
     slope, row0 = 0.15, 70.0
     ground = rows > row0 + slope * (cols - (w - 1) / 2)
-    img = np.where(ground, 80 + 25 * rng.standard_normal((h, w)), 190 + 2 * rng.standard_normal((h, w)) - 0.2 * rows)
+    img = np.where(
+        ground, 80 + 25 * rng.standard_normal((h, w)), 190 + 2 * rng.standard_normal((h, w)) - 0.2 * rows
+    )
     hor = estimate_horizon(img)
     assert hor.has_ground
     assert hor.slope == pytest.approx(slope, abs=0.05)
@@ -54,7 +56,9 @@ def test_tilted_horizon_line():
 
 
 def test_sky_only_frames_return_none():
-    sc = SceneConfig(camera=CameraConfig(width=160, height=120), clouds=CloudConfig(coverage=0.45, scale_px=50.0), seed=4)
+    sc = SceneConfig(
+        camera=CameraConfig(width=160, height=120), clouds=CloudConfig(coverage=0.45, scale_px=50.0), seed=4
+    )
     r = Renderer(sc)
     assert estimate_sky_mask([r.frame(k)[0] for k in range(3)]) is None
     flat = np.full((64, 64), 120.0) + np.random.default_rng(0).standard_normal((64, 64))
@@ -83,3 +87,15 @@ def test_bad_input():
         estimate_sky_mask([])
     with pytest.raises(ShapeError, match="expected"):
         estimate_sky_mask([np.zeros((32, 32)), np.zeros((32, 40)), np.zeros((32, 32))])
+
+
+def test_sky_mask_for_source_reads_a_sample(tmp_path):
+    from skysentry.detect.sky import sky_mask_for_source
+    from skysentry.video import write_frames
+
+    frames, truth = rendered(80.0, seed=6, n=4)
+    write_frames(tmp_path / "f", frames)
+    m = sky_mask_for_source(tmp_path / "f", margin=3, max_frames=2)
+    assert m is not None and (m & ~truth).sum() <= 0.002 * m.size
+    with pytest.raises(InvalidValueError, match="max_frames"):
+        sky_mask_for_source(tmp_path / "f", max_frames=0)

@@ -31,14 +31,16 @@ searched only if it is sky in all of them), which also covers a slowly panning c
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
 
 from ..errors import InvalidValueError, ShapeError
 
-__all__ = ["HorizonEstimate", "estimate_horizon", "estimate_sky_mask"]
+__all__ = ["HorizonEstimate", "estimate_horizon", "estimate_sky_mask", "sky_mask_for_source"]
 
 
 class HorizonEstimate:
@@ -275,3 +277,26 @@ def estimate_sky_mask(
         m = _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
         mask = m if mask is None else (mask & m)
     return mask
+
+
+def sky_mask_for_source(
+    source: str | os.PathLike[str], *, margin: int = 4, max_frames: int = 5, **kwargs: Any
+) -> np.ndarray | None:
+    """:func:`estimate_sky_mask` on ``max_frames`` evenly spaced frames of a video file or image folder.
+
+    The source is read with :func:`skysentry.video.read_frames` (only the sampled frames are kept).
+    Extra keyword arguments are passed to :func:`estimate_sky_mask`. Returns None when no sampled frame
+    has ground.
+    """
+    from ..video import frame_count, read_frames
+
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int | np.integer) or max_frames < 1:
+        raise InvalidValueError(f"max_frames must be a positive integer, got {max_frames!r}")
+    n = frame_count(source)
+    want = set(
+        np.unique(np.linspace(0, max(n - 1, 0), min(max_frames, max(n, 1))).round().astype(int)).tolist()
+    )
+    sample = [f for k, f in enumerate(read_frames(source)) if k in want]
+    if not sample:
+        raise ShapeError(f"{source}: no frames")
+    return estimate_sky_mask(sample, margin=margin, max_frames=max_frames, **kwargs)

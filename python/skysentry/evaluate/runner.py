@@ -175,7 +175,7 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     Table columns: :data:`STAT_COLUMNS` (rows and columns of each rule's peak pixel; -1 when none).
     """
     from ..detect import Detector, DetectorConfig
-    from ..detect.sky import estimate_sky_mask
+    from ..detect.sky import sky_mask_for_source
     from ._frames import read_frames
 
     frames = read_frames(seq.source)
@@ -191,11 +191,7 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     elif seq.mask_path is not None:
         mask, kind = _load_mask(seq.mask_path, shape), "file"
     elif config.sky == "auto":
-        # the mask is estimated from evenly spaced frames of the sequence (read twice: frames are not kept)
-        n = seq.n_frames
-        want = set(np.unique(np.linspace(0, n - 1, min(5, n)).round().astype(int)).tolist())
-        sample = [f for k, f in enumerate(read_frames(seq.source)) if k in want]
-        mask = estimate_sky_mask(sample, margin=config.sky_margin)
+        mask = sky_mask_for_source(seq.source, margin=config.sky_margin)
         kind = "auto" if mask is not None else "none"
     if config.border > 0:
         b = config.border
