@@ -113,7 +113,7 @@ class Background:
                 )
                 shade = cl.shading * tex * density
             else:
-                shade = 0.0
+                shade = np.zeros_like(density)
             sky = sky + density * (cl.brightness - sky) + shade
             # Small dark blob-like cloud features (clutter), placed where there is cloud.
             cloudy = np.flatnonzero(density.ravel() > 0.25)
