@@ -166,3 +166,29 @@ def test_bad_config():
         EvaluateConfig(border=-2)
     with pytest.raises(InvalidValueError, match="polarity"):
         EvaluateConfig(polarity="grey")
+
+
+def test_cli_detector_options(dataset, tmp_path, capsys):
+    root, _ = dataset
+    out = tmp_path / "cli"
+    rc = main(
+        [
+            "evaluate",
+            str(root),
+            "--out",
+            str(out),
+            "--se",
+            "rect:3",
+            "--p-enter",
+            "0.02",
+            "--border",
+            "3",
+            "--rules",
+            "greedy1",
+        ]
+    )
+    assert rc == 0 and "Greedy 1" in capsys.readouterr().out
+    saved = json.loads((out / "config.json").read_text())["evaluate"]
+    assert saved["detector"] == {"se": "rect:3", "p_enter": 0.02} and saved["border"] == 3
+    assert main(["evaluate", str(root), "--se", "hex:3"]) == 2
+    assert "se" in capsys.readouterr().err

@@ -42,7 +42,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("--mask", default=None, help="user mask image (non-zero = search), overrides --sky")
     p.add_argument("--sky-margin", type=int, default=4, help="margin of the automatic sky mask (pixels)")
-    p.add_argument("--se", type=int, default=None, help="detector: structuring element size")
+    p.add_argument(
+        "--border", type=int, default=4, help="pixels along the image edge not searched (default 4)"
+    )
+    p.add_argument(
+        "--se", default=None, help="detector: structuring element rect:K, rect:RxC or disk:R (default rect:5)"
+    )
     p.add_argument("--p-enter", type=float, default=None, help="detector: probability of entering the image")
     p.add_argument("--p-exit", type=float, default=None, help="detector: probability of leaving the image")
     p.add_argument("--scale", type=float, default=None, help="detector: measurement scale")
@@ -66,6 +71,7 @@ def _run(args: argparse.Namespace) -> int:
         sky=args.sky,
         mask=args.mask,
         sky_margin=args.sky_margin,
+        border=args.border,
         detector=det,
         keep_going=args.keep_going,
         figure_sequence=args.figure_sequence,
