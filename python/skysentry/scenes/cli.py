@@ -60,7 +60,7 @@ def _run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from ..errors import InvalidValueError
-    from .config import CameraConfig, SceneConfig, SequenceConfig
+    from .config import SequenceConfig
     from .encounter import render_sequence, scene_from_json
     from .paper15 import Paper15Config, render_paper15
 
@@ -98,5 +98,4 @@ def _run(args: argparse.Namespace) -> int:
         seq = dataclasses.replace(seq, n_frames=args.frames)
     render_sequence(seq, args.out, overwrite=args.overwrite)
     print(f"wrote {seq.n_frames} frames to {args.out}")
-    _ = (CameraConfig, SceneConfig)
     return 0

@@ -16,7 +16,7 @@ import numpy as np
 from .._io import progress
 from ..errors import InputError, InvalidValueError
 from ..video import write_frames, write_video
-from .config import EncounterConfig, SceneConfig, SequenceConfig
+from .config import EncounterConfig, SequenceConfig
 from .render import FrameTruth, Renderer
 
 __all__ = ["Encounter", "render_sequence", "iter_sequence", "TRUTH_COLUMNS"]
@@ -170,6 +170,3 @@ def scene_from_json(path: str | os.PathLike[str]) -> SequenceConfig:
     except (OSError, json.JSONDecodeError) as exc:
         raise InputError(f"{p}: cannot read render config: {exc}") from exc
     return SequenceConfig.from_dict(data)
-
-
-_ = SceneConfig  # re-exported type used in annotations by callers
