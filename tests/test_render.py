@@ -315,3 +315,16 @@ def test_bad_scene_and_frame_args():
         r.frame(0, None, own_shift_px=(1e4, 0.0))
     with pytest.raises(InvalidValueError, match="frame index"):
         r.frame(-1)
+
+
+def test_own_attitude_shift_moves_the_background():
+    sc = SceneConfig(
+        camera=CameraConfig(width=64, height=48, jitter_px=0.0, focal_px=100.0),
+        clouds=CloudConfig(coverage=0.6, scale_px=12.0, drift_px_per_frame=(0.0, 0.0)),
+    )
+    r = Renderer(sc)
+    dx, dy = r.own_shift_px(-0.02, 0.0)  # turn left by 0.02 rad: the scene moves right by f·tan(0.02)
+    assert dx == pytest.approx(100.0 * math.tan(0.02)) and dy == 0.0
+    a = r.radiance(0, None)[0]
+    b = r.radiance(0, None, own_shift_px=(2.0, 0.0))[0]
+    assert np.allclose(b[:, 10:-10], a[:, 8:-12], atol=1e-5)

@@ -177,6 +177,16 @@ class Renderer:
             self._jitter = np.concatenate([self._jitter, out])
         return float(self._jitter[k, 0]), float(self._jitter[k, 1])
 
+    def own_shift_px(self, d_yaw_rad: float, d_pitch_rad: float) -> tuple[float, float]:
+        """Background shift (dx, dy) in pixels for a change of the own camera's yaw and pitch.
+
+        A camera turning right (positive yaw) sees the background move left; pitching up (positive
+        pitch) it sees it move down: ``dx = -f tan(Δψ)``, ``dy = f tan(Δθ)``. Pass the result as
+        ``own_shift_px`` to :meth:`frame`; the intruder's position must be given in the turned camera frame.
+        """
+        f = self.camera.f_px
+        return (-f * math.tan(d_yaw_rad), f * math.tan(d_pitch_rad))
+
     def background_shift(self, k: int, own_shift_px: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
         """Total background shift at frame ``k``: jitter + cloud drift + the caller's own-attitude shift."""
         jx, jy = self.jitter(k)
