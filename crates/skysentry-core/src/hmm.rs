@@ -22,6 +22,9 @@
 //! * pixel states are stored **unnormalised** in f32, `X̂^i = n_k · u^i` with the normaliser `n_k = N_k`
 //!   kept in f64; eq. (2)'s normalisation is folded into the next step's prediction, so one pass over
 //!   memory per frame does prediction, measurement update, the normalising sum and the rule statistics;
+//! * the state is updated **in place**: each worker keeps the old values of its last `up + 1` rows in a
+//!   ring (`up` = the largest downward move of the patches) and the rows around worker boundaries are
+//!   snapshotted before the pass; inputs are validated first, so a failed step changes nothing;
 //! * the out-of-image state is carried as `ℓ_k = ln X̂_k^{N+1}` in f64 and updated by log-sum-exp, so
 //!   `−log10 X̂^{N+1}` keeps its resolution far below 1e−300 (no underflow, no drift: `Σ_i pred^i +
 //!   pred^{N+1} = 1` exactly and `S_k ≥ 1` because every `b ≥ 1`).
@@ -32,8 +35,13 @@ use rayon::prelude::*;
 
 /// Fills rows `r0..r1` of the measurement into `out` using worker scratch; returns whether the
 /// input rows were finite.
-pub(crate) type BandFill<'a> =
-    dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32]) -> bool + Sync + 'a;
+/// The hat is also stored, in the frame's own type `T`, into `hat` (for `morphology_output`).
+pub(crate) type BandFill<'a, T> = dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32], &mut [T]) -> bool
+    + Sync
+    + 'a;
+
+/// Largest accepted number of pixel states (pixels × filters): 2^31, i.e. 8 GiB of float32 state.
+pub const MAX_STATES: usize = 1 << 31;
 
 /// Largest accepted patch offset (rows or columns).
 pub const MAX_PATCH_OFFSET: i64 = 64;
@@ -198,18 +206,23 @@ impl Partial {
 #[derive(Debug, Clone)]
 struct GroupScratch {
     partial: Vec<Partial>,
+    /// The old values of the last `up + 1` rows of this worker (all filters).
+    ring: Vec<f32>,
     tmp: Vec<f32>,
     morph: Option<crate::morphology::MorphScratch>,
+    /// The band's measurement rows (f32, stays in cache) when the detector fills them.
+    yband: Vec<f32>,
 }
 
 /// Where the measurement rows come from in a step.
-pub(crate) enum YSource<'a> {
+pub(crate) enum YSource<'a, T> {
     /// A measurement image given by the caller (`H × W`, row-major).
     Given(&'a [f32]),
-    /// Filled band by band into `buf` by `fill(r0, r1, scratch, out) -> finite`.
+    /// Filled band by band by `fill(r0, r1, scratch, y_band, hat_band) -> finite`; `hat` (`H × W`)
+    /// receives the hat in the frame's type.
     Fill {
-        buf: &'a mut [f32],
-        fill: &'a BandFill<'a>,
+        hat: &'a mut [T],
+        fill: &'a BandFill<'a, T>,
     },
 }
 
@@ -221,8 +234,14 @@ pub struct HmmBank {
     patches: Vec<Patch>,
     params: HmmParams,
     /// State buffers, layout `[row][filter][col]` so a band of rows of every filter is contiguous.
-    prev: Vec<f32>,
-    next: Vec<f32>,
+    /// Updated in place, row by row; the old rows still needed are kept in per-worker ring
+    /// buffers and, at the worker boundaries, in `snap`.
+    state: Vec<f32>,
+    /// Old rows around each worker boundary, taken before the pass: `(up + down)` rows per boundary.
+    snap: Vec<f32>,
+    /// Rows above (`up`) and below (`down`) a target row that its prediction reads.
+    up: usize,
+    down: usize,
     norm: Vec<f64>,
     log_out: Vec<f64>,
     /// Border pixels with a leak: (pixel index, L_j), per filter.
@@ -295,6 +314,15 @@ impl HmmBank {
                 "a filter bank needs at least one patch",
             ));
         }
+        if n.checked_mul(patches.len()).is_none_or(|t| t > MAX_STATES) {
+            return Err(CoreError::shape(
+                "shape",
+                format!(
+                    "{height}x{width} with {} filters exceeds {MAX_STATES} states",
+                    patches.len()
+                ),
+            ));
+        }
         params.validate()?;
         let mask = match mask {
             None => None,
@@ -334,15 +362,31 @@ impl HmmBank {
         let band_rows = crate::morphology::band_rows_for(width * f, height)
             .clamp(8, 64)
             .min(height);
+        // target row r reads old rows r − dr: `up` rows above (dr > 0), `down` below (dr < 0)
+        let up = patches
+            .iter()
+            .flat_map(|p| p.offsets.iter().map(|o| o.0))
+            .max()
+            .unwrap_or(0)
+            .max(0) as usize;
+        let down = patches
+            .iter()
+            .flat_map(|p| p.offsets.iter().map(|o| -o.0))
+            .max()
+            .unwrap_or(0)
+            .max(0) as usize;
         let threads = rayon::current_num_threads().max(1);
-        let n_groups_target = (2 * threads).min(height);
+        // a worker's rows must cover the rows its neighbours read (else one group only)
+        let n_groups_target = (2 * threads).min(height / up.max(down).max(1)).max(1);
         let group_rows = height.div_ceil(n_groups_target);
         let n_groups = height.div_ceil(group_rows);
         let scratch = (0..n_groups)
             .map(|_| GroupScratch {
                 partial: vec![Partial::EMPTY; f],
+                ring: vec![0.0; (up + 1) * f * width],
                 tmp: vec![0.0; 2 * width],
                 morph: None,
+                yband: Vec::new(),
             })
             .collect();
         let mut bank = Self {
@@ -352,8 +396,10 @@ impl HmmBank {
             beta: vec![0.0; f],
             patches,
             params,
-            prev: vec![0.0; n * f],
-            next: vec![0.0; n * f],
+            state: vec![0.0; n * f],
+            snap: vec![0.0; n_groups * (up + down) * f * width],
+            up,
+            down,
             norm: vec![0.0; f],
             log_out: vec![0.0; f],
             leak,
@@ -380,7 +426,7 @@ impl HmmBank {
     /// Back to the initial condition π^i = 1/(N+1).
     pub fn reset(&mut self) {
         let n = (self.h * self.w) as f64;
-        self.prev.fill(1.0);
+        self.state.fill(1.0);
         self.norm.fill(1.0 / (n + 1.0));
         self.log_out.fill(-(n + 1.0).ln());
         let pi = 1.0 / (n + 1.0);
@@ -419,6 +465,7 @@ impl HmmBank {
     pub(crate) fn attach_morph(&mut self, plan: &crate::morphology::MorphPlan) {
         for g in &mut self.scratch {
             g.morph = Some(plan.scratch(self.band_rows));
+            g.yband = vec![0.0; self.band_rows * self.w];
         }
     }
 
@@ -445,7 +492,7 @@ impl HmmBank {
         let nf = self.n_filters();
         let norm = self.norm[f];
         for r in 0..self.h {
-            let src = &self.prev[(r * nf + f) * self.w..(r * nf + f + 1) * self.w];
+            let src = &self.state[(r * nf + f) * self.w..(r * nf + f + 1) * self.w];
             for (o, &u) in out[r * self.w..(r + 1) * self.w].iter_mut().zip(src) {
                 *o = (u as f64 * norm) as f32;
             }
@@ -461,12 +508,24 @@ impl HmmBank {
                 format!("has {} pixels, expected {}x{}", y.len(), self.h, self.w),
             ));
         }
-        self.step_with(YSource::Given(y))?;
+        self.step_with(YSource::<f32>::Given(y))?;
         Ok(&self.stats)
     }
 
-    /// The fused pass. On error (non-finite or negative measurement) the state is left unchanged.
-    pub(crate) fn step_with(&mut self, src: YSource<'_>) -> CoreResult<()> {
+    /// The fused pass. Inputs are validated before the state is touched (the caller checks frames
+    /// for NaN; given measurements are checked here), so on error the state is left unchanged.
+    pub(crate) fn step_with<T: Send>(&mut self, src: YSource<'_, T>) -> CoreResult<()> {
+        if let YSource::Given(y) = &src {
+            // parallel, branch-free (vectorises): NaN fails `v >= 0`, +inf fails `v <= MAX`
+            #[allow(clippy::manual_range_contains)]
+            let good = y.par_chunks(1 << 16).all(|c| {
+                c.iter()
+                    .fold(true, |acc, &v| acc & (v >= 0.0) & (v <= f32::MAX))
+            });
+            if !good {
+                return Err(CoreError::value("y", "measurements must be finite and ≥ 0"));
+            }
+        }
         let n = (self.h * self.w) as f64;
         let p = self.params;
         let nf = self.n_filters();
@@ -477,7 +536,33 @@ impl HmmBank {
             }
             self.beta[f] = (p.p_enter / n * self.log_out[f].exp()) as f32;
         }
+        // out-of-image inflow from the border (eq. (1), row N+1) needs the old state: before the pass
+        let w = self.w;
+        for f in 0..nf {
+            let mut leak = 0.0f64;
+            for &(j, l) in &self.leak[f] {
+                let (r, c) = (j / w, j % w);
+                leak += self.state[(r * nf + f) * w + c] as f64 * l;
+            }
+            self.stats[f].log_out = leak; // scratch: read back below
+        }
+        // old rows around every worker boundary
+        let gr = self.group_rows;
+        let (up, down) = (self.up, self.down);
+        let row_len = nf * w;
+        for g in 1..self.scratch.len() {
+            let g0 = g * gr;
+            let base = g * (up + down) * row_len;
+            for q in g0.saturating_sub(up)..(g0 + down).min(self.h) {
+                let slot = base + (q + up - g0) * row_len;
+                self.snap[slot..slot + row_len]
+                    .copy_from_slice(&self.state[q * row_len..(q + 1) * row_len]);
+            }
+        }
         let ctx = Ctx {
+            up,
+            snap: &self.snap,
+            n_groups: self.scratch.len(),
             h: self.h,
             w: self.w,
             nf,
@@ -490,38 +575,35 @@ impl HmmBank {
             rules: self.rules,
             check_y: matches!(src, YSource::Given(_)),
         };
-        let prev = &self.prev;
-        let gr = self.group_rows;
         let chunk = gr * nf * self.w;
-        let w = self.w;
         match src {
             YSource::Given(y) => {
-                self.next
+                self.state
                     .par_chunks_mut(chunk)
                     .zip(self.scratch.par_iter_mut())
                     .enumerate()
                     .for_each(|(g, (next, gs))| {
                         let g0 = g * gr;
                         let g1 = (g0 + gr).min(ctx.h);
-                        group_pass(&ctx, prev, next, &y[g0 * w..g1 * w], g0, g1, gs);
+                        group_pass(&ctx, next, &y[g0 * w..g1 * w], g, g0, g1, gs);
                     });
             }
-            YSource::Fill { buf, fill } => {
-                if buf.len() != self.h * self.w {
+            YSource::Fill { hat, fill } => {
+                if hat.len() != self.h * self.w {
                     return Err(CoreError::shape(
                         "y",
                         "measurement buffer has the wrong size",
                     ));
                 }
-                self.next
+                self.state
                     .par_chunks_mut(chunk)
                     .zip(self.scratch.par_iter_mut())
-                    .zip(buf.par_chunks_mut(gr * w))
+                    .zip(hat.par_chunks_mut(gr * w))
                     .enumerate()
-                    .for_each(|(g, ((next, gs), ybuf))| {
+                    .for_each(|(g, ((next, gs), hat))| {
                         let g0 = g * gr;
                         let g1 = (g0 + gr).min(ctx.h);
-                        group_pass_fill(&ctx, prev, next, ybuf, fill, g0, g1, gs);
+                        group_pass_fill(&ctx, next, hat, fill, g, g0, g1, gs);
                     });
             }
         }
@@ -558,7 +640,7 @@ impl HmmBank {
                         rows[1] = g1r - 1;
                     }
                     for r in rows.into_iter().filter(|&r| r != usize::MAX) {
-                        let row = |rr: usize| &self.next[(rr * nf + f) * w..(rr * nf + f + 1) * w];
+                        let row = |rr: usize| &self.state[(rr * nf + f) * w..(rr * nf + f + 1) * w];
                         let above = if r > 0 { Some(row(r - 1)) } else { None };
                         let below = if r + 1 < self.h {
                             Some(row(r + 1))
@@ -575,11 +657,7 @@ impl HmmBank {
             }
             // out-of-image state, eq. (1) row N+1, in log form
             let lo = self.log_out[f];
-            let mut leak = 0.0f64;
-            for &(j, l) in &self.leak[f] {
-                let (r, c) = (j / w, j % w);
-                leak += self.prev[(r * nf + f) * w + c] as f64 * l;
-            }
+            let leak = self.stats[f].log_out; // computed before the pass
             let terms = [
                 (1.0 - p.p_enter).ln() + lo,
                 (p.p_exit * (-lo.exp_m1()).max(0.0)).ln(),
@@ -601,7 +679,6 @@ impl HmmBank {
             };
         }
         self.scratch[0].tmp = tmp;
-        std::mem::swap(&mut self.prev, &mut self.next);
         Ok(())
     }
 }
@@ -630,11 +707,27 @@ macro_rules! fixed_kernel {
             $(let $s = &a.srcs[$k][..n];)+
             let cf: [f32; 9] = std::array::from_fn(|k| a.coef.get(k).copied().unwrap_or(0.0));
             let (beta, sc) = (a.beta, a.scale);
+            let equal = a.coef.iter().all(|&c| c == cf[0]);
             match a.mask {
+                // equal weights (the paper's and the full patch): add the sources, multiply once
+                None if equal => {
+                    let c0 = cf[0];
+                    for c in 0..n {
+                        let acc = beta + c0 * (0.0 $(+ $s[c])+);
+                        out[c] = acc * (sc * y[c] + 1.0);
+                    }
+                }
                 None => {
                     for c in 0..n {
                         let acc = beta $(+ cf[$k] * $s[c])+;
                         out[c] = acc * (sc * y[c] + 1.0);
+                    }
+                }
+                Some(m) if equal => {
+                    let (m, c0) = (&m[..n], cf[0]);
+                    for c in 0..n {
+                        let acc = beta + c0 * (0.0 $(+ $s[c])+);
+                        out[c] = acc * (sc * y[c] * m[c] + 1.0);
                     }
                 }
                 Some(m) => {
@@ -777,6 +870,11 @@ fn better(best: &mut (f32, usize), cand: (f32, usize)) {
 }
 
 struct Ctx<'a> {
+    /// Rows above a target row that its prediction reads (see [`HmmBank::up`]).
+    up: usize,
+    /// Old rows around the worker boundaries.
+    snap: &'a [f32],
+    n_groups: usize,
     h: usize,
     w: usize,
     nf: usize,
@@ -791,18 +889,23 @@ struct Ctx<'a> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn group_pass_fill(
+fn group_pass_fill<T>(
     ctx: &Ctx<'_>,
-    prev: &[f32],
     next: &mut [f32],
-    ybuf: &mut [f32],
-    fill: &BandFill<'_>,
+    hat: &mut [T],
+    fill: &BandFill<'_, T>,
+    g: usize,
     g0: usize,
     g1: usize,
     gs: &mut GroupScratch,
 ) {
     let w = ctx.w;
     let mut morph = gs.morph.take().unwrap_or_default();
+    let mut yband = std::mem::take(&mut gs.yband);
+    if yband.len() < ctx.band_rows * w {
+        // only reached if the bank was used without `attach_morph` (never by the detector)
+        yband = vec![0.0; ctx.band_rows * w];
+    }
     let mut ok = true;
     let mut b0 = g0;
     for p in gs.partial.iter_mut() {
@@ -810,10 +913,18 @@ fn group_pass_fill(
     }
     while b0 < g1 {
         let b1 = (b0 + ctx.band_rows).min(g1);
-        ok &= fill(b0, b1, &mut morph, &mut ybuf[(b0 - g0) * w..(b1 - g0) * w]);
-        band_pass(ctx, prev, next, &ybuf[..], g0, g1, b0, b1, gs);
+        let yb = &mut yband[..(b1 - b0) * w];
+        ok &= fill(
+            b0,
+            b1,
+            &mut morph,
+            yb,
+            &mut hat[(b0 - g0) * w..(b1 - g0) * w],
+        );
+        band_pass(ctx, next, yb, b0, g, g0, g1, b0, b1, gs);
         b0 = b1;
     }
+    gs.yband = yband;
     if !ok {
         for p in gs.partial.iter_mut() {
             p.ok = false;
@@ -825,9 +936,9 @@ fn group_pass_fill(
 #[allow(clippy::too_many_arguments)]
 fn group_pass(
     ctx: &Ctx<'_>,
-    prev: &[f32],
     next: &mut [f32],
     y: &[f32],
+    g: usize,
     g0: usize,
     g1: usize,
     gs: &mut GroupScratch,
@@ -838,19 +949,20 @@ fn group_pass(
     let mut b0 = g0;
     while b0 < g1 {
         let b1 = (b0 + ctx.band_rows).min(g1);
-        band_pass(ctx, prev, next, y, g0, g1, b0, b1, gs);
+        band_pass(ctx, next, y, g0, g, g0, g1, b0, b1, gs);
         b0 = b1;
     }
 }
 
-/// Rows `b0..b1` of group `g0..g1`: prediction + measurement update for every filter (`y` and `next`
-/// are the group's chunks), then eq. (9) on the rows whose neighbours are complete.
+/// Rows `b0..b1` of group `g0..g1`: prediction + measurement update for every filter (`next` is the
+/// group's chunk, `y` starts at row `y0`), then eq. (9) on the rows whose neighbours are complete.
 #[allow(clippy::too_many_arguments)]
 fn band_pass(
     ctx: &Ctx<'_>,
-    prev: &[f32],
     next: &mut [f32],
     y: &[f32],
+    y0: usize,
+    g: usize,
     g0: usize,
     g1: usize,
     b0: usize,
@@ -859,20 +971,36 @@ fn band_pass(
 ) {
     let (h, w, nf) = (ctx.h, ctx.w, ctx.nf);
     for r in b0..b1 {
-        let yrow = &y[(r - g0) * w..(r - g0 + 1) * w];
+        let yrow = &y[(r - y0) * w..(r - y0 + 1) * w];
         let mrow = ctx.mask.map(|m| &m[r * w..(r + 1) * w]);
-        if ctx.check_y {
-            let bad = yrow
-                .iter()
-                .fold(false, |acc, &v| acc | !(0.0..=f32::MAX).contains(&v));
-            if bad {
-                for p in gs.partial.iter_mut() {
-                    p.ok = false;
-                }
+        // in-place update: keep the old row r, then split the worker's rows at r
+        let row_len = nf * w;
+        let ring_rows = ctx.up + 1;
+        let off = (r - g0) * row_len;
+        let slot = (r % ring_rows) * row_len;
+        gs.ring[slot..slot + row_len].copy_from_slice(&next[off..off + row_len]);
+        let (head, tail) = next.split_at_mut(off + row_len);
+        let cur = &mut head[off..];
+        let ring = &gs.ring;
+        let per_boundary = ctx.snap.len() / ctx.n_groups.max(1);
+        // the old row q (all filters) a prediction of row r reads
+        let old = |q: usize| -> &[f32] {
+            if q < g0 {
+                let s = g * per_boundary + (q + ctx.up - g0) * row_len;
+                &ctx.snap[s..s + row_len]
+            } else if q <= r {
+                let s = (q % ring_rows) * row_len;
+                &ring[s..s + row_len]
+            } else if q < g1 {
+                let s = (q - r - 1) * row_len;
+                &tail[s..s + row_len]
+            } else {
+                let s = (g + 1) * per_boundary + (q + ctx.up - g1) * row_len;
+                &ctx.snap[s..s + row_len]
             }
-        }
+        };
         for f in 0..nf {
-            let out = &mut next[((r - g0) * nf + f) * w..((r - g0) * nf + f + 1) * w];
+            let out = &mut cur[f * w..(f + 1) * w];
             let offsets = &ctx.patches[f].offsets;
             let coef = &ctx.coef[f];
             let s = ctx.scale;
@@ -892,8 +1020,7 @@ fn band_pass(
                 for (k, &(dr, dc)) in offsets.iter().enumerate() {
                     let rs = (r as isize - dr) as usize;
                     let s_lo = (c_lo as isize - dc) as usize;
-                    let base = (rs * nf + f) * w;
-                    srcs[k] = &prev[base + s_lo..base + s_lo + (c_hi - c_lo)];
+                    srcs[k] = &old(rs)[f * w + s_lo..f * w + s_lo + (c_hi - c_lo)];
                 }
                 let args = KernelArgs {
                     srcs: &srcs[..offsets.len()],
@@ -913,7 +1040,7 @@ fn band_pass(
                         let rs = (r as isize - dr) as usize;
                         let cs = c as isize - dc;
                         if cs >= 0 && cs < w as isize {
-                            acc += a * prev[(rs * nf + f) * w + cs as usize];
+                            acc += a * old(rs)[f * w + cs as usize];
                         }
                     }
                     let m = mrow.map_or(1.0, |m| m[c]);
@@ -937,8 +1064,7 @@ fn band_pass(
                         continue;
                     }
                     let s_lo = (c_lo as isize - dc) as usize;
-                    let src =
-                        &prev[(rs * nf + f) * w + s_lo..(rs * nf + f) * w + s_lo + (c_hi - c_lo)];
+                    let src = &old(rs)[f * w + s_lo..f * w + s_lo + (c_hi - c_lo)];
                     for (o, &v) in out[c_lo..c_hi].iter_mut().zip(src) {
                         *o += a * v;
                     }
@@ -1126,6 +1252,7 @@ mod tests {
             scale: 1.0,
         };
         assert!(HmmBank::new(0, 2, vec![Patch::paper()], ok, None).is_err());
+        assert!(HmmBank::new(1 << 20, 1 << 12, vec![Patch::paper()], ok, None).is_err());
         assert!(HmmBank::new(2, 2, vec![Patch::paper()], ok, Some(&[true; 3])).is_err());
         let mut bank = HmmBank::new(2, 2, vec![Patch::paper()], ok, None).unwrap();
         assert!(bank.step(&[1.0, 2.0, f32::NAN, 0.0]).is_err());

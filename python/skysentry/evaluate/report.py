@@ -61,8 +61,8 @@ def summary_markdown(ev: Evaluation) -> str:
         lines += [
             f"### {view} view: {title}",
             "",
-            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) |",
-            "|---|---|---|---|---|---|",
+            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) | peak on target |",
+            "|---|---|---|---|---|---|---|",
         ]
         for (rule, v), r in ev.results.items():
             if v != view:
@@ -74,7 +74,7 @@ def summary_markdown(ev: Evaluation) -> str:
                 else "–"
             )
             lines.append(
-                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} |"
+                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | {_f(100 * r.on_target, 0)} % |"
             )
         g = gain_line(ev, view)
         if g:
@@ -119,7 +119,7 @@ def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rules = sorted({r for (r, _) in ev.results}, key=list(ev.results).index)
+    rules = list(dict.fromkeys(r for r, _ in ev.results))
     fig, axes = plt.subplots(len(rules), 1, figsize=(8, 1.9 * len(rules) + 0.6), sharex=True, squeeze=False)
     truth = ev.truths[sequence]
     k = np.arange(truth.n_frames)
@@ -151,7 +151,8 @@ def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
                 lw=0,
             )
         ax.set_ylabel(_label(rule) + (" (−log10)" if rule == "isd" else ""), fontsize=8)
-        ax.legend(fontsize=6, loc="upper left")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, loc="upper left")
     axes[-1, 0].set_xlabel("frame k (blue: target present)")
     fig.suptitle(f"Test statistics, {sequence}", fontsize=10)
     fig.tight_layout()
@@ -197,6 +198,22 @@ def fig6(ev: Evaluation, path: Path, view: str = "paper") -> None:
     plt.close(fig)
 
 
+def _figure_sequence(ev: Evaluation) -> str:
+    """Default Fig. 5 sequence: the target sequence detected (paper view) by the most rules, first on ties."""
+    names = [n for n, t in ev.truths.items() if t.has_target] or list(ev.truths)
+    count = {
+        n: sum(
+            s.detected
+            for (_, v), res in ev.results.items()
+            if v == "paper"
+            for s in res.sequences
+            if s.sequence == n
+        )
+        for n in names
+    }
+    return max(names, key=lambda n: (count[n], -names.index(n)))
+
+
 def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
     """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``."""
     from .runner import save_config
@@ -220,9 +237,7 @@ def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
     save_config(
         out / "config.json", cfg, {"sequences": list(ev.truths), "errors": ev.errors, "masks": ev.masks}
     )
-    seq = cfg.figure_sequence or next(
-        (n for n, t in ev.truths.items() if t.has_target), next(iter(ev.truths))
-    )
+    seq = cfg.figure_sequence or _figure_sequence(ev)
     if seq in ev.truths:
         fig5(ev, seq, out / f"fig5_{seq}.png")
     fig6(ev, out / "fig6.png")

@@ -45,6 +45,7 @@ __all__ = [
     "run_campaign",
     "summarize",
     "summary_markdown",
+    "variants_markdown",
     "write_summary",
 ]
 
@@ -87,7 +88,7 @@ class CampaignConfig:
     alphas: tuple[float, ...] = ALPHAS
     taus: tuple[float, ...] = TAUS
     turbulence: str = "none"
-    t_before: float = 30.0
+    t_before: float | None = None
     t_after: float = 10.0
     pixelization: str = "centroid"
     batch_size: int = 50
@@ -197,6 +198,9 @@ def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     if crash and not os.path.exists(crash):  # test hook: this worker dies once, mid-campaign
         Path(crash).touch()
         os._exit(3)
+    delay = os.environ.get("SKYSENTRY_TEST_BATCH_DELAY")
+    if delay:  # test hook: make batches slow enough to interrupt a campaign in the middle
+        time.sleep(float(delay))
     results = simulate_encounters([p["config_json"] for p in points])
     rows = []
     for p, (ok, text) in zip(points, results, strict=True):
@@ -212,6 +216,11 @@ def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def _batches(points: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
     return [points[i : i + size] for i in range(0, len(points), size)]
+
+
+def _batch_cost(points: Sequence[dict[str, Any]]) -> float:
+    """Relative cost of a batch: simulated seconds grow like √R with the adaptive start."""
+    return sum(20.0 + 6.0 * p["R_m"] ** 0.5 for p in points)
 
 
 def _part_path(out: Path, b: int) -> Path:
@@ -304,6 +313,8 @@ def run_campaign(
     todo = [b for b in range(len(batches)) if not _part_path(out, b).exists()]
     if limit_batches is not None:
         todo = todo[:limit_batches]
+    # longest batches first (large intruders start earlier, so they simulate longer): a short tail
+    todo = sorted(todo, key=lambda b: -_batch_cost(batches[b]))
     done_before = sum(len(batches[b]) for b in range(len(batches)) if b not in set(todo) and _part_path(out, b).exists())
     t0 = time.perf_counter()
     bar = progress(
@@ -362,7 +373,7 @@ def _run_local(
             restarts += 1
             if restarts > 5:
                 raise
-        pending = sorted(remaining)
+        pending = [b for b in pending if b in remaining]
     return restarts
 
 
@@ -467,3 +478,34 @@ def fa_rate(summary: Iterable[dict[str, Any]], cpa: float = 120.0) -> float:
     """Largest percent of C decisions at ``cpa`` over the rows (the paper's false-alarm rate)."""
     vals = [s[f"pct_C_cpa_{cpa:g}"] for s in summary if f"pct_C_cpa_{cpa:g}" in s]
     return max(vals) if vals else float("nan")
+
+
+def variants_markdown(dirs: dict[str, str | os.PathLike[str]]) -> str:
+    """One Markdown table of several finished campaigns: per (R, V_i) and CPA the percent of C decisions
+    of each variant (in the order given) beside the paper's Table I, then the false-alarm rates at CPA = 120."""
+    summaries = {name: {(s["R_m"], s["V_i_mps"]): s for s in summarize(load_results(d))} for name, d in dirs.items()}
+    names = list(summaries)
+    first = summaries[names[0]]
+    cpas = sorted({float(k.split("_")[-1]) for s in first.values() for k in s if k.startswith("pct_C_cpa_")})
+    paper = paper_table1()
+    head = "| R [m] | V_i [m/s] | " + " | ".join(f"CPA {c:g}" for c in cpas) + " |"
+    lines = [
+        f"Each cell: {' / '.join(names)} / **paper** (percent of C decisions, 35 encounters per cell).",
+        "",
+        head,
+        "|---|---|" + "---|" * len(cpas),
+    ]
+    for key in sorted(first):
+        cells = []
+        for c in cpas:
+            vals = [summaries[n].get(key, {}).get(f"pct_C_cpa_{c:g}") for n in names]
+            txt = " / ".join("—" if v is None else f"{v:.1f}" for v in vals)
+            pap = paper.get(key, {}).get(c)
+            cells.append(f"{txt} / **{'—' if pap is None else f'{pap:g}'}**")
+        lines.append(f"| {key[0]:g} | {key[1]:g} | " + " | ".join(cells) + " |")
+    lines += ["", "| variant | max % C at CPA 120 (false alarms) | min % C at CPA ≤ 20 (detections) |", "|---|---|---|"]
+    for n in names:
+        rows = list(summaries[n].values())
+        det = min(min(r[f"pct_C_cpa_{c:g}"] for c in cpas if c <= 20) for r in rows)
+        lines.append(f"| {n} | {fa_rate(rows):.1f} | {det:.1f} |")
+    return "\n".join(lines) + "\n"

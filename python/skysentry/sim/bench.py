@@ -1,0 +1,66 @@
+"""Campaign benchmark (issue 4, item 11): full Table I grid with 1 and N local workers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import tempfile
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["main", "run"]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark; ``args`` has ``workers`` (list of ints), ``variant``, ``repeat``, ``json``."""
+    from .campaign import CampaignConfig, run_campaign
+
+    cfg = CampaignConfig(variant=getattr(args, "variant", "paper"))
+    rows: list[dict[str, Any]] = []
+    base = None
+    counts = list(getattr(args, "workers", [1, 2]))
+    best: dict[int, dict[str, Any]] = {}
+    # interleaved repeats (1, 2, 1, 2, ...), best of each: the build machine is shared and noisy
+    for _ in range(max(1, getattr(args, "repeat", 1))):
+        for w in counts:
+            load = os.getloadavg()[0]
+            ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            with tempfile.TemporaryDirectory() as d:
+                info = run_campaign(cfg, d, workers=w, show_progress=False)
+            ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            info["cpu_s"] = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
+            info["load"] = load
+            prev = best.get(w)
+            walls = ([] if prev is None else prev["all_wall"]) + [info["wall_s"]]
+            if prev is None or info["wall_s"] < prev["wall_s"]:
+                best[w] = info
+            best[w]["all_wall"] = walls
+    for w in counts:
+        b = best[w]
+        if base is None:
+            base = b["wall_s"] * w
+        rows.append({"workers": w, "encounters": b["n_encounters"], "wall_s": b["wall_s"],
+                     "all_wall_s": b["all_wall"], "enc_per_s": b["rate_per_s"],
+                     "efficiency": base / (b["wall_s"] * w), "worker_cpu_s": b["cpu_s"],
+                     "cpu_per_encounter_ms": 1000 * b["cpu_s"] / b["n_encounters"], "load_before": b["load"]})
+    if getattr(args, "json", False):
+        print(json.dumps(rows, indent=2))
+    else:
+        print("| workers | encounters | best wall [s] | all runs [s] | encounters/s | efficiency | worker CPU [s] | CPU/encounter [ms] | load avg |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            runs = ", ".join(f"{x:.1f}" for x in r["all_wall_s"])
+            print(f"| {r['workers']} | {r['encounters']} | {r['wall_s']:.1f} | {runs} | {r['enc_per_s']:.0f} | "
+                  f"{100 * r['efficiency']:.0f} % | {r['worker_cpu_s']:.1f} | {r['cpu_per_encounter_ms']:.2f} | {r['load_before']:.1f} |")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--variant", default="paper")
+    p.add_argument("--repeat", type=int, default=1, help="best of this many runs per worker count")
+    p.add_argument("--json", action="store_true")
+    return run(p.parse_args(argv))
