@@ -134,7 +134,8 @@ def run_demo(
     """
     from .report import EncounterRecord, FrameSnapshot, OverlayVideoWriter, write_encounter_report
     from .report.encounter import record_fields_from_timeline
-    from .sim.vision import FrameInfo, run_encounter, run_vision_encounter
+    from .sim import simulate_encounter
+    from .sim.vision import FrameInfo, run_vision_encounter, vision_encounter_config
 
     cfg = DemoConfig() if config is None else config
     out_dir = Path(out)
@@ -180,7 +181,7 @@ def run_demo(
             writer.abort()
         raise
     t_loop = time.perf_counter() - t_wall
-    ideal = run_encounter(enc, perception="ideal", vision=vis, record=False)
+    ideal = simulate_encounter(vision_encounter_config(enc, vis, record=False))
     res = run.result
     tr = res.trajectory
     sm = res.samples
@@ -205,9 +206,9 @@ def run_demo(
         w.writerow(list(timeline))
         for i in range(len(timeline["t"])):
             w.writerow([_csv(timeline[c][i]) for c in timeline])
-    config = {"demo": cfg.to_dict(), **run.config}
+    run_config = {"demo": cfg.to_dict(), **run.config}
     with atomic_open(out_dir / "config.json") as fh:
-        json.dump(config, fh, indent=2, default=_json_default)
+        json.dump(run_config, fh, indent=2, default=_json_default)
 
     t_arr = np.asarray(tr["t"], dtype=float)
     own = np.asarray(tr["own"], dtype=float)
@@ -228,7 +229,7 @@ def run_demo(
         f"Head-on encounter: intruder R = {cfg.intruder_size:g} m (Cessna-172 vertex set scaled to (b + L)/2 = R) at "
         f"{cfg.intruder_speed:g} m/s, own craft {cfg.own_speed:g} m/s; camera {cfg.width} × {cfg.height} px, "
         f"f = {cfg.focal_px:g} px, Δt = {enc.camera.dt:g} s; detector: bottom-hat {vis.detector.se}, "
-        f"Fig. 3 patch, seeding rule {vis.rule} ≥ {th[vis.rule]:g}; decision: quadratic fit over N = {vis.horizon} "
+        f"transition patch {vis.detector.patch!r}, seeding rule {vis.rule} ≥ {th[vis.rule]:g}; decision: quadratic fit over N = {vis.horizon} "
         f"samples, sizes median-filtered over {vis.size_median} frames, S_LIM0 and min √(k f R_V0) derived for "
         f"f = {cfg.focal_px:g} px. See docs/closed-loop.md."
     )
@@ -256,7 +257,7 @@ def run_demo(
         extra=extra,
         snapshots=[snaps[k] for k in ("first declaration", "decision") if k in snaps],
         video=video_path if cfg.video else None,
-        config=config,
+        config=run_config,
         notes=notes,
         **fields,
     )

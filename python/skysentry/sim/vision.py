@@ -117,11 +117,13 @@ class VisionConfig:
         Sky, clouds, visibility, noise of the renderer; its camera's size, focal length and frame rate
         are replaced by ``width``, ``height``, ``focal_px`` and the encounter's Δt.
     detector : DetectorConfig
-        Detection front end (default: bottom-hat 7 × 7 for a dark aircraft against the sky, the paper's
-        Fig. 3 patch, thresholds greedy1 0.3, greedy2 0.05, isd_log10 2.5).
+        Detection front end (default: bottom-hat 7 × 7 for a dark aircraft against the sky, the full
+        3 × 3 transition patch — the paper's Fig. 3 patch has no downward move and loses intruders whose
+        image drifts down — thresholds greedy1 0.05, greedy2 0.05, isd_log10 3.0; docs/closed-loop.md §5).
     rule : str
-        The rule whose declarations seed the image-parameter tracker (default ``"greedy2"``, seed 000's
-        best rule).
+        The rule whose declarations seed the image-parameter tracker (default ``"greedy1"``: Greedy 2's
+        kernel rejects targets spanning two or more pixels, which a Cessna-sized intruder does from the
+        range at which it emerges from the noise).
     extraction : ExtractionConfig
         Segmentation of the morphology output (``polarity="bright"``: the bottom-hat of a dark target is
         a positive blob).
@@ -142,6 +144,14 @@ class VisionConfig:
         Derive S_LIM0 and min √(k f R_V0) for ``focal_px`` (:func:`decision_thresholds`).
     margin_px : float
         A declaration counts as on target within the truth box grown by this many pixels.
+    horizon : int
+        Fit horizon N of the rate estimator (seed 001, Section V: 20) used unless the encounter's
+        ``decision`` sets it: 60, because the rate of a quadratic fit over N samples has a noise of
+        g(N)·σ_S (g(20) = 2.1/s, g(60) = 0.42/s at Δt = 0.07 s) and measured sizes are noisy
+        (σ_S ≈ 0.2–1 px), while S_LIM0 is 0.51 px/s.
+    size_median : int
+        Running median over this many frames applied to S_x and S_y before they are fed to the
+        decision (1: none): removes single-frame segmentation flicker (a thin wing dropping out).
     """
 
     width: int = 640

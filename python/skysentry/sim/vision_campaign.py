@@ -50,6 +50,7 @@ __all__ = [
     "VisionCampaignConfig",
     "build_vision_grid",
     "campaign_command",
+    "load_vision_campaign_config",
     "load_vision_results",
     "run_vision_batch",
     "run_vision_campaign",
@@ -602,8 +603,26 @@ def write_vision_summary(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
     return summary
 
 
+def load_vision_campaign_config(path: str | os.PathLike[str]) -> VisionCampaignConfig:
+    """Read a :class:`VisionCampaignConfig` from JSON: its :meth:`~VisionCampaignConfig.to_dict`, or a
+    campaign's ``campaign.json`` (which holds it under ``"campaign"``) to repeat that campaign."""
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{p}: not a readable JSON configuration ({exc})") from None
+    if isinstance(data, dict) and isinstance(data.get("campaign"), dict):
+        data = data["campaign"]
+    if not isinstance(data, dict):
+        raise InputError(f"{p}: expected a JSON object")
+    return VisionCampaignConfig.from_dict(data)
+
+
 def campaign_command(args: Any) -> int:
-    """``skysentry campaign GRID --perception vision --out DIR [--seed S] [--workers N] [--scheduler ADDR]``.
+    """``skysentry campaign GRID --perception vision --out DIR [--seed S] [--workers N] [--scheduler ADDR]
+    [--vision-config FILE.json]``.
 
     Runs the vision campaign on :data:`DEFAULT_GRID` (the Table I grid, 3150 encounters, would take hours
     with every frame rendered: about 6 s of one core per encounter) and writes the Parquet parts,
@@ -611,7 +630,13 @@ def campaign_command(args: Any) -> int:
     """
     if getattr(args, "variant", "paper") not in ("paper", None):
         raise InvalidValueError("--variant: only 'paper' is available with --perception vision")
-    cfg = VisionCampaignConfig(seed=int(args.seed))
+    if getattr(args, "turbulence", "none") not in ("none", None):
+        raise InvalidValueError("--turbulence: not available with --perception vision (calm air only)")
+    path = getattr(args, "vision_config", None)
+    if path:
+        cfg = load_vision_campaign_config(path)
+    else:
+        cfg = VisionCampaignConfig(seed=int(args.seed))
     out = Path(args.out)
     info = run_vision_campaign(
         cfg,
