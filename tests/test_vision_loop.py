@@ -243,3 +243,15 @@ def test_vision_config_roundtrip_and_bad_inputs():
         vision_encounter_config({"cpa": 0})  # type: ignore[arg-type]
     with pytest.raises(InvalidValueError, match="size_m"):
         scaled_aircraft("cessna172", -3.0)
+
+
+def test_declaration_on_target_box_and_margin():
+    from skysentry.scenes import FrameTruth
+    from skysentry.sim.vision import declaration_on_target
+
+    tr = FrameTruth(frame=0, present=True, x=100.0, y=50.0, w=10.0, h=4.0)
+    assert declaration_on_target(tr, (50, 100), 0.0)
+    assert declaration_on_target(tr, (52, 105), 0.0)  # on the box corner
+    assert not declaration_on_target(tr, (53, 105), 0.0)
+    assert declaration_on_target(tr, (55, 108), 3.0)
+    assert not declaration_on_target(tr, (50, 109), 3.0)

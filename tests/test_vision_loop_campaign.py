@@ -200,3 +200,33 @@ def test_dask_cluster_gives_the_local_results(tmp_path: Path) -> None:
     local = tmp_path / "local"
     run_vision_campaign(cfg, local, workers=1, show_progress=False)
     assert _rows(tmp_path / "dask") == _rows(local)
+
+
+def test_campaign_command_repeats_a_campaign_from_its_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import argparse
+
+    from skysentry.sim.vision_campaign import campaign_command
+
+    cfg = VisionCampaignConfig(**{**TINY, "cpas": (0.0,)})
+    first = tmp_path / "first"
+    run_vision_campaign(cfg, first, workers=1, show_progress=False)
+    ns = dict(seed=0, workers=1, scheduler=None, no_progress=True, variant="paper", turbulence="none")
+    again = tmp_path / "again"
+    args = argparse.Namespace(out=str(again), vision_config=str(first / "campaign.json"), **ns)
+    assert campaign_command(args) == 0
+    out = capsys.readouterr().out
+    assert "vision: 1 encounters (1 run, 0 resumed)" in out and "100 % detected" in out
+    assert (again / "report.html").is_file() and (again / "summary.md").is_file()
+    assert _rows(again) == _rows(first)
+    with pytest.raises(InvalidValueError, match="--variant"):
+        campaign_command(
+            argparse.Namespace(out=str(again), vision_config=None, **{**ns, "variant": "rectangle"})
+        )
+    with pytest.raises(InvalidValueError, match="--turbulence"):
+        campaign_command(
+            argparse.Namespace(out=str(again), vision_config=None, **{**ns, "turbulence": "light"})
+        )
+    with pytest.raises(InputError, match="no such file"):
+        campaign_command(argparse.Namespace(out=str(again), vision_config=str(tmp_path / "nope.json"), **ns))

@@ -135,7 +135,7 @@ def run_demo(
     from .report import EncounterRecord, FrameSnapshot, OverlayVideoWriter, write_encounter_report
     from .report.encounter import record_fields_from_timeline
     from .sim import simulate_encounter
-    from .sim.vision import FrameInfo, run_vision_encounter, vision_encounter_config
+    from .sim.vision import FrameInfo, declaration_on_target, run_vision_encounter, vision_encounter_config
 
     cfg = DemoConfig() if config is None else config
     out_dir = Path(out)
@@ -153,10 +153,26 @@ def run_demo(
         assert info.frame is not None
         m = info.measurement
         box = (m.measured.x, m.measured.y, m.measured.sx, m.measured.sy) if m is not None else None
-        if info.declared is not None and "first declaration" not in snaps:
-            snaps["first declaration"] = FrameSnapshot(
-                "first declaration", info.t, info.frame.copy(), info.declared[0], info.declared[1], box
-            )
+        if info.declared is not None:
+            on = bool(info.truth.present) and declaration_on_target(info.truth, info.declared, vis.margin_px)
+            if "first declaration" not in snaps:
+                label = "first declaration" + ("" if on else " (off target)")
+                snaps["first declaration"] = FrameSnapshot(
+                    label, info.t, info.frame.copy(), info.declared[0], info.declared[1], box
+                )
+            if (
+                on
+                and "first on-target declaration" not in snaps
+                and "off target" in snaps["first declaration"].label
+            ):
+                snaps["first on-target declaration"] = FrameSnapshot(
+                    "first on-target declaration",
+                    info.t,
+                    info.frame.copy(),
+                    info.declared[0],
+                    info.declared[1],
+                    box,
+                )
         if info.state in ("collision", "non-collision") and not latched:
             latched.append("C" if info.state == "collision" else "NC")
             rc = (m.measured.y, m.measured.x) if m is not None else (float("nan"), float("nan"))
@@ -255,7 +271,9 @@ def run_demo(
         nmac=res.nmac_avoid,
         nmac_no_avoid=res.nmac_no_avoid,
         extra=extra,
-        snapshots=[snaps[k] for k in ("first declaration", "decision") if k in snaps],
+        snapshots=[
+            snaps[k] for k in ("first declaration", "first on-target declaration", "decision") if k in snaps
+        ],
         video=video_path if cfg.video else None,
         config=run_config,
         notes=notes,

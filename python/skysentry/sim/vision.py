@@ -67,6 +67,7 @@ __all__ = [
     "VisionConfig",
     "VisionRun",
     "decision_thresholds",
+    "declaration_on_target",
     "default_scene",
     "ned_to_camera",
     "render_radiance",
@@ -98,7 +99,10 @@ def default_scene() -> SceneConfig:
 
 def _default_detector() -> DetectorConfig:
     return DetectorConfig(
-        polarity="dark", se="rect:7", patch="full", thresholds={"greedy1": 0.05, "greedy2": 0.05, "isd_log10": 3.0}
+        polarity="dark",
+        se="rect:7",
+        patch="full",
+        thresholds={"greedy1": 0.05, "greedy2": 0.05, "isd_log10": 3.0},
     )
 
 
@@ -590,7 +594,7 @@ def run_vision_encounter(
                 declared = (int(d.row), int(d.col))
         on_target = False
         if declared is not None:
-            on_target = bool(truth.present) and _near(truth, declared, vis.margin_px)
+            on_target = bool(truth.present) and declaration_on_target(truth, declared, vis.margin_px)
             if on_target and first_det_t is None:
                 first_det_t, first_det_r = t, rng_m
             if not on_target:
@@ -696,7 +700,8 @@ def run_vision_encounter(
     )
 
 
-def _near(truth: Any, rc: tuple[int, int], margin: float) -> bool:
+def declaration_on_target(truth: Any, rc: tuple[int, int], margin: float) -> bool:
+    """Whether the declared pixel ``rc`` = (row, col) lies in the truth box grown by ``margin`` px."""
     row, col = rc
     hw = 0.5 * (truth.w if math.isfinite(truth.w) else 0.0) + margin
     hh = 0.5 * (truth.h if math.isfinite(truth.h) else 0.0) + margin
@@ -770,5 +775,3 @@ def run_encounter(
         enc = vision_encounter_config(encounter, vision, record=record)
         return simulate_encounter(enc)
     return run_vision_encounter(encounter, vision, record=record, **kwargs)
-
-
