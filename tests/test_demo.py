@@ -87,6 +87,7 @@ def test_demo_report_in_chromium(browser: Browser, demo: tuple[Path, str]) -> No
         (["--intruder-size", "-2"], "intruder-size"),
         (["--focal-px", "nan"], "focal-px"),
         (["--seed", "-1"], "seed"),
+        (["--frame-dt", "0"], "frame_dt"),
     ],
 )
 def test_demo_bad_input_is_one_line_and_exit_2(

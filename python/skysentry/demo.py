@@ -12,7 +12,8 @@ configuration: re-running with it reproduces the run) are written beside it.
 
 Usage::
 
-    skysentry demo [--out DIR] [--seed S] [--clouds COVERAGE] [--size WxH] [--focal-px F] ...
+    skysentry demo [--out DIR] [--seed S] [--clouds COVERAGE] [--size WxH] [--focal-px F] [--frame-dt S]
+                   [--intruder-size R] [--intruder-speed V] [--cpa CPA] [--t-before T] [--no-video]
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ class DemoConfig:
         Seed of the sampling phase and of every random draw of the renderer.
     width, height, focal_px : int, int, float
         Camera (640 × 480 px, f = 600 px: 56° × 44°).
+    frame_dt : float
+        Camera sampling interval Δt [s] (seed 001: 0.07 s); the fit horizon stays N = 60 samples, so
+        scale ``VisionConfig.horizon`` with it to keep a ≈ 4 s window.
     clouds : float
         Cloud coverage of the sky in [0, 1] (0: clear sky; clouds bring clutter that the detector's
         thresholds were not set for).
@@ -75,6 +79,7 @@ class DemoConfig:
     height: int = 480
     focal_px: float = 600.0
     clouds: float = 0.0
+    frame_dt: float = 0.07
     video: bool = True
 
     def __post_init__(self) -> None:
@@ -82,14 +87,17 @@ class DemoConfig:
 
         if not (isinstance(self.clouds, int | float) and 0.0 <= float(self.clouds) <= 1.0):
             raise InvalidValueError(f"clouds: must be a coverage in [0, 1], got {self.clouds!r}")
+        if not (isinstance(self.frame_dt, int | float) and 0.01 <= float(self.frame_dt) <= 1.0):
+            raise InvalidValueError(f"frame_dt: must be in [0.01, 1] s, got {self.frame_dt!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InvalidValueError(f"seed: must be a non-negative integer, got {self.seed!r}")
 
     def encounter(self) -> Any:
         """The simulator's :class:`~skysentry.sim.EncounterConfig` (recorded)."""
-        from .sim import EncounterConfig
+        from .sim import CameraConfig, EncounterConfig
 
         return EncounterConfig(
+            camera=CameraConfig(dt=self.frame_dt),
             own_speed=self.own_speed,
             intruder_size=self.intruder_size,
             intruder_speed=self.intruder_speed,
@@ -362,6 +370,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--t-before", type=float, default=38.0, help="seconds simulated before the crossing (default 38)"
     )
+    p.add_argument(
+        "--frame-dt", type=float, default=0.07, help="camera sampling interval [s] (default 0.07, seed 001)"
+    )
     p.add_argument("--no-video", action="store_true", help="skip the overlay video")
     p.set_defaults(func=_demo)
 
@@ -384,6 +395,7 @@ def _demo(args: argparse.Namespace) -> int:
         intruder_speed=args.intruder_speed,
         cpa=args.cpa,
         t_before=args.t_before,
+        frame_dt=args.frame_dt,
         video=not args.no_video,
     )
     s = run_demo(cfg, args.out)
