@@ -556,7 +556,8 @@ def run_vision_encounter(
     n_false = n_false_all = 0
     decided = False
     size_hist: list[tuple[float, float]] = []
-    n_total = int(math.ceil(sim.end_time / enc.camera.dt)) + 1 if hasattr(sim, "end_time") else None
+    end = getattr(getattr(sim, "_sim", None), "end_time", None)  # the core's run length, for the bar
+    n_total = int(math.ceil(end / enc.camera.dt)) + 1 if isinstance(end, float) else None
     from .._io import progress
 
     bar = progress(iter(()), total=n_total, desc="vision loop", unit="frame", enable=show_progress)
