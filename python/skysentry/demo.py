@@ -194,7 +194,7 @@ def run_demo(
                 "decision: " + (latched[0] if latched else "undecided"),
             ]
             cross = None if info.declared is None else (float(info.declared[1]), float(info.declared[0]))
-            writer.write(info.frame, box=box, crosshair=cross, text=text)
+            writer.write(_caption(info.frame, text), box=box, crosshair=cross)
 
     try:
         run = run_vision_encounter(enc, vis, on_frame=on_frame, keep_frames=True, show_progress=None)
@@ -314,6 +314,38 @@ def run_demo(
     with atomic_open(out_dir / "summary.json") as fh:
         json.dump(summary, fh, indent=2, default=_json_default)
     return summary
+
+
+def _caption(frame: Any, lines: list[str]) -> Any:
+    """The frame as 8-bit BGR with ``lines`` written top-left, white on a one-pixel dark outline.
+
+    (The outline is the same thin glyphs drawn at the eight neighbouring offsets: a thicker stroke would
+    advance each Hershey glyph further and drift away from the white text.)
+    """
+    import cv2
+
+    from .report.video import to_display
+
+    img = to_display(frame).copy()
+    scale = max(0.35, min(img.shape[1] / 900.0, 1.0))
+    step = int(round(22 * scale)) + 4
+    for k, line in enumerate(lines):
+        x, y = 6, 6 + step * (k + 1) - 4
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                if dx or dy:
+                    cv2.putText(
+                        img,
+                        line,
+                        (x + dx, y + dy),
+                        cv2.FONT_HERSHEY_SIMPLEX,
+                        scale,
+                        (0, 0, 0),
+                        1,
+                        cv2.LINE_AA,
+                    )
+        cv2.putText(img, line, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return img
 
 
 def _csv(v: Any) -> Any:
