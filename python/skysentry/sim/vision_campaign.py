@@ -596,6 +596,12 @@ def write_vision_summary(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
         rep.figure(
             fig2, "Percent C decisions (top) and undecided (bottom) against CPA, vision and ideal perception."
         )
+    if rows:
+        cols = ("index", "R_m", "V_i_mps", "cpa", "beta_h_deg", "alpha_v_deg", "tau_deg",
+                "range_at_detection_m", "decision", "t_tc_true_at_decision", "min_sep_avoid_m",
+                "nmac_avoid", "ideal_decision", "ideal_min_sep_avoid_m")  # fmt: skip
+        rep.section("Encounters")
+        rep.table([{c: r.get(c) for c in cols} for r in rows])
     meta = json.loads((out / "campaign.json").read_text())
     rep.section("Configuration")
     rep.json(meta, caption="campaign configuration (JSON)")
