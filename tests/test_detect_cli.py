@@ -117,3 +117,26 @@ def test_truncated_video_leaves_no_output(tmp_path, video) -> None:
     r = _cli("detect", str(cut), "--stats", str(tmp_path / "s.csv"), "--detections", str(tmp_path / "d.csv"))
     assert r.returncode == 2 and "truncated" in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.avi"]
+
+
+def test_sky_auto_masks_ground_and_off_searches_everything(tmp_path) -> None:
+    """``--sky auto`` (default) masks textured ground below a horizon; ``--sky off`` does not."""
+    frames, _ = make_sequence((120, 160), 12, seed=5)
+    rng = np.random.default_rng(5)
+    ground = np.clip(70 + 30 * rng.standard_normal((40, 160)), 0, 255).astype(np.uint8)
+    for f in frames:
+        f[80:] = ground  # static textured ground: the structure that captures an unmasked filter
+    src = tmp_path / "ground.mkv"
+    write_video(src, frames, fps=10)
+    auto = _cli("detect", str(src), "--no-progress", "--stats", str(tmp_path / "auto.csv"))
+    assert auto.returncode == 0, auto.stderr
+    assert "sky mask: automatic" in auto.stdout
+    off = _cli("detect", str(src), "--no-progress", "--sky", "off", "--stats", str(tmp_path / "off.csv"))
+    assert off.returncode == 0, off.stderr
+    assert "sky mask" not in off.stdout
+    # with the mask the Greedy-1 peak stays in the sky rows; unmasked it is captured by the ground
+    import csv
+
+    with open(tmp_path / "auto.csv") as fh:
+        auto_rows = [int(r["greedy1_row"]) for r in csv.DictReader(fh)]
+    assert max(auto_rows[-5:]) < 80

@@ -66,3 +66,13 @@ def test_atomic_open_honours_umask(tmp_path) -> None:
     finally:
         os.umask(old)
     assert (target.stat().st_mode & 0o777) == 0o644
+
+
+def test_top_level_api_is_the_stage_api() -> None:
+    from skysentry import decide, detect
+
+    assert skysentry.Detector is detect.Detector
+    assert skysentry.DetectorConfig is detect.DetectorConfig
+    assert skysentry.Decider is decide.Decider
+    assert skysentry.derive_thresholds is decide.derive_thresholds
+    assert set(skysentry.__all__) <= set(dir(skysentry))

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from . import errors
 from ._core import __version__
+from .decide import Decider, DecisionConfig, ThresholdInputs, derive_thresholds
+from .detect import Declaration, Detector, DetectorConfig, FrameResult
 from .errors import (
     DtypeError,
     InputError,
@@ -18,6 +20,14 @@ from .errors import (
 )
 
 __all__ = [
+    "Declaration",
+    "DecisionConfig",
+    "Decider",
+    "Detector",
+    "DetectorConfig",
+    "FrameResult",
+    "ThresholdInputs",
+    "derive_thresholds",
     "DtypeError",
     "InputError",
     "InvalidValueError",

@@ -114,6 +114,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="threshold of greedy1, greedy2, isd (on 1−X^{N+1}) or isd_log10 (on −log10 X^{N+1}); repeatable",
     )
     p.add_argument("--mask", metavar="FILE", help="sky mask image: nonzero = sky (no evidence elsewhere)")
+    p.add_argument(
+        "--sky",
+        choices=("auto", "off"),
+        default="auto",
+        help="auto (default): estimate a sky mask when the frames show ground (skysentry.detect.sky); "
+        "off: search the whole frame. Ignored when --mask (or a mask in --config) is given",
+    )
     p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
     p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
     p.add_argument("--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)")
@@ -162,6 +169,15 @@ def run_detect(args: argparse.Namespace) -> int:
     src = Path(args.input)
     if not src.exists():
         raise InputError(f"{src}: no such file or folder")
+    if args.sky == "auto" and cfg.mask is None:
+        import dataclasses
+
+        from .sky import sky_mask_for_source
+
+        sky = sky_mask_for_source(src, margin=4)  # None when the sampled frames have no ground
+        if sky is not None:
+            cfg = dataclasses.replace(cfg, mask=sky)
+            print(f"sky mask: automatic, {100.0 * float(sky.mean()):.1f} % of the frame searched")
     total = frame_count(src)
     frames = read_frames(src)
     det: Detector | None = None
