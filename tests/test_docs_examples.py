@@ -1,0 +1,37 @@
+"""The README's Python example runs as printed (on a generated video named as in the example)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from skysentry.detect.synthetic import make_sequence
+from skysentry.video import write_video
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _python_blocks(md: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", md.read_text(), flags=re.S)
+
+
+def test_readme_python_example_runs(tmp_path, monkeypatch, capsys) -> None:
+    blocks = _python_blocks(ROOT / "README.md")
+    assert blocks, "README has no python example"
+    frames, truth = make_sequence((120, 160), 120, seed=2)
+    write_video(tmp_path / "flight.mkv", frames, fps=25)
+    monkeypatch.chdir(tmp_path)
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {"__name__": "__readme__"})
+    out = capsys.readouterr().out.split("\n")
+    declared = [line.split() for line in out if line.strip()]
+    # the example prints "frame rule row col statistic" for each declaration: the target is found
+    assert declared, "the README example declared nothing on the example sequence"
+    assert all(len(d) == 5 for d in declared)
+    # ... and at the target: every Greedy-2 declaration lies within 2 px of the true position
+    for frame, rule, row, col, _stat in declared:
+        if rule != "greedy2":
+            continue
+        k = int(frame) - 1  # frames are counted from 1 by the detector
+        assert truth["present"][k]
+        assert abs(int(row) - truth["row"][k]) <= 2 and abs(int(col) - truth["col"][k]) <= 2
