@@ -1,0 +1,110 @@
+"""Sub-commands ``skysentry campaign`` and ``skysentry simulate`` (registered by ``skysentry.cli``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def register(subparsers: Any) -> None:
+    """Add ``campaign`` and ``simulate`` to the ``skysentry`` parser."""
+    p = subparsers.add_parser("campaign", help="run the Table I simulation campaign of seed 001 (Section VI)")
+    p.add_argument("grid", choices=["table1"], help="which campaign (the paper's Table I grid)")
+    p.add_argument("--out", required=True, help="output directory (Parquet parts, campaign.json, summary.csv/.md)")
+    p.add_argument("--seed", type=int, default=0, help="campaign seed (sampling phases, gusts)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    p.add_argument("--variant", default="paper", choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "all"])
+    p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
+    p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
+    p.add_argument("--batch-size", type=int, default=50)
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_campaign)
+
+    s = subparsers.add_parser(
+        "simulate", help="simulate one encounter: a DAIDALUS .daa scenario file, or a Section IV encounter"
+    )
+    s.add_argument("file", nargs="?", default=None,
+                   help="scenario file (.daa: NAME, sx, sy, sz, vx, vy, vz, time; own craft first); "
+                        "without it the Section IV encounter of --cpa/--beta/--alpha/--tau/--speed is run")
+    s.add_argument("--intruder-size", type=float, default=None,
+                   help="intruder size R [m] (not in .daa files; default 10 for a file, 1.2 otherwise)")
+    s.add_argument("--speed", type=float, default=20.0, help="Section IV: intruder speed V_i [m/s]")
+    s.add_argument("--cpa", type=float, default=0.0, help="Section IV: relative miss distance CPA")
+    s.add_argument("--beta", type=float, default=0.0, help="Section IV: horizontal direction angle [deg]")
+    s.add_argument("--alpha", type=float, default=0.0, help="Section IV: vertical direction angle [deg]")
+    s.add_argument("--tau", type=float, default=0.0, help="Section IV: miss direction [deg]")
+    s.add_argument("--save-daa", default=None, help="also write the encounter's straight lines as a .daa file")
+    s.add_argument("--plot", default=None, help="write top/side views to this PNG")
+    s.add_argument("--json", action="store_true", help="print the result as JSON")
+    s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--no-avoidance", action="store_true")
+    s.set_defaults(func=_simulate)
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from .campaign import VARIANTS, CampaignConfig, fa_rate, run_campaign, write_summary
+
+    variants = list(VARIANTS) if args.variant == "all" else [args.variant]
+    out = Path(args.out)
+    report = {}
+    for v in variants:
+        cfg = CampaignConfig(
+            variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization, batch_size=args.batch_size
+        )
+        d = out / v if len(variants) > 1 else out
+        info = run_campaign(
+            cfg, d, workers=args.workers, scheduler=args.scheduler, show_progress=False if args.no_progress else None
+        )
+        summary = write_summary(d, title=f"variant {v}")
+        info["max_fa_cpa120_pct"] = fa_rate(summary)
+        report[v] = info
+        print(
+            f"{v}: {info['n_encounters']} encounters ({info['n_run']} run, {info['n_resumed']} resumed) in "
+            f"{info['wall_s']:.1f} s; max C% at CPA 120 = {info['max_fa_cpa120_pct']:.1f}; summary in {d / 'summary.md'}"
+        )
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .core import AvoidanceConfig, EncounterConfig, simulate_encounter
+    from .daa import encounter_scenario, read_daa, write_daa
+    from .plots import plot_encounter
+
+    common = dict(
+        turbulence=args.turbulence,
+        seed=args.seed,
+        record=args.plot is not None,
+        avoidance=AvoidanceConfig(enabled=not args.no_avoidance),
+    )
+    if args.file is not None:
+        sc = read_daa(args.file)
+        size = 10.0 if args.intruder_size is None else args.intruder_size
+        cfg = EncounterConfig(intruder_size=size, states=sc.states, **common)
+        title = f"{Path(args.file).name}: {sc.own_name} vs {sc.intruder_name}"
+    else:
+        size = 1.2 if args.intruder_size is None else args.intruder_size
+        cfg = EncounterConfig(intruder_size=size, intruder_speed=args.speed, cpa=args.cpa, beta_h_deg=args.beta,
+                              alpha_v_deg=args.alpha, tau_deg=args.tau, **common)
+        title = f"R={size:g} m, V_i={args.speed:g} m/s, CPA={args.cpa:g}, beta={args.beta:g}, alpha={args.alpha:g}, tau={args.tau:g}"
+    r = simulate_encounter(cfg)
+    if args.save_daa:
+        write_daa(args.save_daa, encounter_scenario(cfg))
+    if args.plot:
+        plot_encounter(r, args.plot, title=title)
+    if args.json:
+        json.dump(r.scalars(), sys.stdout, indent=2)
+        print()
+    else:
+        print(
+            f"decision {r.decision} at t={r.decision_time}; CPA {r.cpa_true_m:.1f} m at {r.t_cpa:.1f} s; "
+            f"min separation {r.min_sep_avoid_m:.1f} m with avoidance, {r.min_sep_no_avoid_m:.1f} m without; "
+            f"NMAC {r.nmac_avoid}/{r.nmac_no_avoid}, LoWC {r.lowc_avoid}/{r.lowc_no_avoid} (with/without)"
+        )
+    return 0
