@@ -76,3 +76,9 @@ def test_top_level_api_is_the_stage_api() -> None:
     assert skysentry.Decider is decide.Decider
     assert skysentry.derive_thresholds is decide.derive_thresholds
     assert set(skysentry.__all__) <= set(dir(skysentry))
+
+
+def test_bench_lists_every_stage_benchmark() -> None:
+    r = subprocess.run([sys.executable, "-m", "skysentry.cli", "bench", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "detect" in r.stdout and "campaign" in r.stdout

@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["main", "run"]
+__all__ = ["add_arguments", "main", "register_bench", "run"]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,10 +57,22 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The benchmark's options (shared by ``skysentry bench campaign`` and the script)."""
+    p.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts to time (default 1 2)")
+    p.add_argument("--variant", default="paper", help="campaign variant (default paper)")
+    p.add_argument("--repeat", type=int, default=1, help="best of this many runs per worker count")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a Markdown table")
+
+
+def register_bench(sub: argparse._SubParsersAction) -> None:
+    """Add ``campaign`` to the sub-commands of ``skysentry bench``."""
+    p = sub.add_parser("campaign", help="wall time of the full Table I campaign with 1 and N workers")
+    add_arguments(p)
+    p.set_defaults(func=run)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--variant", default="paper")
-    p.add_argument("--repeat", type=int, default=1, help="best of this many runs per worker count")
-    p.add_argument("--json", action="store_true")
+    add_arguments(p)
     return run(p.parse_args(argv))
