@@ -91,8 +91,10 @@ def test_bank_and_mask_match_dense_reference() -> None:
         ref = dense_filter(ys, dense_transition(h, w, offs, wts, 0.1, 0.05), 1.0, mask)
         np.testing.assert_allclose(hf.posterior(i).ravel(), ref[:-1], rtol=1e-6, atol=0)
         g1, peak, _, _, log_out = stats[i]
-        assert math.isclose(g1, ref[:-1].max(), rel_tol=1e-6)
-        assert peak == np.unravel_index(int(ref[:-1].argmax()), (h, w))
+        # eq. (8) ranges over the sky pixels only (tests/test_mask.py tests this in depth)
+        sky = np.where(mask.ravel(), ref[:-1], -np.inf)
+        assert math.isclose(g1, sky.max(), rel_tol=1e-6)
+        assert peak == np.unravel_index(int(sky.argmax()), (h, w))
         assert math.isclose(log_out, math.log(ref[-1]), rel_tol=1e-6)
 
 

@@ -9,6 +9,9 @@
 //! Filter bank semantics: each statistic is the maximum over the filters; its peak is the peak of the
 //! filter that attains it (ties: the lowest filter index). The ISD statistic is that of the filter with
 //! the smallest `X̂^{N+1}`, and `isd_peak` is that filter's MAP pixel (its Greedy 1 peak).
+//!
+//! Sky mask: evidence only on the sky (`b = 1` elsewhere), and the maxima of eqs. (8)–(9), their
+//! peaks, the declarations and `isd_peak` range over the sky pixels only (see [`crate::hmm`]).
 
 use crate::error::{CoreError, CoreResult};
 use crate::hmm::{HmmBank, HmmParams, Patch, YSource};

@@ -18,6 +18,14 @@
 //! `s` the scale; `s = 1` is the paper), `b^{N+1} = 1`; masked pixels get `b = 1`.
 //! eq. (1): `X̂_k = N_k B(y_k) A X̂_{k−1}`, eq. (2): `N_k^{-1} = ⟨1, B(y_k) A X̂_{k−1}⟩`.
 //!
+//! Sky mask: a masked (non-sky) pixel keeps its state and its transitions (eq. (1) is unchanged,
+//! the posterior sums to 1 over all N + 1 states) and only loses its evidence (`b = 1`). The rule
+//! maxima of the pass — eq. (8) `max_i X̂^i` and eq. (9) `max_i ζ^i` — and their peaks range over
+//! the **sky pixels only**: "search only the sky". ζ at a sky pixel still reads its masked
+//! neighbours' posterior (zero padding only at the image border). Rows are classified once
+//! (`RowSky`): rows without masked pixels take the unmasked kernels unchanged, fully masked rows
+//! skip the maxima, and only rows mixing both take a masked maximum.
+//!
 //! Representation (chosen for speed and range, see docs/detection.md):
 //! * pixel states are stored **unnormalised** in f32, `X̂^i = n_k · u^i` with the normaliser `n_k = N_k`
 //!   kept in f64; eq. (2)'s normalisation is folded into the next step's prediction, so one pass over
@@ -168,7 +176,8 @@ impl HmmParams {
     }
 }
 
-/// Statistics of one filter of the bank after a step.
+/// Statistics of one filter of the bank after a step. With a sky mask, `i` ranges over the sky
+/// pixels only (the first maximum in row-major order among them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterStats {
     /// eq. (8) statistic `max_i X̂^i` and its pixel.
@@ -200,6 +209,33 @@ impl Partial {
         g2_idx: 0,
         ok: true,
     };
+}
+
+/// What the sky mask leaves of a row for the rule maxima of eqs. (8)–(9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum RowSky {
+    /// No masked pixel (always, without a mask): the unmasked fast path.
+    All,
+    /// Some pixels masked: masked maxima over the sky pixels of the row.
+    Part,
+    /// Every pixel masked: the row takes no part in the maxima.
+    NoSky,
+}
+
+/// The mask row to restrict the maxima of row `r` to: `None` = skip the row (no sky pixel),
+/// `Some(None)` = the whole row is sky, `Some(Some(m))` = the sky pixels are those with `m > 0`.
+#[inline]
+fn rule_mask<'a>(
+    mask: Option<&'a [f32]>,
+    sky_rows: &[RowSky],
+    r: usize,
+    w: usize,
+) -> Option<Option<&'a [f32]>> {
+    match (sky_rows.get(r).copied().unwrap_or(RowSky::All), mask) {
+        (RowSky::NoSky, _) => None,
+        (RowSky::Part, Some(m)) => Some(m.get(r * w..(r + 1) * w)),
+        _ => Some(None),
+    }
 }
 
 /// Per-worker scratch (allocated once, reused every frame).
@@ -247,6 +283,8 @@ pub struct HmmBank {
     /// Border pixels with a leak: (pixel index, L_j), per filter.
     leak: Vec<Vec<(usize, f64)>>,
     mask: Option<Vec<f32>>,
+    /// Per row: whether it has sky pixels / masked pixels (empty without a mask).
+    sky_rows: Vec<RowSky>,
     /// `(1 − p_exit)·n_k·w_m` per filter and cell (recomputed each step, preallocated).
     coef: Vec<Vec<f32>>,
     beta: Vec<f32>,
@@ -291,7 +329,9 @@ fn log_sum_exp(terms: &[f64]) -> f64 {
 
 impl HmmBank {
     /// A bank of filters, one per patch, over `height × width` images, initialised to π = 1/(N+1).
-    /// `mask` (row-major, `true` = sky) gives `b = 1` outside the sky.
+    /// `mask` (row-major, `true` = sky) gives `b = 1` outside the sky and restricts the maxima of
+    /// eq. (8) and eq. (9) (and their peaks) to the sky pixels; the recursion eqs. (1)–(2) still runs
+    /// over all N + 1 states. Errors: a mask of the wrong length, or one that selects no pixel.
     pub fn new(
         height: usize,
         width: usize,
@@ -324,7 +364,7 @@ impl HmmBank {
             ));
         }
         params.validate()?;
-        let mask = match mask {
+        let mask: Option<Vec<f32>> = match mask {
             None => None,
             Some(m) => {
                 if m.len() != n {
@@ -333,8 +373,27 @@ impl HmmBank {
                         format!("has {} pixels, the frame has {height}x{width}", m.len()),
                     ));
                 }
+                if !m.iter().any(|&b| b) {
+                    return Err(CoreError::value("mask", "selects no pixel"));
+                }
                 Some(m.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect())
             }
+        };
+        let sky_rows: Vec<RowSky> = match &mask {
+            None => Vec::new(),
+            Some(m) => m
+                .chunks(width)
+                .map(|row: &[f32]| {
+                    let sky = row.iter().filter(|&&v| v > 0.0).count();
+                    if sky == width {
+                        RowSky::All
+                    } else if sky == 0 {
+                        RowSky::NoSky
+                    } else {
+                        RowSky::Part
+                    }
+                })
+                .collect(),
         };
         let f = patches.len();
         let leak = patches
@@ -404,6 +463,7 @@ impl HmmBank {
             log_out: vec![0.0; f],
             leak,
             mask,
+            sky_rows,
             band_rows,
             group_rows,
             scratch,
@@ -430,15 +490,41 @@ impl HmmBank {
         self.norm.fill(1.0 / (n + 1.0));
         self.log_out.fill(-(n + 1.0).ln());
         let pi = 1.0 / (n + 1.0);
+        let ((g1r, g1c), (g2r, g2c), g2_cells) = self.initial_peaks();
         for s in &mut self.stats {
             *s = FilterStats {
                 greedy1: pi,
-                greedy1_peak: (0, 0),
-                greedy2: pi - 3.0 * pi,
-                greedy2_peak: (0, 0),
+                greedy1_peak: (g1r, g1c),
+                greedy2: pi * (2.0 - g2_cells as f64),
+                greedy2_peak: (g2r, g2c),
                 log_out: -(n + 1.0).ln(),
             };
         }
+    }
+
+    /// The eq. (8) and eq. (9) peaks of the uniform initial condition π over the sky pixels: the
+    /// first sky pixel, and the first sky pixel with the fewest in-image 3×3 cells (ζ = π·(2 − cells)
+    /// under zero padding), returned with that cell count.
+    fn initial_peaks(&self) -> ((usize, usize), (usize, usize), usize) {
+        let (h, w) = (self.h, self.w);
+        let span = |i: usize, len: usize| 1 + usize::from(i > 0) + usize::from(i + 1 < len);
+        let mut g1 = None;
+        let mut g2 = ((0, 0), usize::MAX);
+        for r in 0..h {
+            let m = rule_mask(self.mask.as_deref(), &self.sky_rows, r, w);
+            let Some(m) = m else { continue };
+            for c in 0..w {
+                if m.is_some_and(|m| m.get(c).is_none_or(|&v| v <= 0.0)) {
+                    continue;
+                }
+                g1.get_or_insert((r, c));
+                let cells = span(r, h) * span(c, w);
+                if cells < g2.1 {
+                    g2 = ((r, c), cells);
+                }
+            }
+        }
+        (g1.unwrap_or((0, 0)), g2.0, g2.1.min(9))
     }
 
     /// Image shape `(H, W)`.
@@ -571,6 +657,7 @@ impl HmmBank {
             beta: &self.beta,
             scale: p.scale as f32,
             mask: self.mask.as_deref(),
+            sky_rows: &self.sky_rows,
             band_rows: self.band_rows,
             rules: self.rules,
             check_y: matches!(src, YSource::Given(_)),
@@ -640,6 +727,11 @@ impl HmmBank {
                         rows[1] = g1r - 1;
                     }
                     for r in rows.into_iter().filter(|&r| r != usize::MAX) {
+                        // eq. (9)'s maximum over the row's sky pixels (none: skip the row)
+                        let Some(sky) = rule_mask(self.mask.as_deref(), &self.sky_rows, r, w)
+                        else {
+                            continue;
+                        };
                         let row = |rr: usize| &self.state[(rr * nf + f) * w..(rr * nf + f + 1) * w];
                         let above = if r > 0 { Some(row(r - 1)) } else { None };
                         let below = if r + 1 < self.h {
@@ -648,7 +740,7 @@ impl HmmBank {
                             None
                         };
                         if let Some((v, c)) =
-                            greedy2_row(above, row(r), below, &mut tmp, f32::NEG_INFINITY)
+                            greedy2_row(above, row(r), below, &mut tmp, f32::NEG_INFINITY, sky)
                         {
                             better(&mut g2, (v, r * w + c));
                         }
@@ -862,6 +954,40 @@ pub fn row_max(x: &[f32]) -> f32 {
         .fold(f32::NEG_INFINITY, |m, v| if v > m { v } else { m })
 }
 
+/// Maximum of `x` over the entries with `m > 0` (lane-wise, vectorises); `-inf` if there is none.
+pub fn row_max_masked(x: &[f32], m: &[f32]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; LANES];
+    let n = x.len().min(m.len());
+    let (x, m) = (&x[..n], &m[..n]);
+    let xc = x.chunks_exact(LANES);
+    let mc = m.chunks_exact(LANES);
+    let (xr, mr) = (xc.remainder(), mc.remainder());
+    for (ch, mch) in xc.zip(mc) {
+        for ((l, &v), &mv) in lanes.iter_mut().zip(ch).zip(mch) {
+            let v = if mv > 0.0 { v } else { f32::NEG_INFINITY };
+            *l = if v > *l { v } else { *l };
+        }
+    }
+    let mut best = lanes
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, |a, v| if v > a { v } else { a });
+    for (&v, &mv) in xr.iter().zip(mr) {
+        if mv > 0.0 && v > best {
+            best = v;
+        }
+    }
+    best
+}
+
+/// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none).
+pub fn first_masked(x: &[f32], m: &[f32], v: f32) -> usize {
+    x.iter()
+        .zip(m)
+        .position(|(&xv, &mv)| mv > 0.0 && xv == v)
+        .unwrap_or(0)
+}
+
 /// Keep the larger value; on ties the lower index (first in row-major order).
 fn better(best: &mut (f32, usize), cand: (f32, usize)) {
     if cand.0 > best.0 || (cand.0 == best.0 && cand.1 < best.1) {
@@ -883,6 +1009,8 @@ struct Ctx<'a> {
     beta: &'a [f32],
     scale: f32,
     mask: Option<&'a [f32]>,
+    /// Per row: sky / masked pixels (empty without a mask), see [`rule_mask`].
+    sky_rows: &'a [RowSky],
     band_rows: usize,
     rules: bool,
     check_y: bool,
@@ -972,7 +1100,13 @@ fn band_pass(
     let (h, w, nf) = (ctx.h, ctx.w, ctx.nf);
     for r in b0..b1 {
         let yrow = &y[(r - y0) * w..(r - y0 + 1) * w];
-        let mrow = ctx.mask.map(|m| &m[r * w..(r + 1) * w]);
+        // `sky`: the row's restriction of the maxima (None: no sky pixel); rows without masked
+        // pixels take the unmasked kernels (b = s·y·1 + 1 = s·y + 1 exactly)
+        let sky = rule_mask(ctx.mask, ctx.sky_rows, r, w);
+        let mrow = match sky {
+            Some(None) => None,
+            _ => ctx.mask.map(|m| &m[r * w..(r + 1) * w]),
+        };
         // in-place update: keep the old row r, then split the worker's rows at r
         let row_len = nf * w;
         let ring_rows = ctx.up + 1;
@@ -1086,9 +1220,22 @@ fn band_pass(
             }
             let pt = &mut gs.partial[f];
             pt.sum += row_sum;
-            if ctx.rules && row_mx > pt.g1 {
-                pt.g1 = row_mx;
-                pt.g1_idx = r * w + out.iter().position(|&v| v == row_mx).unwrap_or(0);
+            if ctx.rules {
+                match sky {
+                    Some(None) if row_mx > pt.g1 => {
+                        pt.g1 = row_mx;
+                        pt.g1_idx = r * w + out.iter().position(|&v| v == row_mx).unwrap_or(0);
+                    }
+                    // eq. (8) over the row's sky pixels only
+                    Some(Some(m)) => {
+                        let mx = row_max_masked(out, m);
+                        if mx > pt.g1 {
+                            pt.g1 = mx;
+                            pt.g1_idx = r * w + first_masked(out, m, mx);
+                        }
+                    }
+                    _ => {}
+                }
             }
         }
     }
@@ -1107,6 +1254,10 @@ fn band_pass(
         b1 - 1
     };
     for r in lo..hi {
+        // eq. (9)'s maximum over the row's sky pixels (none: skip the row)
+        let Some(sky) = rule_mask(ctx.mask, ctx.sky_rows, r, w) else {
+            continue;
+        };
         for f in 0..nf {
             let row = |rr: usize| &next[((rr - g0) * nf + f) * w..((rr - g0) * nf + f + 1) * w];
             let above = if r > g0 { Some(row(r - 1)) } else { None };
@@ -1116,7 +1267,7 @@ fn band_pass(
                 None
             };
             let pt = &mut gs.partial[f];
-            if let Some((v, c)) = greedy2_row(above, row(r), below, &mut gs.tmp, pt.g2) {
+            if let Some((v, c)) = greedy2_row(above, row(r), below, &mut gs.tmp, pt.g2, sky) {
                 pt.g2 = v;
                 pt.g2_idx = r * w + c;
             }
@@ -1281,6 +1432,137 @@ mod tests {
             bank.posterior_into(0, &mut post).unwrap();
             assert!(post[0].is_finite() && post[0] >= 0.0);
         }
+    }
+
+    /// eq. (9) on a dense f64 posterior, zero padding: ζ = 2·x − Σ_{3×3} x.
+    fn zeta(x: &[f64], h: usize, w: usize) -> Vec<f64> {
+        let mut z = vec![0.0; h * w];
+        for r in 0..h {
+            for c in 0..w {
+                let mut s = 0.0;
+                for rr in r.saturating_sub(1)..(r + 2).min(h) {
+                    for cc in c.saturating_sub(1)..(c + 2).min(w) {
+                        s += x[rr * w + cc];
+                    }
+                }
+                z[r * w + c] = 2.0 * x[r * w + c] - s;
+            }
+        }
+        z
+    }
+
+    /// First maximum of `v` over the sky pixels (row-major) and the best value elsewhere.
+    fn sky_max(v: &[f64], sky: &[bool]) -> (f64, usize, f64) {
+        let mut best = (f64::NEG_INFINITY, 0);
+        let mut other = f64::NEG_INFINITY;
+        for (i, (&x, &m)) in v.iter().zip(sky).enumerate() {
+            if m && x > best.0 {
+                best = (x, i);
+            }
+            if !m {
+                other = other.max(x);
+            }
+        }
+        (best.0, best.1, other)
+    }
+
+    #[test]
+    fn masked_maxima_range_over_sky_only() {
+        let params = HmmParams {
+            p_enter: 0.05,
+            p_exit: 0.02,
+            scale: 0.8,
+        };
+        // a strong upward move: mass leaves the evidence pixels into the masked ones above them
+        let up = Patch::new(vec![(0, 0), (-1, 0), (0, 1)], vec![0.2, 0.7, 0.1]).unwrap();
+        let mut masked_won = [0usize; 2];
+        for (h, w) in [(7usize, 9usize), (12, 5)] {
+            let n = h * w;
+            let mut seed = (h * 31 + w) as u64;
+            // random mask, one row fully masked, one row fully sky
+            let mut sky: Vec<bool> = (0..n).map(|_| lcg(&mut seed) > 0.35).collect();
+            sky[w..2 * w].fill(false);
+            sky[3 * w..4 * w].fill(true);
+            let patches = vec![Patch::paper(), up.clone()];
+            let mut bank = HmmBank::new(h, w, patches.clone(), params, Some(&sky)).unwrap();
+            let a: Vec<_> = patches
+                .iter()
+                .map(|p| dense_a(h, w, p, 0.05, 0.02))
+                .collect();
+            let mut xs = vec![vec![1.0 / (n as f64 + 1.0); n + 1]; patches.len()];
+            for k in 0..40 {
+                // every fourth frame without evidence, so the masked pixels can hold the maximum
+                let y: Vec<f32> = (0..n)
+                    .map(|_| {
+                        if k % 4 == 3 {
+                            0.0
+                        } else {
+                            (lcg(&mut seed) * 20.0) as f32
+                        }
+                    })
+                    .collect();
+                let stats = bank.step(&y).unwrap().to_vec();
+                for (f, x) in xs.iter_mut().enumerate() {
+                    let mut u: Vec<f64> = (0..=n)
+                        .map(|i| (0..=n).map(|j| a[f][i][j] * x[j]).sum())
+                        .collect();
+                    for i in 0..n {
+                        let b = if sky[i] { 0.8 * y[i] as f64 + 1.0 } else { 1.0 };
+                        u[i] *= b;
+                    }
+                    let s: f64 = u.iter().sum();
+                    *x = u.iter().map(|v| v / s).collect();
+                    let st = stats[f];
+                    let (g1, i1, o1) = sky_max(&x[..n], &sky);
+                    let z = zeta(&x[..n], h, w);
+                    let (g2, i2, o2) = sky_max(&z, &sky);
+                    masked_won[0] += usize::from(o1 > g1);
+                    masked_won[1] += usize::from(o2 > g2);
+                    assert!((st.greedy1 - g1).abs() <= 1e-6 * g1, "{k} {f}: {st:?} {g1}");
+                    assert!((st.greedy2 - g2).abs() <= 1e-6 * g1, "{k} {f}: {st:?} {g2}");
+                    let (p1, p2) = (st.greedy1_peak, st.greedy2_peak);
+                    assert!(sky[p1.0 * w + p1.1] && sky[p2.0 * w + p2.1]);
+                    assert_eq!(p1, (i1 / w, i1 % w), "{k} {f}");
+                    assert_eq!(p2, (i2 / w, i2 % w), "{k} {f}");
+                }
+            }
+        }
+        // the test is meaningful: the unrestricted maxima often lay on masked pixels
+        assert!(masked_won[0] > 10 && masked_won[1] > 10, "{masked_won:?}");
+    }
+
+    #[test]
+    fn mask_selecting_nothing_is_an_error() {
+        let ok = HmmParams {
+            p_enter: 0.1,
+            p_exit: 0.1,
+            scale: 1.0,
+        };
+        let err = HmmBank::new(2, 3, vec![Patch::paper()], ok, Some(&[false; 6])).unwrap_err();
+        assert_eq!(err.to_string(), "mask: selects no pixel");
+    }
+
+    #[test]
+    fn initial_peaks_follow_the_mask() {
+        let ok = HmmParams {
+            p_enter: 0.1,
+            p_exit: 0.1,
+            scale: 1.0,
+        };
+        let pi = 1.0 / 13.0;
+        let bank = HmmBank::new(3, 4, vec![Patch::paper()], ok, None).unwrap();
+        let st = bank.stats()[0];
+        assert_eq!((st.greedy1, st.greedy1_peak), (pi, (0, 0)));
+        assert_eq!((st.greedy2, st.greedy2_peak), (-2.0 * pi, (0, 0)));
+        // corners masked: the best sky ζ is on an edge (6 cells), the first sky pixel is (0, 1)
+        let mut sky = [true; 12];
+        for i in [0, 3, 8, 11] {
+            sky[i] = false;
+        }
+        let bank = HmmBank::new(3, 4, vec![Patch::paper()], ok, Some(&sky)).unwrap();
+        let st = bank.stats()[0];
+        assert_eq!((st.greedy1, st.greedy1_peak), (pi, (0, 1)));
+        assert!((st.greedy2 + 4.0 * pi).abs() < 1e-15 && st.greedy2_peak == (0, 1));
     }
 
     #[test]

@@ -6,6 +6,9 @@
 //! * the ISD baseline (ref. [14]): declare when `1 − X̂_k^{N+1} ≥ h`; because that statistic saturates at
 //!   1.0 in floating point, it is also carried as `−log10 X̂_k^{N+1}` (rule `isd_log10`).
 //!
+//! With a sky mask the maxima of eqs. (8) and (9), and their peaks, range over the sky pixels only
+//! (the HMM and ζ itself are unchanged; see [`crate::hmm`]).
+//!
 //! The statistics are computed inside the fused HMM pass ([`crate::hmm`]); this module holds the
 //! row kernel of eq. (9), the reference whole-image functions, and the declaration logic.
 
@@ -140,12 +143,16 @@ pub fn declare(stats: &FrameStats, th: &Thresholds, out: &mut Vec<Declaration>) 
 /// (`None` at the image border: zero padding), `ζ[c] = 2·x[r][c] − Σ_{3×3} x`, i.e. the centre weighted
 /// +1 and the eight neighbours −1. Returns the row maximum and its first column if the maximum
 /// exceeds `floor` (else `None`: the caller's best stands). `tmp` has twice the row's length.
+///
+/// `sky`: with a sky mask row (`> 0` = sky) the maximum of eq. (9) is taken over the sky columns
+/// only; ζ itself still uses every neighbour, masked or not (`None`: the whole row is sky).
 pub fn greedy2_row(
     above: Option<&[f32]>,
     row: &[f32],
     below: Option<&[f32]>,
     tmp: &mut [f32],
     floor: f32,
+    sky: Option<&[f32]>,
 ) -> Option<(f32, usize)> {
     let w = row.len();
     let (vsum, z) = tmp.split_at_mut(w);
@@ -178,11 +185,23 @@ pub fn greedy2_row(
             zi[c] = 2.0 * x[c] - (l[c] + m[c] + r[c]);
         }
     }
-    let best = crate::hmm::row_max(z);
-    if best > floor {
-        Some((best, z.iter().position(|&v| v == best).unwrap_or(0)))
-    } else {
-        None
+    match sky {
+        None => {
+            let best = crate::hmm::row_max(z);
+            if best > floor {
+                Some((best, z.iter().position(|&v| v == best).unwrap_or(0)))
+            } else {
+                None
+            }
+        }
+        Some(m) => {
+            let best = crate::hmm::row_max_masked(z, m);
+            if best > floor {
+                Some((best, crate::hmm::first_masked(z, m, best)))
+            } else {
+                None
+            }
+        }
     }
 }
 
@@ -256,7 +275,7 @@ mod tests {
             } else {
                 None
             };
-            if let Some((v, c)) = greedy2_row(above, &xf[r], below, &mut tmp, best.0) {
+            if let Some((v, c)) = greedy2_row(above, &xf[r], below, &mut tmp, best.0, None) {
                 best = (v, (r, c));
             }
         }

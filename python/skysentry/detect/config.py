@@ -136,7 +136,10 @@ class DetectorConfig:
         Rule → threshold ``h`` for ``'greedy1'``, ``'greedy2'``, ``'isd'`` (on ``1 − X̂^{N+1}``) and
         ``'isd_log10'`` (on ``−log10 X̂^{N+1}``); a missing rule never declares.
     mask
-        Optional boolean sky mask ``(H, W)``: outside it ``b = 1`` (no evidence).
+        Optional boolean sky mask ``(H, W)``, ``True`` = sky: outside it ``b = 1`` (no evidence), and
+        the maxima of Greedy 1 (eq. (8)) and Greedy 2 (eq. (9)), their peaks and hence the declarations
+        and the ISD peak range over the sky pixels only. The HMM itself (eqs. (1)–(2)) still runs over
+        every pixel. A mask must select at least one pixel.
     """
 
     polarity: str = "dark"
@@ -185,6 +188,8 @@ class DetectorConfig:
             if m.ndim != 2 or m.size == 0:
                 raise ShapeError(f"mask: expected a non-empty 2-D array, got shape {m.shape}")
             m = np.ascontiguousarray(m != 0)
+            if not m.any():
+                raise InvalidValueError("mask: selects no pixel")
             m.flags.writeable = False
             object.__setattr__(self, "mask", m)
 
