@@ -204,3 +204,21 @@ def test_native_layer_rejects_empty_mask_too() -> None:
 
     with pytest.raises(InvalidValueError, match="mask: selects no pixel"):
         _core.HmmFilter(3, 3, patches=[([(0, 0)], [1.0])], p_enter=0.1, p_exit=0.1, mask=np.zeros((3, 3), bool))
+
+
+def test_cli_rejects_mask_image_selecting_no_pixel(tmp_path, capsys) -> None:
+    import cv2
+
+    from skysentry.cli import main
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    rng = np.random.default_rng(0)
+    for k in range(3):
+        cv2.imwrite(str(frames / f"{k:03d}.png"), rng.integers(80, 120, (24, 32)).astype(np.uint8))
+    cv2.imwrite(str(tmp_path / "mask.png"), np.zeros((24, 32), np.uint8))
+    stats = tmp_path / "out" / "stats.csv"
+    rc = main(["detect", str(frames), "--mask", str(tmp_path / "mask.png"), "--stats", str(stats), "--no-progress"])
+    assert rc == 2
+    assert "skysentry: error: mask: selects no pixel" in capsys.readouterr().err
+    assert not stats.exists()
