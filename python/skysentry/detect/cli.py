@@ -113,7 +113,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="RULE=H",
         help="threshold of greedy1, greedy2, isd (on 1−X^{N+1}) or isd_log10 (on −log10 X^{N+1}); repeatable",
     )
-    p.add_argument("--mask", metavar="FILE", help="sky mask image: nonzero = sky (no evidence elsewhere; the rules search the sky only)")
+    p.add_argument("--mask", metavar="FILE", help="sky mask image: nonzero = sky (no evidence elsewhere)")
     p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
     p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
     p.add_argument("--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)")
