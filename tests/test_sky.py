@@ -99,3 +99,18 @@ def test_sky_mask_for_source_reads_a_sample(tmp_path):
     assert m is not None and (m & ~truth).sum() <= 0.002 * m.size
     with pytest.raises(InvalidValueError, match="max_frames"):
         sky_mask_for_source(tmp_path / "f", max_frames=0)
+
+
+def test_source_with_no_sky_is_a_clear_input_error(tmp_path, monkeypatch):
+    """An automatic mask that selects no pixel is reported as an InputError naming the source
+    (the detector would otherwise refuse the empty mask with a less helpful message)."""
+    import skysentry.detect.sky as sky
+    from skysentry.errors import InputError
+    from skysentry.video import write_video
+
+    frames = [np.full((40, 60), 120, np.uint8) for _ in range(3)]
+    src = tmp_path / "ground.mkv"
+    write_video(src, frames, fps=10)
+    monkeypatch.setattr(sky, "estimate_sky_mask", lambda *a, **k: np.zeros((40, 60), bool))
+    with pytest.raises(InputError, match=r"ground\.mkv: the automatic sky mask found no sky"):
+        sky.sky_mask_for_source(src)

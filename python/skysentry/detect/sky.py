@@ -38,7 +38,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..errors import InvalidValueError, ShapeError
+from ..errors import InputError, InvalidValueError, ShapeError
 
 __all__ = ["HorizonEstimate", "estimate_horizon", "estimate_sky_mask", "sky_mask_for_source"]
 
@@ -286,7 +286,7 @@ def sky_mask_for_source(
 
     The source is read with :func:`skysentry.video.read_frames` (only the sampled frames are kept).
     Extra keyword arguments are passed to :func:`estimate_sky_mask`. Returns None when no sampled frame
-    has ground.
+    has ground; raises InputError when the mask would select no pixel (ground only).
     """
     from ..video import frame_count, read_frames
 
@@ -299,4 +299,11 @@ def sky_mask_for_source(
     sample = [f for k, f in enumerate(read_frames(source)) if k in want]
     if not sample:
         raise ShapeError(f"{source}: no frames")
-    return estimate_sky_mask(sample, margin=margin, max_frames=max_frames, **kwargs)
+    mask = estimate_sky_mask(sample, margin=margin, max_frames=max_frames, **kwargs)
+    if mask is not None and not mask.any():
+        # A detector restricted to no pixel cannot run: say so instead of failing later on the mask.
+        raise InputError(
+            f"{source}: the automatic sky mask found no sky (the frames show ground only); "
+            "give a mask or switch automatic sky masking off"
+        )
+    return mask
