@@ -3,7 +3,7 @@
 //! * Greedy rule 1, eq. (8): declare when `max_i X̂_k^i ≥ h^{g1}`;
 //! * Greedy rule 2, eq. (9): declare when `max_i ζ^i(X̂_k) ≥ h^{g2}`, `ζ = M⁻¹(M(X̂_k) * ω)` with
 //!   `ω = [[-1,-1,-1],[-1,1,-1],[-1,-1,-1]]` and zero padding;
-//! * the ISD baseline (ref. [14]): declare when `1 − X̂_k^{N+1} ≥ h`; because that statistic saturates at
+//! * the ISD baseline (ref. \[14\]): declare when `1 − X̂_k^{N+1} ≥ h`; because that statistic saturates at
 //!   1.0 in floating point, it is also carried as `−log10 X̂_k^{N+1}` (rule `isd_log10`).
 //!
 //! With a sky mask the maxima of eqs. (8) and (9), and their peaks, range over the sky pixels only
