@@ -13,10 +13,10 @@ tasks retried when a worker is lost); each finished batch is one Parquet part wr
 ``OUT/parts/``, so an interrupted campaign resumes without redoing a finished encounter; a failed
 encounter is a row with ``status="failed"`` and its reason.
 
-**Cost.** The vision run renders and detects every frame: at 640 × 480 about 12–15 ms per frame on one
-core of this machine (renderer ≈ 8 ms, detector ≈ 2 ms, image parameters < 1 ms), i.e. ≈ 5–8 s per
-encounter of 400–600 frames. The default grid (:data:`DEFAULT_GRID`, 72 encounters) runs in a few minutes
-on two cores; see ``docs/performance.md`` (Issue 6).
+**Cost.** The vision run renders and detects every frame: at 640 × 480 about 9–12 ms per frame on one
+core of this machine (renderer ≈ 8 ms, detector ≈ 2 ms, image parameters ≈ 1 ms), i.e. 4–6 s per
+encounter of ≈ 470 frames. The default grid (:data:`DEFAULT_GRID`, 72 encounters) runs in 2.5 min on two
+free cores (7 min while other sessions loaded the machine); see ``docs/performance.md`` (Issue 6).
 
 **Run length.** ``t_before="auto"`` starts each encounter when the intruder's image would span
 ``start_size_px`` pixels (f R / Z), capped to [``t_before_min``, ``t_before_max``]: frames before the
@@ -631,7 +631,7 @@ def campaign_command(args: Any) -> int:
     [--vision-config FILE.json]``.
 
     Runs the vision campaign on :data:`DEFAULT_GRID` (the Table I grid, 3150 encounters, would take hours
-    with every frame rendered: about 6 s of one core per encounter) and writes the Parquet parts,
+    with every frame rendered: 4–6 s of one core per encounter) and writes the Parquet parts,
     ``campaign.json``, ``summary.csv``/``.md``, the two figures and ``report.html`` into ``--out``.
     """
     if getattr(args, "variant", "paper") not in ("paper", None):
