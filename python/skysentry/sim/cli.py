@@ -24,6 +24,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
     p.add_argument("--batch-size", type=int, default=50)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument(
+        "--perception", default="ideal", choices=["ideal", "vision"],
+        help="ideal: the paper's geometric projection (default); vision: every camera frame rendered, detected "
+        "and measured (skysentry.sim.vision_campaign: its own smaller grid, docs/closed-loop.md)",
+    )  # fmt: skip
+    p.add_argument(
+        "--vision-config", default=None,
+        help="with --perception vision: a vision campaign configuration JSON (or a campaign.json) to run",
+    )  # fmt: skip
     p.set_defaults(func=_campaign)
 
     s = subparsers.add_parser(
@@ -49,6 +58,10 @@ def register(subparsers: Any) -> None:
 
 
 def _campaign(args: argparse.Namespace) -> int:
+    if args.perception == "vision":
+        from .vision_campaign import campaign_command
+
+        return campaign_command(args)
     from .campaign import VARIANTS, CampaignConfig, fa_rate, run_campaign, write_summary
 
     variants = list(VARIANTS) if args.variant == "all" else [args.variant]
