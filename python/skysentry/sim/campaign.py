@@ -254,21 +254,25 @@ def _schema() -> Any:
     return _SCHEMA_CACHE["s"]
 
 
-def _write_part(path: Path, rows: list[dict[str, Any]]) -> None:
+def _write_part(path: Path, rows: list[dict[str, Any]], schema: Any = None) -> None:
+    """Write one batch's rows as a Parquet part (atomic: a resumed campaign never sees half a part)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    schema = _schema()
+    schema = _schema() if schema is None else schema
     cols = {n: [r.get(n) for r in rows] for n in schema.names}
     table = pa.table(cols, schema=schema)
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
 
 
-def _prepare_out(out: Path, cfg: CampaignConfig, n: int) -> None:
+def _prepare_out(out: Path, cfg: Any, n: int, *, kind: str | None = None) -> None:
+    """Create ``out`` with the campaign's configuration, or check that it holds the same campaign."""
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "campaign.json"
-    meta = {"campaign": cfg.to_dict(), "fingerprint": cfg.fingerprint(), "n_encounters": n}
+    meta: dict[str, Any] = {"campaign": cfg.to_dict(), "fingerprint": cfg.fingerprint(), "n_encounters": n}
+    if kind is not None:
+        meta["kind"] = kind
     if cfg_path.exists():
         try:
             old = json.loads(cfg_path.read_text())
@@ -351,12 +355,26 @@ def run_campaign(
 
 
 def _run_local(
-    batches: list[list[dict[str, Any]]], todo: list[int], finished: Callable[[int, list[dict[str, Any]]], None], workers: int
+    batches: list[list[dict[str, Any]]],
+    todo: list[int],
+    finished: Callable[[int, list[dict[str, Any]]], None],
+    workers: int,
+    *,
+    batch_fn: Callable[[Sequence[dict[str, Any]]], list[dict[str, Any]]] = run_batch,
+    in_process_single: bool = False,
 ) -> int:
+    """Run the batches ``todo`` on ``workers`` spawned processes (one thread each), calling ``finished``
+    as each completes; a broken pool (a dead worker) is restarted and its unfinished batches resubmitted.
+    ``batch_fn`` must be a module-level function (it is pickled by name). With ``in_process_single``
+    one worker runs in this process (no pool start-up)."""
     if workers < 1:
         raise InvalidValueError(f"workers: must be at least 1, got {workers}")
     for k in THREAD_ENV:  # inherited by the spawned workers
         os.environ[k] = "1"
+    if workers == 1 and in_process_single:
+        for b in todo:
+            finished(b, batch_fn(batches[b]))
+        return 0
     ctx = multiprocessing.get_context("spawn")
     pending = list(todo)
     restarts = 0
@@ -364,7 +382,7 @@ def _run_local(
         remaining = set(pending)
         try:
             with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
-                futs = {pool.submit(run_batch, batches[b]): b for b in pending}
+                futs = {pool.submit(batch_fn, batches[b]): b for b in pending}
                 for fut in cf.as_completed(futs):
                     b = futs[fut]
                     finished(b, fut.result())
@@ -378,8 +396,16 @@ def _run_local(
 
 
 def _run_dask(
-    scheduler: str, batches: list[list[dict[str, Any]]], todo: list[int], finished: Callable[[int, list[dict[str, Any]]], None]
+    scheduler: str,
+    batches: list[list[dict[str, Any]]],
+    todo: list[int],
+    finished: Callable[[int, list[dict[str, Any]]], None],
+    *,
+    batch_fn: Callable[[Sequence[dict[str, Any]]], list[dict[str, Any]]] = run_batch,
+    key_prefix: str = "skysentry-batch",
 ) -> None:
+    """Run the batches ``todo`` on a Dask distributed cluster (each task retried up to 3 times, so a
+    lost worker's batches are recomputed elsewhere), calling ``finished`` as each completes."""
     if not scheduler.startswith("tcp://"):
         raise InvalidValueError(f"scheduler: expected tcp://HOST:PORT, got {scheduler!r}")
     try:
@@ -387,7 +413,7 @@ def _run_dask(
     except ImportError:  # pragma: no cover
         raise InputError("scheduler: Dask is not installed (pip install 'skysentry[dist]')") from None
     with Client(scheduler, timeout="20s") as client:
-        futs = {client.submit(run_batch, batches[b], key=f"skysentry-batch-{b}-{id(batches)}", retries=3, pure=False): b for b in todo}
+        futs = {client.submit(batch_fn, batches[b], key=f"{key_prefix}-{b}-{id(batches)}", retries=3, pure=False): b for b in todo}
         for fut in as_completed(list(futs)):
             finished(futs[fut], fut.result())
 

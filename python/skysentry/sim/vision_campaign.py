@@ -25,23 +25,30 @@ intruder can be seen only cost time.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import dataclasses
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_open, atomic_path, progress
+from .._io import atomic_open, progress
 from ..errors import InputError, InvalidValueError
-from .campaign import TABLE1_SPEEDS, TAUS, THREAD_ENV
+from .campaign import (
+    TABLE1_SPEEDS,
+    TAUS,
+    THREAD_ENV,
+    _part_path,
+    _prepare_out,
+    _run_dask,
+    _run_local,
+    _write_part,
+)
 from .core import EncounterConfig
 from .vision import PERCEPTIONS, VisionConfig
 
@@ -249,11 +256,6 @@ def _schema() -> Any:
     return pa.schema([(n, types[t]) for n, t in _SCHEMA_FIELDS])
 
 
-def _worker_init() -> None:
-    for k in THREAD_ENV:
-        os.environ[k] = "1"
-
-
 def run_vision_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Fly a batch of grid points (worker side): one row per point, failures kept with their reason."""
     from .core import simulate_encounter
@@ -311,39 +313,6 @@ def run_vision_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def _part_path(out: Path, b: int) -> Path:
-    return out / "parts" / f"part-{b:05d}.parquet"
-
-
-def _write_part(path: Path, rows: list[dict[str, Any]]) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    schema = _schema()
-    cols = {n: [r.get(n) for r in rows] for n in schema.names}
-    table = pa.table(cols, schema=schema)
-    with atomic_path(path) as tmp:
-        pq.write_table(table, tmp)
-
-
-def _prepare_out(out: Path, cfg: VisionCampaignConfig, n: int) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    cfg_path = out / "campaign.json"
-    meta = {"campaign": cfg.to_dict(), "fingerprint": cfg.fingerprint(), "n_encounters": n, "kind": "vision"}
-    if cfg_path.exists():
-        try:
-            old = json.loads(cfg_path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise InputError(f"out: cannot read {cfg_path}: {exc}") from None
-        if old.get("fingerprint") != meta["fingerprint"]:
-            raise InputError(
-                f"out: {out} holds a different campaign (fingerprint {old.get('fingerprint')}); use a new directory"
-            )
-    else:
-        with atomic_open(cfg_path) as fh:
-            json.dump(meta, fh, indent=2)
-
-
 def run_vision_campaign(
     cfg: VisionCampaignConfig,
     out: str | os.PathLike[str],
@@ -371,7 +340,7 @@ def run_vision_campaign(
     out = Path(out)
     points = build_vision_grid(cfg)
     batches = [points[i : i + cfg.batch_size] for i in range(0, len(points), cfg.batch_size)]
-    _prepare_out(out, cfg, len(points))
+    _prepare_out(out, cfg, len(points), kind="vision")
     todo = [b for b in range(len(batches)) if not _part_path(out, b).exists()]
     if limit_batches is not None:
         todo = todo[:limit_batches]
@@ -387,15 +356,22 @@ def run_vision_campaign(
         bar.update(done_before)
 
     def finished(b: int, rows: list[dict[str, Any]]) -> None:
-        _write_part(_part_path(out, b), rows)
+        _write_part(_part_path(out, b), rows, _schema())
         if hasattr(bar, "update"):
             bar.update(len(rows))
 
     restarts = 0
     if scheduler:
-        _run_dask(scheduler, batches, todo, finished)
+        _run_dask(scheduler, batches, todo, finished, batch_fn=run_vision_batch, key_prefix="skysentry-vision")
     else:
-        restarts = _run_local(batches, todo, finished, workers or os.cpu_count() or 1)
+        restarts = _run_local(
+            batches,
+            todo,
+            finished,
+            workers or os.cpu_count() or 1,
+            batch_fn=run_vision_batch,
+            in_process_single=True,  # the campaign's cost is the frames, not the pool
+        )
     if hasattr(bar, "close"):
         bar.close()
     wall = time.perf_counter() - t0
@@ -409,61 +385,6 @@ def run_vision_campaign(
         "pool_restarts": restarts,
         "complete": all(_part_path(out, b).exists() for b in range(len(batches))),
     }
-
-
-def _run_local(
-    batches: list[list[dict[str, Any]]],
-    todo: list[int],
-    finished: Callable[[int, list[dict[str, Any]]], None],
-    workers: int,
-) -> int:
-    for k in THREAD_ENV:  # inherited by the spawned workers
-        os.environ[k] = "1"
-    if workers == 1:  # in-process: no pool start-up (the campaign's cost is the frames, not the pool)
-        for b in todo:
-            finished(b, run_vision_batch(batches[b]))
-        return 0
-    ctx = multiprocessing.get_context("spawn")
-    pending = list(todo)
-    restarts = 0
-    while pending:
-        remaining = set(pending)
-        try:
-            with cf.ProcessPoolExecutor(
-                max_workers=workers, mp_context=ctx, initializer=_worker_init
-            ) as pool:
-                futs = {pool.submit(run_vision_batch, batches[b]): b for b in pending}
-                for fut in cf.as_completed(futs):
-                    b = futs[fut]
-                    finished(b, fut.result())
-                    remaining.discard(b)
-        except cf.process.BrokenProcessPool:
-            restarts += 1
-            if restarts > 5:
-                raise
-        pending = sorted(remaining)
-    return restarts
-
-
-def _run_dask(
-    scheduler: str,
-    batches: list[list[dict[str, Any]]],
-    todo: list[int],
-    finished: Callable[[int, list[dict[str, Any]]], None],
-) -> None:
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover
-        raise InputError("scheduler: Dask is not installed (pip install 'skysentry[dist]')") from None
-    with Client(scheduler, timeout="20s") as client:
-        futs = {
-            client.submit(
-                run_vision_batch, batches[b], key=f"skysentry-vision-{b}-{id(batches)}", retries=3, pure=False
-            ): b
-            for b in todo
-        }
-        for fut in as_completed(list(futs)):
-            finished(futs[fut], fut.result())
 
 
 def load_vision_results(out: str | os.PathLike[str]) -> Any:
