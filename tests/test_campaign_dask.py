@@ -4,16 +4,11 @@ mid-campaign: results equal the local run."""
 from __future__ import annotations
 
 import os
-import shutil
 import signal
-import socket
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
 
+from _dask_cluster import dask_cluster
 from skysentry.sim.campaign import CampaignConfig, load_results, run_campaign
 
 SLICE = dict(
@@ -26,65 +21,11 @@ SLICE = dict(
 )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _bin(name: str) -> list[str]:
-    exe = Path(sys.executable).with_name(name)
-    return [str(exe)] if exe.exists() else [shutil.which(name) or name]
-
-
 @pytest.fixture
 def cluster(tmp_path):
-    port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
     # slow batches (test hook) so that a worker can be killed while tasks are still pending
-    env = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "SKYSENTRY_TEST_BATCH_DELAY": "0.25"}
-    procs = []
-    try:
-        procs.append(subprocess.Popen(
-            [*_bin("dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path,
-        ))
-        workers = []
-        for i in range(2):
-            w = subprocess.Popen(
-                [*_bin("dask"), "worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
-                 "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")],
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path,
-                start_new_session=True,
-            )
-            procs.append(w)
-            workers.append(w)
-        from distributed import Client
-
-        deadline = time.time() + 60
-        while True:
-            try:
-                with Client(addr, timeout="5s") as c:
-                    if len(c.scheduler_info()["workers"]) == 2:
-                        break
-            except OSError:
-                pass
-            if time.time() > deadline:
-                raise RuntimeError("Dask cluster did not start")
-            time.sleep(0.5)
+    with dask_cluster(tmp_path, n_workers=2, env={"SKYSENTRY_TEST_BATCH_DELAY": "0.25"}) as (addr, workers):
         yield addr, workers
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGTERM) if p in procs[1:] else p.terminate()
-                except ProcessLookupError:
-                    pass
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
 
 
 def test_dask_equals_local_and_survives_worker_loss(tmp_path, cluster):

@@ -3,18 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import signal
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from _dask_cluster import dask_cluster
 from skysentry.errors import InputError, InvalidValueError
 from skysentry.sim.vision import VisionConfig
 from skysentry.sim.vision_campaign import (
@@ -134,69 +128,12 @@ def test_bad_campaign_inputs(tmp_path: Path) -> None:
 # --- Dask ---------------------------------------------------------------------------------------
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _bin(name: str) -> list[str]:
-    exe = Path(sys.executable).with_name(name)
-    return [str(exe)] if exe.exists() else [shutil.which(name) or name]
-
-
 def test_dask_cluster_gives_the_local_results(tmp_path: Path) -> None:
     """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
-    from distributed import Client
-
-    port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    procs: list[subprocess.Popen[bytes]] = []
-    try:
-        procs.append(
-            subprocess.Popen(
-                [*_bin("dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path,
-                start_new_session=True,
-            )
-        )  # fmt: skip
-        for i in range(2):
-            procs.append(
-                subprocess.Popen(
-                    [*_bin("dask"), "worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
-                     "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")],
-                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path,
-                    start_new_session=True,
-                )
-            )  # fmt: skip
-        deadline = time.time() + 60
-        while True:
-            try:
-                with Client(addr, timeout="5s") as c:
-                    if len(c.scheduler_info()["workers"]) == 2:
-                        break
-            except OSError:
-                pass
-            if time.time() > deadline:
-                raise RuntimeError("Dask cluster did not start")
-            time.sleep(0.5)
-        cfg = VisionCampaignConfig(**TINY)
+    cfg = VisionCampaignConfig(**TINY)
+    with dask_cluster(tmp_path, n_workers=2) as (addr, _workers):
         info = run_vision_campaign(cfg, tmp_path / "dask", scheduler=addr, show_progress=False)
         assert info["complete"] and info["n_run"] == 2
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
     local = tmp_path / "local"
     run_vision_campaign(cfg, local, workers=1, show_progress=False)
     assert _rows(tmp_path / "dask") == _rows(local)
