@@ -156,8 +156,12 @@ class CampaignConfig:
         )
 
 
-def build_grid(cfg: CampaignConfig) -> list[dict[str, Any]]:
-    """Grid points in the counter order (R, V_i, CPA, β, α), each with its encounter configuration."""
+def build_grid(cfg: Any) -> list[dict[str, Any]]:
+    """Grid points in the counter order (R, V_i, CPA, β, α), each with its encounter configuration.
+
+    ``cfg`` is a :class:`CampaignConfig` or any configuration with the same grid fields (``sizes``,
+    ``speeds``, ``cpas``, ``betas``, ``alphas``) and ``encounter(index=, r=, vi=, cpa=, beta=, alpha=)``
+    (the vision campaign's)."""
     rows = []
     i = 0
     for r in cfg.sizes:

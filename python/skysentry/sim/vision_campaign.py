@@ -48,6 +48,7 @@ from .campaign import (
     _run_dask,
     _run_local,
     _write_part,
+    build_grid,
 )
 from .core import EncounterConfig
 from .vision import PERCEPTIONS, VisionConfig
@@ -201,32 +202,14 @@ class VisionCampaignConfig:
 
 
 def build_vision_grid(cfg: VisionCampaignConfig) -> list[dict[str, Any]]:
-    """Grid points in the counter order (R, V_i, CPA, β, α), each with its configurations as JSON."""
-    rows = []
-    i = 0
+    """Grid points in the counter order (R, V_i, CPA, β, α) — the Table I campaign's
+    :func:`~skysentry.sim.campaign.build_grid` over this grid — each with the perception and the vision
+    configuration as JSON."""
     vis_json = json.dumps(cfg.vision.to_dict())
-    for r in cfg.sizes:
-        for vi in cfg.speeds[r]:
-            for cpa in cfg.cpas:
-                for beta in cfg.betas:
-                    for alpha in cfg.alphas:
-                        enc = cfg.encounter(index=i, r=r, vi=vi, cpa=cpa, beta=beta, alpha=alpha)
-                        rows.append(
-                            {
-                                "index": i,
-                                "R_m": r,
-                                "V_i_mps": vi,
-                                "cpa": cpa,
-                                "beta_h_deg": beta,
-                                "alpha_v_deg": alpha,
-                                "tau_deg": enc.tau_deg,
-                                "seed": enc.seed,
-                                "perception": cfg.perception,
-                                "config_json": enc.to_json(),
-                                "vision_json": vis_json,
-                            }
-                        )
-                        i += 1
+    rows = build_grid(cfg)
+    for row in rows:
+        row["perception"] = cfg.perception
+        row["vision_json"] = vis_json
     return rows
 
 
