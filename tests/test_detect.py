@@ -10,6 +10,8 @@ import pytest
 from scipy.signal import convolve2d
 
 from skysentry.detect import (
+    FULL_PATCH,
+    PAPER_PATCH,
     Detector,
     DetectorConfig,
     FrameResult,
@@ -58,7 +60,9 @@ def test_morphology_output_is_the_last_frames_hat(dtype) -> None:
     assert not det.morphology_output().any()
     for f in frames:
         det.step(f)
-    np.testing.assert_array_equal(det.morphology_output(), morphology(frames[-1], se="disk:2", polarity="both"))
+    np.testing.assert_array_equal(
+        det.morphology_output(), morphology(frames[-1], se="disk:2", polarity="both")
+    )
 
 
 @pytest.mark.parametrize("polarity", ["dark", "bright"])
@@ -145,6 +149,7 @@ def test_config_json_round_trip(tmp_path) -> None:
         polarity="both",
         se="rect:3x5",
         patch=["paper", {"offsets": [[0, 0], [-1, 0]], "weights": [0.25, 0.75]}],
+        p_stay=0.8,
         p_enter=0.2,
         p_exit=0.001,
         scale=0.5,
@@ -157,6 +162,22 @@ def test_config_json_round_trip(tmp_path) -> None:
     assert DetectorConfig.load(tmp_path / "c.json") == cfg
     with pytest.raises(InvalidValueError, match="unknown field"):
         DetectorConfig.from_dict({**d, "bogus": 1})
+
+
+@pytest.mark.parametrize(("name", "offsets"), [("paper", PAPER_PATCH), ("full", FULL_PATCH)])
+def test_p_stay_sets_the_named_patch_weights(name, offsets) -> None:
+    n = len(offsets)
+    stay = offsets.index((0, 0))
+    for p_stay in (0.0, 0.5, 0.9, 1.0):
+        ((offs, w),) = DetectorConfig(patch=name, p_stay=p_stay).patches()
+        assert offs == list(offsets) and math.isclose(sum(w), 1.0)
+        assert w[stay] == p_stay
+        assert all(math.isclose(x, (1 - p_stay) / (n - 1)) for i, x in enumerate(w) if i != stay)
+    ((_, w),) = DetectorConfig(patch=name, p_stay=None).patches()
+    assert w == [1 / n] * n
+    # an explicit patch keeps its own weights
+    explicit = {"offsets": [[0, 0], [-1, 0]], "weights": [0.25, 0.75]}
+    assert DetectorConfig(patch=explicit, p_stay=0.9).patches() == [([(0, 0), (-1, 0)], [0.25, 0.75])]
 
 
 # ---- bad inputs: one test each -------------------------------------------------------------------
@@ -225,6 +246,9 @@ def test_frame_smaller_than_structuring_element() -> None:
         ({"thresholds": {"greedy3": 0.5}}, "unknown rule"),
         ({"thresholds": {"greedy1": math.nan}}, "finite"),
         ({"scale": math.inf}, "scale"),
+        ({"p_stay": 1.2}, "p_stay"),
+        ({"p_stay": "high"}, "p_stay"),
+        ({"p_stay": True}, "p_stay"),
         ({"bogus": 1}, "unknown detector option"),
     ],
 )

@@ -77,6 +77,7 @@ def test_options_patch_file_mask_and_config(tmp_path, video) -> None:
     used = DetectorConfig.load(tmp_path / "used.json")
     assert used.polarity == "both" and used.se == "disk:2" and used.p_enter == 0.05 and used.scale == 0.5
     assert len(used.patches()) == 2 and used.mask is not None and not used.mask[:, :80].any()
+    assert used.p_stay == 0.5  # the default, saved with the configuration
     with open(tmp_path / "s.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert all(int(row["greedy1_col"]) >= 80 for row in rows[1:])  # no evidence outside the sky mask
@@ -92,18 +93,35 @@ def test_options_patch_file_mask_and_config(tmp_path, video) -> None:
         (["{video}", "--patch", "diagonal"], "patch"),
         (["{video}", "--p-enter", "1.5"], "p_enter"),
         (["{video}", "--p-exit", "abc"], "--p-exit"),
+        (["{video}", "--p-stay", "often"], "--p-stay"),
+        (["{video}", "--p-stay", "-0.1"], "p_stay"),
         (["{video}", "--threshold", "greedy3=0.1"], "unknown rule"),
         (["{video}", "--threshold", "greedy1"], "RULE=H"),
         (["{video}", "--mask", "{missing}"], "--mask"),
         (["{video}", "--config", "{missing}"], "no such file"),
     ],
 )
+@pytest.mark.parametrize(("text", "expected"), [("0.8", 0.8), ("equal", None)])
+def test_p_stay_option(tmp_path, video, text, expected) -> None:
+    path, _ = video
+    r = _cli("detect", str(path), "--p-stay", text, "--save-config", str(tmp_path / "used.json"))
+    assert r.returncode == 0, r.stderr
+    assert DetectorConfig.load(tmp_path / "used.json").p_stay == expected
+
+
 def test_bad_input_fails_cleanly(tmp_path, video, args, match) -> None:
     garbage = tmp_path / "garbage.mkv"
     garbage.write_bytes(b"\x00" * 1000)
     subs = {"video": str(video[0]), "missing": str(tmp_path / "missing.mkv"), "garbage": str(garbage)}
     out = tmp_path / "out"
-    r = _cli("detect", *[a.format(**subs) for a in args], "--stats", str(out / "s.csv"), "--plot", str(out / "p.png"))
+    r = _cli(
+        "detect",
+        *[a.format(**subs) for a in args],
+        "--stats",
+        str(out / "s.csv"),
+        "--plot",
+        str(out / "p.png"),
+    )
     assert r.returncode != 0
     err = [line for line in r.stderr.splitlines() if line.startswith("skysentry: error:")]
     assert len(err) == 1 and match in err[0], r.stderr

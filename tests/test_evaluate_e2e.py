@@ -181,6 +181,8 @@ def test_cli_detector_options(dataset, tmp_path, capsys):
             "rect:3",
             "--p-enter",
             "0.02",
+            "--p-stay",
+            "0.8",
             "--border",
             "3",
             "--rules",
@@ -189,6 +191,10 @@ def test_cli_detector_options(dataset, tmp_path, capsys):
     )
     assert rc == 0 and "Greedy 1" in capsys.readouterr().out
     saved = json.loads((out / "config.json").read_text())["evaluate"]
-    assert saved["detector"] == {"se": "rect:3", "p_enter": 0.02} and saved["border"] == 3
+    assert saved["detector"] == {"se": "rect:3", "p_enter": 0.02, "p_stay": 0.8} and saved["border"] == 3
     assert main(["evaluate", str(root), "--se", "hex:3"]) == 2
     assert "se" in capsys.readouterr().err
+    assert main(["evaluate", str(root), "--p-stay", "1.5"]) == 2
+    assert "p_stay" in capsys.readouterr().err
+    assert main(["evaluate", str(root), "--p-stay", "often"]) == 2
+    assert "--p-stay" in capsys.readouterr().err

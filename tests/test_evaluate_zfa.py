@@ -10,7 +10,13 @@ import pytest
 from skysentry.errors import InvalidValueError, ShapeError
 from skysentry.evaluate.dataset import Truth
 from skysentry.evaluate.runner import evaluate_tracks
-from skysentry.evaluate.zfa import RuleTrack, correct_frames, score_rule, zfa_threshold
+from skysentry.evaluate.zfa import (
+    RuleTrack,
+    correct_frames,
+    limiting_false_alarm,
+    score_rule,
+    zfa_threshold,
+)
 
 
 def _truth(present, x, y, w, h, rng):
@@ -59,6 +65,23 @@ def test_continuous_threshold_is_just_above_largest_false_alarm():
 def test_paper_threshold_counts_only_possible_first_declarations():
     h = zfa_threshold(TRACKS, TRUTHS, 0.0, "paper")
     assert h == np.nextafter(0.5, np.inf)
+
+
+def test_limiting_false_alarm_names_where_the_threshold_comes_from():
+    # continuous: the worst incorrect frame is C frame 2 (0.75 at (40, 40), target present)
+    lim = limiting_false_alarm(TRACKS, TRUTHS, 0.0, "continuous")
+    assert (lim.sequence, lim.frame, lim.statistic, lim.row, lim.col) == ("C", 2, 0.75, 40, 40)
+    assert lim.target_present and "beside target" in lim.label()
+    # paper: A frame 1 (0.5, no target yet) — C frame 2 is not a possible first declaration
+    lim = limiting_false_alarm(TRACKS, TRUTHS, 0.0, "paper")
+    assert (lim.sequence, lim.frame, lim.statistic, lim.target_present) == ("A", 1, 0.5, False)
+    r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
+    assert r.limiting == lim and r.summary()["zfa_set_by"] == "A frame 1 (7, 7), no target"
+    assert r.threshold == np.nextafter(lim.statistic, np.inf)
+    # a given threshold is not set by a false alarm
+    assert score_rule("g", TRACKS, TRUTHS, FPS, margin=0.0, view="paper", threshold=0.9).limiting is None
+    t = _truth([1, 1], [5, 5], [5, 5], [N, N], [N, N], [N, N])
+    assert limiting_false_alarm({"s": _track([0.1, 0.2], [5, 5], [5, 5])}, {"s": t}, 1.0, "paper") is None
 
 
 def test_paper_view_ranges_and_summary():
@@ -149,7 +172,10 @@ def _brute_false_alarms(tracks, truths, h, margin, view):
             s = tr.stat[k]
             if not (s >= h):
                 continue
-            ok = bool(t.present[k]) and abs(tr.col[k] - t.x[k]) <= (0 if math.isnan(t.w[k]) else t.w[k] / 2) + margin
+            ok = (
+                bool(t.present[k])
+                and abs(tr.col[k] - t.x[k]) <= (0 if math.isnan(t.w[k]) else t.w[k] / 2) + margin
+            )
             ok = ok and abs(tr.row[k] - t.y[k]) <= (0 if math.isnan(t.h[k]) else t.h[k] / 2) + margin
             n_fa += not ok
             if view == "paper":

@@ -51,23 +51,31 @@ def dense_filter(y_seq, a: np.ndarray, scale: float, mask=None):
     return x
 
 
-def _patch(spec):
-    if spec == "paper":
-        return list(PAPER_PATCH), [1 / 6] * 6
-    if spec == "full":
-        return list(FULL_PATCH), [1 / 9] * 9
+def _patch(spec, p_stay=None):
+    """Offsets and weights of a patch written out by hand (named patches: p_stay on (0, 0), the rest
+    shared equally; None = equal weights)."""
+    if spec in ("paper", "full"):
+        offs = list(PAPER_PATCH if spec == "paper" else FULL_PATCH)
+        n = len(offs)
+        if p_stay is None:
+            return offs, [1 / n] * n
+        return offs, [p_stay if o == (0, 0) else (1 - p_stay) / (n - 1) for o in offs]
     return [tuple(o) for o in spec["offsets"]], spec["weights"]
 
 
 @pytest.mark.parametrize("shape", [(7, 9), (12, 5)])
-@pytest.mark.parametrize("patch", ["paper", "full", ASYM, FAR], ids=["paper", "full", "asym", "far"])
-def test_matches_dense_reference(shape, patch) -> None:
+@pytest.mark.parametrize(
+    ("patch", "p_stay"),
+    [("paper", None), ("paper", 0.5), ("paper", 0.9), ("full", None), ("full", 0.5), (ASYM, 0.5), (FAR, 0.5)],
+    ids=["paper-equal", "paper-0.5", "paper-0.9", "full-equal", "full-0.5", "asym", "far"],
+)
+def test_matches_dense_reference(shape, patch, p_stay) -> None:
     h, w = shape
     rng = np.random.default_rng(h * 100 + w)
     pe, px, s = 0.03, 0.02, 0.7
-    offs, wts = _patch(patch)
+    offs, wts = _patch(patch, p_stay)
     a = dense_transition(h, w, offs, wts, pe, px)
-    hf = HmmFilter(shape, patch=[patch], p_enter=pe, p_exit=px, scale=s)
+    hf = HmmFilter(shape, patch=[patch], p_stay=p_stay, p_enter=pe, p_exit=px, scale=s)
     ys = [rng.integers(0, 30, shape).astype(np.float32) for _ in range(60)]
     for k, y in enumerate(ys, 1):
         hf.step(y)
@@ -82,7 +90,7 @@ def test_bank_and_mask_match_dense_reference() -> None:
     rng = np.random.default_rng(5)
     mask = rng.random((h, w)) > 0.3
     bank = ["paper", "full", ASYM, FAR]
-    hf = HmmFilter((h, w), patch=bank, p_enter=0.1, p_exit=0.05, mask=mask)
+    hf = HmmFilter((h, w), patch=bank, p_stay=None, p_enter=0.1, p_exit=0.05, mask=mask)
     ys = [rng.integers(0, 20, (h, w)).astype(np.float32) for _ in range(50)]
     for y in ys:
         stats = hf.step(y)
@@ -144,7 +152,7 @@ def test_no_drift_over_1e5_frames() -> None:
     y = rng.integers(0, 10, (h, w)).astype(np.float32)
     a = dense_transition(h, w, list(PAPER_PATCH), [1 / 6] * 6, 0.02, 0.01)
     ref = dense_filter([y] * 3000, a, 1.0)
-    hf = HmmFilter((h, w), p_enter=0.02, p_exit=0.01)
+    hf = HmmFilter((h, w), p_stay=None, p_enter=0.02, p_exit=0.01)
     for _ in range(100_000):
         hf.step(y)
     np.testing.assert_allclose(hf.posterior().ravel(), ref[:-1], rtol=1e-5)

@@ -79,7 +79,7 @@ def test_masked_statistics_match_dense_reference(shape) -> None:
     mask = random_mask(shape, rng)
     bank = ["paper", "full", ASYM, UP]
     pe, px, s = 0.05, 0.02, 0.8
-    hf = HmmFilter(shape, patch=bank, p_enter=pe, p_exit=px, scale=s, mask=mask)
+    hf = HmmFilter(shape, patch=bank, p_stay=None, p_enter=pe, p_exit=px, scale=s, mask=mask)
     ref = DenseBank(shape, bank, pe, px, s, mask)
     masked_wins = [0, 0]
     for k in range(30):
@@ -203,7 +203,9 @@ def test_native_layer_rejects_empty_mask_too() -> None:
     from skysentry import _core
 
     with pytest.raises(InvalidValueError, match="mask: selects no pixel"):
-        _core.HmmFilter(3, 3, patches=[([(0, 0)], [1.0])], p_enter=0.1, p_exit=0.1, mask=np.zeros((3, 3), bool))
+        _core.HmmFilter(
+            3, 3, patches=[([(0, 0)], [1.0])], p_enter=0.1, p_exit=0.1, mask=np.zeros((3, 3), bool)
+        )
 
 
 def test_cli_rejects_mask_image_selecting_no_pixel(tmp_path, capsys) -> None:
@@ -218,7 +220,9 @@ def test_cli_rejects_mask_image_selecting_no_pixel(tmp_path, capsys) -> None:
         cv2.imwrite(str(frames / f"{k:03d}.png"), rng.integers(80, 120, (24, 32)).astype(np.uint8))
     cv2.imwrite(str(tmp_path / "mask.png"), np.zeros((24, 32), np.uint8))
     stats = tmp_path / "out" / "stats.csv"
-    rc = main(["detect", str(frames), "--mask", str(tmp_path / "mask.png"), "--stats", str(stats), "--no-progress"])
+    rc = main(
+        ["detect", str(frames), "--mask", str(tmp_path / "mask.png"), "--stats", str(stats), "--no-progress"]
+    )
     assert rc == 2
     assert "skysentry: error: mask: selects no pixel" in capsys.readouterr().err
     assert not stats.exists()

@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-__all__ = ["STATS_COLUMNS", "DETECTION_COLUMNS", "load_patch_file", "register", "run_detect"]
+__all__ = ["STATS_COLUMNS", "DETECTION_COLUMNS", "load_patch_file", "parse_p_stay", "register", "run_detect"]
 
 #: Columns of ``--stats``.
 STATS_COLUMNS = (
@@ -75,7 +75,9 @@ def load_patch_file(path: str | Path) -> Any:
         return one(data)
     if isinstance(data, list) and data:
         return [one(x) for x in data]
-    raise InvalidValueError(f"--patch: {p}: expected a patch object, a list of [dr, dc, w] or a list of patches")
+    raise InvalidValueError(
+        f"--patch: {p}: expected a patch object, a list of [dr, dc, w] or a list of patches"
+    )
 
 
 def _load_mask(path: str) -> Any:
@@ -99,11 +101,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="detect dim aircraft in a video or a folder of images (morphology + HMM + Greedy/ISD rules)",
         description="Run the detection front end of James, Ford & Molloy over INPUT and report every declaration.",
     )
-    p.add_argument("input", metavar="INPUT", help="video file OpenCV can read, or a folder of images (sorted by name)")
-    p.add_argument("--config", metavar="FILE.json", help="load a DetectorConfig; the options below override it")
+    p.add_argument(
+        "input", metavar="INPUT", help="video file OpenCV can read, or a folder of images (sorted by name)"
+    )
+    p.add_argument(
+        "--config", metavar="FILE.json", help="load a DetectorConfig; the options below override it"
+    )
     p.add_argument("--polarity", help="bottom-hat (dark, default), top-hat, or both")
     p.add_argument("--se", help="structuring element: rect:K, rect:RxC or disk:R (default rect:5)")
-    p.add_argument("--patch", help="transition patch: paper (default), full, or a JSON FILE (offsets+weights, or a list for a bank)")
+    p.add_argument(
+        "--patch",
+        help="transition patch: paper (default), full, or a JSON FILE (offsets+weights, or a list for a bank)",
+    )
+    p.add_argument(
+        "--p-stay",
+        help="weight of the stay transition in the paper/full patch (default 0.5; 'equal' = equal weights)",
+    )
     p.add_argument("--p-enter", help="P(out-of-image → image) per frame (default 0.01)")
     p.add_argument("--p-exit", help="P(pixel → out-of-image) per frame (default 0.01)")
     p.add_argument("--scale", help="s in b = s·y + 1 (default 1, the paper)")
@@ -123,10 +136,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
     p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
-    p.add_argument("--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)")
+    p.add_argument(
+        "--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)"
+    )
     p.add_argument("--save-config", metavar="FILE.json", help="write the configuration used")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_detect)
+
+
+def parse_p_stay(text: str) -> float | None:
+    """``--p-stay`` value: a probability, or ``equal`` for equal patch weights (None)."""
+    from ..errors import InvalidValueError
+
+    if text.strip().lower() in ("equal", "none"):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise InvalidValueError(f"--p-stay: expected a probability or 'equal', got '{text}'") from None
 
 
 def _build_config(args: argparse.Namespace) -> Any:
@@ -150,6 +177,8 @@ def _build_config(args: argparse.Namespace) -> Any:
                 over[name] = float(text)
             except ValueError:
                 raise InvalidValueError(f"{opt}: expected a number, got '{text}'") from None
+    if args.p_stay is not None:
+        over["p_stay"] = parse_p_stay(args.p_stay)
     if args.threshold:
         th = dict(cfg.thresholds)
         th.update(dict(_threshold(t) for t in args.threshold))
@@ -184,13 +213,13 @@ def run_detect(args: argparse.Namespace) -> int:
     rows: list[tuple[Any, ...]] = []
     decls: list[tuple[Any, ...]] = []
     first: dict[str, Any] = {}
-    for frame in progress(frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None):
+    for frame in progress(
+        frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None
+    ):
         if det is None:
             det = Detector(frame.shape, cfg)
         r = det.step(frame)
-        rows.append(
-            (r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10)
-        )
+        rows.append((r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10))
         for d in r.declarations:
             decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
             first.setdefault(d.rule, d)
@@ -223,7 +252,9 @@ def run_detect(args: argparse.Namespace) -> int:
         if d is None:
             print(f"{rule}: no declaration (threshold {cfg.thresholds[rule]:g})")
         else:
-            print(f"{rule}: first declaration at frame {d.frame}, pixel ({d.row}, {d.col}), statistic {d.statistic:.6g}")
+            print(
+                f"{rule}: first declaration at frame {d.frame}, pixel ({d.row}, {d.col}), statistic {d.statistic:.6g}"
+            )
     return 0
 
 
@@ -241,12 +272,20 @@ def plot_statistics(rows: list[tuple[Any, ...]], thresholds: dict[str, float], p
     ax1.plot(a[:, 0], a[:, 2], label="Greedy rule 2: max ζⁱ", color="tab:orange")
     for rule, color in (("greedy1", "tab:blue"), ("greedy2", "tab:orange")):
         if rule in thresholds:
-            ax1.axhline(thresholds[rule], color=color, ls="--", lw=1, label=f"h ({rule}) = {thresholds[rule]:g}")
+            ax1.axhline(
+                thresholds[rule], color=color, ls="--", lw=1, label=f"h ({rule}) = {thresholds[rule]:g}"
+            )
     ax1.set_ylabel("test statistic")
     ax1.legend(loc="upper left", fontsize=8)
     ax2.plot(a[:, 0], a[:, 3], label="ISD: −log10 X̂ᴺ⁺¹", color="tab:green")
     if "isd_log10" in thresholds:
-        ax2.axhline(thresholds["isd_log10"], color="tab:green", ls="--", lw=1, label=f"h = {thresholds['isd_log10']:g}")
+        ax2.axhline(
+            thresholds["isd_log10"],
+            color="tab:green",
+            ls="--",
+            lw=1,
+            label=f"h = {thresholds['isd_log10']:g}",
+        )
     if "isd" in thresholds and thresholds["isd"] < 1:
         h = -math.log10(1 - thresholds["isd"])
         ax2.axhline(h, color="tab:red", ls=":", lw=1, label=f"h (isd) = {thresholds['isd']:g}")

@@ -24,6 +24,7 @@ __all__ = [
     "RULES",
     "DetectorConfig",
     "PatchSpec",
+    "named_patch_weights",
     "resolve_patches",
 ]
 
@@ -46,24 +47,49 @@ PatchSpec = str | Mapping[str, Any] | Sequence[Any]
 _SE_RE = re.compile(r"^(rect:\d+(x\d+)?|disk:\d+)$")
 
 
-def _one_patch(spec: Any, where: str) -> tuple[list[tuple[int, int]], list[float]]:
+def named_patch_weights(offsets: Sequence[tuple[int, int]], p_stay: float | None) -> list[float]:
+    """Weights of a named patch: ``p_stay`` on the stay offset (0, 0), the rest shared equally by the
+    other offsets; ``None``: equal weights over the whole patch (1/6 each for Fig. 3)."""
+    n = len(offsets)
+    if p_stay is None or n == 1:
+        return [1.0 / n] * n
+    move = (1.0 - p_stay) / (n - 1)
+    return [p_stay if o == (0, 0) else move for o in offsets]
+
+
+def _check_p_stay(p_stay: Any) -> None:
+    if p_stay is None:
+        return
+    if isinstance(p_stay, bool) or not isinstance(p_stay, int | float) or not (0.0 <= float(p_stay) <= 1.0):
+        raise InvalidValueError(f"p_stay: must be a probability in [0, 1] or None, got {p_stay!r}")
+
+
+def _one_patch(
+    spec: Any, where: str, p_stay: float | None = None
+) -> tuple[list[tuple[int, int]], list[float]]:
     if isinstance(spec, str):
         if spec == "paper":
             offs = list(PAPER_PATCH)
         elif spec == "full":
             offs = list(FULL_PATCH)
         else:
-            raise InvalidValueError(f"{where}: unknown patch '{spec}' (expected 'paper', 'full' or offsets+weights)")
-        return offs, [1.0 / len(offs)] * len(offs)
+            raise InvalidValueError(
+                f"{where}: unknown patch '{spec}' (expected 'paper', 'full' or offsets+weights)"
+            )
+        return offs, named_patch_weights(offs, p_stay)
     if not isinstance(spec, Mapping):
-        raise InvalidValueError(f"{where}: expected 'paper', 'full' or {{'offsets': [[dr, dc], ...], 'weights': [...]}}")
+        raise InvalidValueError(
+            f"{where}: expected 'paper', 'full' or {{'offsets': [[dr, dc], ...], 'weights': [...]}}"
+        )
     if "offsets" not in spec or set(spec) - {"offsets", "weights"}:
         raise InvalidValueError(f"{where}: an explicit patch has keys 'offsets' and optional 'weights'")
     raw = spec["offsets"]
     weights = spec.get("weights")
     try:
         offs = [(int(o[0]), int(o[1])) for o in raw]
-        if any(len(o) != 2 for o in raw) or any(float(o[0]) != int(o[0]) or float(o[1]) != int(o[1]) for o in raw):
+        if any(len(o) != 2 for o in raw) or any(
+            float(o[0]) != int(o[0]) or float(o[1]) != int(o[1]) for o in raw
+        ):
             raise ValueError
     except (TypeError, ValueError, IndexError):
         raise InvalidValueError(f"{where}: offsets must be a list of integer [dr, dc] pairs") from None
@@ -87,13 +113,22 @@ def _one_patch(spec: Any, where: str) -> tuple[list[tuple[int, int]], list[float
     return offs, w
 
 
-def resolve_patches(spec: PatchSpec) -> list[tuple[list[tuple[int, int]], list[float]]]:
-    """Turn a patch spec into the list of ``(offsets, weights)`` of the filter bank (validated)."""
+def resolve_patches(
+    spec: PatchSpec, p_stay: float | None = None
+) -> list[tuple[list[tuple[int, int]], list[float]]]:
+    """Turn a patch spec into the list of ``(offsets, weights)`` of the filter bank (validated).
+
+    ``p_stay`` sets the weights of the named patches (``'paper'``, ``'full'``) through
+    :func:`named_patch_weights`; explicit patches keep their own weights.
+    """
+    _check_p_stay(p_stay)
     if isinstance(spec, str | Mapping):
-        return [_one_patch(spec, "patch")]
+        return [_one_patch(spec, "patch", p_stay)]
     if isinstance(spec, Sequence) and len(spec) > 0:
-        return [_one_patch(p, f"patch[{i}]") for i, p in enumerate(spec)]
-    raise InvalidValueError("patch: expected 'paper', 'full', {'offsets': ..., 'weights': ...} or a non-empty list of those")
+        return [_one_patch(p, f"patch[{i}]", p_stay) for i, p in enumerate(spec)]
+    raise InvalidValueError(
+        "patch: expected 'paper', 'full', {'offsets': ..., 'weights': ...} or a non-empty list of those"
+    )
 
 
 def _patch_to_json(spec: PatchSpec) -> Any:
@@ -122,6 +157,17 @@ class DetectorConfig:
         small enough to keep cloud edges out of the hat (Lai et al., ref. [12], use 5×5 elements).
     patch
         Transition patch (Fig. 3 by default) or a list of patches for a filter bank.
+    p_stay
+        Weight of the stay transition (0, 0) in the named patches ``'paper'`` and ``'full'``: the
+        probability that the target is on the same pixel in the next frame; the other offsets share
+        ``1 − p_stay`` equally. Seed 000 draws the patch (Fig. 3) but gives no weights. Default 0.5:
+        a target on a collision course is nearly still in the image (its line of sight hardly turns),
+        so with residual jitter it moves ≲ 0.5 px per frame and stays on its pixel at least half the
+        time; the filter is deliberately less sticky than the 0.8–0.9 such motion implies, so that it
+        does not lock onto persistent clutter (sensitivity on ``paper15``: docs/evaluation.md). ``None``
+        = equal weights (1/6 each for Fig. 3): the filter then spreads 5/6 of each pixel's mass to its
+        neighbours every frame and Greedy 2's ζ is negative on almost every target. Explicit patches
+        keep their own weights.
     p_enter
         Probability per frame that the out-of-image state enters the image (uniform over pixels).
         Default 0.01: emergence expected within ~100 frames.
@@ -145,6 +191,7 @@ class DetectorConfig:
     polarity: str = "dark"
     se: str = "rect:5"
     patch: PatchSpec = "paper"
+    p_stay: float | None = 0.5
     p_enter: float = 0.01
     p_exit: float = 0.01
     scale: float = 1.0
@@ -153,16 +200,20 @@ class DetectorConfig:
 
     def __post_init__(self) -> None:
         if self.polarity not in POLARITIES:
-            raise InvalidValueError(f"polarity: unknown value '{self.polarity}' (expected 'dark', 'bright' or 'both')")
+            raise InvalidValueError(
+                f"polarity: unknown value '{self.polarity}' (expected 'dark', 'bright' or 'both')"
+            )
         if not isinstance(self.se, str) or not _SE_RE.match(self.se):
             raise InvalidValueError(f"se: expected 'rect:K', 'rect:RxC' or 'disk:R', got '{self.se}'")
         if self.se.startswith("rect:"):
             sizes = [int(x) for x in self.se[5:].split("x")]
             if any(s % 2 == 0 or s < 1 or s > 255 for s in sizes):
-                raise InvalidValueError(f"se: rectangle sides must be odd and between 1 and 255, got '{self.se}'")
+                raise InvalidValueError(
+                    f"se: rectangle sides must be odd and between 1 and 255, got '{self.se}'"
+                )
         elif int(self.se[5:]) > 127:
             raise InvalidValueError(f"se: disk radius must be at most 127, got '{self.se}'")
-        resolve_patches(self.patch)
+        resolve_patches(self.patch, self.p_stay)
         for name in ("p_enter", "p_exit"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not (0.0 <= float(v) <= 1.0):
@@ -174,7 +225,9 @@ class DetectorConfig:
         th: dict[str, float] = {}
         for k, v in self.thresholds.items():
             if k not in RULES:
-                raise InvalidValueError(f"thresholds: unknown rule '{k}' (expected {', '.join(repr(r) for r in RULES)})")
+                raise InvalidValueError(
+                    f"thresholds: unknown rule '{k}' (expected {', '.join(repr(r) for r in RULES)})"
+                )
             try:
                 fv = float(v)
             except (TypeError, ValueError):
@@ -195,7 +248,7 @@ class DetectorConfig:
 
     def patches(self) -> list[tuple[list[tuple[int, int]], list[float]]]:
         """The bank's ``(offsets, weights)`` pairs."""
-        return resolve_patches(self.patch)
+        return resolve_patches(self.patch, self.p_stay)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable dict (the mask as a list of 0/1 rows)."""

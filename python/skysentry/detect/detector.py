@@ -118,7 +118,9 @@ class Detector:
         Fields of :class:`DetectorConfig` replacing those of ``config``.
     """
 
-    def __init__(self, shape: tuple[int, int], config: DetectorConfig | None = None, **overrides: Any) -> None:
+    def __init__(
+        self, shape: tuple[int, int], config: DetectorConfig | None = None, **overrides: Any
+    ) -> None:
         cfg = config if config is not None else DetectorConfig()
         if not isinstance(cfg, DetectorConfig):
             raise InvalidValueError(f"config: expected a DetectorConfig, got {type(cfg).__name__}")
@@ -178,7 +180,9 @@ class Detector:
         """
         _check_frame(frame)
         if frame.shape != self._shape:
-            raise ShapeError(f"frame: shape {frame.shape} differs from the detector's {self._shape} (changed mid-stream?)")
+            raise ShapeError(
+                f"frame: shape {frame.shape} differs from the detector's {self._shape} (changed mid-stream?)"
+            )
         if self._dtype is not None and frame.dtype != self._dtype:
             raise DtypeError(f"frame: dtype changed mid-stream from {self._dtype} to {frame.dtype}")
         k, g1, p1, g2, p2, isd, isdl, pi, decl = self._core.step(frame)
@@ -239,18 +243,27 @@ class HmmFilter:
         shape: tuple[int, int],
         *,
         patch: Any = "paper",
+        p_stay: float | None = DetectorConfig.p_stay,
         p_enter: float = 0.01,
         p_exit: float = 0.01,
         scale: float = 1.0,
         mask: np.ndarray | None = None,
     ) -> None:
-        cfg = DetectorConfig(patch=patch, p_enter=p_enter, p_exit=p_exit, scale=scale, mask=mask, se="rect:1")
+        cfg = DetectorConfig(
+            patch=patch, p_stay=p_stay, p_enter=p_enter, p_exit=p_exit, scale=scale, mask=mask, se="rect:1"
+        )
         h, w = _check_shape(shape)
         if cfg.mask is not None and cfg.mask.shape != (h, w):
             raise ShapeError(f"mask: shape {cfg.mask.shape} does not match the frame shape {(h, w)}")
         self._shape = (h, w)
         self._core = _core.HmmFilter(
-            h, w, patches=cfg.patches(), p_enter=float(p_enter), p_exit=float(p_exit), scale=float(scale), mask=cfg.mask
+            h,
+            w,
+            patches=cfg.patches(),
+            p_enter=float(p_enter),
+            p_exit=float(p_exit),
+            scale=float(scale),
+            mask=cfg.mask,
         )
 
     def step(self, y: np.ndarray) -> list[tuple[float, tuple[int, int], float, tuple[int, int], float]]:

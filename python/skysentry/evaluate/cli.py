@@ -48,6 +48,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument(
         "--se", default=None, help="detector: structuring element rect:K, rect:RxC or disk:R (default rect:5)"
     )
+    p.add_argument(
+        "--patch", default=None, help="detector: transition patch paper (default), full or a JSON FILE"
+    )
+    p.add_argument(
+        "--p-stay",
+        default=None,
+        help="detector: stay weight of the paper/full patch (default 0.5; 'equal' = equal weights)",
+    )
     p.add_argument("--p-enter", type=float, default=None, help="detector: probability of entering the image")
     p.add_argument("--p-exit", type=float, default=None, help="detector: probability of leaving the image")
     p.add_argument("--scale", type=float, default=None, help="detector: measurement scale")
@@ -56,14 +64,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _run(args: argparse.Namespace) -> int:
+    from ..detect.cli import load_patch_file, parse_p_stay
     from .report import summary_markdown
     from .runner import EvaluateConfig, evaluate_dataset
 
-    det = {}
+    det: dict[str, object] = {}
     for key in ("se", "p_enter", "p_exit", "scale"):
         v = getattr(args, key)
         if v is not None:
             det[key] = v
+    if args.patch is not None:
+        det["patch"] = args.patch if args.patch in ("paper", "full") else load_patch_file(args.patch)
+    if args.p_stay is not None:
+        det["p_stay"] = parse_p_stay(args.p_stay)
     cfg = EvaluateConfig(
         rules=tuple(r.strip() for r in args.rules.split(",") if r.strip()),
         margin=args.margin,

@@ -61,8 +61,8 @@ def summary_markdown(ev: Evaluation) -> str:
         lines += [
             f"### {view} view: {title}",
             "",
-            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) | peak on target |",
-            "|---|---|---|---|---|---|---|",
+            "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) | peak on target | threshold set by |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for (rule, v), r in ev.results.items():
             if v != view:
@@ -74,7 +74,7 @@ def summary_markdown(ev: Evaluation) -> str:
                 else "–"
             )
             lines.append(
-                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | {_f(100 * r.on_target, 0)} % |"
+                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | {_f(100 * r.on_target, 0)} % | {s['zfa_set_by'] or '–'} |"
             )
         g = gain_line(ev, view)
         if g:

@@ -40,6 +40,8 @@ __all__ = [
     "ZfaResult",
     "correct_frames",
     "false_alarm_statistics",
+    "limiting_false_alarm",
+    "LimitingFalseAlarm",
     "score_rule",
     "zfa_threshold",
 ]
@@ -95,6 +97,7 @@ class ZfaResult:
     threshold: float
     sequences: tuple[SequenceScore, ...]
     on_target: float = math.nan
+    limiting: LimitingFalseAlarm | None = None
 
     @property
     def n_targets(self) -> int:
@@ -146,6 +149,7 @@ class ZfaResult:
             "n_ranges": int(self.ranges().size),
             "mean_latency_s": self.mean_latency_s,
             "peak_on_target": self.on_target,
+            "zfa_set_by": self.limiting.label() if self.limiting is not None else "",
         }
 
 
@@ -169,24 +173,70 @@ def _record_frames(stat: np.ndarray) -> np.ndarray:
     return (s > prev) & np.isfinite(stat)
 
 
-def false_alarm_statistics(track: RuleTrack, truth: Truth, margin: float, view: str) -> np.ndarray:
-    """Statistics of the frames whose declaration would be a false alarm (for ``view``)."""
+def _false_alarm_mask(track: RuleTrack, truth: Truth, margin: float, view: str) -> np.ndarray:
+    """Frames whose declaration would be a false alarm (for ``view``)."""
     if view not in VIEWS:
         raise InvalidValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     wrong = ~correct_frames(track, truth, margin) & ~np.isnan(track.stat)
     if view == "paper":
         wrong &= _record_frames(track.stat)
-    return track.stat[wrong]
+    return wrong
+
+
+def false_alarm_statistics(track: RuleTrack, truth: Truth, margin: float, view: str) -> np.ndarray:
+    """Statistics of the frames whose declaration would be a false alarm (for ``view``)."""
+    return track.stat[_false_alarm_mask(track, truth, margin, view)]
+
+
+@dataclass(frozen=True)
+class LimitingFalseAlarm:
+    """The false alarm that sets a ZFA threshold: where the largest incorrect declaration statistic is.
+
+    ``target_present`` tells a declaration beside a visible target (peak outside the grown box) from one
+    on an empty frame.
+    """
+
+    sequence: str
+    frame: int
+    statistic: float
+    row: int
+    col: int
+    target_present: bool
+
+    def label(self) -> str:
+        """``SEQ frame K (row, col)``, with ``beside target`` when the target was in the frame."""
+        where = "beside target" if self.target_present else "no target"
+        return f"{self.sequence} frame {self.frame} ({self.row}, {self.col}), {where}"
+
+
+def limiting_false_alarm(
+    tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin: float, view: str
+) -> LimitingFalseAlarm | None:
+    """The incorrect declaration with the largest statistic over the data set (None when there is none)."""
+    best: LimitingFalseAlarm | None = None
+    for name, tr in tracks.items():
+        truth = truths[name]
+        idx = np.flatnonzero(_false_alarm_mask(tr, truth, margin, view))
+        if not idx.size:
+            continue
+        k = int(idx[np.argmax(tr.stat[idx])])
+        s = float(tr.stat[k])
+        if best is None or s > best.statistic:
+            best = LimitingFalseAlarm(
+                sequence=name,
+                frame=k,
+                statistic=s,
+                row=int(tr.row[k]),
+                col=int(tr.col[k]),
+                target_present=bool(truth.present[k]),
+            )
+    return best
 
 
 def zfa_threshold(tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin: float, view: str) -> float:
     """Lowest threshold ``h`` such that every threshold ≥ ``h`` gives zero false alarms over the data set."""
-    worst = -np.inf
-    for name, tr in tracks.items():
-        fa = false_alarm_statistics(tr, truths[name], margin, view)
-        if fa.size:
-            worst = max(worst, float(fa.max()))
-    return float(np.nextafter(worst, np.inf)) if np.isfinite(worst) else -math.inf
+    lim = limiting_false_alarm(tracks, truths, margin, view)
+    return float(np.nextafter(lim.statistic, np.inf)) if lim is not None else -math.inf
 
 
 def score_rule(
@@ -200,7 +250,11 @@ def score_rule(
     threshold: float | None = None,
 ) -> ZfaResult:
     """Score one rule on a data set at its ZFA threshold (or at ``threshold`` if given)."""
-    h = zfa_threshold(tracks, truths, margin, view) if threshold is None else float(threshold)
+    lim = limiting_false_alarm(tracks, truths, margin, view)
+    if threshold is None:
+        h = float(np.nextafter(lim.statistic, np.inf)) if lim is not None else -math.inf
+    else:
+        h = float(threshold)
     scores = []
     for name, tr in tracks.items():
         truth = truths[name]
@@ -245,4 +299,5 @@ def score_rule(
         threshold=h,
         sequences=tuple(scores),
         on_target=hits / present if present else math.nan,
+        limiting=lim if threshold is None else None,
     )

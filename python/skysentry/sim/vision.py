@@ -102,6 +102,9 @@ def _default_detector() -> DetectorConfig:
         polarity="dark",
         se="rect:7",
         patch="full",
+        # equal weights over the 3×3 patch: the target drifts across the image as the own aircraft
+        # turns and the intruder closes; the closed loop was measured this way (docs/closed-loop.md §5)
+        p_stay=None,
         thresholds={"greedy1": 0.05, "greedy2": 0.05, "isd_log10": 3.0},
     )
 
