@@ -207,3 +207,23 @@ def test_zfa_threshold_is_the_lowest_upward_closed_zero_false_alarm_threshold(ds
         assert _brute_false_alarms(tracks, truths, g, 1.0, view) == 0
     if math.isfinite(h):
         assert _brute_false_alarms(tracks, truths, float(np.nextafter(h, -np.inf)), 1.0, view) > 0
+
+
+def test_paired_difference_between_rules():
+    from skysentry.evaluate.report import paired_difference, paired_lines
+    from skysentry.evaluate.runner import Evaluation
+
+    # 'greedy2' declares A at frame 3 (3000 m) and C at frame 0 (1000 m); 'greedy1' (= the A/C tracks)
+    # declares A at frame 4 (2900 m) and C at frame 1 (900 m): +100 m on both, paired SE 0
+    g2 = {
+        "A": _track([0.1, 0.2, 0.1, 0.95, 0.96, 0.97], [5, 7, 9, 20, 21, 20], [5, 7, 9, 10, 11, 10]),
+        "C": _track([0.9, 0.8, 0.1, 0.95], [5, 5, 40, 5], [5, 5, 40, 5]),
+    }
+    tracks = {n: {"greedy1": TRACKS[n], "greedy2": g2[n]} for n in TRACKS}
+    res = evaluate_tracks(tracks, TRUTHS, FPS, rules=("greedy1", "greedy2"), margin=0.0)
+    ev = Evaluation(results=res, truths=TRUTHS, tracks=tracks, fps=FPS)
+    p = paired_difference(ev, "greedy2", "greedy1", "paper")
+    assert p == {"n": 2.0, "mean_m": 100.0, "se_m": 0.0, "n_earlier": 2.0}
+    assert paired_difference(ev, "greedy2", "isd", "paper") is None  # isd not scored
+    (line,) = paired_lines(ev, "paper")
+    assert line.startswith("Greedy 2 − Greedy 1 on the 2 sequence(s) both detect: +100 ± 0 m")

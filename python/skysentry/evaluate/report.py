@@ -14,7 +14,7 @@ from .._io import atomic_open, atomic_path
 if TYPE_CHECKING:
     from .runner import EvaluateConfig, Evaluation
 
-__all__ = ["gain_line", "summary_markdown", "write_report"]
+__all__ = ["PAIRS", "gain_line", "paired_difference", "paired_lines", "summary_markdown", "write_report"]
 
 PAPER = {"greedy1": (2295.0, 22.0), "greedy2": (2445.0, 61.0), "isd": (2227.0, 52.0)}
 
@@ -50,6 +50,53 @@ def gain_line(ev: Evaluation, view: str = "paper") -> str | None:
     return f"Greedy 2 vs ISD ({view} view): {d:+.0f} m ({100 * d / isd.mean_range_m:+.1f} %); seed 000: +218 m (+9.8 %)"
 
 
+#: Rule pairs compared sequence by sequence under each summary table (first minus second).
+PAIRS = (("greedy2", "greedy1"), ("greedy2", "isd"), ("greedy1", "isd"), ("greedy1", "baseline"))
+
+
+def paired_difference(ev: Evaluation, a: str, b: str, view: str = "paper") -> dict[str, float] | None:
+    """Range of rule ``a`` minus rule ``b`` on the sequences both detect with a known range.
+
+    Returns ``n``, ``mean_m``, ``se_m`` (std ddof = 1 / √n; NaN below two) and ``n_earlier`` (sequences
+    where ``a`` declared at a longer range), or None when either rule is missing or no sequence pairs up.
+    A paired difference removes the case-to-case spread of ranges that dominates the standard errors of
+    the two means.
+    """
+    ra, rb = ev.results.get((a, view)), ev.results.get((b, view))
+    if ra is None or rb is None:
+        return None
+    rng_b = {s.sequence: s.range_m for s in rb.sequences if s.detected and s.range_m is not None}
+    d = np.array(
+        [
+            s.range_m - rng_b[s.sequence]
+            for s in ra.sequences
+            if s.detected and s.range_m is not None and s.sequence in rng_b
+        ]
+    )
+    if not d.size:
+        return None
+    return {
+        "n": float(d.size),
+        "mean_m": float(d.mean()),
+        "se_m": float(d.std(ddof=1) / math.sqrt(d.size)) if d.size >= 2 else math.nan,
+        "n_earlier": float((d > 0).sum()),
+    }
+
+
+def paired_lines(ev: Evaluation, view: str = "paper") -> list[str]:
+    """One line per pair of :data:`PAIRS` that can be compared."""
+    out = []
+    for a, b in PAIRS:
+        p = paired_difference(ev, a, b, view)
+        if p is None:
+            continue
+        out.append(
+            f"{_label(a)} − {_label(b)} on the {int(p['n'])} sequence(s) both detect: "
+            f"{p['mean_m']:+.0f} ± {_f(p['se_m'], 0)} m, earlier in {int(p['n_earlier'])}/{int(p['n'])}"
+        )
+    return out
+
+
 def summary_markdown(ev: Evaluation) -> str:
     lines = []
     for view in ("paper", "continuous"):
@@ -79,6 +126,9 @@ def summary_markdown(ev: Evaluation) -> str:
         g = gain_line(ev, view)
         if g:
             lines += ["", g]
+        pl = paired_lines(ev, view)
+        if pl:
+            lines += [""] + [f"- {x}" for x in pl]
         lines.append("")
     if ev.errors:
         lines += ["### sequences not scored", ""] + [f"- `{k}`: {v}" for k, v in ev.errors.items()] + [""]
