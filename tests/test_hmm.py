@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.signal import convolve2d
 
 from skysentry.detect import FULL_PATCH, PAPER_PATCH, HmmFilter
 from skysentry.errors import InvalidValueError, ShapeError
 
 ASYM = {"offsets": [[0, 0], [-1, 1], [1, -2], [0, 2]], "weights": [0.4, 0.3, 0.2, 0.1]}
+#: eq. (9)'s kernel ω, written out here
+OMEGA = np.array([[-1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, -1.0]])
 # two-row jumps: the in-place update must read old rows across worker boundaries
 FAR = {"offsets": [[0, 0], [2, 1], [-2, 0], [-1, -1]], "weights": [0.4, 0.2, 0.3, 0.1]}
 
@@ -193,3 +196,25 @@ def test_bad_measurements_leave_state_unchanged() -> None:
     with pytest.raises(ShapeError):
         hf.step(np.zeros((4, 5), np.float32))
     np.testing.assert_array_equal(hf.posterior(), before)
+
+
+@pytest.mark.parametrize("p_stay", [None, 0.3, 0.5])
+@pytest.mark.parametrize("factor", [0.8, 1.25])
+def test_greedy2_sign_on_a_lone_pixel_follows_the_fixed_point(p_stay, factor) -> None:
+    """Fixed point of eq. (1) for a lone pixel of likelihood b_t in a flat background (b = 1): each of the
+    five pixels the Fig. 3 patch moves mass to holds x_t (1 − p) / (5 p (b_t − 1)), so eq. (9)'s
+    ζ_t = x_t − Σ₈ x_j > 0 iff b_t > 1/p, i.e. y_t > (1 − p)/p (p = p_stay; 1/6 for equal weights).
+    Checked 20 % either side of that bound (the neglected second-ring mass is small for p ≤ 0.5)."""
+    p = 1 / 6 if p_stay is None else p_stay
+    bound = (1 - p) / p
+    hf = HmmFilter((21, 21), p_stay=p_stay, p_enter=0.01, p_exit=0.01)
+    y = np.zeros((21, 21), np.float32)
+    y[10, 10] = bound * factor
+    for _ in range(300):
+        ((_, _, g2, g2_peak, _),) = hf.step(y)
+    zeta = convolve2d(hf.posterior().astype(np.float64), OMEGA, mode="same")
+    assert math.isclose(g2, zeta.max(), rel_tol=1e-5, abs_tol=1e-9)
+    if factor > 1:
+        assert zeta[10, 10] > 0 and g2_peak == (10, 10)
+    else:
+        assert zeta[10, 10] < 0
