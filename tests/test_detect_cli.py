@@ -83,6 +83,14 @@ def test_options_patch_file_mask_and_config(tmp_path, video) -> None:
     assert all(int(row["greedy1_col"]) >= 80 for row in rows[1:])  # no evidence outside the sky mask
 
 
+@pytest.mark.parametrize(("text", "expected"), [("0.8", 0.8), ("equal", None)])
+def test_p_stay_option(tmp_path, video, text, expected) -> None:
+    path, _ = video
+    r = _cli("detect", str(path), "--p-stay", text, "--save-config", str(tmp_path / "used.json"))
+    assert r.returncode == 0, r.stderr
+    assert DetectorConfig.load(tmp_path / "used.json").p_stay == expected
+
+
 @pytest.mark.parametrize(
     ("args", "match"),
     [
@@ -101,14 +109,6 @@ def test_options_patch_file_mask_and_config(tmp_path, video) -> None:
         (["{video}", "--config", "{missing}"], "no such file"),
     ],
 )
-@pytest.mark.parametrize(("text", "expected"), [("0.8", 0.8), ("equal", None)])
-def test_p_stay_option(tmp_path, video, text, expected) -> None:
-    path, _ = video
-    r = _cli("detect", str(path), "--p-stay", text, "--save-config", str(tmp_path / "used.json"))
-    assert r.returncode == 0, r.stderr
-    assert DetectorConfig.load(tmp_path / "used.json").p_stay == expected
-
-
 def test_bad_input_fails_cleanly(tmp_path, video, args, match) -> None:
     garbage = tmp_path / "garbage.mkv"
     garbage.write_bytes(b"\x00" * 1000)
