@@ -200,6 +200,13 @@ def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
                 alpha=0.12,
                 lw=0,
             )
+        th = [abs(ev.results[(rule, v)].threshold) for v in ("paper", "continuous")]
+        th = [t for t in th if math.isfinite(t) and t > 0]
+        finite = tr.stat[np.isfinite(tr.stat)]
+        if th and finite.size and min(th) < 1e-3 * float(np.abs(finite).max()):
+            # a threshold far below the statistic's range (Greedy 2's ZFA threshold can be ~1e-6):
+            # symmetric log axis, linear within ± the threshold, so the threshold stays visible
+            ax.set_yscale("symlog", linthresh=min(th))
         ax.set_ylabel(_label(rule) + (" (−log10)" if rule == "isd" else ""), fontsize=8)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6, loc="upper left")
