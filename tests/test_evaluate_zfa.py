@@ -227,3 +227,33 @@ def test_paired_difference_between_rules():
     assert paired_difference(ev, "greedy2", "isd", "paper") is None  # isd not scored
     (line,) = paired_lines(ev, "paper")
     assert line.startswith("Greedy 2 − Greedy 1 on the 2 sequence(s) both detect: +100 ± 0 m")
+
+
+def test_fig5_uses_a_symlog_axis_for_a_threshold_far_below_the_statistic(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from skysentry.evaluate.report import fig5
+    from skysentry.evaluate.runner import Evaluation
+
+    # 'greedy2' with a false alarm of 1e-6 before a target statistic of 0.5: ZFA h ≈ 1e-6
+    tiny = {
+        "A": _track([1e-6, 1e-7, 1e-7, 0.5, 0.6, 0.7], [5, 7, 9, 20, 21, 20], [5, 7, 9, 10, 11, 10]),
+        "C": _track([0.3, 0.8, 0.75, 0.95], [5, 5, 40, 5], [5, 5, 40, 5]),
+    }
+    tracks = {n: {"greedy1": TRACKS[n], "greedy2": tiny[n]} for n in TRACKS}
+    res = evaluate_tracks(tracks, TRUTHS, FPS, rules=("greedy1", "greedy2"), margin=0.0)
+    assert res[("greedy2", "paper")].threshold == np.nextafter(1e-6, np.inf)
+    seen = {}
+    real_savefig = Figure.savefig
+
+    def spy(self, *args, **kwargs):
+        seen["scales"] = [ax.get_yscale() for ax in self.axes]
+        return real_savefig(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    fig5(Evaluation(results=res, truths=TRUTHS, tracks=tracks, fps=FPS), "A", tmp_path / "f5.png")
+    assert seen["scales"] == ["linear", "symlog"]
+    assert (tmp_path / "f5.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
