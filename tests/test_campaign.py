@@ -42,6 +42,16 @@ def test_grid_size_and_tau_counter():
     assert paper[(40.0, 133.0)][120.0] == 51.4 and len(paper) == 18
 
 
+def test_config_json_round_trip_and_unknown_key():
+    import json
+
+    cfg = CampaignConfig(**SLICE, seed=3)
+    back = CampaignConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert back == cfg and isinstance(back.sizes, tuple) and all(isinstance(k, float) for k in back.speeds)
+    with pytest.raises(InvalidValueError, match="campaign config: unknown parameter"):
+        CampaignConfig.from_dict({**cfg.to_dict(), "bogus": 1})
+
+
 def test_slice_all_collision_for_small_cpa(tmp_path):
     cfg = CampaignConfig(**SLICE)
     info = run_campaign(cfg, tmp_path / "a", workers=2, show_progress=False)

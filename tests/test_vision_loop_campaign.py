@@ -90,6 +90,16 @@ def test_failed_encounter_is_recorded_with_its_reason() -> None:
     assert row["index"] == pt["index"]
 
 
+def test_config_json_round_trip_and_unknown_key() -> None:
+    import json
+
+    cfg = VisionCampaignConfig(**TINY)
+    back = VisionCampaignConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert back.to_dict() == cfg.to_dict() and isinstance(back.cpas, tuple)
+    with pytest.raises(InvalidValueError, match="vision campaign config: unknown parameter"):
+        VisionCampaignConfig.from_dict({**cfg.to_dict(), "bogus": 1})
+
+
 def test_grid_counter_and_auto_run_length() -> None:
     cfg = VisionCampaignConfig(cpas=(0.0,), betas=(0.0,))
     pts = build_vision_grid(cfg)

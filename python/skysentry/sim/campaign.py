@@ -23,7 +23,7 @@ import json
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -115,17 +115,7 @@ class CampaignConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CampaignConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise InvalidValueError(f"campaign config: unknown parameter(s) {', '.join(unknown)}")
-        kw = dict(d)
-        if "speeds" in kw:
-            kw["speeds"] = {float(k): tuple(float(x) for x in v) for k, v in kw["speeds"].items()}
-        for k in ("sizes", "cpas", "betas", "alphas", "taus"):
-            if k in kw:
-                kw[k] = tuple(float(x) for x in kw[k])
-        return cls(**kw)
+        return cls(**grid_kwargs_from_dict(cls, d, "campaign config"))
 
     def fingerprint(self) -> str:
         """Hash of the configuration (a resumed run must match it)."""
@@ -154,6 +144,22 @@ class CampaignConfig:
             camera=cam,
             decision=dict(self.decision),
         )
+
+
+def grid_kwargs_from_dict(cls: type, d: Mapping[str, Any], what: str) -> dict[str, Any]:
+    """Keyword arguments of a grid config dataclass ``cls`` from its JSON form ``d``: unknown keys are
+    an error naming ``what``; ``speeds`` keys and the grid axes become floats and tuples again."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise InvalidValueError(f"{what}: unknown parameter(s) {', '.join(unknown)}")
+    kw = dict(d)
+    if "speeds" in kw:
+        kw["speeds"] = {float(k): tuple(float(x) for x in v) for k, v in kw["speeds"].items()}
+    for k in ("sizes", "cpas", "betas", "alphas", "taus"):
+        if k in kw:
+            kw[k] = tuple(float(x) for x in kw[k])
+    return kw
 
 
 def build_grid(cfg: Any) -> list[dict[str, Any]]:

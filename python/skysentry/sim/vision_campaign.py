@@ -49,6 +49,7 @@ from .campaign import (
     _run_local,
     _write_part,
     build_grid,
+    grid_kwargs_from_dict,
 )
 from .core import EncounterConfig
 from .vision import PERCEPTIONS, VisionConfig
@@ -157,16 +158,7 @@ class VisionCampaignConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> VisionCampaignConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise InvalidValueError(f"vision campaign config: unknown parameter(s) {', '.join(unknown)}")
-        kw = dict(d)
-        if "speeds" in kw:
-            kw["speeds"] = {float(k): tuple(float(x) for x in v) for k, v in kw["speeds"].items()}
-        for k in ("sizes", "cpas", "betas", "alphas", "taus"):
-            if k in kw:
-                kw[k] = tuple(float(x) for x in kw[k])
+        kw = grid_kwargs_from_dict(cls, d, "vision campaign config")
         if isinstance(kw.get("vision"), Mapping):
             kw["vision"] = VisionConfig.from_dict(kw["vision"])
         return cls(**kw)
