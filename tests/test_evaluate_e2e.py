@@ -60,16 +60,26 @@ def dataset(tmp_path):
     return root, {"a_target": fa, "b_clutter": fb}
 
 
-def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path):
+def _inner(b):
+    m = np.zeros((H, W), bool)
+    m[b:-b, b:-b] = True
+    return m
+
+
+@pytest.mark.parametrize(("border", "evidence_border"), [(2, 2), (4, 2)])
+def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, border, evidence_border):
     root, frames = dataset
     out = tmp_path / "out"
-    cfg = EvaluateConfig(border=2)
+    cfg = EvaluateConfig(border=border, evidence_border=evidence_border)
     ev = evaluate_dataset(root, cfg, out_dir=out)
+    b = border
     for name, fr in frames.items():
         tab = read_statistics(out / "stats" / f"{name}.csv")
-        inner = np.zeros((H, W), bool)
-        inner[2:-2, 2:-2] = True
-        det = Detector((H, W), DetectorConfig(polarity="dark", mask=inner))
+        # evidence from evidence_border px in, rule maxima from border px in
+        search = None if border == evidence_border else _inner(border)
+        det = Detector(
+            (H, W), DetectorConfig(polarity="dark", mask=_inner(evidence_border), search_mask=search)
+        )
         se = cv2.getStructuringElement(cv2.MORPH_RECT, (5, 5))
         for k, f in enumerate(fr):
             r = det.step(f)
@@ -79,7 +89,9 @@ def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path):
             )
             assert tab["greedy2"][k] == r.greedy2 and tab["isd_log10"][k] == r.isd_log10
             bh = cv2.morphologyEx(f, cv2.MORPH_CLOSE, se, borderType=cv2.BORDER_REPLICATE).astype(float) - f
-            assert tab["baseline"][k] == pytest.approx(bh[2:-2, 2:-2].max())
+            assert tab["baseline"][k] == pytest.approx(bh[b:-b, b:-b].max())
+            if search is not None:
+                assert min(r.greedy1_peak) >= b and min(r.greedy2_peak) >= b
     assert ev.masks == {"a_target": "none", "b_clutter": "none"}
     for f in (
         "summary.csv",
@@ -92,7 +104,7 @@ def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path):
     ):
         assert (out / f).is_file(), f
     saved = json.loads((out / "config.json").read_text())
-    assert saved["evaluate"]["border"] == 2
+    assert saved["evaluate"]["border"] == border and saved["evaluate"]["evidence_border"] == evidence_border
 
 
 def test_zfa_scoring_of_the_run(dataset):
@@ -164,6 +176,8 @@ def test_bad_config():
         EvaluateConfig(sky="maybe")
     with pytest.raises(InvalidValueError, match="border"):
         EvaluateConfig(border=-2)
+    with pytest.raises(InvalidValueError, match="evidence_border .5. must not exceed border .4."):
+        EvaluateConfig(evidence_border=5)
     with pytest.raises(InvalidValueError, match="polarity"):
         EvaluateConfig(polarity="grey")
 

@@ -14,7 +14,7 @@ import pytest
 from scipy.signal import convolve2d
 
 from skysentry.detect import Detector, DetectorConfig, HmmFilter
-from skysentry.errors import InvalidValueError
+from skysentry.errors import InvalidValueError, ShapeError
 from test_hmm import ASYM, _patch, dense_transition
 
 OMEGA = np.array([[-1, -1, -1], [-1, 1, -1], [-1, -1, -1]], dtype=np.float64)
@@ -74,13 +74,22 @@ class DenseBank:
 
 
 @pytest.mark.parametrize("shape", [(7, 9), (12, 5)])
-def test_masked_statistics_match_dense_reference(shape) -> None:
+@pytest.mark.parametrize("separate_search", [False, True], ids=["search=mask", "search_mask"])
+def test_masked_statistics_match_dense_reference(shape, separate_search) -> None:
     rng = np.random.default_rng(shape[0] * 10 + shape[1])
     mask = random_mask(shape, rng)
+    # a search region of its own (overlapping the evidence mask only in part): the maxima range
+    # over it, the evidence (b) stays the mask's
+    search = random_mask(shape, rng) if separate_search else None
     bank = ["paper", "full", ASYM, UP]
     pe, px, s = 0.05, 0.02, 0.8
-    hf = HmmFilter(shape, patch=bank, p_stay=None, p_enter=pe, p_exit=px, scale=s, mask=mask)
+    hf = HmmFilter(
+        shape, patch=bank, p_stay=None, p_enter=pe, p_exit=px, scale=s, mask=mask, search_mask=search
+    )
     ref = DenseBank(shape, bank, pe, px, s, mask)
+    if search is not None:
+        assert (search != mask).any()
+        mask = search  # where the maxima below are taken
     masked_wins = [0, 0]
     for k in range(30):
         # every fourth frame without evidence: then the maxima often lie on masked pixels
@@ -206,6 +215,51 @@ def test_native_layer_rejects_empty_mask_too() -> None:
         _core.HmmFilter(
             3, 3, patches=[([(0, 0)], [1.0])], p_enter=0.1, p_exit=0.1, mask=np.zeros((3, 3), bool)
         )
+    with pytest.raises(InvalidValueError, match="search_mask: selects no pixel"):
+        _core.HmmFilter(
+            3, 3, patches=[([(0, 0)], [1.0])], p_enter=0.1, p_exit=0.1, search_mask=np.zeros((3, 3), bool)
+        )
+    with pytest.raises(ShapeError, match="search_mask"):
+        _core.Detector(
+            8, 8, polarity="dark", se="rect:3", patches=[([(0, 0)], [1.0])], p_enter=0.1, p_exit=0.1,
+            search_mask=np.ones((8, 7), bool),
+        )  # fmt: skip
+
+
+def test_bad_search_masks_are_rejected() -> None:
+    with pytest.raises(InvalidValueError, match="search_mask: selects no pixel"):
+        DetectorConfig(search_mask=np.zeros((3, 3), bool))
+    with pytest.raises(ShapeError, match="search_mask: shape"):
+        DetectorConfig(mask=np.ones((3, 3), bool), search_mask=np.ones((3, 4), bool))
+    with pytest.raises(ShapeError, match="search_mask: shape"):
+        Detector((10, 10), search_mask=np.ones((9, 10), bool))
+
+
+def test_detector_search_mask_restricts_peaks_but_keeps_the_evidence() -> None:
+    """Evidence everywhere, search only the lower half: the posterior equals the unrestricted
+    detector's, the peaks and declarations are the best lower-half pixels."""
+    shape = (20, 24)
+    rng = np.random.default_rng(9)
+    search = np.zeros(shape, bool)
+    search[10:, :] = True
+    kw = dict(polarity="dark", p_stay=0.5, thresholds={"greedy1": 0.0, "greedy2": -1.0})
+    det = Detector(shape, search_mask=search, **kw)
+    plain = Detector(shape, **kw)
+    frames = [rng.integers(90, 110, shape).astype(np.uint8) for _ in range(15)]
+    for f in frames:
+        f[4, 6] = 40  # the strongest feature, outside the searched region
+    for f in frames:
+        r, p = det.step(f), plain.step(f)
+        x = det.posterior().astype(np.float64)
+        np.testing.assert_array_equal(det.posterior(), plain.posterior())
+        v1, q1 = sky_argmax(x, search)
+        v2, q2 = sky_argmax(zeta(x), search)
+        assert math.isclose(r.greedy1, v1, rel_tol=1e-6) and r.greedy1_peak == q1
+        assert math.isclose(r.greedy2, v2, rel_tol=0, abs_tol=1e-6 * v1) and r.greedy2_peak == q2
+        assert {(d.row, d.col) for d in r.declarations if d.rule != "isd"} <= {q1, q2}
+    assert p.greedy1_peak == (4, 6) and r.greedy1 < p.greedy1  # the restriction mattered
+    cfg = det.config
+    assert DetectorConfig.from_dict(cfg.to_dict()) == cfg and cfg.search_mask is not None
 
 
 def test_cli_rejects_mask_image_selecting_no_pixel(tmp_path, capsys) -> None:

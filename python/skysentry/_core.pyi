@@ -30,6 +30,7 @@ class HmmFilter:
         p_exit: float,
         scale: float = 1.0,
         mask: npt.NDArray[np.bool_] | None = None,
+        search_mask: npt.NDArray[np.bool_] | None = None,
     ) -> HmmFilter: ...
     def step(self, y: npt.NDArray[np.float32]) -> list[tuple[float, _Peak, float, _Peak, float]]: ...
     def reset(self) -> None: ...
@@ -53,6 +54,7 @@ class Detector:
         scale: float = 1.0,
         thresholds: dict[str, float] | None = None,
         mask: npt.NDArray[np.bool_] | None = None,
+        search_mask: npt.NDArray[np.bool_] | None = None,
     ) -> Detector: ...
     def step(
         self, frame: npt.NDArray[np.generic]

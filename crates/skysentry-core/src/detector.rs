@@ -72,6 +72,14 @@ impl Detector {
         Ok(d)
     }
 
+    /// The detector with its rule maxima (and so its declarations) restricted to `search`, a region
+    /// separate from the evidence mask (see [`HmmBank::with_search_mask`]); reset to frame 0.
+    pub fn with_search_mask(mut self, search: Option<&[bool]>) -> CoreResult<Self> {
+        self.bank = self.bank.with_search_mask(search)?;
+        self.reset();
+        Ok(self)
+    }
+
     /// Back to the initial condition (π, frame 0); the configuration is kept.
     pub fn reset(&mut self) {
         self.bank.reset();

@@ -26,6 +26,10 @@
 //! (`RowSky`): rows without masked pixels take the unmasked kernels unchanged, fully masked rows
 //! skip the maxima, and only rows mixing both take a masked maximum.
 //!
+//! Search mask ([`HmmBank::with_search_mask`]): optionally the maxima range over a second, smaller
+//! region than the evidence. Where the evidence stops, a feature cut by the mask edge looks compact
+//! to eq. (9); keeping evidence a few pixels beyond the searched region lets ζ see it whole.
+//!
 //! Representation (chosen for speed and range, see docs/detection.md):
 //! * pixel states are stored **unnormalised** in f32, `X̂^i = n_k · u^i` with the normaliser `n_k = N_k`
 //!   kept in f64; eq. (2)'s normalisation is folded into the next step's prediction, so one pass over
@@ -285,6 +289,8 @@ pub struct HmmBank {
     mask: Option<Vec<f32>>,
     /// Per row: whether it has sky pixels / masked pixels (empty without a mask).
     sky_rows: Vec<RowSky>,
+    /// The region of the rule maxima when it differs from `mask` (None: the maxima use `mask`).
+    search: Option<(Vec<f32>, Vec<RowSky>)>,
     /// `(1 − p_exit)·n_k·w_m` per filter and cell (recomputed each step, preallocated).
     coef: Vec<Vec<f32>>,
     beta: Vec<f32>,
@@ -327,6 +333,40 @@ fn log_sum_exp(terms: &[f64]) -> f64 {
     m + terms.iter().map(|&t| (t - m).exp()).sum::<f64>().ln()
 }
 
+/// A boolean region (row-major, `true` = in) as f32 0/1 with its row classification; `what` names
+/// the argument in errors (wrong length, no pixel selected).
+fn region(
+    what: &str,
+    m: &[bool],
+    height: usize,
+    width: usize,
+) -> CoreResult<(Vec<f32>, Vec<RowSky>)> {
+    if m.len() != height * width {
+        return Err(CoreError::shape(
+            what,
+            format!("has {} pixels, the frame has {height}x{width}", m.len()),
+        ));
+    }
+    if !m.iter().any(|&b| b) {
+        return Err(CoreError::value(what, "selects no pixel"));
+    }
+    let v: Vec<f32> = m.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect();
+    let rows = v
+        .chunks(width)
+        .map(|row: &[f32]| {
+            let sky = row.iter().filter(|&&x| x > 0.0).count();
+            if sky == width {
+                RowSky::All
+            } else if sky == 0 {
+                RowSky::NoSky
+            } else {
+                RowSky::Part
+            }
+        })
+        .collect();
+    Ok((v, rows))
+}
+
 impl HmmBank {
     /// A bank of filters, one per patch, over `height × width` images, initialised to π = 1/(N+1).
     /// `mask` (row-major, `true` = sky) gives `b = 1` outside the sky and restricts the maxima of
@@ -364,36 +404,12 @@ impl HmmBank {
             ));
         }
         params.validate()?;
-        let mask: Option<Vec<f32>> = match mask {
-            None => None,
+        let (mask, sky_rows) = match mask {
+            None => (None, Vec::new()),
             Some(m) => {
-                if m.len() != n {
-                    return Err(CoreError::shape(
-                        "mask",
-                        format!("has {} pixels, the frame has {height}x{width}", m.len()),
-                    ));
-                }
-                if !m.iter().any(|&b| b) {
-                    return Err(CoreError::value("mask", "selects no pixel"));
-                }
-                Some(m.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect())
+                let (m, rows) = region("mask", m, height, width)?;
+                (Some(m), rows)
             }
-        };
-        let sky_rows: Vec<RowSky> = match &mask {
-            None => Vec::new(),
-            Some(m) => m
-                .chunks(width)
-                .map(|row: &[f32]| {
-                    let sky = row.iter().filter(|&&v| v > 0.0).count();
-                    if sky == width {
-                        RowSky::All
-                    } else if sky == 0 {
-                        RowSky::NoSky
-                    } else {
-                        RowSky::Part
-                    }
-                })
-                .collect(),
         };
         let f = patches.len();
         let leak = patches
@@ -464,6 +480,7 @@ impl HmmBank {
             leak,
             mask,
             sky_rows,
+            search: None,
             band_rows,
             group_rows,
             scratch,
@@ -481,6 +498,27 @@ impl HmmBank {
         };
         bank.reset();
         Ok(bank)
+    }
+
+    /// The bank with its rule maxima of eqs. (8)–(9) (and their peaks) restricted to `search`
+    /// (row-major, `true` = searched) instead of the evidence mask; `None` = the evidence mask (or
+    /// the whole image without one). The evidence (`b`) and the recursion are unchanged; the bank is
+    /// reset to π. Errors: wrong length, or a region that selects no pixel.
+    pub fn with_search_mask(mut self, search: Option<&[bool]>) -> CoreResult<Self> {
+        self.search = match search {
+            None => None,
+            Some(m) => Some(region("search_mask", m, self.h, self.w)?),
+        };
+        self.reset();
+        Ok(self)
+    }
+
+    /// The region of the rule maxima: the search mask if set, else the evidence mask.
+    fn rule_region(&self) -> (Option<&[f32]>, &[RowSky]) {
+        match &self.search {
+            Some((m, rows)) => (Some(m.as_slice()), rows.as_slice()),
+            None => (self.mask.as_deref(), &self.sky_rows),
+        }
     }
 
     /// Back to the initial condition π^i = 1/(N+1).
@@ -511,7 +549,8 @@ impl HmmBank {
         let mut g1 = None;
         let mut g2 = ((0, 0), usize::MAX);
         for r in 0..h {
-            let m = rule_mask(self.mask.as_deref(), &self.sky_rows, r, w);
+            let (sm, srows) = self.rule_region();
+            let m = rule_mask(sm, srows, r, w);
             let Some(m) = m else { continue };
             for c in 0..w {
                 if m.is_some_and(|m| m.get(c).is_none_or(|&v| v <= 0.0)) {
@@ -645,6 +684,11 @@ impl HmmBank {
                     .copy_from_slice(&self.state[q * row_len..(q + 1) * row_len]);
             }
         }
+        // field-wise borrows: `state` and `scratch` are borrowed mutably below
+        let (search, search_rows) = match &self.search {
+            Some((m, rows)) => (Some(m.as_slice()), rows.as_slice()),
+            None => (self.mask.as_deref(), self.sky_rows.as_slice()),
+        };
         let ctx = Ctx {
             up,
             snap: &self.snap,
@@ -658,6 +702,8 @@ impl HmmBank {
             scale: p.scale as f32,
             mask: self.mask.as_deref(),
             sky_rows: &self.sky_rows,
+            search,
+            search_rows,
             band_rows: self.band_rows,
             rules: self.rules,
             check_y: matches!(src, YSource::Given(_)),
@@ -728,8 +774,8 @@ impl HmmBank {
                     }
                     for r in rows.into_iter().filter(|&r| r != usize::MAX) {
                         // eq. (9)'s maximum over the row's sky pixels (none: skip the row)
-                        let Some(sky) = rule_mask(self.mask.as_deref(), &self.sky_rows, r, w)
-                        else {
+                        let (sm, srows) = self.rule_region();
+                        let Some(sky) = rule_mask(sm, srows, r, w) else {
                             continue;
                         };
                         let row = |rr: usize| &self.state[(rr * nf + f) * w..(rr * nf + f + 1) * w];
@@ -1011,6 +1057,9 @@ struct Ctx<'a> {
     mask: Option<&'a [f32]>,
     /// Per row: sky / masked pixels (empty without a mask), see [`rule_mask`].
     sky_rows: &'a [RowSky],
+    /// The region of the rule maxima and its rows (the evidence mask unless a search mask is set).
+    search: Option<&'a [f32]>,
+    search_rows: &'a [RowSky],
     band_rows: usize,
     rules: bool,
     check_y: bool,
@@ -1100,10 +1149,10 @@ fn band_pass(
     let (h, w, nf) = (ctx.h, ctx.w, ctx.nf);
     for r in b0..b1 {
         let yrow = &y[(r - y0) * w..(r - y0 + 1) * w];
-        // `sky`: the row's restriction of the maxima (None: no sky pixel); rows without masked
-        // pixels take the unmasked kernels (b = s·y·1 + 1 = s·y + 1 exactly)
-        let sky = rule_mask(ctx.mask, ctx.sky_rows, r, w);
-        let mrow = match sky {
+        // `sky`: the row's restriction of the maxima (None: no searched pixel); rows without
+        // masked pixels take the unmasked kernels (b = s·y·1 + 1 = s·y + 1 exactly)
+        let sky = rule_mask(ctx.search, ctx.search_rows, r, w);
+        let mrow = match rule_mask(ctx.mask, ctx.sky_rows, r, w) {
             Some(None) => None,
             _ => ctx.mask.map(|m| &m[r * w..(r + 1) * w]),
         };
@@ -1255,7 +1304,7 @@ fn band_pass(
     };
     for r in lo..hi {
         // eq. (9)'s maximum over the row's sky pixels (none: skip the row)
-        let Some(sky) = rule_mask(ctx.mask, ctx.sky_rows, r, w) else {
+        let Some(sky) = rule_mask(ctx.search, ctx.search_rows, r, w) else {
             continue;
         };
         for f in 0..nf {
@@ -1540,6 +1589,29 @@ mod tests {
         };
         let err = HmmBank::new(2, 3, vec![Patch::paper()], ok, Some(&[false; 6])).unwrap_err();
         assert_eq!(err.to_string(), "mask: selects no pixel");
+    }
+
+    #[test]
+    fn bad_search_masks_are_errors() {
+        let ok = HmmParams {
+            p_enter: 0.1,
+            p_exit: 0.1,
+            scale: 1.0,
+        };
+        let bank = || HmmBank::new(2, 3, vec![Patch::paper()], ok, None).unwrap();
+        let err = bank().with_search_mask(Some(&[false; 6])).unwrap_err();
+        assert_eq!(err.to_string(), "search_mask: selects no pixel");
+        let err = bank().with_search_mask(Some(&[true; 5])).unwrap_err();
+        assert!(
+            err.to_string().starts_with("search_mask: has 5 pixels"),
+            "{err}"
+        );
+        // the initial peaks follow the search region: only (1, 2) is searched
+        let mut m = [false; 6];
+        m[5] = true;
+        let b = bank().with_search_mask(Some(&m)).unwrap();
+        assert_eq!(b.stats()[0].greedy1_peak, (1, 2));
+        assert_eq!(b.stats()[0].greedy2_peak, (1, 2));
     }
 
     #[test]

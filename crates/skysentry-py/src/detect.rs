@@ -33,6 +33,7 @@ fn thresholds_from(th: Option<HashMap<String, f64>>) -> PyResult<Thresholds> {
 }
 
 fn mask_from(
+    what: &str,
     mask: &Option<PyReadonlyArray2<'_, bool>>,
     h: usize,
     w: usize,
@@ -43,7 +44,7 @@ fn mask_from(
             let v = m.as_array();
             if v.dim() != (h, w) {
                 return Err(skysentry_core::CoreError::shape(
-                    "mask",
+                    what,
                     format!(
                         "shape {:?} does not match the frame shape ({h}, {w})",
                         v.dim()
@@ -163,7 +164,8 @@ struct HmmFilter {
 #[pymethods]
 impl HmmFilter {
     #[new]
-    #[pyo3(signature = (height, width, *, patches, p_enter, p_exit, scale = 1.0, mask = None))]
+    #[pyo3(signature = (height, width, *, patches, p_enter, p_exit, scale = 1.0, mask = None, search_mask = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         height: usize,
         width: usize,
@@ -172,8 +174,10 @@ impl HmmFilter {
         p_exit: f64,
         scale: f64,
         mask: Option<PyReadonlyArray2<'_, bool>>,
+        search_mask: Option<PyReadonlyArray2<'_, bool>>,
     ) -> PyResult<Self> {
-        let m = mask_from(&mask, height, width)?;
+        let m = mask_from("mask", &mask, height, width)?;
+        let sm = mask_from("search_mask", &search_mask, height, width)?;
         let inner = HmmBank::new(
             height,
             width,
@@ -185,6 +189,7 @@ impl HmmFilter {
             },
             m.as_deref(),
         )
+        .and_then(|b| b.with_search_mask(sm.as_deref()))
         .py()?;
         Ok(Self { inner })
     }
@@ -289,7 +294,7 @@ struct Detector {
 #[pymethods]
 impl Detector {
     #[new]
-    #[pyo3(signature = (height, width, *, polarity, se, patches, p_enter, p_exit, scale = 1.0, thresholds = None, mask = None))]
+    #[pyo3(signature = (height, width, *, polarity, se, patches, p_enter, p_exit, scale = 1.0, thresholds = None, mask = None, search_mask = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         height: usize,
@@ -302,8 +307,10 @@ impl Detector {
         scale: f64,
         thresholds: Option<HashMap<String, f64>>,
         mask: Option<PyReadonlyArray2<'_, bool>>,
+        search_mask: Option<PyReadonlyArray2<'_, bool>>,
     ) -> PyResult<Self> {
-        let m = mask_from(&mask, height, width)?;
+        let m = mask_from("mask", &mask, height, width)?;
+        let sm = mask_from("search_mask", &search_mask, height, width)?;
         let inner = CoreDetector::new(
             height,
             width,
@@ -318,6 +325,7 @@ impl Detector {
             thresholds_from(thresholds)?,
             m.as_deref(),
         )
+        .and_then(|d| d.with_search_mask(sm.as_deref()))
         .py()?;
         Ok(Self { inner, dtype: None })
     }

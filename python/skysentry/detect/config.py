@@ -7,7 +7,7 @@ import math
 import os
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -186,6 +186,12 @@ class DetectorConfig:
         the maxima of Greedy 1 (eq. (8)) and Greedy 2 (eq. (9)), their peaks and hence the declarations
         and the ISD peak range over the sky pixels only. The HMM itself (eqs. (1)–(2)) still runs over
         every pixel. A mask must select at least one pixel.
+    search_mask
+        Optional boolean ``(H, W)`` region of the rule maxima (and so of the declarations) when it
+        should differ from ``mask``; ``None`` = the maxima range over ``mask`` (or the whole image).
+        Keeping evidence (``mask``) a few pixels beyond the searched region stops a feature cut by the
+        region's edge from looking compact to eq. (9) — :func:`skysentry.evaluate` uses it for the
+        border band (evidence from 2 px in, search from ``border`` px in).
     """
 
     polarity: str = "dark"
@@ -197,6 +203,7 @@ class DetectorConfig:
     scale: float = 1.0
     thresholds: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_THRESHOLDS))
     mask: np.ndarray | None = None
+    search_mask: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.polarity not in POLARITIES:
@@ -236,26 +243,34 @@ class DetectorConfig:
                 raise InvalidValueError(f"thresholds[{k}]: must be finite, got {v}")
             th[k] = fv
         object.__setattr__(self, "thresholds", th)
-        if self.mask is not None:
-            m = np.asarray(self.mask)
+        for name in ("mask", "search_mask"):
+            if getattr(self, name) is None:
+                continue
+            m = np.asarray(getattr(self, name))
             if m.ndim != 2 or m.size == 0:
-                raise ShapeError(f"mask: expected a non-empty 2-D array, got shape {m.shape}")
+                raise ShapeError(f"{name}: expected a non-empty 2-D array, got shape {m.shape}")
             m = np.ascontiguousarray(m != 0)
             if not m.any():
-                raise InvalidValueError("mask: selects no pixel")
+                raise InvalidValueError(f"{name}: selects no pixel")
             m.flags.writeable = False
-            object.__setattr__(self, "mask", m)
+            object.__setattr__(self, name, m)
+        if self.mask is not None and self.search_mask is not None and self.mask.shape != self.search_mask.shape:
+            raise ShapeError(
+                f"search_mask: shape {self.search_mask.shape} differs from the mask's {self.mask.shape}"
+            )
 
     def patches(self) -> list[tuple[list[tuple[int, int]], list[float]]]:
         """The bank's ``(offsets, weights)`` pairs."""
         return resolve_patches(self.patch, self.p_stay)
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-serialisable dict (the mask as a list of 0/1 rows)."""
-        d = asdict(self) if self.mask is None else {f.name: getattr(self, f.name) for f in fields(self)}
+        """A JSON-serialisable dict (the masks as lists of 0/1 rows)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["patch"] = _patch_to_json(self.patch)
         d["thresholds"] = dict(self.thresholds)
-        d["mask"] = None if self.mask is None else self.mask.astype(np.uint8).tolist()
+        for name in ("mask", "search_mask"):
+            m = getattr(self, name)
+            d[name] = None if m is None else m.astype(np.uint8).tolist()
         return d
 
     @classmethod
@@ -266,8 +281,9 @@ class DetectorConfig:
         if unknown:
             raise InvalidValueError(f"config: unknown field(s) {', '.join(unknown)}")
         kw = dict(d)
-        if kw.get("mask") is not None:
-            kw["mask"] = np.asarray(kw["mask"], dtype=bool)
+        for name in ("mask", "search_mask"):
+            if kw.get(name) is not None:
+                kw[name] = np.asarray(kw[name], dtype=bool)
         return cls(**kw)
 
     def to_json(self) -> str:

@@ -89,6 +89,13 @@ def _check_shape(shape: Any) -> tuple[int, int]:
     return h, w
 
 
+def _check_mask_shapes(cfg: DetectorConfig, shape: tuple[int, int]) -> None:
+    for name in ("mask", "search_mask"):
+        m = getattr(cfg, name)
+        if m is not None and m.shape != shape:
+            raise ShapeError(f"{name}: shape {m.shape} does not match the frame shape {shape}")
+
+
 def morphology(image: np.ndarray, *, se: str = "rect:5", polarity: str = "dark") -> np.ndarray:
     """Morphological pre-processing (Section II-A) of one frame, float32 grey levels.
 
@@ -131,8 +138,7 @@ class Detector:
                 raise InvalidValueError(f"unknown detector option(s): {', '.join(unknown)}")
             cfg = dataclasses.replace(cfg, **overrides)
         h, w = _check_shape(shape)
-        if cfg.mask is not None and cfg.mask.shape != (h, w):
-            raise ShapeError(f"mask: shape {cfg.mask.shape} does not match the frame shape {(h, w)}")
+        _check_mask_shapes(cfg, (h, w))
         self._config = cfg
         self._shape = (h, w)
         self._core = _core.Detector(
@@ -146,6 +152,7 @@ class Detector:
             scale=float(cfg.scale),
             thresholds=dict(cfg.thresholds),
             mask=cfg.mask,
+            search_mask=cfg.search_mask,
         )
         self._dtype: np.dtype | None = None
 
@@ -248,13 +255,20 @@ class HmmFilter:
         p_exit: float = 0.01,
         scale: float = 1.0,
         mask: np.ndarray | None = None,
+        search_mask: np.ndarray | None = None,
     ) -> None:
         cfg = DetectorConfig(
-            patch=patch, p_stay=p_stay, p_enter=p_enter, p_exit=p_exit, scale=scale, mask=mask, se="rect:1"
+            patch=patch,
+            p_stay=p_stay,
+            p_enter=p_enter,
+            p_exit=p_exit,
+            scale=scale,
+            mask=mask,
+            search_mask=search_mask,
+            se="rect:1",
         )
         h, w = _check_shape(shape)
-        if cfg.mask is not None and cfg.mask.shape != (h, w):
-            raise ShapeError(f"mask: shape {cfg.mask.shape} does not match the frame shape {(h, w)}")
+        _check_mask_shapes(cfg, (h, w))
         self._shape = (h, w)
         self._core = _core.HmmFilter(
             h,
@@ -264,6 +278,7 @@ class HmmFilter:
             p_exit=float(p_exit),
             scale=float(scale),
             mask=cfg.mask,
+            search_mask=cfg.search_mask,
         )
 
     def step(self, y: np.ndarray) -> list[tuple[float, tuple[int, int], float, tuple[int, int], float]]:

@@ -46,6 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "--border", type=int, default=4, help="pixels along the image edge not searched (default 4)"
     )
     p.add_argument(
+        "--evidence-border",
+        type=int,
+        default=2,
+        help="pixels along the image edge without evidence (b = 1), at most --border (default 2)",
+    )
+    p.add_argument(
         "--se", default=None, help="detector: structuring element rect:K, rect:RxC or disk:R (default rect:5)"
     )
     p.add_argument(
@@ -85,6 +91,7 @@ def _run(args: argparse.Namespace) -> int:
         mask=args.mask,
         sky_margin=args.sky_margin,
         border=args.border,
+        evidence_border=args.evidence_border,
         detector=det,
         keep_going=args.keep_going,
         figure_sequence=args.figure_sequence,

@@ -89,6 +89,11 @@ class EvaluateConfig:
     border : int
         Width of the band along the image border that is not searched (the morphology there sees padded
         data, and the HMM's transition patch piles probability against the top edge); 0 = search all.
+    evidence_border : int
+        Width of the band that gets no evidence (``b = 1``), ≤ ``border``. Between the two bands the
+        filter keeps its evidence but is not searched, so a cloud streak cut by the searched region's
+        edge does not look compact to eq. (9) (default 2: the rows a 5×5 bottom-hat's padding reaches
+        most).
     detector : dict
         Overrides of :class:`skysentry.detect.DetectorConfig` (``se``, ``patch``, ``p_enter``, ...).
     keep_going : bool
@@ -104,6 +109,7 @@ class EvaluateConfig:
     mask: str | None = None
     sky_margin: int = 4
     border: int = 4
+    evidence_border: int = 2
     detector: dict[str, Any] = field(default_factory=dict)
     keep_going: bool = False
     figure_sequence: str | None = None
@@ -122,10 +128,14 @@ class EvaluateConfig:
             )
         if self.sky not in ("auto", "off"):
             raise InvalidValueError(f"sky must be 'auto' or 'off', got {self.sky!r}")
-        for name in ("sky_margin", "border"):
+        for name in ("sky_margin", "border", "evidence_border"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise InvalidValueError(f"{name} must be a non-negative integer, got {v!r}")
+        if self.evidence_border > self.border:
+            raise InvalidValueError(
+                f"evidence_border ({self.evidence_border}) must not exceed border ({self.border})"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -193,19 +203,30 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     elif config.sky == "auto":
         mask = sky_mask_for_source(seq.source, margin=config.sky_margin)
         kind = "auto" if mask is not None else "none"
+    search: np.ndarray | None = None
     if config.border > 0:
-        b = config.border
-        if 2 * b >= min(shape):
-            raise InvalidValueError(f"border={b} leaves nothing of a {shape[1]}x{shape[0]} frame")
-        inner = np.zeros(shape, dtype=bool)
-        inner[b:-b, b:-b] = True
-        mask = inner if mask is None else (mask & inner)
+        if 2 * config.border >= min(shape):
+            raise InvalidValueError(f"border={config.border} leaves nothing of a {shape[1]}x{shape[0]} frame")
+
+        def inner(b: int) -> np.ndarray:
+            m = np.zeros(shape, dtype=bool)
+            m[b : shape[0] - b, b : shape[1] - b] = True
+            return m
+
+        sky = mask
+        search = inner(config.border) if sky is None else (sky & inner(config.border))
+        mask = inner(config.evidence_border) if sky is None else (sky & inner(config.evidence_border))
+        if not search.any():
+            raise InvalidValueError(f"{seq.source}: the sky mask and border={config.border} leave no pixel to search")
     polarity = seq.polarity if config.polarity == "auto" else config.polarity
     overrides = dict(config.detector)
     overrides["polarity"] = polarity
     if mask is not None:
         overrides["mask"] = mask
+    if search is not None and (mask is None or (search != mask).any()):
+        overrides["search_mask"] = search
     det_cfg = DetectorConfig(**overrides)
+    searched = search if search is not None else mask  # the region the rules and the baseline search
     det = Detector(shape, det_cfg)
     n = seq.n_frames
     table = {c: np.full(n, np.nan) for c in STAT_COLUMNS}
@@ -228,8 +249,8 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
         table["isd_log10"][k] = res.isd_log10
         table["isd_row"][k], table["isd_col"][k] = _peak(res.isd_peak)
         morph = np.asarray(det.morphology_output(), dtype=np.float64).reshape(shape)
-        if mask is not None:
-            morph = np.where(mask, morph, -np.inf)
+        if searched is not None:
+            morph = np.where(searched, morph, -np.inf)
         idx = int(np.argmax(morph))
         table["baseline"][k] = morph.flat[idx]
         table["baseline_row"][k], table["baseline_col"][k] = divmod(idx, shape[1])
