@@ -42,6 +42,8 @@
 //!   pred^{N+1} = 1` exactly and `S_k ≥ 1` because every `b ≥ 1`).
 
 use crate::error::{CoreError, CoreResult, ensure_probability};
+use crate::reduce::LANES;
+pub use crate::reduce::{first_masked, row_max, row_max_masked};
 use crate::rules::greedy2_row;
 use rayon::prelude::*;
 
@@ -625,6 +627,37 @@ impl HmmBank {
         Ok(())
     }
 
+    /// Move every filter's pixel posterior by `(dy, dx)` pixels (rows down, columns right) with the
+    /// mass-conserving bilinear shift of [`crate::motion::shift_bilinear`]; the mass carried out of
+    /// the image goes to the out-of-image state, so `Σ_i X̂^i + X̂^{N+1} = 1` still holds. Called
+    /// between two steps to compensate camera motion before the prediction of eq. (1). A zero shift
+    /// changes nothing; on error (non-finite or absurd shift) the state is unchanged.
+    pub fn shift(&mut self, dy: f64, dx: f64) -> CoreResult<()> {
+        let (h, w, nf) = (self.h, self.w, self.n_filters());
+        crate::motion::check_shift(dy, dx)?;
+        if dy == 0.0 && dx == 0.0 {
+            return Ok(());
+        }
+        let mut src = vec![0.0f32; h * w];
+        let mut dst = vec![0.0f32; h * w];
+        for f in 0..nf {
+            for r in 0..h {
+                let row = (r * nf + f) * w;
+                src[r * w..(r + 1) * w].copy_from_slice(&self.state[row..row + w]);
+            }
+            let lost = crate::motion::shift_bilinear(&src, h, w, dy, dx, &mut dst)? * self.norm[f];
+            for r in 0..h {
+                let row = (r * nf + f) * w;
+                self.state[row..row + w].copy_from_slice(&dst[r * w..(r + 1) * w]);
+            }
+            if lost > 0.0 {
+                let p_out = (self.log_out[f].exp() + lost).min(1.0);
+                self.log_out[f] = p_out.ln();
+            }
+        }
+        Ok(())
+    }
+
     /// One step of eqs. (1)–(2) on a measurement image `y` (`H × W`, row-major, grey levels ≥ 0).
     pub fn step(&mut self, y: &[f32]) -> CoreResult<&[FilterStats]> {
         if y.len() != self.h * self.w {
@@ -978,60 +1011,6 @@ fn kernel_k<const K: usize, const MASK: bool>(a: &KernelArgs<'_>, out: &mut [f32
         .copied()
         .fold(f32::NEG_INFINITY, |x, v| if v > x { v } else { x });
     (total, mx)
-}
-
-/// SIMD-friendly lane count of the reductions.
-const LANES: usize = 8;
-
-/// Maximum of a slice (lane-wise, vectorises); `-inf` if empty.
-pub fn row_max(x: &[f32]) -> f32 {
-    let mut lanes = [f32::NEG_INFINITY; LANES];
-    let chunks = x.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    for ch in chunks {
-        for (l, &v) in lanes.iter_mut().zip(ch) {
-            *l = if v > *l { v } else { *l };
-        }
-    }
-    lanes
-        .iter()
-        .chain(rest)
-        .copied()
-        .fold(f32::NEG_INFINITY, |m, v| if v > m { v } else { m })
-}
-
-/// Maximum of `x` over the entries with `m > 0` (lane-wise, vectorises); `-inf` if there is none.
-pub fn row_max_masked(x: &[f32], m: &[f32]) -> f32 {
-    let mut lanes = [f32::NEG_INFINITY; LANES];
-    let n = x.len().min(m.len());
-    let (x, m) = (&x[..n], &m[..n]);
-    let xc = x.chunks_exact(LANES);
-    let mc = m.chunks_exact(LANES);
-    let (xr, mr) = (xc.remainder(), mc.remainder());
-    for (ch, mch) in xc.zip(mc) {
-        for ((l, &v), &mv) in lanes.iter_mut().zip(ch).zip(mch) {
-            let v = if mv > 0.0 { v } else { f32::NEG_INFINITY };
-            *l = if v > *l { v } else { *l };
-        }
-    }
-    let mut best = lanes
-        .iter()
-        .copied()
-        .fold(f32::NEG_INFINITY, |a, v| if v > a { v } else { a });
-    for (&v, &mv) in xr.iter().zip(mr) {
-        if mv > 0.0 && v > best {
-            best = v;
-        }
-    }
-    best
-}
-
-/// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none).
-pub fn first_masked(x: &[f32], m: &[f32], v: f32) -> usize {
-    x.iter()
-        .zip(m)
-        .position(|(&xv, &mv)| mv > 0.0 && xv == v)
-        .unwrap_or(0)
 }
 
 /// Keep the larger value; on ties the lower index (first in row-major order).
@@ -1401,6 +1380,64 @@ mod tests {
         }
         let lo = bank.log_out(0).exp();
         assert!((lo - x[n]).abs() <= 1e-6 * x[n]);
+    }
+
+    #[test]
+    fn shift_moves_mass_and_conserves_the_total() {
+        let (h, w) = (7, 8);
+        let n = h * w;
+        let params = HmmParams {
+            p_enter: 0.01,
+            p_exit: 0.01,
+            scale: 1.0,
+        };
+        let mut bank =
+            HmmBank::new(h, w, vec![Patch::full(), Patch::paper()], params, None).unwrap();
+        let mut seed = 7;
+        for _ in 0..5 {
+            let y: Vec<f32> = (0..n).map(|_| (lcg(&mut seed) * 9.0) as f32).collect();
+            bank.step(&y).unwrap();
+        }
+        for f in 0..2 {
+            let mut before = vec![0.0f32; n];
+            bank.posterior_into(f, &mut before).unwrap();
+            let out0 = bank.log_out(f).exp();
+            let mut bank2 = bank.clone();
+            bank2.shift(1.0, -2.0).unwrap();
+            let mut after = vec![0.0f32; n];
+            bank2.posterior_into(f, &mut after).unwrap();
+            let mut lost = 0.0f64;
+            for r in 0..h {
+                for c in 0..w {
+                    let (rr, cc) = (r as i64 + 1, c as i64 - 2);
+                    if rr >= h as i64 || cc < 0 {
+                        lost += before[r * w + c] as f64;
+                    } else {
+                        let got = after[rr as usize * w + cc as usize];
+                        assert!(
+                            (got - before[r * w + c]).abs() <= 1e-7 * before[r * w + c].max(1e-30)
+                        );
+                    }
+                }
+            }
+            let out1 = bank2.log_out(f).exp();
+            assert!(
+                (out1 - (out0 + lost)).abs() < 1e-9,
+                "{out1} vs {}",
+                out0 + lost
+            );
+            let total: f64 = after.iter().map(|&v| v as f64).sum::<f64>() + out1;
+            assert!((total - 1.0).abs() < 1e-6, "{total}");
+        }
+        // zero shift: bit-for-bit unchanged; bad shift: error, state unchanged
+        let mut b3 = bank.clone();
+        b3.shift(0.0, 0.0).unwrap();
+        assert!(b3.shift(f64::NAN, 0.0).is_err());
+        let (mut p0, mut p3) = (vec![0.0f32; n], vec![0.0f32; n]);
+        bank.posterior_into(0, &mut p0).unwrap();
+        b3.posterior_into(0, &mut p3).unwrap();
+        assert_eq!(p0, p3);
+        assert_eq!(bank.log_out(0), b3.log_out(0));
     }
 
     #[test]

@@ -13,6 +13,8 @@ pub mod error;
 pub mod detector;
 pub mod hmm;
 pub mod morphology;
+pub mod motion;
+pub(crate) mod reduce;
 pub mod rules;
 
 // --- decision (seed 001) ---

@@ -187,7 +187,7 @@ pub fn greedy2_row(
     }
     match sky {
         None => {
-            let best = crate::hmm::row_max(z);
+            let best = crate::reduce::row_max(z);
             if best > floor {
                 Some((best, z.iter().position(|&v| v == best).unwrap_or(0)))
             } else {
@@ -195,9 +195,9 @@ pub fn greedy2_row(
             }
         }
         Some(m) => {
-            let best = crate::hmm::row_max_masked(z, m);
+            let best = crate::reduce::row_max_masked(z, m);
             if best > floor {
-                Some((best, crate::hmm::first_masked(z, m, best)))
+                Some((best, crate::reduce::first_masked(z, m, best)))
             } else {
                 None
             }

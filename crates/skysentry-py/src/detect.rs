@@ -230,6 +230,14 @@ impl HmmFilter {
             .collect())
     }
 
+    /// Move every filter's posterior by `(dy, dx)` pixels (camera-motion compensation; mass that
+    /// leaves the image goes to the out-of-image state).
+    #[pyo3(signature = (dy, dx))]
+    fn shift(&mut self, py: Python<'_>, dy: f64, dx: f64) -> PyResult<()> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.shift(dy, dx)).py()
+    }
+
     /// Back to π.
     fn reset(&mut self) {
         self.inner.reset();
