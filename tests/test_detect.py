@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from functools import partial
 
 import numpy as np
 import pytest
@@ -12,13 +13,18 @@ from scipy.signal import convolve2d
 from skysentry.detect import (
     FULL_PATCH,
     PAPER_PATCH,
-    Detector,
-    DetectorConfig,
     FrameResult,
     make_sequence,
     morphology,
 )
+from skysentry.detect import Detector as _Detector
+from skysentry.detect import DetectorConfig as _DetectorConfig
 from skysentry.errors import DtypeError, InvalidValueError, ShapeError
+
+# These tests check seed 000's equations: the paper profile (the real-video profile is tested in
+# tests/test_realvideo.py).
+Detector = partial(_Detector, profile="paper")
+DetectorConfig = partial(_DetectorConfig, profile="paper")
 
 OMEGA = np.array([[-1, -1, -1], [-1, 1, -1], [-1, -1, -1]], dtype=np.float64)
 
@@ -157,11 +163,11 @@ def test_config_json_round_trip(tmp_path) -> None:
         mask=np.eye(4, dtype=bool),
     )
     d = json.loads(json.dumps(cfg.to_dict()))
-    assert DetectorConfig.from_dict(d) == cfg
+    assert _DetectorConfig.from_dict(d) == cfg
     cfg.save(tmp_path / "c.json")
-    assert DetectorConfig.load(tmp_path / "c.json") == cfg
+    assert _DetectorConfig.load(tmp_path / "c.json") == cfg
     with pytest.raises(InvalidValueError, match="unknown field"):
-        DetectorConfig.from_dict({**d, "bogus": 1})
+        _DetectorConfig.from_dict({**d, "bogus": 1})
 
 
 @pytest.mark.parametrize(("name", "offsets"), [("paper", PAPER_PATCH), ("full", FULL_PATCH)])

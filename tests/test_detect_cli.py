@@ -67,7 +67,7 @@ def test_options_patch_file_mask_and_config(tmp_path, video) -> None:
     mask = np.zeros((120, 160), np.uint8)
     mask[:, 80:] = 255
     cv2.imwrite(str(tmp_path / "mask.png"), mask)
-    DetectorConfig(polarity="both", se="disk:2").save(tmp_path / "cfg.json")
+    DetectorConfig(profile="paper", polarity="both", se="disk:2").save(tmp_path / "cfg.json")
     r = _cli(
         "detect", str(path), "--config", str(tmp_path / "cfg.json"), "--patch", str(patch),
         "--mask", str(tmp_path / "mask.png"), "--p-enter", "0.05", "--p-exit", "0.02", "--scale", "0.5",

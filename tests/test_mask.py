@@ -8,14 +8,22 @@ maximum over ``mask == True``.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import pytest
 from scipy.signal import convolve2d
 
-from skysentry.detect import Detector, DetectorConfig, HmmFilter
+from skysentry.detect import Detector as _Detector
+from skysentry.detect import DetectorConfig as _DetectorConfig
+from skysentry.detect import HmmFilter
 from skysentry.errors import InvalidValueError, ShapeError
 from test_hmm import ASYM, _patch, dense_transition
+
+# These tests check seed 000's equations: the paper profile (the real-video profile is tested in
+# tests/test_realvideo.py).
+Detector = partial(_Detector, profile="paper")
+DetectorConfig = partial(_DetectorConfig, profile="paper")
 
 OMEGA = np.array([[-1, -1, -1], [-1, 1, -1], [-1, -1, -1]], dtype=np.float64)
 # a strong upward move: the mass of an evidence pixel flows into the (masked) pixel above it
@@ -259,7 +267,7 @@ def test_detector_search_mask_restricts_peaks_but_keeps_the_evidence() -> None:
         assert {(d.row, d.col) for d in r.declarations if d.rule != "isd"} <= {q1, q2}
     assert p.greedy1_peak == (4, 6) and r.greedy1 < p.greedy1  # the restriction mattered
     cfg = det.config
-    assert DetectorConfig.from_dict(cfg.to_dict()) == cfg and cfg.search_mask is not None
+    assert _DetectorConfig.from_dict(cfg.to_dict()) == cfg and cfg.search_mask is not None
 
 
 def test_cli_rejects_mask_image_selecting_no_pixel(tmp_path, capsys) -> None:

@@ -107,19 +107,41 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--config", metavar="FILE.json", help="load a DetectorConfig; the options below override it"
     )
+    p.add_argument(
+        "--profile",
+        choices=("real", "paper"),
+        help="real (default): the real-video front end (noise-normalised evidence, camera-motion "
+        "compensation, clutter suppression, confirmation); paper: seed 000 exactly",
+    )
     p.add_argument("--polarity", help="bottom-hat (dark, default), top-hat, or both")
     p.add_argument("--se", help="structuring element: rect:K, rect:RxC or disk:R (default rect:5)")
     p.add_argument(
         "--patch",
-        help="transition patch: paper (default), full, or a JSON FILE (offsets+weights, or a list for a bank)",
+        help="transition patch: paper, full, or a JSON FILE (offsets+weights, or a list for a bank); "
+        "default: full (real profile), paper (paper profile)",
     )
     p.add_argument(
         "--p-stay",
-        help="weight of the stay transition in the paper/full patch (default 0.5; 'equal' = equal weights)",
+        help="weight of the stay transition in the paper/full patch ('equal' = equal weights); "
+        "default: equal (real profile), 0.5 (paper profile)",
     )
     p.add_argument("--p-enter", help="P(out-of-image → image) per frame (default 0.01)")
     p.add_argument("--p-exit", help="P(pixel → out-of-image) per frame (default 0.01)")
-    p.add_argument("--scale", help="s in b = s·y + 1 (default 1, the paper)")
+    p.add_argument("--scale", help="paper profile: s in b = s·y + 1 (default 1, the paper)")
+    p.add_argument(
+        "--motion", choices=("phase", "off"), help="real profile: camera-motion estimate (default phase)"
+    )
+    p.add_argument(
+        "--bank", choices=("both", "scene", "image"), help="real profile: motion hypotheses (default both)"
+    )
+    p.add_argument(
+        "--clutter-alpha",
+        metavar="A|off",
+        help="real profile: learning rate of the clutter background (default 0.05; off = no clutter model)",
+    )
+    p.add_argument(
+        "--confirm", metavar="M/N", help="real profile: M-of-N confirmation (default 3/5; 1/1 = off)"
+    )
     p.add_argument(
         "--threshold",
         action="append",
@@ -156,14 +178,49 @@ def parse_p_stay(text: str) -> float | None:
         raise InvalidValueError(f"--p-stay: expected a probability or 'equal', got '{text}'") from None
 
 
+def parse_clutter_alpha(text: str) -> float | None:
+    """``--clutter-alpha`` value: a learning rate, or ``off`` (None)."""
+    from ..errors import InvalidValueError
+
+    if text.strip().lower() in ("off", "none"):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise InvalidValueError(
+            f"--clutter-alpha: expected a number in (0, 1] or 'off', got '{text}'"
+        ) from None
+
+
+def parse_confirm(text: str) -> tuple[int, int]:
+    """``--confirm`` value ``M/N``."""
+    from ..errors import InvalidValueError
+
+    try:
+        m, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise InvalidValueError(f"--confirm: expected M/N (e.g. 3/5), got '{text}'") from None
+    return m, n
+
+
 def _build_config(args: argparse.Namespace) -> Any:
     import dataclasses
 
     from ..errors import InvalidValueError
     from .config import DetectorConfig
 
-    cfg = DetectorConfig.load(args.config) if args.config else DetectorConfig()
+    cfg = DetectorConfig.load(args.config) if args.config else None
     over: dict[str, Any] = {}
+    if args.profile is not None:
+        over["profile"] = args.profile
+    if args.motion is not None:
+        over["motion"] = args.motion
+    if args.bank is not None:
+        over["bank"] = args.bank
+    if args.clutter_alpha is not None:
+        over["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
+    if args.confirm is not None:
+        over["confirm"] = parse_confirm(args.confirm)
     if args.polarity is not None:
         over["polarity"] = args.polarity
     if args.se is not None:
@@ -179,6 +236,11 @@ def _build_config(args: argparse.Namespace) -> Any:
                 raise InvalidValueError(f"{opt}: expected a number, got '{text}'") from None
     if args.p_stay is not None:
         over["p_stay"] = parse_p_stay(args.p_stay)
+    if cfg is None:
+        # a new configuration from the options, so that --profile resolves its own defaults
+        thresholds = over.pop("thresholds", None)
+        cfg = DetectorConfig(**over)
+        over = {} if thresholds is None else {"thresholds": thresholds}
     if args.threshold:
         th = dict(cfg.thresholds)
         th.update(dict(_threshold(t) for t in args.threshold))

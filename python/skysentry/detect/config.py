@@ -7,7 +7,7 @@ import math
 import os
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +17,10 @@ from .._io import atomic_open
 from ..errors import InputError, InvalidValueError, ShapeError
 
 __all__ = [
+    "BANKS",
     "DEFAULT_THRESHOLDS",
+    "MOTIONS",
+    "PROFILES",
     "FULL_PATCH",
     "PAPER_PATCH",
     "POLARITIES",
@@ -28,6 +31,13 @@ __all__ = [
     "resolve_patches",
 ]
 
+#: Detector profiles: ``'real'`` (the default: the real-video front end of docs/detection.md) and
+#: ``'paper'`` (seed 000 exactly: b = s·y + 1 on the raw morphology, a still camera).
+PROFILES = ("real", "paper")
+#: Camera-motion estimation of the real-video profile.
+MOTIONS = ("phase", "off")
+#: Motion hypotheses of the real-video filter bank.
+BANKS = ("both", "scene", "image")
 #: Valid polarities of the morphological pre-processing.
 POLARITIES = ("dark", "bright", "both")
 #: Rule names (thresholds keys): eq. (8), eq. (9), ISD on 1 − X̂^{N+1}, ISD on −log10 X̂^{N+1}.
@@ -45,6 +55,22 @@ DEFAULT_THRESHOLDS: Mapping[str, float] = {"greedy1": 0.3, "greedy2": 0.05, "isd
 PatchSpec = str | Mapping[str, Any] | Sequence[Any]
 
 _SE_RE = re.compile(r"^(rect:\d+(x\d+)?|disk:\d+)$")
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def real_thresholds() -> dict[str, float]:
+    """The shipped thresholds of the real-video profile (package data ``detect/data/thresholds_real.json``,
+    made by ``scripts/calibrate_defaults.sh``); empty (no rule declares) if the file is missing."""
+    p = Path(__file__).with_name("data") / "thresholds_real.json"
+    try:
+        data = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return {}
+    th = data.get("thresholds", {}) if isinstance(data, dict) else {}
+    return {k: float(v) for k, v in th.items() if k in RULES and isinstance(v, int | float)}
 
 
 def named_patch_weights(offsets: Sequence[tuple[int, int]], p_stay: float | None) -> list[float]:
@@ -147,8 +173,17 @@ def _patch_to_json(spec: PatchSpec) -> Any:
 class DetectorConfig:
     """Configuration of :class:`skysentry.detect.Detector`.
 
+    Two profiles share the morphology (Section II-A), the HMM filter (eqs. (1)–(2)) and the rules
+    (eqs. (8), (9), ISD); docs/detection.md describes both.
+
     Parameters
     ----------
+    profile
+        ``'real'`` (default): the real-video front end — noise-normalised evidence, camera-motion
+        compensation, a two-hypothesis filter bank, persistent-clutter suppression, a bounded
+        likelihood and M-of-N confirmation (:mod:`skysentry.detect.realvideo`); the defaults are
+        what a user in the field should fly with. ``'paper'``: seed 000 exactly (``b = s·y + 1`` on
+        the raw morphology, a still camera, Fig. 3's patch), as reproduced on ``paper15``.
     polarity
         ``'dark'`` bottom-hat (the paper), ``'bright'`` top-hat, ``'both'`` their per-pixel max.
     se
@@ -156,7 +191,9 @@ class DetectorConfig:
         Default ``'rect:5'``: larger than the 1–10 pixel targets of interest at a few pixels across,
         small enough to keep cloud edges out of the hat (Lai et al., ref. [12], use 5×5 elements).
     patch
-        Transition patch (Fig. 3 by default) or a list of patches for a filter bank.
+        Transition patch or a list of patches for a filter bank. Default (None): Fig. 3's patch for
+        the paper profile, the full 3×3 neighbourhood for the real profile (a target can drift any
+        way in a real image, and the camera motion is compensated separately).
     p_stay
         Weight of the stay transition (0, 0) in the named patches ``'paper'`` and ``'full'``: the
         probability that the target is on the same pixel in the next frame; the other offsets share
@@ -167,7 +204,8 @@ class DetectorConfig:
         does not lock onto persistent clutter (sensitivity on ``paper15``: docs/evaluation.md). ``None``
         = equal weights (1/6 each for Fig. 3): the filter then spreads 5/6 of each pixel's mass to its
         neighbours every frame and Greedy 2's ζ is negative on almost every target. Explicit patches
-        keep their own weights.
+        keep their own weights. Default ``'auto'``: 0.5 for the paper profile, equal weights for the
+        real profile (whose evidence is bounded and normalised, so the filter needs no stickiness).
     p_enter
         Probability per frame that the out-of-image state enters the image (uniform over pixels).
         Default 0.01: emergence expected within ~100 frames.
@@ -177,10 +215,12 @@ class DetectorConfig:
         (its floor ≈ p_exit / E[b] lets the filter recover from clutter).
     scale
         ``s`` in ``b = s·y + 1`` (y in grey levels); 1 is the paper. Use ``1/256`` for 16-bit video to
-        keep the 8-bit scale.
+        keep the 8-bit scale. Paper profile only (the real profile's evidence is scale-free).
     thresholds
         Rule → threshold ``h`` for ``'greedy1'``, ``'greedy2'``, ``'isd'`` (on ``1 − X̂^{N+1}``) and
-        ``'isd_log10'`` (on ``−log10 X̂^{N+1}``); a missing rule never declares.
+        ``'isd_log10'`` (on ``−log10 X̂^{N+1}``); a missing rule never declares. Default (None): the
+        paper profile's :data:`DEFAULT_THRESHOLDS`; the real profile's shipped calibration
+        (:func:`real_thresholds`). In the real profile they apply to the confirmed statistics.
     mask
         Optional boolean sky mask ``(H, W)``, ``True`` = sky: outside it ``b = 1`` (no evidence), and
         the maxima of Greedy 1 (eq. (8)) and Greedy 2 (eq. (9)), their peaks and hence the declarations
@@ -192,20 +232,66 @@ class DetectorConfig:
         Keeping evidence (``mask``) a few pixels beyond the searched region stops a feature cut by the
         region's edge from looking compact to eq. (9) — :func:`skysentry.evaluate` uses it for the
         border band (evidence from 2 px in, search from ``border`` px in).
+    motion
+        Real profile: ``'phase'`` (default) estimates the scene's shift between frames by phase
+        correlation (:mod:`skysentry.detect.motion`); ``'off'`` assumes a still camera.
+    bank
+        Real profile: motion hypotheses of the filter bank — ``'both'`` (default: a scene filter moved
+        with the camera and an image filter that is not, combined by max), ``'scene'`` or ``'image'``.
+    norm_box, norm_floor
+        Real profile: the evidence ``z = hat / max(box mean over norm_box px, norm_floor · mean hat,
+        1)`` (:func:`skysentry.detect.evidence.normalised_evidence`). Defaults 47 px (several times
+        the largest target of interest, so a target hardly raises its own level) and 0.5.
+    clutter_alpha
+        Real profile: learning rate of the clutter background (:mod:`skysentry.detect.clutter`);
+        None switches clutter suppression off. Default 0.05 (time constant 20 frames).
+    clutter_radius
+        Real profile: the background is dilated by this many pixels before it is subtracted, so a
+        sharp static feature is cancelled despite a motion estimate off by up to that (default 1).
+    kappa, evidence_cap
+        Real profile: the bounded likelihood ``b = exp(κ·min(e, cap))``; defaults 0.5 and 8 (at most
+        ``e^4`` ≈ 55 per pixel and frame).
+    confirm, confirm_radius
+        Real profile: M-of-N confirmation ``(M, N)`` of every rule and the radius (px) of a consistent
+        peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (3, 5), 3 px.
     """
 
+    profile: str = "real"
     polarity: str = "dark"
     se: str = "rect:5"
-    patch: PatchSpec = "paper"
-    p_stay: float | None = 0.5
+    patch: PatchSpec | None = None
+    p_stay: float | None | str = "auto"
     p_enter: float = 0.01
     p_exit: float = 0.01
     scale: float = 1.0
-    thresholds: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_THRESHOLDS))
+    thresholds: Mapping[str, float] | None = None
     mask: np.ndarray | None = None
     search_mask: np.ndarray | None = None
+    motion: str = "phase"
+    bank: str = "both"
+    norm_box: int = 47
+    norm_floor: float = 0.5
+    clutter_alpha: float | None = 0.05
+    clutter_radius: int = 1
+    clutter_mode: str = "scene"
+    kappa: float = 0.5
+    evidence_cap: float = 8.0
+    confirm: tuple[int, int] = (3, 5)
+    confirm_radius: float = 3.0
 
     def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise InvalidValueError(f"profile: unknown value '{self.profile}' (expected 'real' or 'paper')")
+        paper = self.profile == "paper"
+        if self.patch is None:
+            object.__setattr__(self, "patch", "paper" if paper else "full")
+        if isinstance(self.p_stay, str):
+            if self.p_stay != "auto":
+                raise InvalidValueError(f"p_stay: must be a probability, None or 'auto', got {self.p_stay!r}")
+            object.__setattr__(self, "p_stay", 0.5 if paper else None)
+        if self.thresholds is None:
+            object.__setattr__(self, "thresholds", dict(DEFAULT_THRESHOLDS) if paper else real_thresholds())
+        self._check_real_video()
         if self.polarity not in POLARITIES:
             raise InvalidValueError(
                 f"polarity: unknown value '{self.polarity}' (expected 'dark', 'bright' or 'both')"
@@ -254,10 +340,56 @@ class DetectorConfig:
                 raise InvalidValueError(f"{name}: selects no pixel")
             m.flags.writeable = False
             object.__setattr__(self, name, m)
-        if self.mask is not None and self.search_mask is not None and self.mask.shape != self.search_mask.shape:
+        if (
+            self.mask is not None
+            and self.search_mask is not None
+            and self.mask.shape != self.search_mask.shape
+        ):
             raise ShapeError(
                 f"search_mask: shape {self.search_mask.shape} differs from the mask's {self.mask.shape}"
             )
+
+    def _check_real_video(self) -> None:
+        if self.motion not in MOTIONS:
+            raise InvalidValueError(f"motion: unknown value '{self.motion}' (expected 'phase' or 'off')")
+        if self.bank not in BANKS:
+            raise InvalidValueError(
+                f"bank: unknown value '{self.bank}' (expected 'both', 'scene' or 'image')"
+            )
+        nb = self.norm_box
+        if isinstance(nb, bool) or not isinstance(nb, int) or nb < 3 or nb % 2 == 0 or nb > 1001:
+            raise InvalidValueError(f"norm_box: must be an odd integer in [3, 1001], got {nb!r}")
+        if not _finite(self.norm_floor) or not 0 <= self.norm_floor <= 100:
+            raise InvalidValueError(f"norm_floor: must be in [0, 100], got {self.norm_floor!r}")
+        ca = self.clutter_alpha
+        if ca is not None and (not _finite(ca) or not 0 < ca <= 1):
+            raise InvalidValueError(f"clutter_alpha: must be in (0, 1] or None (off), got {ca!r}")
+        cr = self.clutter_radius
+        if isinstance(cr, bool) or not isinstance(cr, int) or not 0 <= cr <= 16:
+            raise InvalidValueError(f"clutter_radius: must be an integer in [0, 16], got {cr!r}")
+        if self.clutter_mode not in ("scene", "relative"):
+            raise InvalidValueError(
+                f"clutter_mode: unknown value '{self.clutter_mode}' (expected 'scene' or 'relative')"
+            )
+        if not _finite(self.kappa) or self.kappa <= 0:
+            raise InvalidValueError(f"kappa: must be finite and > 0, got {self.kappa!r}")
+        if not _finite(self.evidence_cap) or self.evidence_cap <= 0 or self.kappa * self.evidence_cap > 80:
+            raise InvalidValueError(
+                f"evidence_cap: must be > 0 with kappa·evidence_cap ≤ 80, got {self.evidence_cap!r}"
+            )
+        try:
+            m, n = (int(v) for v in self.confirm)
+            if any(isinstance(v, bool) or float(v) != int(v) for v in self.confirm):
+                raise ValueError
+        except (TypeError, ValueError):
+            raise InvalidValueError(f"confirm: expected (M, N) integers, got {self.confirm!r}") from None
+        if not 1 <= m <= n <= 1000:
+            raise InvalidValueError(
+                f"confirm: need 1 ≤ M ≤ N ≤ 1000, got ({self.confirm[0]}, {self.confirm[1]})"
+            )
+        object.__setattr__(self, "confirm", (m, n))
+        if not _finite(self.confirm_radius) or self.confirm_radius < 0:
+            raise InvalidValueError(f"confirm_radius: must be finite and ≥ 0, got {self.confirm_radius!r}")
 
     def patches(self) -> list[tuple[list[tuple[int, int]], list[float]]]:
         """The bank's ``(offsets, weights)`` pairs."""
@@ -268,6 +400,7 @@ class DetectorConfig:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["patch"] = _patch_to_json(self.patch)
         d["thresholds"] = dict(self.thresholds)
+        d["confirm"] = list(self.confirm)
         for name in ("mask", "search_mask"):
             m = getattr(self, name)
             d[name] = None if m is None else m.astype(np.uint8).tolist()

@@ -28,6 +28,7 @@ import numpy as np
 from .. import _core
 from ..errors import DtypeError, InvalidValueError, ShapeError
 from .config import DetectorConfig
+from .realvideo import RealVideoFrontEnd
 
 __all__ = ["Declaration", "Detector", "FrameResult", "HmmFilter", "morphology", "structuring_element"]
 
@@ -63,6 +64,14 @@ class FrameResult:
     isd_log10: float
     isd_peak: tuple[int, int]
     declarations: tuple[Declaration, ...]
+    #: real profile: the single-frame baseline on the evidence the filter sees (max over the search
+    #: region) and its peak; None in the paper profile (its baseline is the morphology maximum)
+    evidence_max: float | None = None
+    evidence_peak: tuple[int, int] | None = None
+    #: real profile: the scene motion ``(dy, dx)`` applied this frame (None in the paper profile)
+    motion: tuple[float, float] | None = None
+    #: real profile: the unconfirmed statistics ``{rule: value}`` (the fields above are confirmed)
+    raw: dict[str, float] | None = None
 
 
 def _check_frame(frame: Any, arg: str = "frame") -> np.ndarray:
@@ -122,25 +131,35 @@ class Detector:
     config
         A :class:`DetectorConfig` (default: the paper's settings).
     **overrides
-        Fields of :class:`DetectorConfig` replacing those of ``config``.
+        Fields of :class:`DetectorConfig` replacing those of ``config`` (without ``config``: the
+        fields of a new ``DetectorConfig(**overrides)``, whose profile-dependent defaults follow
+        ``profile``).
     """
 
     def __init__(
         self, shape: tuple[int, int], config: DetectorConfig | None = None, **overrides: Any
     ) -> None:
-        cfg = config if config is not None else DetectorConfig()
-        if not isinstance(cfg, DetectorConfig):
-            raise InvalidValueError(f"config: expected a DetectorConfig, got {type(cfg).__name__}")
-        if overrides:
-            names = {f.name for f in dataclasses.fields(DetectorConfig)}
-            unknown = sorted(set(overrides) - names)
-            if unknown:
-                raise InvalidValueError(f"unknown detector option(s): {', '.join(unknown)}")
-            cfg = dataclasses.replace(cfg, **overrides)
+        if config is not None and not isinstance(config, DetectorConfig):
+            raise InvalidValueError(f"config: expected a DetectorConfig, got {type(config).__name__}")
+        names = {f.name for f in dataclasses.fields(DetectorConfig)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise InvalidValueError(f"unknown detector option(s): {', '.join(unknown)}")
+        if config is None:
+            # built from the overrides, so that e.g. profile="paper" resolves the paper's defaults
+            cfg = DetectorConfig(**overrides)
+        else:
+            cfg = dataclasses.replace(config, **overrides) if overrides else config
         h, w = _check_shape(shape)
         _check_mask_shapes(cfg, (h, w))
         self._config = cfg
         self._shape = (h, w)
+        self._dtype: np.dtype | None = None
+        self._frame = 0
+        self._real: RealVideoFrontEnd | None = None
+        if cfg.profile == "real":
+            self._real = RealVideoFrontEnd((h, w), cfg)
+            return
         self._core = _core.Detector(
             h,
             w,
@@ -154,7 +173,6 @@ class Detector:
             mask=cfg.mask,
             search_mask=cfg.search_mask,
         )
-        self._dtype: np.dtype | None = None
 
     @property
     def config(self) -> DetectorConfig:
@@ -167,14 +185,22 @@ class Detector:
     @property
     def frame_index(self) -> int:
         """Index of the last frame processed (0 before the first)."""
+        if self._real is not None:
+            return self._frame
         return int(self._core.frame_index)
 
     @property
     def n_filters(self) -> int:
+        if self._real is not None:
+            return self._real.n_filters
         return int(self._core.n_filters)
 
-    def step(self, frame: np.ndarray) -> FrameResult:
+    def step(self, frame: np.ndarray, *, motion: tuple[float, float] | None = None) -> FrameResult:
         """Process one frame (2-D uint8/uint16/float32, C-contiguous) and return its statistics.
+
+        ``motion`` (real profile): the scene's shift ``(dy, dx)`` in pixels since the previous frame
+        when it is known from outside (e.g. the autopilot's attitude change), instead of the image
+        estimate.
 
         Raises
         ------
@@ -192,6 +218,8 @@ class Detector:
             )
         if self._dtype is not None and frame.dtype != self._dtype:
             raise DtypeError(f"frame: dtype changed mid-stream from {self._dtype} to {frame.dtype}")
+        if self._real is not None:
+            return self._step_real(frame, motion)
         k, g1, p1, g2, p2, isd, isdl, pi, decl = self._core.step(frame)
         self._dtype = frame.dtype
         return FrameResult(
@@ -206,6 +234,45 @@ class Detector:
             declarations=tuple(Declaration(k, rule, r, c, v) for rule, r, c, v in decl),
         )
 
+    def _step_real(self, frame: np.ndarray, motion: tuple[float, float] | None) -> FrameResult:
+        assert self._real is not None
+        if frame.dtype == np.float32 and not np.isfinite(frame).all():
+            raise InvalidValueError("frame: contains NaN or infinite pixels")
+        if motion is not None and not all(math.isfinite(float(v)) for v in motion):
+            raise InvalidValueError(f"motion: must be finite, got {motion!r}")
+        out = self._real.step(frame, motion)
+        self._dtype = frame.dtype
+        self._frame += 1
+        k = self._frame
+        conf = out["confirmed"]
+        g1, p1 = conf["greedy1"]
+        g2, p2 = conf["greedy2"]
+        il, pi = conf["isd_log10"]
+        isd = -math.expm1(-il * math.log(10.0)) if math.isfinite(il) else (0.0 if il < 0 else 1.0)
+        values = {"greedy1": g1, "greedy2": g2, "isd": isd, "isd_log10": il}
+        peaks = {"greedy1": p1, "greedy2": p2, "isd": pi, "isd_log10": pi}
+        decl = tuple(
+            Declaration(k, rule, int(peaks[rule][0]), int(peaks[rule][1]), float(values[rule]))
+            for rule, h in self._config.thresholds.items()
+            if values[rule] >= h
+        )
+        bv, bp = conf["baseline"]
+        return FrameResult(
+            frame=k,
+            greedy1=float(g1),
+            greedy1_peak=p1,
+            greedy2=float(g2),
+            greedy2_peak=p2,
+            isd=float(isd),
+            isd_log10=float(il),
+            isd_peak=pi,
+            declarations=decl,
+            evidence_max=float(bv),
+            evidence_peak=bp,
+            motion=out["motion"],
+            raw={r: v for r, (v, _p) in out["raw"].items()},
+        )
+
     def run(self, frames: Iterable[np.ndarray]) -> Iterator[FrameResult]:
         """Step every frame of ``frames`` lazily, yielding each result."""
         for f in frames:
@@ -213,14 +280,25 @@ class Detector:
 
     def reset(self) -> None:
         """Back to the initial condition π = 1/(N+1), frame 0 (the configuration is kept)."""
-        self._core.reset()
+        if self._real is not None:
+            self._real.reset()
+            self._frame = 0
+        else:
+            self._core.reset()
         self._dtype = None
 
     def posterior(self, index: int = 0) -> np.ndarray:
-        """Copy of the pixel posterior X̂^i (float32, ``(H, W)``) of filter ``index`` of the bank."""
+        """Copy of the pixel posterior X̂^i (float32, ``(H, W)``) of filter ``index`` of the bank
+        (real profile: 0 = the first motion hypothesis of ``config.bank``)."""
+        if self._real is not None:
+            if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < self.n_filters:
+                raise InvalidValueError(f"index: filter {index!r} out of range (bank of {self.n_filters})")
+            return self._real.posterior(index)
         return self._core.posterior(index)
 
     def _min_log_out(self) -> float:
+        if self._real is not None:
+            return self._real.log_out_min()
         return min(self._core.log_out(i) for i in range(self.n_filters))
 
     @property
@@ -236,6 +314,8 @@ class Detector:
     def morphology_output(self) -> np.ndarray:
         """Copy of the last frame's morphology output (float32 grey levels, ``(H, W)``; zeros before
         the first frame and after a failed step)."""
+        if self._real is not None:
+            return self._real.hat.copy()
         return self._core.morphology_output()
 
 
@@ -250,7 +330,7 @@ class HmmFilter:
         shape: tuple[int, int],
         *,
         patch: Any = "paper",
-        p_stay: float | None = DetectorConfig.p_stay,
+        p_stay: float | None = 0.5,
         p_enter: float = 0.01,
         p_exit: float = 0.01,
         scale: float = 1.0,
@@ -258,6 +338,7 @@ class HmmFilter:
         search_mask: np.ndarray | None = None,
     ) -> None:
         cfg = DetectorConfig(
+            profile="paper",
             patch=patch,
             p_stay=p_stay,
             p_enter=p_enter,

@@ -1,0 +1,148 @@
+"""Persistent-clutter suppression of the real-video profile: a background of the evidence that moves
+with the scene.
+
+Static structure is not an aircraft. A tree top, a mast, the corner of a building, the horizon edge or
+the vignetting of a thermal image give a morphology response frame after frame; seed 000's filter,
+built to accumulate exactly such persistence, locks onto it. :class:`ClutterBackground` keeps a
+running average ``B`` of the evidence ``z`` in scene coordinates — shifted with the camera motion
+before each update — and passes on what the scene does not explain:
+
+``e_k = max(z_k − g·D_r(B_{k−1}), 0)``, then ``B_k = (1 − α)·B_{k−1} + α·z_k``
+
+(exponential forgetting, time constant ``1/α`` frames; ``D_r`` the grey dilation — the maximum over
+a ``(2r+1)×(2r+1)`` neighbourhood — so a sharp static feature is still cancelled when the motion
+estimate is off by up to ``r`` pixels, as in max-filter background subtraction for small-target
+detection). A feature that stays put in the scene for
+many frames is absorbed into ``B`` and loses its evidence; a target that moves against the scene — an
+aircraft crossing it, or one the camera tracks while the scene slides past — keeps it. The first frame
+initialises ``B = z`` (so it has no evidence: nothing is known to be new yet).
+
+``B`` is moved by **whole pixels**, the fractional part of the motion being carried to the next
+frame: a bilinear warp would blur point clutter every frame (a blurred background no longer cancels a
+sharp mast top). Pixels that enter the view get ``B = z`` of their first frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from ..errors import InvalidValueError, ShapeError
+
+__all__ = ["ClutterBackground", "shift_integer"]
+
+
+def shift_integer(img: np.ndarray, dy: int, dx: int, fill: np.ndarray | float = 0.0) -> np.ndarray:
+    """``img`` moved by whole pixels ``(dy, dx)`` (rows down, columns right); uncovered pixels take
+    ``fill`` (a scalar or an image of the same shape)."""
+    h, w = img.shape
+    out = np.array(fill, dtype=img.dtype, copy=True) if np.ndim(fill) else np.full_like(img, fill)
+    if abs(dy) >= h or abs(dx) >= w:
+        return out
+    src_r = slice(max(-dy, 0), h - max(dy, 0))
+    dst_r = slice(max(dy, 0), h - max(-dy, 0))
+    src_c = slice(max(-dx, 0), w - max(dx, 0))
+    dst_c = slice(max(dx, 0), w - max(-dx, 0))
+    out[dst_r, dst_c] = img[src_r, src_c]
+    return out
+
+
+class ClutterBackground:
+    """Running-average background of the evidence in motion-compensated coordinates.
+
+    Parameters
+    ----------
+    shape
+        Frame shape ``(H, W)``.
+    alpha
+        Learning rate ``α`` in (0, 1] (time constant ``1/α`` frames). Default 0.05 (20 frames,
+        0.7 s at 30 fps): long enough that a target crossing its own size in less than that keeps its
+        evidence, short enough to follow a scene that changes.
+    gain
+        ``g`` in ``e = max(z − g·D_r(B), 0)`` (default 1).
+    radius
+        ``r`` of the dilation ``D_r`` (default 1: the registration error of a whole-pixel shift is
+        at most 0.5 px, plus the motion estimate's own error); 0 = no dilation.
+    mode
+        ``'scene'``: subtract the scene background ``B`` (everything static in the scene is
+        clutter). ``'relative'``: subtract only what the scene background explains beyond a second
+        background ``I`` kept in image coordinates, ``max(D_r(B) − I, 0)`` — a feature is clutter
+        only if it stayed put in the scene *while the camera moved*; with a still camera a hovering
+        target and a static mast top are indistinguishable by motion and both keep their evidence
+        (the sky mask and the other stages must tell them apart).
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        *,
+        alpha: float = 0.05,
+        gain: float = 1.0,
+        radius: int = 1,
+        mode: str = "scene",
+    ) -> None:
+        if mode not in ("scene", "relative"):
+            raise InvalidValueError(f"clutter_mode: unknown value '{mode}' (expected 'scene' or 'relative')")
+        self.mode = mode
+        self._bg_image: np.ndarray | None = None
+        if isinstance(radius, bool) or not isinstance(radius, int) or not 0 <= radius <= 16:
+            raise InvalidValueError(f"clutter_radius: must be an integer in [0, 16], got {radius!r}")
+        self.radius = radius
+        self._kernel = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8) if radius else None
+        if not (isinstance(alpha, int | float) and 0.0 < float(alpha) <= 1.0):
+            raise InvalidValueError(f"clutter_alpha: must be in (0, 1], got {alpha!r}")
+        if not (isinstance(gain, int | float) and math.isfinite(gain) and gain >= 0):
+            raise InvalidValueError(f"clutter_gain: must be finite and ≥ 0, got {gain!r}")
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.alpha = float(alpha)
+        self.gain = float(gain)
+        self._bg: np.ndarray | None = None
+        self._carry = [0.0, 0.0]
+
+    def reset(self) -> None:
+        self._bg = None
+        self._bg_image = None
+        self._carry = [0.0, 0.0]
+
+    @property
+    def background(self) -> np.ndarray | None:
+        """A copy of the current background ``B`` (None before the first frame)."""
+        return None if self._bg is None else self._bg.copy()
+
+    def update(self, z: np.ndarray, dy: float = 0.0, dx: float = 0.0) -> np.ndarray:
+        """Feed the evidence of the next frame and the scene motion since the previous one; return
+        the clutter-suppressed evidence ``e`` (float32, ≥ 0)."""
+        z = np.asarray(z, dtype=np.float32)
+        if z.shape != self.shape:
+            raise ShapeError(f"evidence: shape {z.shape} differs from the background's {self.shape}")
+        if not (math.isfinite(dy) and math.isfinite(dx)):
+            raise InvalidValueError(f"motion: must be finite, got ({dy}, {dx})")
+        a = np.float32(self.alpha)
+        if self._bg is None:
+            self._bg = z.copy()
+            if self.mode == "relative":
+                self._bg_image = z.copy()
+                return z.copy()  # nothing is known to be clutter yet
+            return np.zeros_like(z)
+        self._carry[0] += dy
+        self._carry[1] += dx
+        iy, ix = round(self._carry[0]), round(self._carry[1])
+        self._carry[0] -= iy
+        self._carry[1] -= ix
+        bg = self._bg if (iy == 0 and ix == 0) else shift_integer(self._bg, iy, ix, fill=z)
+        ref = bg if self._kernel is None else cv2.dilate(bg, self._kernel, borderType=cv2.BORDER_REPLICATE)
+        if self.mode == "relative":
+            assert self._bg_image is not None
+            # what the scene explains beyond what the image explains: 0 where the camera is still
+            np.subtract(ref, self._bg_image, out=ref)
+            np.maximum(ref, 0.0, out=ref)
+            self._bg_image *= np.float32(1.0) - a
+            self._bg_image += a * z
+        e = z - np.float32(self.gain) * ref
+        np.maximum(e, 0.0, out=e)
+        bg *= np.float32(1.0) - a
+        bg += a * z
+        self._bg = bg
+        return e

@@ -1,0 +1,74 @@
+"""Measurement model of the real-video profile: scene-independent evidence and a bounded likelihood.
+
+Seed 000's measurement (Section II-B.3) is ``b = s·y + 1`` with ``y`` the morphology output in grey
+levels. Its meaning changes from scene to scene — a bottom-hat of 20 grey levels is a strong target
+on a clear, quiet sky and nothing on a noisy thermal image or at a cloud edge — and it is unbounded:
+one saturated 8-bit glint has a likelihood ratio of 256 per frame and outweighs a whole track. One ZFA
+threshold shared by every clip then loses everywhere.
+
+The real-video profile keeps the morphology and changes what it means:
+
+1. **Noise normalisation (CFAR-like)**: ``z = y / max(m_local, f·m_global, y_min)`` — the hat divided
+   by its local mean level ``m_local`` (a ``box × box`` box filter, OpenCV) floored by a fraction
+   ``f`` of the frame's mean hat ``m_global`` and by ``y_min`` grey levels. Because the hat is ≥ 0 and
+   its mean over noise is proportional to the noise's standard deviation (for Gaussian noise and a
+   K×K element the top-hat's mean is a fixed multiple of σ), ``z`` is in units of the local noise
+   level: the same number means the same contrast-to-clutter ratio on every sensor and in every
+   scene. The local mean is a cell-averaging CFAR (Finn & Johnson): textured clutter raises its own
+   reference level. The floor keeps ``z`` finite on flat regions (a per-frame MAD is 0 on most
+   visible frames, so it is not used as the level).
+2. **Bounded likelihood**: ``b = exp(κ·min(e, e_max))`` for the (clutter-suppressed) evidence ``e``
+   — the likelihood ratio of a target of amplitude ``μ`` in unit-variance Gaussian noise is
+   ``exp(μ·e − μ²/2)``, log-linear in ``e``; the cap ``e_max`` bounds one pixel's ratio per frame by
+   ``exp(κ·e_max)``, so no single pixel and no single frame can outweigh a track.
+
+The HMM of eqs. (1)–(2) is unchanged; it is run on ``y' = b − 1`` with ``s = 1``, which is
+``b = s·y' + 1`` exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from ..errors import InvalidValueError
+
+__all__ = ["bounded_likelihood", "normalised_evidence"]
+
+
+def normalised_evidence(
+    hat: np.ndarray, *, box: int = 47, floor_fraction: float = 0.5, floor_min: float = 1.0
+) -> np.ndarray:
+    """``z = hat / max(box_mean(hat), floor_fraction·mean(hat), floor_min)`` (float32).
+
+    ``box`` odd, ≥ 3 (pixels); border pixels average over the part of the box inside the image
+    (``cv2.blur`` with reflected borders). See the module docstring for why this is CFAR-like.
+    """
+    if isinstance(box, bool) or not isinstance(box, int) or box < 3 or box % 2 == 0:
+        raise InvalidValueError(f"norm_box: must be an odd integer ≥ 3, got {box!r}")
+    if not (math.isfinite(floor_fraction) and floor_fraction >= 0):
+        raise InvalidValueError(f"floor_fraction: must be finite and ≥ 0, got {floor_fraction}")
+    if not (math.isfinite(floor_min) and floor_min > 0):
+        raise InvalidValueError(f"floor_min: must be finite and > 0, got {floor_min}")
+    y = np.asarray(hat, dtype=np.float32)
+    level = cv2.blur(y, (box, box), borderType=cv2.BORDER_REFLECT)
+    floor = max(floor_fraction * float(y.mean(dtype=np.float64)), floor_min)
+    np.maximum(level, np.float32(floor), out=level)
+    return np.divide(y, level, dtype=np.float32)
+
+
+def bounded_likelihood(evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0) -> np.ndarray:
+    """``b − 1 = exp(κ·min(e, cap)) − 1`` (float32, ≥ 0) for the HMM run with ``s = 1``.
+
+    The largest per-frame likelihood ratio of one pixel is ``exp(κ·cap)`` (default ``e^4 ≈ 55``, the
+    ratio of a pixel 8 local noise levels above its background). Negative evidence counts as 0.
+    """
+    if not (math.isfinite(kappa) and kappa > 0):
+        raise InvalidValueError(f"kappa: must be finite and > 0, got {kappa}")
+    if not (math.isfinite(cap) and cap > 0) or kappa * cap > 80:
+        raise InvalidValueError(f"cap: must be finite, > 0 and κ·cap ≤ 80 (float32 range), got {cap}")
+    e = np.clip(np.asarray(evidence, dtype=np.float32), 0.0, np.float32(cap))
+    np.multiply(e, np.float32(kappa), out=e)
+    return np.expm1(e, out=e)

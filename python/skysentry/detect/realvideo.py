@@ -1,0 +1,158 @@
+"""The real-video front end (``DetectorConfig(profile="real")``, the default).
+
+One frame goes through, in order (each stage its own module; docs/detection.md §"Real-video profile"):
+
+1. morphology of seed 000 Section II-A (Rust core, unchanged): ``y`` = bottom-/top-hat;
+2. noise normalisation (:mod:`.evidence`): ``z = y / local level`` — CFAR-like, scene-independent;
+3. camera motion (:mod:`.motion`): the scene's shift ``(dy, dx)`` since the previous frame;
+4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
+   moves with the scene;
+5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·min(e, e_max))``;
+6. the HMM filter of eqs. (1)–(2) (Rust core, unchanged) as a **bank of two motion hypotheses**, each
+   with the full 3×3 patch: a *scene* filter whose posterior is moved with the camera motion before
+   each prediction (``HmmFilter.shift``; a target still in the world, e.g. on a collision course seen
+   by a camera that turns with its aircraft) and an *image* filter that is not (a target the camera
+   follows, as a pan/tilt tracker does, holds its image position while the scene slides). The rules
+   take the max over the bank, as seed 000's ref. [12] does over its velocity bank;
+7. the rules: Greedy 1 (eq. (8)), Greedy 2 (eq. (9)), ISD (−log10 X̂^{N+1}), unchanged, and the
+   single-frame baseline on the same evidence ``e`` (so it is a fair comparison: does the temporal
+   filter add anything over the frame's own evidence?);
+8. M-of-N confirmation (:mod:`.confirm`) of each rule: the statistic reported and thresholded is the
+   confirmed statistic, so the declaration frame is the confirmation frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import _core
+from .clutter import ClutterBackground
+from .confirm import Confirmation
+from .evidence import bounded_likelihood, normalised_evidence
+from .motion import PhaseCorrelationMotion
+
+if TYPE_CHECKING:
+    from .config import DetectorConfig
+
+__all__ = ["RealVideoFrontEnd", "STAT_RULES"]
+
+#: the rules whose statistics are confirmed, in FrameResult order
+STAT_RULES = ("greedy1", "greedy2", "isd_log10", "baseline")
+
+
+class RealVideoFrontEnd:
+    """Stateful per-frame pipeline of the real-video profile over ``(H, W)`` frames."""
+
+    def __init__(self, shape: tuple[int, int], cfg: DetectorConfig) -> None:
+        h, w = shape
+        self.shape = (h, w)
+        self.cfg = cfg
+        patches = cfg.patches()
+        kw: dict[str, Any] = dict(
+            patches=patches, p_enter=float(cfg.p_enter), p_exit=float(cfg.p_exit), scale=1.0
+        )
+        kw["mask"] = cfg.mask
+        kw["search_mask"] = cfg.search_mask
+        hyps = {"both": ("scene", "image"), "scene": ("scene",), "image": ("image",)}[cfg.bank]
+        if cfg.motion == "off":
+            hyps = ("image",)  # without a motion estimate the two hypotheses coincide
+        self.hypotheses = hyps
+        self.filters = [_core.HmmFilter(h, w, **kw) for _ in hyps]
+        self.motion = PhaseCorrelationMotion() if cfg.motion == "phase" else None
+        self.clutter = (
+            ClutterBackground(
+                shape, alpha=cfg.clutter_alpha, radius=cfg.clutter_radius, mode=cfg.clutter_mode
+            )
+            if cfg.clutter_alpha
+            else None
+        )
+        m, n = cfg.confirm
+        self.confirm = {r: Confirmation(m, n, radius=cfg.confirm_radius) for r in STAT_RULES}
+        searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
+        self._searched = searched
+        self._evmask = None if cfg.mask is None else cfg.mask.astype(np.float32)
+        self.hat = np.zeros(shape, dtype=np.float32)
+        self.evidence = np.zeros(shape, dtype=np.float32)
+        self.last_motion = (0.0, 0.0)
+
+    def reset(self) -> None:
+        for f in self.filters:
+            f.reset()
+        if self.motion is not None:
+            self.motion.reset()
+        if self.clutter is not None:
+            self.clutter.reset()
+        for c in self.confirm.values():
+            c.reset()
+        self.hat = np.zeros(self.shape, dtype=np.float32)
+        self.evidence = np.zeros(self.shape, dtype=np.float32)
+        self.last_motion = (0.0, 0.0)
+
+    def step(self, frame: np.ndarray, motion: tuple[float, float] | None = None) -> dict[str, Any]:
+        """Process one validated frame. ``motion`` = an externally known scene shift ``(dy, dx)``
+        (e.g. from the autopilot's attitude) instead of the image estimate. Returns the raw and
+        confirmed statistics and peaks."""
+        cfg = self.cfg
+        hat = _core.morphology(frame, se=cfg.se, polarity=cfg.polarity)
+        z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor)
+        if motion is not None:
+            dy, dx = float(motion[0]), float(motion[1])
+            if self.motion is not None:
+                self.motion.update(frame)  # keep its reference frame current
+        elif self.motion is not None:
+            dy, dx, _ok = self.motion.update(frame)
+        else:
+            dy = dx = 0.0
+        e = self.clutter.update(z, dy, dx) if self.clutter is not None else z
+        if self._evmask is not None:
+            e = e * self._evmask
+        y = bounded_likelihood(e, kappa=cfg.kappa, cap=cfg.evidence_cap)
+        best1 = (-math.inf, (0, 0))
+        best2 = (-math.inf, (0, 0))
+        best_out = (0.0, (0, 0))
+        for i, (hyp, flt) in enumerate(zip(self.hypotheses, self.filters, strict=True)):
+            if hyp == "scene" and (dy != 0.0 or dx != 0.0):
+                flt.shift(dy, dx)
+            for j, (g1, p1, g2, p2, ln_out) in enumerate(flt.step(y)):
+                if g1 > best1[0]:
+                    best1 = (g1, p1)
+                if g2 > best2[0]:
+                    best2 = (g2, p2)
+                isd = -ln_out / math.log(10.0)
+                if (i, j) == (0, 0) or isd > best_out[0]:
+                    best_out = (isd, (i, j))
+        # the ISD peak: the MAP pixel of the filter that gives the statistic
+        post = self.filters[best_out[1][0]].posterior(best_out[1][1])
+        if self._searched is not None:
+            post = np.where(self._searched, post, -1.0)
+        ip = int(np.argmax(post))
+        isd_peak = divmod(ip, self.shape[1])
+        em = e if self._searched is None else np.where(self._searched, e, -np.inf)
+        ib = int(np.argmax(em))
+        base = (float(em.flat[ib]), divmod(ib, self.shape[1]))
+        raw = {
+            "greedy1": (float(best1[0]), tuple(best1[1])),
+            "greedy2": (float(best2[0]), tuple(best2[1])),
+            "isd_log10": (float(best_out[0]), isd_peak),
+            "baseline": base,
+        }
+        confirmed = {r: (self.confirm[r].update(s, pk, dy, dx), pk) for r, (s, pk) in raw.items()}
+        self.hat = hat
+        self.evidence = e
+        self.last_motion = (dy, dx)
+        return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+
+    @property
+    def n_filters(self) -> int:
+        return len(self.filters) * self.filters[0].n_filters
+
+    def posterior(self, index: int) -> np.ndarray:
+        """Filter ``index`` of the bank: motion hypotheses outer, patches inner."""
+        per = self.filters[0].n_filters
+        return self.filters[index // per].posterior(index % per)
+
+    def log_out_min(self) -> float:
+        return min(f.log_out(j) for f in self.filters for j in range(f.n_filters))
