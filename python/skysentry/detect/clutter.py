@@ -68,7 +68,7 @@ class ClutterBackground:
     mode
         ``'scene'``: subtract the scene background ``B`` (everything static in the scene is
         clutter). ``'relative'``: subtract only what the scene background explains beyond a second
-        background ``I`` kept in image coordinates, ``max(D_r(B) − I, 0)`` — a feature is clutter
+        background ``I`` kept in image coordinates, ``max(D_r(B) − D_r(I), 0)`` — a feature is clutter
         only if it stayed put in the scene *while the camera moved*; with a still camera a hovering
         target and a static mast top are indistinguishable by motion and both keep their evidence
         (the sky mask and the other stages must tell them apart).
@@ -136,7 +136,10 @@ class ClutterBackground:
         if self.mode == "relative":
             assert self._bg_image is not None
             # what the scene explains beyond what the image explains: 0 where the camera is still
-            np.subtract(ref, self._bg_image, out=ref)
+            iref = self._bg_image
+            if self._kernel is not None:
+                iref = cv2.dilate(iref, self._kernel, borderType=cv2.BORDER_REPLICATE)
+            np.subtract(ref, iref, out=ref)
             np.maximum(ref, 0.0, out=ref)
             self._bg_image *= np.float32(1.0) - a
             self._bg_image += a * z

@@ -251,6 +251,11 @@ class DetectorConfig:
     kappa, evidence_cap
         Real profile: the bounded likelihood ``b = exp(κ·min(e, cap))``; defaults 0.5 and 8 (at most
         ``e^4`` ≈ 55 per pixel and frame).
+    pool
+        Real profile: Greedy 1 on the pooled posterior ``max_i Σ_{j∈W(i)} X̂^j`` over a
+        ``(2p+1)×(2p+1)`` window (the probability that the target lies within it), because a real
+        aircraft of 10–20 px spreads its posterior over its extent and a per-pixel maximum then
+        favours point-like clutter; 0 = eq. (8) per pixel. Default 3 (7×7).
     confirm, confirm_radius
         Real profile: M-of-N confirmation ``(M, N)`` of every rule and the radius (px) of a consistent
         peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (3, 5), 3 px.
@@ -276,6 +281,7 @@ class DetectorConfig:
     clutter_mode: str = "scene"
     kappa: float = 0.5
     evidence_cap: float = 8.0
+    pool: int = 3
     confirm: tuple[int, int] = (3, 5)
     confirm_radius: float = 3.0
 
@@ -367,6 +373,9 @@ class DetectorConfig:
         cr = self.clutter_radius
         if isinstance(cr, bool) or not isinstance(cr, int) or not 0 <= cr <= 16:
             raise InvalidValueError(f"clutter_radius: must be an integer in [0, 16], got {cr!r}")
+        pl = self.pool
+        if isinstance(pl, bool) or not isinstance(pl, int) or not 0 <= pl <= 64:
+            raise InvalidValueError(f"pool: must be an integer in [0, 64], got {pl!r}")
         if self.clutter_mode not in ("scene", "relative"):
             raise InvalidValueError(
                 f"clutter_mode: unknown value '{self.clutter_mode}' (expected 'scene' or 'relative')"

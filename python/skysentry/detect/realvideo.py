@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+import cv2
 import numpy as np
 
 from .. import _core
@@ -73,6 +74,7 @@ class RealVideoFrontEnd:
         self.confirm = {r: Confirmation(m, n, radius=cfg.confirm_radius) for r in STAT_RULES}
         searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
         self._searched = searched
+        self._pool_k = 2 * cfg.pool + 1 if cfg.pool else 0
         self._evmask = None if cfg.mask is None else cfg.mask.astype(np.float32)
         self.hat = np.zeros(shape, dtype=np.float32)
         self.evidence = np.zeros(shape, dtype=np.float32)
@@ -117,6 +119,8 @@ class RealVideoFrontEnd:
             if hyp == "scene" and (dy != 0.0 or dx != 0.0):
                 flt.shift(dy, dx)
             for j, (g1, p1, g2, p2, ln_out) in enumerate(flt.step(y)):
+                if self._pool_k:
+                    g1, p1 = self._pooled_max(flt.posterior(j))
                 if g1 > best1[0]:
                     best1 = (g1, p1)
                 if g2 > best2[0]:
@@ -148,6 +152,17 @@ class RealVideoFrontEnd:
     @property
     def n_filters(self) -> int:
         return len(self.filters) * self.filters[0].n_filters
+
+    def _pooled_max(self, post: np.ndarray) -> tuple[float, tuple[int, int]]:
+        """Greedy 1 on the pooled posterior: ``max_i Σ_{j ∈ W(i)} X̂^j`` over a (2p+1)² window — the
+        probability that the target lies within the window around pixel i."""
+        pooled = cv2.boxFilter(
+            post, -1, (self._pool_k, self._pool_k), normalize=False, borderType=cv2.BORDER_CONSTANT
+        )
+        if self._searched is not None:
+            pooled = np.where(self._searched, pooled, -1.0)
+        i = int(np.argmax(pooled))
+        return float(pooled.flat[i]), divmod(i, self.shape[1])
 
     def posterior(self, index: int) -> np.ndarray:
         """Filter ``index`` of the bank: motion hypotheses outer, patches inner."""

@@ -99,6 +99,9 @@ def default_scene() -> SceneConfig:
 
 def _default_detector() -> DetectorConfig:
     return DetectorConfig(
+        # the closed loop renders a clear sky from a still camera model and was measured with seed
+        # 000's measurement model (docs/closed-loop.md §5): the paper profile
+        profile="paper",
         polarity="dark",
         se="rect:7",
         patch="full",
