@@ -1,29 +1,23 @@
-"""``skysentry evaluate``: zero-false-alarm evaluation of a data set."""
+"""``skysentry evaluate`` (ZFA and fixed-threshold evaluation of a data set) and ``skysentry calibrate``
+(thresholds at a false-alarm rate, with cross-validation)."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+from typing import Any
 
 __all__ = ["register"]
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = subparsers.add_parser(
-        "evaluate",
-        help="score the detector's rules at their zero-false-alarm thresholds on a data set",
-        description=(
-            "Run the detector once per sequence of DATASET (layout: docs/datasets.md), find for each rule "
-            "the lowest threshold with zero false alarms over the data set, and report detection rate and "
-            "ranges in seed 000's view (first declaration per sequence) and in continuous operation."
-        ),
-    )
-    p.add_argument("dataset", metavar="DATASET", help="data set folder (or a single sequence folder)")
+def _add_statistics_options(p: argparse.ArgumentParser) -> None:
+    """Options that decide the per-frame statistics (shared by evaluate and calibrate)."""
     p.add_argument(
         "--rules",
         default="greedy1,greedy2,isd,baseline",
         help="comma-separated rules (greedy1, greedy2, isd, isd_log10, baseline)",
     )
-    p.add_argument("--out", default=None, help="output folder for tables, figures and statistics")
     p.add_argument("--margin", type=float, default=3.0, help="pixels the truth box is grown by (default 3)")
     p.add_argument(
         "--keep-going", action="store_true", help="score the valid sequences when some are invalid"
@@ -65,14 +59,84 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--p-enter", type=float, default=None, help="detector: probability of entering the image")
     p.add_argument("--p-exit", type=float, default=None, help="detector: probability of leaving the image")
     p.add_argument("--scale", type=float, default=None, help="detector: measurement scale")
+    p.add_argument(
+        "--gap",
+        type=float,
+        default=None,
+        metavar="S",
+        help="off-target declarations at most S seconds apart are one false-alarm event "
+        "(default 1; evaluate --thresholds: the file's)",
+    )
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "evaluate",
+        help="score the detector's rules at their zero-false-alarm thresholds (or fixed ones) on a data set",
+        description=(
+            "Run the detector once per sequence of DATASET (layout: docs/datasets.md), find for each rule "
+            "the lowest threshold with zero false alarms over the data set, and report detection rate and "
+            "ranges in seed 000's view (first declaration per sequence) and in continuous operation. With "
+            "--thresholds FILE (from `skysentry calibrate`) also score the rules at those fixed thresholds: "
+            "detection rate, latency, false-alarm events per hour. --out DIR adds tables, figures, the "
+            "operating curves (curve.csv/.png) and DIR/review.html (the failures as pictures)."
+        ),
+    )
+    p.add_argument("dataset", metavar="DATASET", help="data set folder (or a single sequence folder)")
+    _add_statistics_options(p)
+    p.add_argument(
+        "--out", default=None, help="output folder for tables, figures, statistics and review.html"
+    )
     p.add_argument("--figure-sequence", default=None, help="sequence of the Fig. 5-like plot")
+    p.add_argument(
+        "--thresholds",
+        metavar="FILE.json",
+        default=None,
+        help="also score at the thresholds of FILE (skysentry calibrate); refused if calibrated with "
+        "another detector configuration",
+    )
+    p.add_argument(
+        "--force-thresholds",
+        action="store_true",
+        help="use --thresholds even if the file was calibrated with another configuration (warns)",
+    )
+    p.add_argument(
+        "--review-worst", type=int, default=10, metavar="N", help="false alarms per rule on review.html (10)"
+    )
+    p.add_argument(
+        "--late",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="review.html shows targets first declared more than S s after they appear (default 2)",
+    )
     p.set_defaults(func=_run)
 
+    c = subparsers.add_parser(
+        "calibrate",
+        help="thresholds with at most R false-alarm events per hour on one or more data sets",
+        description=(
+            "Run the detector over every sequence of the DATASETs (pooled), and for each rule find the "
+            "lowest threshold whose false-alarm event rate is at most R events per hour of video (R = 0: "
+            "the continuous-view ZFA threshold). A false-alarm event is a maximal run of frames with an "
+            "off-target declaration, gaps of up to --gap seconds merged (docs/evaluation.md). Writes FILE.json "
+            "with the thresholds, the data sets, hours, the detector configuration and skysentry's version; "
+            "`detect`, `evaluate` and `watch` read it with --thresholds. --folds K adds K-fold "
+            "cross-validation by sequence: the held-out detection and false-alarm rates."
+        ),
+    )
+    c.add_argument("datasets", metavar="DATASET", nargs="+", help="data set folder(s), pooled")
+    c.add_argument("--far", type=float, required=True, metavar="R", help="false-alarm events per hour (>= 0)")
+    c.add_argument("--out", required=True, metavar="FILE.json", help="thresholds file to write")
+    c.add_argument("--folds", type=int, default=None, metavar="K", help="K-fold cross-validation by sequence")
+    c.add_argument("--seed", type=int, default=0, help="seed of the fold assignment (default 0)")
+    _add_statistics_options(c)
+    c.set_defaults(func=_run_calibrate)
 
-def _run(args: argparse.Namespace) -> int:
+
+def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
     from ..detect.cli import load_patch_file, parse_p_stay
-    from .report import summary_markdown
-    from .runner import EvaluateConfig, evaluate_dataset
+    from .runner import EvaluateConfig
 
     det: dict[str, object] = {}
     for key in ("se", "p_enter", "p_exit", "scale"):
@@ -94,10 +158,166 @@ def _run(args: argparse.Namespace) -> int:
         evidence_border=args.evidence_border,
         detector=det,
         keep_going=args.keep_going,
-        figure_sequence=args.figure_sequence,
+        gap_s=gap_s,
+        **extra,
     )
-    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out)
+    from ..detect import DetectorConfig
+
+    DetectorConfig(**det)  # detector options are checked before any sequence is read
+    return cfg
+
+
+def _check_gap(v: float | None) -> None:
+    import math
+
+    from ..errors import InvalidValueError
+
+    if v is not None and not (math.isfinite(v) and v >= 0):
+        raise InvalidValueError(f"--gap: must be a finite number of seconds >= 0, got {v!r}")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..errors import InvalidValueError
+    from .events import DEFAULT_GAP_S
+    from .report import fixed_markdown, summary_markdown
+    from .runner import evaluate_dataset
+
+    _check_gap(args.gap)
+    th = None
+    if args.thresholds is not None:
+        from ..detect.thresholds_file import load_thresholds
+
+        th = load_thresholds(args.thresholds)
+    gap = (
+        args.gap
+        if args.gap is not None
+        else float(th.record.get("gap_s", DEFAULT_GAP_S))
+        if th
+        else DEFAULT_GAP_S
+    )
+    cfg = _config(
+        args,
+        gap,
+        figure_sequence=args.figure_sequence,
+        review_worst=args.review_worst,
+        late_s=args.late,
+    )
+    if th is not None:
+        from ..detect import DetectorConfig
+
+        missing = [r for r in cfg.rules if r not in th.thresholds]
+        if missing:
+            raise InvalidValueError(
+                f"--thresholds: {th.path} has no threshold for rule(s) {', '.join(missing)} "
+                f"(it has {', '.join(th.thresholds)}); choose --rules among those"
+            )
+        diff = th.check(DetectorConfig(**cfg.detector), evaluate=cfg.to_dict(), force=args.force_thresholds)
+        if diff:
+            print(
+                f"skysentry: warning: --force-thresholds: {th.path} differs: {'; '.join(diff)}",
+                file=sys.stderr,
+            )
+    if args.thresholds is None and args.force_thresholds:
+        raise InvalidValueError("--force-thresholds needs --thresholds FILE")
+    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out, thresholds=th)
     print(summary_markdown(ev))
+    if th is not None:
+        from .fixed import score_thresholds
+
+        fixed = score_thresholds(
+            ev.tracks,
+            ev.truths,
+            ev.fps,
+            {r: th.thresholds[r] for r in cfg.rules},
+            margin=cfg.margin,
+            gap_s=gap,
+        )
+        print(fixed_markdown(fixed, str(th.path)))
     if args.out:
-        print(f"results in {args.out}")
+        print(f"results in {args.out} (review: {Path(args.out) / 'review.html'})")
     return 1 if ev.errors else 0
+
+
+def _run_calibrate(args: argparse.Namespace) -> int:
+    from ..detect.thresholds_file import write_thresholds
+    from ..errors import InputError
+    from .calibrate import calibrate, calibration_record, check_far
+    from .dataset import load_dataset
+    from .events import DEFAULT_GAP_S
+    from .fixed import score_thresholds
+    from .folds import cross_validate, split_folds
+    from .report import fixed_markdown
+    from .runner import StatisticsSet, collect_statistics
+
+    far = check_far(args.far)
+    _check_gap(args.gap)
+    gap = args.gap if args.gap is not None else DEFAULT_GAP_S
+    cfg = _config(args, gap)
+    if args.folds is not None:
+        split_folds([str(i) for i in range(max(args.folds, 2))], args.folds, args.seed)  # K and seed valid
+    out = Path(args.out)
+    if out.suffix.lower() != ".json":
+        raise InputError(f"--out: {out}: expected a .json file name")
+    loaded = [load_dataset(d, keep_going=cfg.keep_going) for d in args.datasets]
+    names: list[str] = []
+    for ds in loaded:
+        base = ds.root.resolve().name or "dataset"
+        name, i = base, 2
+        while name in names:
+            name, i = f"{base}-{i}", i + 1
+        names.append(name)
+    st = StatisticsSet()
+    info = []
+    for name, ds in zip(names, loaded, strict=True):
+        part = collect_statistics(ds, cfg, prefix=f"{name}/" if len(loaded) > 1 else "")
+        st.update(part)
+        info.append(
+            {
+                "name": name,
+                "path": str(ds.root),
+                "sequences": len(part.truths),
+                "hours": part.hours,
+                "errors": len(part.errors),
+            }
+        )
+    if not st.tracks:
+        raise InputError(
+            f"{', '.join(args.datasets)}: no sequence could be evaluated ({len(st.errors)} error(s))"
+        )
+    if args.folds is not None:
+        split_folds(list(st.tracks), args.folds, args.seed)  # enough sequences for K folds
+    cal = calibrate(st.tracks, st.truths, st.fps, cfg.rules, far=far, margin=cfg.margin, gap_s=gap)
+    thresholds = {r: c.threshold for r, c in cal.items()}
+    fixed = score_thresholds(st.tracks, st.truths, st.fps, thresholds, margin=cfg.margin, gap_s=gap)
+    cv = None
+    if args.folds is not None:
+        cv = cross_validate(
+            st.tracks, st.truths, st.fps, cfg.rules, far=far, folds=args.folds, seed=args.seed,
+            margin=cfg.margin, gap_s=gap,
+        )  # fmt: skip
+    record = calibration_record(
+        st, cfg, cal, datasets=info, far=far, gap_s=gap,
+        in_sample={r: f.summary() for r, f in fixed.items()}, cross_validation=cv,
+    )  # fmt: skip
+    write_thresholds(out, record)
+    print(
+        f"calibrated on {len(st.truths)} sequence(s), {st.hours:.4f} h of video, at R = {far:g} events/h "
+        f"({far * st.hours:.3g} event(s) allowed)"
+    )
+    print(fixed_markdown(fixed, "in sample"))
+    if cv is not None:
+        print(f"### {args.folds}-fold cross-validation by sequence (seed {args.seed})\n")
+        print("| rule | in-sample detected | held-out detected | held-out FA events / h |")
+        print("|---|---|---|---|")
+        for r in cfg.rules:
+            ho, ins = cv["held_out"][r], fixed[r]
+            print(
+                f"| {r} | {ins.n_detected}/{ins.n_targets} ({100 * ins.detection_rate:.0f} %) | "
+                f"{ho['detected']}/{ho['targets']} ({100 * ho['detection_rate']:.0f} %) | "
+                f"{ho['fa_events']} / {ho['hours']:.4f} h = {ho['events_per_hour']:.2f} |"
+            )
+        print()
+    if st.errors:
+        print("sequences not used: " + "; ".join(f"{k}: {v}" for k, v in st.errors.items()))
+    print(f"thresholds in {out}")
+    return 1 if st.errors else 0

@@ -3,26 +3,38 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._io import atomic_open, atomic_path
+from .rules import rule_label
 
 if TYPE_CHECKING:
+    from ..detect.thresholds_file import ThresholdsFile
+    from .fixed import FixedResult
     from .runner import EvaluateConfig, Evaluation
 
-__all__ = ["PAIRS", "gain_line", "paired_difference", "paired_lines", "summary_markdown", "write_report"]
+__all__ = [
+    "PAIRS",
+    "fixed_markdown",
+    "gain_line",
+    "paired_difference",
+    "paired_lines",
+    "save_config",
+    "summary_markdown",
+    "write_report",
+]
 
 PAPER = {"greedy1": (2295.0, 22.0), "greedy2": (2445.0, 61.0), "isd": (2227.0, 52.0)}
 
 
 def _label(rule: str) -> str:
-    from .runner import RULE_LABEL
-
-    return RULE_LABEL.get(rule, rule)
+    return rule_label(rule)
 
 
 def _f(v: Any, digits: int = 1) -> str:
@@ -271,10 +283,58 @@ def _figure_sequence(ev: Evaluation) -> str:
     return max(names, key=lambda n: (count[n], -names.index(n)))
 
 
-def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
-    """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``."""
-    from .runner import save_config
+def fixed_markdown(fixed: Mapping[str, FixedResult], source: str) -> str:
+    """Summary table of the scores at fixed thresholds."""
+    lines = [
+        f"### at fixed thresholds ({source})",
+        "",
+        "| rule | threshold | detected | rate | latency median / p90 (s) | range mean ± SE (m) | FA events | events / h | false frames |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for rule, r in fixed.items():
+        s = r.summary()
+        rng = (
+            f"{_f(s['mean_range_m'], 0)} ± {_f(s['se_range_m'], 0)} (n={s['n_ranges']})"
+            if s["n_ranges"]
+            else "–"
+        )
+        lines.append(
+            f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % "
+            f"| {_f(s['latency_median_s'], 2)} / {_f(s['latency_p90_s'], 2)} | {rng} | {r.fa_events} "
+            f"| {_f(r.events_per_hour, 2)} | {r.false_frames} |"
+        )
+    hours = next(iter(fixed.values())).hours if fixed else 0.0
+    lines += [
+        "",
+        f"{hours:.4f} h of video; events: runs of off-target declarations, gaps ≤ {next(iter(fixed.values())).gap_s:g} s merged."
+        if fixed
+        else "",
+        "",
+    ]
+    return "\n".join(lines)
 
+
+def write_report(
+    ev: Evaluation, cfg: EvaluateConfig, out: Path, *, thresholds: ThresholdsFile | None = None
+) -> None:
+    """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``,
+    the operating curves ``curve.csv/.png``, ``review.html`` and, with ``thresholds``,
+    ``fixed_summary.csv``, ``fixed_per_sequence.csv`` (scores at those thresholds)."""
+    from .curve import operating_curve, plot_curves, write_curves
+    from .fixed import score_thresholds
+    from .review import write_review
+
+    fixed: dict[str, FixedResult] | None = None
+    if thresholds is not None:
+        rules = list(dict.fromkeys(r for r, _ in ev.results))
+        fixed = score_thresholds(
+            ev.tracks,
+            ev.truths,
+            ev.fps,
+            {r: thresholds.thresholds[r] for r in rules},
+            margin=cfg.margin,
+            gap_s=cfg.gap_s,
+        )
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "summary.csv", ev.summary_rows())
     _write_csv(out / "per_sequence.csv", ev.sequence_rows())
@@ -285,19 +345,48 @@ def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
         "",
     ]
     md.append(summary_markdown(ev))
+    if fixed is not None and thresholds is not None:
+        md.append(fixed_markdown(fixed, str(thresholds.path)))
+        _write_csv(out / "fixed_summary.csv", [r.summary() for r in fixed.values()])
+        _write_csv(out / "fixed_per_sequence.csv", [s.to_dict() for r in fixed.values() for s in r.sequences])
     with atomic_open(out / "summary.md") as fh:
         fh.write("\n".join(md))
     with atomic_open(out / "per_sequence.md") as fh:
         fh.write("# First correct declaration per sequence at the ZFA thresholds\n\n")
         for view in ("paper", "continuous"):
             fh.write(_per_sequence_markdown(ev, view) + "\n")
-    save_config(
-        out / "config.json", cfg, {"sequences": list(ev.truths), "errors": ev.errors, "masks": ev.masks}
-    )
+    extra: dict[str, Any] = {"sequences": list(ev.truths), "errors": ev.errors, "masks": ev.masks}
+    if thresholds is not None:
+        extra["thresholds_file"] = str(thresholds.path)
+        extra["thresholds"] = {r: f.threshold for r, f in (fixed or {}).items()}
+    save_config(out / "config.json", cfg, extra)
     seq = cfg.figure_sequence or _figure_sequence(ev)
     if seq in ev.truths:
         fig5(ev, seq, out / f"fig5_{seq}.png")
     fig6(ev, out / "fig6.png")
+    curves = {
+        r: operating_curve(
+            r, {n: t[r] for n, t in ev.tracks.items()}, ev.truths, ev.fps, margin=cfg.margin, gap_s=cfg.gap_s
+        )
+        for r in dict.fromkeys(r for r, _ in ev.results)
+    }
+    write_curves(out / "curve.csv", curves)
+    marks = (
+        {r: (f.events_per_hour, f.detection_rate, f"fixed h = {_thr(f.threshold)}") for r, f in fixed.items()}
+        if fixed
+        else None
+    )
+    plot_curves(out / "curve.png", curves, marks=marks, title="Detection rate vs false-alarm events per hour")
+    write_review(
+        ev, cfg, out / "review.html", fixed=fixed, worst=cfg.review_worst, late_s=cfg.late_s, gap_s=cfg.gap_s
+    )
     if ev.errors:
         with atomic_open(out / "errors.txt") as fh:
             fh.write("\n".join(f"{k}: {v}" for k, v in ev.errors.items()) + "\n")
+
+
+def save_config(path: Path, cfg: EvaluateConfig, extra: dict[str, Any]) -> None:
+    """Write ``config.json``: the evaluation options and ``extra`` (sequences, errors, masks, ...)."""
+    with atomic_open(path) as fh:
+        json.dump({"evaluate": cfg.to_dict(), **extra}, fh, indent=2, default=str)
+        fh.write("\n")

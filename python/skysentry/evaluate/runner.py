@@ -15,7 +15,6 @@ its arg-max; no temporal filter).
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 from dataclasses import asdict, dataclass, field
@@ -27,37 +26,26 @@ import numpy as np
 from .._io import atomic_open, progress
 from ..errors import InputError, InvalidValueError
 from .dataset import Dataset, SequenceInfo, Truth, load_dataset
+from .events import DEFAULT_GAP_S
+from .rules import ALL_RULES, DEFAULT_RULES, RULE_COLUMN, RULE_LABEL
 from .zfa import VIEWS, RuleTrack, ZfaResult, score_rule
 
 __all__ = [
     "ALL_RULES",
     "DEFAULT_RULES",
+    "RULE_COLUMN",
+    "RULE_LABEL",
     "EvaluateConfig",
+    "StatisticsSet",
     "Evaluation",
     "evaluate_dataset",
+    "collect_statistics",
     "evaluate_tracks",
     "extract_statistics",
     "read_statistics",
     "write_statistics",
 ]
 
-ALL_RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
-DEFAULT_RULES = ("greedy1", "greedy2", "isd", "baseline")
-#: which column of the statistics table each rule is scored on
-RULE_COLUMN = {
-    "greedy1": "greedy1",
-    "greedy2": "greedy2",
-    "isd": "isd_log10",
-    "isd_log10": "isd_log10",
-    "baseline": "baseline",
-}
-RULE_LABEL = {
-    "greedy1": "Greedy 1",
-    "greedy2": "Greedy 2",
-    "isd": "ISD",
-    "isd_log10": "ISD (log10)",
-    "baseline": "Single-frame",
-}
 STAT_COLUMNS = (
     "frame",
     "greedy1", "greedy1_row", "greedy1_col",
@@ -100,6 +88,12 @@ class EvaluateConfig:
         Score the valid sequences when some are invalid (their errors are reported).
     figure_sequence : str or None
         Sequence shown in the Fig. 5-like plot (default: the first with a target).
+    gap_s : float
+        Gaps (seconds) of up to this inside one false-alarm event (:mod:`skysentry.evaluate.events`).
+    review_worst : int
+        False alarms per rule on the review page (:mod:`skysentry.evaluate.review`).
+    late_s : float
+        A target first declared more than this many seconds after it appears is *late* on the review page.
     """
 
     rules: tuple[str, ...] = DEFAULT_RULES
@@ -113,6 +107,9 @@ class EvaluateConfig:
     detector: dict[str, Any] = field(default_factory=dict)
     keep_going: bool = False
     figure_sequence: str | None = None
+    gap_s: float = DEFAULT_GAP_S
+    review_worst: int = 10
+    late_s: float = 2.0
 
     def __post_init__(self) -> None:
         bad = [r for r in self.rules if r not in ALL_RULES]
@@ -132,6 +129,12 @@ class EvaluateConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise InvalidValueError(f"{name} must be a non-negative integer, got {v!r}")
+        for name in ("gap_s", "late_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                raise InvalidValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if isinstance(self.review_worst, bool) or not isinstance(self.review_worst, int) or self.review_worst < 0:
+            raise InvalidValueError(f"review_worst must be a non-negative integer, got {self.review_worst!r}")
         if self.evidence_border > self.border:
             raise InvalidValueError(
                 f"evidence_border ({self.evidence_border}) must not exceed border ({self.border})"
@@ -151,6 +154,7 @@ class Evaluation:
     fps: dict[str, float]
     errors: dict[str, str] = field(default_factory=dict)
     masks: dict[str, str] = field(default_factory=dict)  # sequence → 'auto', 'none', 'user', 'file'
+    sequences: dict[str, SequenceInfo] = field(default_factory=dict)  # where the frames are (review page)
 
     def summary_rows(self) -> list[dict[str, object]]:
         return [r.summary() for r in self.results.values()]
@@ -324,50 +328,102 @@ def evaluate_tracks(
     return out
 
 
+@dataclass
+class StatisticsSet:
+    """Per-frame statistics of the sequences of one or several data sets (``tracks[seq][rule]``).
+
+    The input of every threshold-setting and scoring step (ZFA, calibration, fixed thresholds, the
+    operating curve): those are post-processing of these tables.
+    """
+
+    tracks: dict[str, dict[str, RuleTrack]] = field(default_factory=dict)
+    truths: dict[str, Truth] = field(default_factory=dict)
+    fps: dict[str, float] = field(default_factory=dict)
+    masks: dict[str, str] = field(default_factory=dict)
+    polarities: dict[str, str] = field(default_factory=dict)
+    sequences: dict[str, SequenceInfo] = field(default_factory=dict)
+    errors: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def hours(self) -> float:
+        """Hours of video: Σ frames / fps / 3600 over the sequences."""
+        return sum(self.truths[n].n_frames / self.fps[n] for n in self.truths) / 3600.0
+
+    def update(self, other: StatisticsSet) -> None:
+        for name in ("tracks", "truths", "fps", "masks", "polarities", "sequences", "errors"):
+            getattr(self, name).update(getattr(other, name))
+
+
+def collect_statistics(
+    ds: Dataset,
+    cfg: EvaluateConfig,
+    *,
+    out: Path | None = None,
+    show_progress: bool | None = None,
+    prefix: str = "",
+) -> StatisticsSet:
+    """Run the detector over every sequence of ``ds`` (:func:`extract_statistics`); with ``out``, write
+    ``out/stats/SEQ.csv``. Sequence keys are ``prefix + name`` (distinct keys when data sets are pooled)."""
+    st = StatisticsSet(errors={prefix + k: v for k, v in ds.errors.items()})
+    for seq in progress(
+        ds.sequences, total=len(ds.sequences), desc="sequences", unit="seq", enable=show_progress
+    ):
+        key = prefix + seq.name
+        try:
+            table, kind = extract_statistics(seq, cfg)
+        except InputError as exc:
+            if not cfg.keep_going:
+                raise
+            st.errors[key] = str(exc)
+            continue
+        if out is not None:
+            write_statistics(out / "stats" / f"{seq.name}.csv", table)
+        st.tracks[key] = tracks_from_table(table, cfg.rules)
+        st.truths[key] = seq.truth
+        st.fps[key] = seq.fps
+        st.masks[key] = kind
+        st.polarities[key] = seq.polarity if cfg.polarity == "auto" else cfg.polarity
+        st.sequences[key] = seq
+    return st
+
+
 def evaluate_dataset(
     dataset: str | os.PathLike[str] | Dataset,
     config: EvaluateConfig | None = None,
     *,
     out_dir: str | os.PathLike[str] | None = None,
     show_progress: bool | None = None,
+    thresholds: Any = None,
 ) -> Evaluation:
-    """Evaluate a data set: statistics per sequence, ZFA thresholds, tables and figures (if ``out_dir``)."""
+    """Evaluate a data set: statistics per sequence, ZFA thresholds, tables and figures (if ``out_dir``).
+
+    ``thresholds`` (a :class:`skysentry.detect.thresholds_file.ThresholdsFile`, already checked against
+    ``config``) adds the scores at those fixed thresholds to the written report (``fixed_*.csv/.md``, the
+    operating curve's marks and the review page).
+    """
     cfg = config or EvaluateConfig()
     ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset, keep_going=cfg.keep_going)
-    errors = dict(ds.errors)
-    tracks: dict[str, dict[str, RuleTrack]] = {}
-    truths: dict[str, Truth] = {}
-    fps: dict[str, float] = {}
-    masks: dict[str, str] = {}
     out = Path(out_dir) if out_dir is not None else None
-    for seq in progress(
-        ds.sequences, total=len(ds.sequences), desc="sequences", unit="seq", enable=show_progress
-    ):
-        try:
-            table, kind = extract_statistics(seq, cfg)
-        except InputError as exc:
-            if not cfg.keep_going:
-                raise
-            errors[seq.name] = str(exc)
-            continue
-        if out is not None:
-            write_statistics(out / "stats" / f"{seq.name}.csv", table)
-        tracks[seq.name] = tracks_from_table(table, cfg.rules)
-        truths[seq.name] = seq.truth
-        fps[seq.name] = seq.fps
-        masks[seq.name] = kind
-    if not tracks:
-        raise InputError(f"{ds.root}: no sequence could be evaluated ({len(errors)} error(s))")
-    results = evaluate_tracks(tracks, truths, fps, rules=cfg.rules, margin=cfg.margin)
-    ev = Evaluation(results=results, truths=truths, tracks=tracks, fps=fps, errors=errors, masks=masks)
+    st = collect_statistics(ds, cfg, out=out, show_progress=show_progress)
+    if not st.tracks:
+        raise InputError(f"{ds.root}: no sequence could be evaluated ({len(st.errors)} error(s))")
+    ev = evaluation_from_statistics(st, cfg)
     if out is not None:
         from .report import write_report
 
-        write_report(ev, cfg, out)
+        write_report(ev, cfg, out, thresholds=thresholds)
     return ev
 
 
-def save_config(path: Path, cfg: EvaluateConfig, extra: dict[str, Any]) -> None:
-    with atomic_open(path) as fh:
-        json.dump({"evaluate": cfg.to_dict(), **extra}, fh, indent=2, default=str)
-        fh.write("\n")
+def evaluation_from_statistics(st: StatisticsSet, cfg: EvaluateConfig) -> Evaluation:
+    """ZFA scores of every rule in both views from a :class:`StatisticsSet`."""
+    results = evaluate_tracks(st.tracks, st.truths, st.fps, rules=cfg.rules, margin=cfg.margin)
+    return Evaluation(
+        results=results,
+        truths=st.truths,
+        tracks=st.tracks,
+        fps=st.fps,
+        errors=st.errors,
+        masks=st.masks,
+        sequences=st.sequences,
+    )

@@ -1,0 +1,111 @@
+"""K-fold cross-validation of the calibration, split by sequence (``skysentry calibrate --folds K``).
+
+The sequences (sorted by name) are shuffled by ``numpy.random.default_rng(seed)`` and cut into ``K``
+folds of sizes differing by at most one (``numpy.array_split``); a sequence's frames never appear on
+both sides. For each fold the thresholds are calibrated (:func:`~skysentry.evaluate.calibrate.calibrate`)
+on the other ``K − 1`` folds and scored (:func:`~skysentry.evaluate.fixed.score_thresholds`) on the held-out
+one; the held-out detections, targets, false-alarm events and hours are summed over the folds. Held-out
+detection rate = Σ detected / Σ targets and held-out false-alarm rate = Σ events / Σ hours: what a user
+will see on new footage, beside the in-sample numbers (calibrated and scored on everything), whose gap
+to the held-out ones is the overfitting of the threshold choice.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidValueError
+from .calibrate import calibrate
+from .dataset import Truth
+from .events import DEFAULT_GAP_S
+from .fixed import score_thresholds
+from .zfa import RuleTrack
+
+__all__ = ["cross_validate", "split_folds"]
+
+
+def split_folds(names: Sequence[str], k: int, seed: int) -> list[list[str]]:
+    """``k`` folds of the sequence names, shuffled by ``seed`` (reproducible; independent of input order)."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 2:
+        raise InvalidValueError(f"--folds: need an integer K >= 2, got {k!r}")
+    uniq = sorted(set(names))
+    if k > len(uniq):
+        raise InvalidValueError(f"--folds: {k} folds but only {len(uniq)} sequence(s)")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InvalidValueError(f"--seed: need an integer >= 0, got {seed!r}")
+    perm = np.random.default_rng(seed).permutation(len(uniq))
+    return [sorted(uniq[i] for i in part) for part in np.array_split(perm, k)]
+
+
+def _totals(res: Mapping[str, Any]) -> dict[str, float]:
+    return {
+        "detected": res["detected"],
+        "targets": res["targets"],
+        "detection_rate": res["detected"] / res["targets"] if res["targets"] else math.nan,
+        "fa_events": res["fa_events"],
+        "hours": res["hours"],
+        "events_per_hour": res["fa_events"] / res["hours"] if res["hours"] > 0 else math.nan,
+    }
+
+
+def cross_validate(
+    tracks: Mapping[str, Mapping[str, RuleTrack]],
+    truths: Mapping[str, Truth],
+    fps: Mapping[str, float],
+    rules: Sequence[str],
+    *,
+    far: float,
+    folds: int,
+    seed: int,
+    margin: float,
+    gap_s: float = DEFAULT_GAP_S,
+) -> dict[str, Any]:
+    """Held-out detection and false-alarm rates at thresholds calibrated on the other folds.
+
+    Returns ``{"folds": K, "seed": S, "far_per_hour": R, "assignment": [[seq, ...], ...],
+    "per_fold": {rule: [{fold, threshold, detected, targets, fa_events, hours}, ...]},
+    "held_out": {rule: {detected, targets, detection_rate, fa_events, hours, events_per_hour}}}``.
+    """
+    parts = split_folds(list(tracks), folds, seed)
+    per_fold: dict[str, list[dict[str, Any]]] = {r: [] for r in rules}
+    sums = {r: {"detected": 0, "targets": 0, "fa_events": 0, "hours": 0.0} for r in rules}
+    for i, test in enumerate(parts):
+        held = set(test)
+        train = [n for n in tracks if n not in held]
+        cal = calibrate(
+            {n: tracks[n] for n in train}, truths, fps, rules, far=far, margin=margin, gap_s=gap_s
+        )
+        scores = score_thresholds(
+            {n: tracks[n] for n in test},
+            truths,
+            fps,
+            {r: c.threshold for r, c in cal.items()},
+            margin=margin,
+            gap_s=gap_s,
+        )
+        for r in rules:
+            s = scores[r]
+            row = {
+                "fold": i,
+                "threshold": cal[r].threshold,
+                "detected": s.n_detected,
+                "targets": s.n_targets,
+                "fa_events": s.fa_events,
+                "hours": s.hours,
+            }
+            per_fold[r].append(row)
+            for key in ("detected", "targets", "fa_events", "hours"):
+                sums[r][key] += row[key]
+    return {
+        "folds": folds,
+        "seed": seed,
+        "far_per_hour": far,
+        "gap_s": gap_s,
+        "assignment": parts,
+        "per_fold": per_fold,
+        "held_out": {r: _totals(sums[r]) for r in rules},
+    }
