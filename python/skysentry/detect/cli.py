@@ -126,6 +126,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="RULE=H",
         help="threshold of greedy1, greedy2, isd (on 1−X^{N+1}) or isd_log10 (on −log10 X^{N+1}); repeatable",
     )
+    p.add_argument(
+        "--thresholds",
+        metavar="FILE.json",
+        help="thresholds from `skysentry calibrate` (refused if calibrated with another detector "
+        "configuration or polarity); --threshold overrides single rules",
+    )
+    p.add_argument(
+        "--force-thresholds", action="store_true", help="use --thresholds from another configuration (warns)"
+    )
     p.add_argument("--mask", metavar="FILE", help="sky mask image: nonzero = sky (no evidence elsewhere)")
     p.add_argument(
         "--sky",
@@ -179,13 +188,26 @@ def _build_config(args: argparse.Namespace) -> Any:
                 raise InvalidValueError(f"{opt}: expected a number, got '{text}'") from None
     if args.p_stay is not None:
         over["p_stay"] = parse_p_stay(args.p_stay)
+    th_file = None
+    if getattr(args, "thresholds", None):
+        from .thresholds_file import load_thresholds
+
+        th_file = load_thresholds(args.thresholds)
+        over["thresholds"] = th_file.detector_thresholds()
     if args.threshold:
-        th = dict(cfg.thresholds)
+        th = dict(over.get("thresholds", cfg.thresholds))
         th.update(dict(_threshold(t) for t in args.threshold))
         over["thresholds"] = th
     if args.mask is not None:
         over["mask"] = _load_mask(args.mask)
-    return dataclasses.replace(cfg, **over) if over else cfg
+    cfg = dataclasses.replace(cfg, **over) if over else cfg
+    if th_file is not None:
+        import sys
+
+        diff = th_file.check(cfg, polarity=cfg.polarity, force=getattr(args, "force_thresholds", False))
+        if diff:
+            print(f"skysentry: warning: --force-thresholds: {th_file.path} differs: {'; '.join(diff)}", file=sys.stderr)
+    return cfg
 
 
 def run_detect(args: argparse.Namespace) -> int:

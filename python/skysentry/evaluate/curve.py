@@ -7,7 +7,8 @@ false-alarm events (:mod:`skysentry.evaluate.events`) at the ``f_k`` and ``m_k``
 breakpoints ``v_{i+1} < v_i`` both are constant, so the curve is evaluated exactly once per interval
 ``(v_{i+1}, v_i]``, at its lowest threshold ``nextafter(v_{i+1}, +inf)`` (and at ``−inf`` for the last).
 The row with zero events and the highest detection rate is then the continuous-view ZFA threshold —
-the curve's left end. Rows whose numbers equal those of the row above are dropped; beyond
+the curve's left end. Of a run of rows with the same detections and events only the lowest threshold
+is kept (its ``false_frames`` are those of that threshold); beyond
 ``max_rows`` only the Pareto front (no other row has as few events and a higher detection rate), the
 rows where the detection count changes, and an even subsample are kept.
 
@@ -69,7 +70,7 @@ def operating_curve(
     ff = eb.frames(h)
     # drop a row equal to the next one (keep the lowest threshold of a run of equal rows)
     same_next = np.zeros(h.size, bool)
-    same_next[:-1] = (det[:-1] == det[1:]) & (ev[:-1] == ev[1:]) & (ff[:-1] == ff[1:])
+    same_next[:-1] = (det[:-1] == det[1:]) & (ev[:-1] == ev[1:])
     keep = ~same_next
     idx = np.flatnonzero(keep)
     # Pareto front: by events ascending, detection strictly above every row with as few events
@@ -92,9 +93,9 @@ def operating_curve(
             "threshold": float(h[i]),
             "detected": int(det[i]),
             "targets": n_t,
-            "detection_rate": det[i] / n_t if n_t else math.nan,
+            "detection_rate": float(det[i]) / n_t if n_t else math.nan,
             "fa_events": int(ev[i]),
-            "events_per_hour": ev[i] / hours if hours > 0 else math.nan,
+            "events_per_hour": float(ev[i]) / hours if hours > 0 else math.nan,
             "false_frames": int(ff[i]),
             "pareto": bool(pareto[i]),
         }
