@@ -299,6 +299,7 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         st, cfg, cal, datasets=info, far=far, gap_s=gap,
         in_sample={r: f.summary() for r, f in fixed.items()}, cross_validation=cv,
     )  # fmt: skip
+    record["options"] = {k: v for k, v in vars(args).items() if k != "func"}
     write_thresholds(out, record)
     print(
         f"calibrated on {len(st.truths)} sequence(s), {st.hours:.4f} h of video, at R = {far:g} events/h "
@@ -307,12 +308,14 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     print(fixed_markdown(fixed, "in sample"))
     if cv is not None:
         print(f"### {args.folds}-fold cross-validation by sequence (seed {args.seed})\n")
+        from .rules import rule_label
+
         print("| rule | in-sample detected | held-out detected | held-out FA events / h |")
         print("|---|---|---|---|")
         for r in cfg.rules:
             ho, ins = cv["held_out"][r], fixed[r]
             print(
-                f"| {r} | {ins.n_detected}/{ins.n_targets} ({100 * ins.detection_rate:.0f} %) | "
+                f"| {rule_label(r)} | {ins.n_detected}/{ins.n_targets} ({100 * ins.detection_rate:.0f} %) | "
                 f"{ho['detected']}/{ho['targets']} ({100 * ho['detection_rate']:.0f} %) | "
                 f"{ho['fa_events']} / {ho['hours']:.4f} h = {ho['events_per_hour']:.2f} |"
             )

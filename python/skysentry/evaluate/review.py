@@ -112,8 +112,9 @@ def review_items(
                 lat = (k - onset) / ev.fps[name]
                 if lat > late_s:
                     items.append(
-                        ReviewItem(name, rule, "late", k, float(tr.stat[k]), h,
-                                   (int(tr.row[k]), int(tr.col[k])), lat)  # fmt: skip
+                        ReviewItem(
+                            name, rule, "late", k, float(tr.stat[k]), h, (int(tr.row[k]), int(tr.col[k])), lat
+                        )  # fmt: skip
                     )
                 continue
             if ok.any():
@@ -190,6 +191,12 @@ def _strip(ax_fig: Any, stat: np.ndarray, present: np.ndarray, item: ReviewItem)
     if present[a:b].any():
         ax.fill_between(k, 0, 1, where=present[a:b], transform=ax.get_xaxis_transform(),
                         color="tab:green", alpha=0.12, lw=0)  # fmt: skip
+    seg = stat[a:b][np.isfinite(stat[a:b])]
+    t = abs(item.threshold)
+    if math.isfinite(t) and t > 0 and seg.size and t < 1e-3 * float(np.abs(seg).max()):
+        ax.set_yscale("symlog", linthresh=t)  # keep a tiny threshold visible (Greedy 2)
+    else:
+        ax.set_yscale("linear")
     ax.tick_params(labelsize=6)
     ax.set_xlim(a, max(b - 1, a + 1))
     buf = io.BytesIO()
@@ -197,7 +204,7 @@ def _strip(ax_fig: Any, stat: np.ndarray, present: np.ndarray, item: ReviewItem)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def _fmt(v: Any) -> str:
+def _fmt(v: Any, digits: int = 4) -> str:
     if v is None:
         return "–"
     if isinstance(v, bool):
@@ -207,7 +214,7 @@ def _fmt(v: Any) -> str:
             return "–"
         if math.isinf(v):
             return "-inf" if v < 0 else "inf"
-        return f"{v:.4g}"
+        return f"{v:.{digits}g}"
     return str(v)
 
 
@@ -216,7 +223,9 @@ def _table(rows: Sequence[Mapping[str, Any]], caption: str) -> str:
         return ""
     cols = list(rows[0])
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>" for c in cols) + "</tr>" for r in rows)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>" for c in cols) + "</tr>" for r in rows
+    )
     return f"<table><caption>{html.escape(caption)}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
@@ -303,7 +312,9 @@ def write_review(
                         frames[k] = fr
                     if k >= max(need):
                         break
-            parts.append(f'<h2 id="seq-{html.escape(name, quote=True)}">{html.escape(name)}</h2><div class="cards">')
+            parts.append(
+                f'<h2 id="seq-{html.escape(name, quote=True)}">{html.escape(name)}</h2><div class="cards">'
+            )
             order = {"missed": 0, "late": 1, "false alarm": 2}
             for it in sorted(seq_items, key=lambda i: (order[i.kind], i.rule, i.frame)):
                 tr = ev.tracks[name][it.rule]
@@ -318,8 +329,8 @@ def write_review(
                 rel = "≥" if it.above else "<"
                 parts.append(
                     f'<div class="card {cls}"><b>{html.escape(it.kind)}</b> · {html.escape(rule_label(it.rule))}<br>'
-                    f"{html.escape(name)} frame {it.frame}{lat}<br>statistic {_fmt(it.statistic)} {rel} "
-                    f"threshold {_fmt(it.threshold)}; peak (row {it.peak[0]}, col {it.peak[1]})"
+                    f"{html.escape(name)} frame {it.frame}{lat}<br>statistic {_fmt(it.statistic, 7)} {rel} "
+                    f"threshold {_fmt(it.threshold, 7)}; peak (row {it.peak[0]}, col {it.peak[1]})"
                     f'{crop}<img alt="statistic around frame {it.frame}" src="{strip}"></div>'
                 )
             parts.append("</div>")
