@@ -243,9 +243,10 @@ def test_thresholds_file_round_trip_and_infinite_thresholds(tmp_path):
 def test_shipped_thresholds_file_is_package_data():
     p = shipped_thresholds_path()
     assert p.name == "thresholds_real.json" and p.parent.name == "data" and p.parent.parent.name == "detect"
-    if p.is_file():  # when shipped it must load and name its calibration data
-        th = load_thresholds(p)
-        assert th.record["datasets"] and th.thresholds
+    th = load_thresholds(p)  # shipped: it loads and names its calibration data and configuration
+    assert th.record["datasets"] and th.record["hours"] > 0 and th.thresholds
+    assert set(th.thresholds) >= {"greedy1", "greedy2", "isd"} and th.detector["se"]
+    assert "calibrate" in (Path(__file__).parents[1] / "scripts" / "calibrate_defaults.sh").read_text()
 
 
 def _csv(path: Path) -> list[dict[str, str]]:
