@@ -253,14 +253,17 @@ def test_cross_validation_by_hand():
 
 
 def test_operating_curve_left_end_is_the_zfa_point():
-    rows = operating_curve("g", TRACKS, TRUTHS, FPSS, margin=3.0, gap_s=GAP)
-    zfa = zfa_threshold(TRACKS, TRUTHS, 3.0, "continuous")
+    tracks, truths = {**TRACKS, "M": M}, {**TRUTHS, "M": TM}  # M: a target never under the peak
+    fps = dict.fromkeys(tracks, FPS)
+    rows = operating_curve("g", tracks, truths, fps, margin=3.0, gap_s=GAP)
+    zfa = zfa_threshold(tracks, truths, 3.0, "continuous")
     zero = [r for r in rows if r["fa_events"] == 0]
     left = min(zero, key=lambda r: r["threshold"])
-    assert left["threshold"] == zfa and left["detected"] == 1 and left["targets"] == 1  # Q at 0.95
+    assert left["threshold"] == zfa and left["detected"] == 1 and left["targets"] == 2  # Q at 0.95
+    assert rows[-1]["detected"] == 1  # M is never detected, not even at -inf
     # every row agrees with a direct score at its threshold
     for r in rows:
-        s = score_fixed("g", TRACKS, TRUTHS, FPSS, threshold=r["threshold"], margin=3.0, gap_s=GAP)
+        s = score_fixed("g", tracks, truths, fps, threshold=r["threshold"], margin=3.0, gap_s=GAP)
         assert (r["detected"], r["fa_events"], r["false_frames"]) == (
             s.n_detected,
             s.fa_events,
@@ -274,6 +277,7 @@ def test_operating_curve_left_end_is_the_zfa_point():
         for a, b in zip(rows, rows[1:], strict=False)
     )
     # the Pareto front: nothing with as few events detects more
+    assert any(r["pareto"] for r in rows)
     for r in rows:
         if r["pareto"]:
             assert not any(o["fa_events"] <= r["fa_events"] and o["detected"] > r["detected"] for o in rows)

@@ -138,7 +138,7 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
     from ..detect.cli import load_patch_file, parse_p_stay
     from .runner import EvaluateConfig
 
-    det: dict[str, object] = {}
+    det: dict[str, Any] = {}
     for key in ("se", "p_enter", "p_exit", "scale"):
         v = getattr(args, key)
         if v is not None:

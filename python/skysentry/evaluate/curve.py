@@ -60,7 +60,9 @@ def operating_curve(
             continue
         ok = correct_frames(tr, truths[n], margin) & ~np.isnan(tr.stat)
         best.append(float(tr.stat[ok].max()) if ok.any() else -math.inf)
-    m_best = np.sort(np.array(best, dtype=np.float64))
+    n_t = len(best)
+    allb = np.array(best, dtype=np.float64)
+    m_best = np.sort(allb[allb > -np.inf])  # a target never under the peak is detected at no threshold
     eb, _ = pooled_bounds(tracks, truths, fps, margin=margin, gap_s=gap_s)
     v = np.unique(np.concatenate([m_best, eb.f, eb.m]))
     v = v[np.isfinite(v)][::-1]
@@ -86,7 +88,6 @@ def operating_curve(
         sub = np.zeros(h.size, bool)
         sub[idx[np.linspace(0, idx.size - 1, max_rows).astype(int)]] = True
         idx = np.flatnonzero(keep & (pareto | changes | sub))
-    n_t = m_best.size
     return [
         {
             "rule": rule,

@@ -314,6 +314,33 @@ def fixed_markdown(fixed: Mapping[str, FixedResult], source: str) -> str:
     return "\n".join(lines)
 
 
+def _shipped_marks(ev: Evaluation, cfg: EvaluateConfig) -> dict[str, tuple[float, float, str]] | None:
+    """Curve marks of the shipped thresholds (package data) when they fit this configuration."""
+    from ..detect import DetectorConfig
+    from ..detect.thresholds_file import load_shipped_thresholds
+    from ..errors import InputError
+    from .fixed import score_thresholds
+
+    try:
+        shipped = load_shipped_thresholds()
+    except InputError:
+        return None
+    if shipped is None or shipped.differences(DetectorConfig(**cfg.detector), evaluate=cfg.to_dict()):
+        return None
+    rules = [r for r in dict.fromkeys(r for r, _ in ev.results) if r in shipped.thresholds]
+    sf = score_thresholds(
+        ev.tracks,
+        ev.truths,
+        ev.fps,
+        {r: shipped.thresholds[r] for r in rules},
+        margin=cfg.margin,
+        gap_s=cfg.gap_s,
+    )
+    return {
+        r: (f.events_per_hour, f.detection_rate, f"shipped h = {_thr(f.threshold)}") for r, f in sf.items()
+    }
+
+
 def write_report(
     ev: Evaluation, cfg: EvaluateConfig, out: Path, *, thresholds: ThresholdsFile | None = None
 ) -> None:
@@ -374,7 +401,7 @@ def write_report(
     marks = (
         {r: (f.events_per_hour, f.detection_rate, f"fixed h = {_thr(f.threshold)}") for r, f in fixed.items()}
         if fixed
-        else None
+        else _shipped_marks(ev, cfg)
     )
     plot_curves(out / "curve.png", curves, marks=marks, title="Detection rate vs false-alarm events per hour")
     write_review(

@@ -79,13 +79,13 @@ def review_items(
 ) -> list[ReviewItem]:
     """The cards: per rule the ``worst`` false alarms, every missed and every late target."""
     items: list[ReviewItem] = []
+    k: int
     for rule, h in thresholds.items():
-        cands = []
+        cands: list[tuple[float, str, int]] = []
         for name, per_rule in ev.tracks.items():
             tr, truth = per_rule[rule], ev.truths[name]
             f = off_target_statistics(tr, truth, margin)
-            for k in np.flatnonzero(f > -np.inf):
-                cands.append((float(f[k]), name, int(k)))
+            cands += [(float(f[j]), name, int(j)) for j in np.flatnonzero(f > -np.inf)]
         cands.sort(key=lambda c: (-c[0], c[1], c[2]))
         chosen: list[tuple[float, str, int]] = []
         for s, name, k in cands:
@@ -118,8 +118,8 @@ def review_items(
                     )
                 continue
             if ok.any():
-                idx = np.flatnonzero(ok)
-                k = int(idx[np.argmax(tr.stat[idx])])
+                cand = np.flatnonzero(ok)
+                k = int(cand[np.argmax(tr.stat[cand])])
             else:
                 k = onset
             s = float(tr.stat[k])
