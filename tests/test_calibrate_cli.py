@@ -254,3 +254,47 @@ def _csv(path: Path) -> list[dict[str, str]]:
 
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+def test_statistics_cache_reuses_only_identical_runs(sets, tmp_path, monkeypatch):
+    from skysentry.evaluate import EvaluateConfig, evaluate_dataset, runner
+
+    root, a, b = sets
+    cache = tmp_path / "cache"
+    cfg = EvaluateConfig(border=2)
+    first = evaluate_dataset(a, cfg, stats_cache=cache)
+    assert len(list(cache.glob("*.csv"))) == 2 and len(list(cache.glob("*.json"))) == 2
+    calls = []
+    real = runner.extract_statistics
+
+    def counting(seq, c):
+        calls.append(seq.name)
+        return real(seq, c)
+
+    monkeypatch.setattr(runner, "extract_statistics", counting)
+    again = evaluate_dataset(a, cfg, stats_cache=cache)
+    assert calls == []  # every table from the cache ...
+    for name, per_rule in first.tracks.items():  # ... identical to the detector's
+        for rule, tr in per_rule.items():
+            t2 = again.tracks[name][rule]
+            assert np.array_equal(tr.stat, t2.stat, equal_nan=True) and np.array_equal(tr.row, t2.row)
+    assert again.masks == first.masks
+    evaluate_dataset(a, EvaluateConfig(border=2, detector={"se": "rect:3"}), stats_cache=cache)
+    assert sorted(calls) == ["a_target", "b_clutter"]  # another detector configuration: run again
+    calls.clear()
+    evaluate_dataset(a, EvaluateConfig(border=3), stats_cache=cache)
+    assert len(calls) == 2  # another border
+    calls.clear()
+    evaluate_dataset(a, EvaluateConfig(border=2, rules=("greedy1",)), stats_cache=cache)
+    assert calls == []  # the rules scored do not change the tables
+    (a / "a_target" / "truth.csv").touch()
+    seq_dir = a / "a_target" / "frames"
+    import os
+
+    st = seq_dir.stat()
+    os.utime(seq_dir, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # the frames changed
+    evaluate_dataset(a, cfg, stats_cache=cache)
+    assert calls == ["a_target"]
+    calls.clear()
+    evaluate_dataset(a, EvaluateConfig(border=3), stats_cache=cache)
+    assert calls == ["a_target"]  # configurations live side by side; only the changed frames rerun

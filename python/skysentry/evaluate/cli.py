@@ -67,6 +67,13 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         help="off-target declarations at most S seconds apart are one false-alarm event "
         "(default 1; evaluate --thresholds: the file's)",
     )
+    p.add_argument(
+        "--stats-cache",
+        metavar="DIR",
+        default=None,
+        help="reuse per-frame statistics stored in DIR when the detector, options, frames and code are "
+        "unchanged (e.g. calibrate, then evaluate at the calibrated thresholds without a second run)",
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -219,7 +226,7 @@ def _run(args: argparse.Namespace) -> int:
             )
     if args.thresholds is None and args.force_thresholds:
         raise InvalidValueError("--force-thresholds needs --thresholds FILE")
-    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out, thresholds=th)
+    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out, thresholds=th, stats_cache=args.stats_cache)
     print(summary_markdown(ev))
     if th is not None:
         from .fixed import score_thresholds
@@ -269,7 +276,9 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     st = StatisticsSet()
     info = []
     for name, ds in zip(names, loaded, strict=True):
-        part = collect_statistics(ds, cfg, prefix=f"{name}/" if len(loaded) > 1 else "")
+        part = collect_statistics(
+            ds, cfg, prefix=f"{name}/" if len(loaded) > 1 else "", cache=args.stats_cache
+        )
         st.update(part)
         info.append(
             {

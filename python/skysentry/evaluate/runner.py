@@ -361,21 +361,29 @@ def collect_statistics(
     out: Path | None = None,
     show_progress: bool | None = None,
     prefix: str = "",
+    cache: str | os.PathLike[str] | None = None,
 ) -> StatisticsSet:
     """Run the detector over every sequence of ``ds`` (:func:`extract_statistics`); with ``out``, write
-    ``out/stats/SEQ.csv``. Sequence keys are ``prefix + name`` (distinct keys when data sets are pooled)."""
+    ``out/stats/SEQ.csv``. Sequence keys are ``prefix + name`` (distinct keys when data sets are pooled).
+    With ``cache`` (a folder), tables are reused when nothing they depend on changed
+    (:mod:`skysentry.evaluate.cache`)."""
+    from .cache import load_cached, store_cached
+
     st = StatisticsSet(errors={prefix + k: v for k, v in ds.errors.items()})
     for seq in progress(
         ds.sequences, total=len(ds.sequences), desc="sequences", unit="seq", enable=show_progress
     ):
         key = prefix + seq.name
+        hit = load_cached(cache, seq, cfg) if cache is not None else None
         try:
-            table, kind = extract_statistics(seq, cfg)
+            table, kind = hit if hit is not None else extract_statistics(seq, cfg)
         except InputError as exc:
             if not cfg.keep_going:
                 raise
             st.errors[key] = str(exc)
             continue
+        if cache is not None and hit is None:
+            store_cached(cache, seq, cfg, table, kind)
         if out is not None:
             write_statistics(out / "stats" / f"{seq.name}.csv", table)
         st.tracks[key] = tracks_from_table(table, cfg.rules)
@@ -394,17 +402,19 @@ def evaluate_dataset(
     out_dir: str | os.PathLike[str] | None = None,
     show_progress: bool | None = None,
     thresholds: Any = None,
+    stats_cache: str | os.PathLike[str] | None = None,
 ) -> Evaluation:
     """Evaluate a data set: statistics per sequence, ZFA thresholds, tables and figures (if ``out_dir``).
 
     ``thresholds`` (a :class:`skysentry.detect.thresholds_file.ThresholdsFile`, already checked against
     ``config``) adds the scores at those fixed thresholds to the written report (``fixed_*.csv/.md``, the
-    operating curve's marks and the review page).
+    operating curve's marks and the review page); ``stats_cache`` reuses statistics tables
+    (:mod:`skysentry.evaluate.cache`).
     """
     cfg = config or EvaluateConfig()
     ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset, keep_going=cfg.keep_going)
     out = Path(out_dir) if out_dir is not None else None
-    st = collect_statistics(ds, cfg, out=out, show_progress=show_progress)
+    st = collect_statistics(ds, cfg, out=out, show_progress=show_progress, cache=stats_cache)
     if not st.tracks:
         raise InputError(f"{ds.root}: no sequence could be evaluated ({len(st.errors)} error(s))")
     ev = evaluation_from_statistics(st, cfg)
