@@ -32,6 +32,7 @@ import numpy as np
 
 from .._io import atomic_open
 from ..errors import InputError
+from .tables import read_statistics, write_statistics
 
 if TYPE_CHECKING:
     from .dataset import SequenceInfo
@@ -95,8 +96,6 @@ def load_cached(
     root: str | os.PathLike[str], seq: SequenceInfo, cfg: EvaluateConfig
 ) -> tuple[dict[str, np.ndarray], str] | None:
     """The cached (table, mask kind) of ``seq`` if its key matches, else None."""
-    from .runner import read_statistics
-
     key = cache_key(seq, cfg)
     csv_path, key_path = _paths(Path(root), seq, key)
     try:
@@ -122,8 +121,6 @@ def store_cached(
     kind: str,
 ) -> None:
     """Store ``seq``'s table and its key (the table first: a key never points at a missing table)."""
-    from .runner import write_statistics
-
     key = cache_key(seq, cfg)
     csv_path, key_path = _paths(Path(root), seq, key)
     write_statistics(csv_path, table)

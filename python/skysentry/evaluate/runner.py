@@ -14,7 +14,6 @@ its arg-max; no temporal filter).
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 from dataclasses import asdict, dataclass, field
@@ -23,11 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_open, progress
+from .._io import progress
 from ..errors import InputError, InvalidValueError
 from .dataset import Dataset, SequenceInfo, Truth, load_dataset
 from .events import DEFAULT_GAP_S
 from .rules import ALL_RULES, DEFAULT_RULES, RULE_COLUMN, RULE_LABEL
+from .tables import STAT_COLUMNS, read_statistics, write_statistics
 from .zfa import VIEWS, RuleTrack, ZfaResult, score_rule
 
 __all__ = [
@@ -35,6 +35,7 @@ __all__ = [
     "DEFAULT_RULES",
     "RULE_COLUMN",
     "RULE_LABEL",
+    "STAT_COLUMNS",
     "EvaluateConfig",
     "StatisticsSet",
     "Evaluation",
@@ -45,14 +46,6 @@ __all__ = [
     "read_statistics",
     "write_statistics",
 ]
-
-STAT_COLUMNS = (
-    "frame",
-    "greedy1", "greedy1_row", "greedy1_col",
-    "greedy2", "greedy2_row", "greedy2_col",
-    "isd", "isd_log10", "isd_row", "isd_col",
-    "baseline", "baseline_row", "baseline_col",
-)  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -261,43 +254,6 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     if k + 1 != n:
         raise InputError(f"{seq.source}: {k + 1} frames read but {seq.path / 'truth.csv'} has {n} rows")
     return table, kind
-
-
-def write_statistics(path: str | os.PathLike[str], table: dict[str, np.ndarray]) -> None:
-    """Write a statistics table as CSV (atomically)."""
-    with atomic_open(path, "w", newline="") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(STAT_COLUMNS)
-        n = table["frame"].shape[0]
-        for k in range(n):
-            row = []
-            for c in STAT_COLUMNS:
-                v = table[c][k]
-                row.append(
-                    int(v)
-                    if (c == "frame" or c.endswith(("_row", "_col"))) and math.isfinite(v)
-                    else repr(float(v))
-                )
-            wr.writerow(row)
-
-
-def read_statistics(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """Read a statistics table written by :func:`write_statistics`."""
-    p = Path(path)
-    try:
-        with open(p, newline="") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read statistics: {exc}") from exc
-    if not rows or tuple(rows[0]) != STAT_COLUMNS:
-        raise InputError(f"{p}: line 1: expected header {','.join(STAT_COLUMNS)}")
-    try:
-        a = np.array([[float(x) for x in r] for r in rows[1:]], dtype=np.float64).reshape(
-            -1, len(STAT_COLUMNS)
-        )
-    except ValueError as exc:
-        raise InputError(f"{p}: non-numeric value: {exc}") from exc
-    return {c: a[:, i] for i, c in enumerate(STAT_COLUMNS)}
 
 
 def tracks_from_table(table: dict[str, np.ndarray], rules: tuple[str, ...]) -> dict[str, RuleTrack]:
