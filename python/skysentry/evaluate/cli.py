@@ -319,12 +319,15 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         print(f"### {args.folds}-fold cross-validation by sequence (seed {args.seed})\n")
         from .rules import rule_label
 
-        print("| rule | in-sample detected | held-out detected | held-out FA events / h |")
-        print("|---|---|---|---|")
+        print(
+            "| rule | in-sample detected | in-sample FA events / h | held-out detected | held-out FA events / h |"
+        )
+        print("|---|---|---|---|---|")
         for r in cfg.rules:
             ho, ins = cv["held_out"][r], fixed[r]
             print(
                 f"| {rule_label(r)} | {ins.n_detected}/{ins.n_targets} ({100 * ins.detection_rate:.0f} %) | "
+                f"{ins.fa_events} / {ins.hours:.4f} h = {ins.events_per_hour:.2f} | "
                 f"{ho['detected']}/{ho['targets']} ({100 * ho['detection_rate']:.0f} %) | "
                 f"{ho['fa_events']} / {ho['hours']:.4f} h = {ho['events_per_hour']:.2f} |"
             )
