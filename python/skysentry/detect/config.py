@@ -61,16 +61,23 @@ def _finite(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def real_thresholds() -> dict[str, float]:
+def real_thresholds(config: DetectorConfig | None = None) -> dict[str, float]:
     """The shipped thresholds of the real-video profile (package data ``detect/data/thresholds_real.json``,
-    made by ``scripts/calibrate_defaults.sh``); empty (no rule declares) if the file is missing."""
-    p = Path(__file__).with_name("data") / "thresholds_real.json"
+    made by ``scripts/calibrate_defaults.sh``), mapped to detector rules. Given ``config``, only if the
+    file was calibrated for that configuration (its fingerprint: every field but thresholds, masks
+    and polarity); otherwise — or without a file — empty: no rule declares, because thresholds
+    calibrated for other statistics mean nothing for these."""
+    from .thresholds_file import detector_fingerprint, load_shipped_thresholds
+
     try:
-        data = json.loads(p.read_text())
-    except (OSError, ValueError):
+        shipped = load_shipped_thresholds()
+    except InputError:
         return {}
-    th = data.get("thresholds", {}) if isinstance(data, dict) else {}
-    return {k: float(v) for k, v in th.items() if k in RULES and isinstance(v, int | float)}
+    if shipped is None:
+        return {}
+    if config is not None and json.loads(json.dumps(shipped.detector)) != detector_fingerprint(config):
+        return {}
+    return shipped.detector_thresholds()
 
 
 def named_patch_weights(offsets: Sequence[tuple[int, int]], p_stay: float | None) -> list[float]:
@@ -295,8 +302,9 @@ class DetectorConfig:
             if self.p_stay != "auto":
                 raise InvalidValueError(f"p_stay: must be a probability, None or 'auto', got {self.p_stay!r}")
             object.__setattr__(self, "p_stay", 0.5 if paper else None)
+        shipped = self.thresholds is None and not paper
         if self.thresholds is None:
-            object.__setattr__(self, "thresholds", dict(DEFAULT_THRESHOLDS) if paper else real_thresholds())
+            object.__setattr__(self, "thresholds", dict(DEFAULT_THRESHOLDS) if paper else {})
         self._check_real_video()
         if self.polarity not in POLARITIES:
             raise InvalidValueError(
@@ -354,6 +362,8 @@ class DetectorConfig:
             raise ShapeError(
                 f"search_mask: shape {self.search_mask.shape} differs from the mask's {self.mask.shape}"
             )
+        if shipped:
+            object.__setattr__(self, "thresholds", real_thresholds(self))
 
     def _check_real_video(self) -> None:
         if self.motion not in MOTIONS:

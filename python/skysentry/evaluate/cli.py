@@ -46,16 +46,42 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         help="pixels along the image edge without evidence (b = 1), at most --border (default 2)",
     )
     p.add_argument(
+        "--profile",
+        choices=("real", "paper"),
+        default=None,
+        help="detector profile: real (default; the real-video front end) or paper (seed 000 exactly)",
+    )
+    p.add_argument(
         "--se", default=None, help="detector: structuring element rect:K, rect:RxC or disk:R (default rect:5)"
     )
     p.add_argument(
-        "--patch", default=None, help="detector: transition patch paper (default), full or a JSON FILE"
+        "--patch",
+        default=None,
+        help="detector: transition patch paper, full or a JSON FILE (default: full real, paper paper profile)",
     )
     p.add_argument(
         "--p-stay",
         default=None,
-        help="detector: stay weight of the paper/full patch (default 0.5; 'equal' = equal weights)",
+        help="detector: stay weight of the paper/full patch ('equal' = equal weights; default: equal real, "
+        "0.5 paper profile)",
     )
+    p.add_argument(
+        "--motion", choices=("phase", "off"), default=None, help="real profile: camera-motion estimate"
+    )
+    p.add_argument(
+        "--bank", choices=("both", "scene", "image"), default=None, help="real profile: motion hypotheses"
+    )
+    p.add_argument(
+        "--clutter-alpha",
+        default=None,
+        metavar="A|off",
+        help="real profile: clutter background learning rate",
+    )
+    p.add_argument(
+        "--clutter-mode", choices=("scene", "relative"), default=None, help="real profile: clutter model"
+    )
+    p.add_argument("--pool", type=int, default=None, help="real profile: Greedy 1 pooling radius (px)")
+    p.add_argument("--confirm", default=None, metavar="M/N", help="real profile: M-of-N confirmation")
     p.add_argument("--p-enter", type=float, default=None, help="detector: probability of entering the image")
     p.add_argument("--p-exit", type=float, default=None, help="detector: probability of leaving the image")
     p.add_argument("--scale", type=float, default=None, help="detector: measurement scale")
@@ -142,11 +168,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
-    from ..detect.cli import load_patch_file, parse_p_stay
+    from ..detect.cli import load_patch_file, parse_clutter_alpha, parse_confirm, parse_p_stay
     from .runner import EvaluateConfig
 
     det: dict[str, Any] = {}
-    for key in ("se", "p_enter", "p_exit", "scale"):
+    if args.clutter_alpha is not None:
+        det["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
+    if args.confirm is not None:
+        det["confirm"] = parse_confirm(args.confirm)
+    for key in ("profile", "motion", "bank", "clutter_mode", "pool", "se", "p_enter", "p_exit", "scale"):
         v = getattr(args, key)
         if v is not None:
             det[key] = v

@@ -9,7 +9,9 @@ baseline ISD rule of seed 000's ref. [14]: 1 − X̂_k^{N+1}; scored on the dete
 ``isd_log10 = −log10 X̂_k^{N+1}``, a strictly increasing function of it, because 1 − X̂^{N+1} rounds to
 1.0 in floating point once the filter is confident — thresholds of ``isd`` are therefore reported on the
 −log10 scale), and ``baseline`` (single-frame: the maximum of the morphology output of the frame, at
-its arg-max; no temporal filter).
+its arg-max; no temporal filter — in the real-video profile the maximum of the evidence the filter
+sees, after normalisation and clutter suppression, confirmed like the other rules, so the comparison
+asks only what the temporal filter adds).
 """
 
 from __future__ import annotations
@@ -245,6 +247,11 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
         table["isd"][k] = res.isd
         table["isd_log10"][k] = res.isd_log10
         table["isd_row"][k], table["isd_col"][k] = _peak(res.isd_peak)
+        if res.evidence_max is not None and res.evidence_peak is not None:
+            # real profile: the single-frame baseline on the evidence the filter sees (confirmed)
+            table["baseline"][k] = res.evidence_max
+            table["baseline_row"][k], table["baseline_col"][k] = res.evidence_peak
+            continue
         morph = np.asarray(det.morphology_output(), dtype=np.float64).reshape(shape)
         if searched is not None:
             morph = np.where(searched, morph, -np.inf)
