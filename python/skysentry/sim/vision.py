@@ -71,7 +71,9 @@ __all__ = [
     "default_scene",
     "ned_to_camera",
     "render_radiance",
+    "render_sample",
     "FRAME_COLUMNS",
+    "image_params_tracker",
     "run_encounter",
     "run_vision_encounter",
     "scaled_aircraft",
@@ -538,18 +540,8 @@ def run_vision_encounter(
     renderer = Renderer(scene)
     renderer.aircraft = scaled_aircraft(vis.intruder_model, enc.intruder_size)
     h, w = vis.height, vis.width
-    f = float(vis.focal_px)
     detector = Detector((h, w), vis.detector)
-    tracker = ImageParamsTracker(
-        vis.camera,
-        config=vis.extraction,
-        compensate_size=vis.compensate_size,
-        track_radius=vis.track_radius,
-        max_misses=vis.max_misses,
-        raw_switch_px=vis.switch_px(),
-        raw_polarity="dark" if vis.detector.polarity == "dark" else "bright",
-    )
-    max_shift = float(scene.max_shift_px)
+    tracker = image_params_tracker(vis)
     d_ref = np.array([math.cos(psi_ref), math.sin(psi_ref), 0.0])
     rows: dict[str, list[Any]] = {c: [] for c in FRAME_COLUMNS}
     timing = {"render": 0.0, "detect": 0.0, "extract": 0.0, "simulate": 0.0}
@@ -573,21 +565,8 @@ def run_vision_encounter(
             break
         t = float(s["t"])
         phi, theta, psi = (float(a) for a in s["attitude"])
-        own = np.asarray(s["own_pos"], dtype=np.float64)
-        ip = np.asarray(s["intruder_pos"], dtype=np.float64)
-        r_nc = ned_to_camera(phi, theta, psi)
-        pos_cam = r_nc @ (ip - own)
-        rng_m = float(np.linalg.norm(ip - own))
-        # background: the reference boresight's image position (clouds at infinity)
-        q = r_nc @ d_ref
-        sx_b, sy_b = (f * q[0] / q[2], f * q[1] / q[2]) if q[2] > 1e-6 else (max_shift, max_shift)
-        # the canvas holds max_shift_px of total shift (jitter + cloud drift + own attitude): clamp
-        jx, jy = renderer.background_shift(k)
-        sx_b = float(np.clip(sx_b, -max_shift + abs(jx) + 1.0, max_shift - abs(jx) - 1.0))
-        sy_b = float(np.clip(sy_b, -max_shift + abs(jy) + 1.0, max_shift - abs(jy) - 1.0))
         t0 = time.perf_counter()
-        rad, truth = render_radiance(renderer, k, pos_cam, r_nc @ r_bn_intr, (sx_b, sy_b))
-        frame = renderer.expose(rad, k)
+        frame, truth, rng_m, (sx_b, sy_b) = render_sample(renderer, k, s, r_bn_intr, d_ref)
         t1 = time.perf_counter()
         res = detector.step(frame)
         t2 = time.perf_counter()
@@ -702,6 +681,52 @@ def run_vision_encounter(
         timing=timing,
         config={"encounter": enc.to_dict(), "vision": vis.to_dict()},
     )
+
+
+def image_params_tracker(vis: VisionConfig, camera: Camera | None = None) -> ImageParamsTracker:
+    """The loop's :class:`ImageParamsTracker` for ``vis`` (``camera``: other intrinsics than ``vis.camera``)."""
+    return ImageParamsTracker(
+        vis.camera if camera is None else camera,
+        config=vis.extraction,
+        compensate_size=vis.compensate_size,
+        track_radius=vis.track_radius,
+        max_misses=vis.max_misses,
+        raw_switch_px=vis.switch_px(),
+        raw_polarity="dark" if vis.detector.polarity == "dark" else "bright",
+    )
+
+
+def render_sample(
+    renderer: Renderer,
+    k: int,
+    sample: Mapping[str, Any],
+    r_bn_intr: NDArray[np.float64],
+    d_ref: NDArray[np.float64],
+) -> tuple[NDArray[Any], Any, float, tuple[float, float]]:
+    """Camera frame ``k`` of a simulator sample: ``(frame, truth, range_m, background_shift)``.
+
+    ``sample`` is a :meth:`Simulation.next_sample` dict (own position and attitude, intruder position,
+    NED); ``r_bn_intr`` the intruder's body → NED attitude; ``d_ref`` the reference boresight (NED unit
+    vector) whose image position moves the sky (clouds at infinity), clamped to the renderer's canvas
+    (``max_shift_px`` less the jitter). The frame is :meth:`Renderer.expose` of :func:`render_radiance`.
+    """
+    f = float(renderer.camera.f_px)
+    max_shift = float(renderer.scene.max_shift_px)
+    phi, theta, psi = (float(a) for a in sample["attitude"])
+    own = np.asarray(sample["own_pos"], dtype=np.float64)
+    ip = np.asarray(sample["intruder_pos"], dtype=np.float64)
+    r_nc = ned_to_camera(phi, theta, psi)
+    pos_cam = r_nc @ (ip - own)
+    rng_m = float(np.linalg.norm(ip - own))
+    # background: the reference boresight's image position (clouds at infinity)
+    q = r_nc @ d_ref
+    sx_b, sy_b = (f * q[0] / q[2], f * q[1] / q[2]) if q[2] > 1e-6 else (max_shift, max_shift)
+    # the canvas holds max_shift_px of total shift (jitter + cloud drift + own attitude): clamp
+    jx, jy = renderer.background_shift(k)
+    sx_b = float(np.clip(sx_b, -max_shift + abs(jx) + 1.0, max_shift - abs(jx) - 1.0))
+    sy_b = float(np.clip(sy_b, -max_shift + abs(jy) + 1.0, max_shift - abs(jy) - 1.0))
+    rad, truth = render_radiance(renderer, k, pos_cam, r_nc @ r_bn_intr, (sx_b, sy_b))
+    return renderer.expose(rad, k), truth, rng_m, (sx_b, sy_b)
 
 
 def declaration_on_target(truth: Any, rc: tuple[int, int], margin: float) -> bool:
