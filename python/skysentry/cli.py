@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "skysentry.report.cli",
     "skysentry.demo",
     "skysentry.bench",
+    "skysentry.onboard.cli",
 )
 
 

@@ -1,0 +1,324 @@
+"""Sub-commands ``skysentry watch`` (the onboard unit) and ``skysentry sim-vehicle`` (a vehicle to test it).
+
+The whole onboard loop on one machine (docs/onboard.md)::
+
+    skysentry sim-vehicle encounter.daa --mavlink udpin:127.0.0.1:14550 --video tcp:127.0.0.1:5600
+    skysentry watch tcp:127.0.0.1:5600 --mavlink udpout:127.0.0.1:14550 --events -
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["load_vision_config", "register"]
+
+
+def _logging(prefix: str) -> None:
+    lg = logging.getLogger("skysentry.onboard")
+    if not lg.handlers:
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter(f"{prefix}: %(message)s"))
+        lg.addHandler(h)
+        lg.setLevel(logging.WARNING)
+        lg.propagate = False
+
+
+def _float(text: str, option: str, *, minimum: float | None = None) -> float:
+    from ..errors import InvalidValueError
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise InvalidValueError(f"{option}: expected a number, got {text!r}") from None
+    if not math.isfinite(v) or (minimum is not None and v < minimum):
+        raise InvalidValueError(f"{option}: must be a finite number >= {minimum:g}, got {text!r}")
+    return v
+
+
+def load_vision_config(path: str | None, camera: Any = None, rule: str | None = None) -> Any:
+    """The chain's :class:`~skysentry.sim.vision.VisionConfig`: the closed loop's defaults, with
+    ``--config FILE`` — a DetectorConfig file (``skysentry detect --save-config``), a VisionConfig, or a
+    run's ``config.json`` holding one under ``"vision"`` — and the camera file's size and focal length."""
+    import dataclasses
+
+    from ..detect import DetectorConfig
+    from ..errors import InputError, InvalidValueError
+    from ..sim.vision import VisionConfig
+
+    vis = VisionConfig()
+    if path is not None:
+        p = Path(path)
+        try:
+            data = json.loads(p.read_text())
+        except FileNotFoundError:
+            raise InputError(f"--config: {p}: no such file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"--config: {p}: not readable JSON ({exc})") from None
+        try:
+            if isinstance(data, dict) and isinstance(data.get("vision"), dict):
+                vis = VisionConfig.from_dict(data["vision"])
+            elif isinstance(data, dict) and "detector" in data:
+                vis = VisionConfig.from_dict(data)
+            else:
+                vis = dataclasses.replace(vis, detector=DetectorConfig.from_dict(data))
+        except (InvalidValueError, TypeError) as exc:
+            raise InputError(f"--config: {p}: {exc}") from None
+    kw: dict[str, Any] = {}
+    if camera is not None:
+        kw.update(width=camera.width, height=camera.height, focal_px=float(camera.focal_px))
+    if rule is not None:
+        kw["rule"] = rule
+    return dataclasses.replace(vis, **kw) if kw else vis
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    w = subparsers.add_parser(
+        "watch",
+        help="onboard: run detection → image parameters → decision on a live camera, alert over MAVLink",
+        description=(
+            "Run the whole chain on every frame of SOURCE, paced by the source's clock (a live source that "
+            "outruns the pipeline drops frames, counted), and report detections, tracks and decisions as "
+            "JSON Lines, MAVLink (COLLISION, DEBUG_VECT line of sight, STATUSTEXT), an annotated video or "
+            "AOT results. With --mavlink the autopilot's ATTITUDE drives the ego-motion compensation. "
+            "See docs/onboard.md."
+        ),
+    )
+    w.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="camera index, video file, RTSP/HTTP URL or GStreamer pipeline (OpenCV); sim:FILE.daa (the "
+        "simulator renders the encounter); tcp:HOST:PORT (the camera stream of skysentry sim-vehicle)",
+    )
+    w.add_argument("--camera", metavar="FILE.json", help="camera file: width, height, focal_px or hfov_deg, "
+                   "mount_roll_deg, mount_pitch_deg, mount_yaw_deg (docs/onboard.md §4)")  # fmt: skip
+    w.add_argument("--config", metavar="FILE.json", help="a DetectorConfig (skysentry detect --save-config) or a "
+                   "vision configuration (the closed loop's; default: its defaults)")  # fmt: skip
+    w.add_argument("--decision", metavar="FILE.json", help="a DecisionConfig JSON (default: the closed loop's, "
+                   "thresholds derived for the camera's focal length)")  # fmt: skip
+    w.add_argument(
+        "--rule", choices=("greedy1", "greedy2", "isd", "isd_log10"), help="seeding rule (default greedy1)"
+    )
+    w.add_argument("--mavlink", metavar="URL", help="udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or a serial "
+                   "device[,BAUD]; MAVLink 2, common dialect")  # fmt: skip
+    w.add_argument(
+        "--system-id", type=int, default=1, help="our MAVLink system id (default 1, the vehicle's)"
+    )
+    w.add_argument(
+        "--component-id", type=int, default=191, help="our component id (default 191, onboard computer)"
+    )
+    w.add_argument("--events", metavar="FILE|-", help="JSON Lines events (detection, track, decision, …)")
+    w.add_argument(
+        "--record", metavar="FILE", help="annotated video (.mkv FFV1 lossless, .avi MJPG, .webm VP8)"
+    )
+    w.add_argument(
+        "--aot", metavar="FILE.json", help="detections in the Airborne Object Tracking result format"
+    )
+    w.add_argument("--summary", metavar="FILE.json", help="write the run summary (counters, latencies)")
+    w.add_argument("--realtime", action="store_true", help="play a video file at its own frame rate (drops frames "
+                   "when the pipeline is slower)")  # fmt: skip
+    w.add_argument(
+        "--speed", default="1", help="sim: and --realtime: multiple of real time (default 1; 0: unpaced)"
+    )
+    w.add_argument(
+        "--frame-timeout", default="5", help="seconds without a frame before the source counts as stopped"
+    )
+    w.add_argument(
+        "--los-rate", default="15", help="DEBUG_VECT line-of-sight messages per second per track (max)"
+    )
+    w.add_argument("--max-frames", type=int, default=None, help="stop after this many processed frames")
+    w.add_argument("--thresholds", metavar="FILE.json", help="calibrated detector thresholds (skysentry evaluate "
+                   "calibrate); not available in this build")  # fmt: skip
+    w.set_defaults(func=_watch)
+
+    v = subparsers.add_parser(
+        "sim-vehicle",
+        help="a simulated MAVLink vehicle: flies a .daa encounter, streams its camera, avoids on COLLISION",
+        description=(
+            "Fly the SIL simulator's own craft through FILE.daa in real time (or --speed K faster), send "
+            "HEARTBEAT/ATTITUDE/GLOBAL_POSITION_INT, serve the rendered camera on --video for skysentry watch, "
+            "and fly the paper's avoidance turn when watch sends COLLISION. See docs/onboard.md."
+        ),
+    )
+    v.add_argument("daa", metavar="FILE.daa", help="DAIDALUS scenario (own craft first)")
+    v.add_argument(
+        "--mavlink", metavar="URL", required=True, help="e.g. udpin:127.0.0.1:14550 (watch sends to it)"
+    )
+    v.add_argument(
+        "--video", default="tcp:127.0.0.1:5600", help="camera stream address (default tcp:127.0.0.1:5600)"
+    )
+    v.add_argument(
+        "--camera", metavar="FILE.json", help="camera file (size, focal length; default 640x480, f = 600 px)"
+    )
+    v.add_argument("--speed", default="1", help="multiple of real time (default 1; 0: as fast as it renders)")
+    v.add_argument("--intruder-size", default="10", help="intruder size R [m] (default 10)")
+    v.add_argument("--t-after", default="4", help="seconds flown after the closest approach (default 4)")
+    v.add_argument("--seed", type=int, default=1, help="seed of the renderer and the sampling phase")
+    v.add_argument(
+        "--wait", default="30", help="seconds to wait for watch to connect to --video (default 30)"
+    )
+    v.add_argument("--summary", metavar="FILE.json", help="write the outcome (COLLISION time, turn, NMAC)")
+    v.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    v.set_defaults(func=_sim_vehicle)
+
+
+def _need_pymavlink() -> None:
+    import importlib.util
+
+    from ..errors import InputError
+
+    if importlib.util.find_spec("pymavlink") is None:
+        raise InputError("--mavlink: needs pymavlink (pip install 'skysentry[onboard]')")
+
+
+def _watch(args: argparse.Namespace) -> int:
+    from ..errors import InputError, InvalidValueError
+    from .camera import CameraMount, load_camera
+    from .source import open_source
+    from .watch import Chain, Watch, WatchOptions, check_speed, decision_config_for
+
+    _logging("watch")
+    if args.thresholds is not None:
+        raise InputError("--thresholds: calibrated threshold files are not supported by this build of watch")
+    speed = check_speed(_float(args.speed, "--speed", minimum=0.0))
+    frame_timeout = _float(args.frame_timeout, "--frame-timeout", minimum=0.01)
+    los_hz = _float(args.los_rate, "--los-rate", minimum=0.01)
+    if args.max_frames is not None and args.max_frames < 1:
+        raise InvalidValueError(f"--max-frames: must be >= 1, got {args.max_frames}")
+    camera = load_camera(args.camera) if args.camera else None
+    vision = load_vision_config(args.config, camera, args.rule)
+    decision = None
+    if args.decision:
+        from ..decide import DecisionConfig
+
+        p = Path(args.decision)
+        try:
+            decision = DecisionConfig.from_dict(json.loads(p.read_text()))
+            decision.validate()
+        except FileNotFoundError:
+            raise InputError(f"--decision: {p}: no such file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, TypeError, InvalidValueError) as exc:
+            raise InputError(f"--decision: {p}: {exc}") from None
+    if args.mavlink:
+        _need_pymavlink()
+        from .mavlink import check_url
+
+        check_url(args.mavlink)
+    if args.record and Path(args.record).suffix.lower() not in (".mkv", ".avi", ".webm"):
+        raise InvalidValueError(
+            f"--record: unsupported suffix {Path(args.record).suffix!r} (.mkv, .avi or .webm)"
+        )
+    source = open_source(args.source, vision=vision, speed=speed, realtime=args.realtime)
+    outputs: list[Any] = []
+    link = None
+    try:
+        if args.mavlink:
+            from .mavlink import MavlinkLink
+
+            link = MavlinkLink(args.mavlink, system=args.system_id, component=args.component_id)
+        events = recorder = aot = None
+        if args.events:
+            from .events import EventWriter
+
+            events = EventWriter(args.events)
+            outputs.append(events)
+        if args.aot:
+            from .aot import AotWriter
+
+            aot = AotWriter(args.aot)
+            outputs.append(aot)
+        fps = source.fps or 1.0 / 0.07
+        if args.record:
+            from ..report.video import OverlayVideoWriter
+
+            recorder = OverlayVideoWriter(args.record, fps=fps)
+            outputs.append(recorder)
+
+        def chain_factory(frame: Any) -> Chain:
+            cam = camera
+            if cam is None:
+                h, w = frame.image.shape
+                cam = CameraMount(width=int(w), height=int(h), focal_px=float(vision.focal_px))
+                if not args.source.startswith("sim:"):
+                    print(f"watch: no --camera: assuming {w}x{h}, f = {cam.focal_px:g} px, looking along the nose",
+                          file=sys.stderr)  # fmt: skip
+            return Chain(cam, vision, decision_config_for(cam, vision, 1.0 / fps, decision))
+
+        watch = Watch(
+            source,
+            chain_factory,
+            link=link,
+            events=events,
+            recorder=recorder,
+            aot=aot,
+            options=WatchOptions(frame_timeout=frame_timeout, los_hz=los_hz, max_frames=args.max_frames),
+        )
+        if events is not None:
+            events.write(
+                "start", source=args.source, speed=speed, mavlink=args.mavlink, vision=vision.to_dict()
+            )
+        summary = watch.run()
+        if events is not None:
+            events.write("stop", **summary)
+        for o in outputs:
+            if o is recorder and recorder.frames == 0:
+                recorder.abort()
+                continue
+            o.close()
+        outputs.clear()
+    except BaseException:
+        for o in outputs:
+            o.abort()
+        raise
+    finally:
+        if link is not None:
+            link.close()
+        source.close()
+    if args.summary:
+        from .._io import atomic_open
+        from .events import clean
+
+        with atomic_open(args.summary, "w") as fh:
+            json.dump(clean(summary), fh, indent=2)
+            fh.write("\n")
+    lat = summary["latency_collision_s"]
+    print(
+        f"watch: {summary['frames_processed']} frames processed, {summary['frames_dropped']} dropped, "
+        f"{summary['tracks']} track(s), {summary['alerts']} alert(s)"
+        + (f", frame → COLLISION median {1e3 * lat['median']:.1f} ms" if lat["n"] else "")
+        + (" (stopped by Ctrl-C)" if summary["interrupted"] else ""),
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _sim_vehicle(args: argparse.Namespace) -> int:
+    from .camera import load_camera
+    from .vehicle import run_vehicle
+
+    _logging("sim-vehicle")
+    _need_pymavlink()
+    from .mavlink import check_url
+
+    check_url(args.mavlink)
+    camera = load_camera(args.camera) if args.camera else None
+    vision = load_vision_config(None, camera)
+    out = run_vehicle(
+        args.daa,
+        mavlink=args.mavlink,
+        video=args.video,
+        speed=_float(args.speed, "--speed", minimum=0.0),
+        vision=vision,
+        intruder_size=_float(args.intruder_size, "--intruder-size", minimum=1e-3),
+        t_after=_float(args.t_after, "--t-after", minimum=0.1),
+        seed=args.seed,
+        wait_s=_float(args.wait, "--wait", minimum=0.0),
+        summary=args.summary,
+        quiet=args.quiet,
+    )
+    return 130 if out["interrupted"] else 0

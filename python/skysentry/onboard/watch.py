@@ -1,0 +1,557 @@
+"""``skysentry watch``: camera frames → detector → image parameters → decision → alerts, per frame.
+
+The chain (:class:`Chain`) is the closed loop's (:mod:`skysentry.sim.vision`) with the simulator replaced
+by a live source and the autopilot: the detector (:class:`skysentry.detect.Detector`, seed 000 eq. (1)–(2),
+(8)–(9)) on every frame; after a declaration of the seeding rule the loop's
+:class:`~skysentry.imageparams.ImageParamsTracker` (:func:`skysentry.sim.vision.image_params_tracker`)
+segments the target and ego-motion compensates its centroid with the attitude (seed 001, Section IV); the
+sizes pass the loop's running median; the rate estimator and decision of seed 001, Section V
+(:class:`skysentry.decide.Decider`, thresholds S_LIM0 = f R_V0 / t_Cdec² (eq. 8) and min √(k f R_V0)
+(eq. 6) derived for the camera's focal length by :func:`skysentry.sim.vision.decision_thresholds`) decide C
+or NC. Each track (from the tracker's first measurement to its loss) has its own id and decider.
+
+**Attitude.** With ``--mavlink`` the autopilot's ``ATTITUDE`` messages give R_EB; frames stamped on the
+autopilot's clock (the sim-vehicle stream) take the attitude interpolated at their capture time, other
+frames the newest one. The reference camera is level with the heading the craft had when the track
+started (:func:`skysentry.imageparams.camera_to_reference_rotation` with the camera file's mounting).
+Without attitude the chain runs image-only (rotation = identity) and says so; when attitude starts (or
+stops) arriving the track is restarted, since its coordinates change meaning.
+
+**Alerts.** A track's alert is raised on the first decision step in state C and cleared by a step in
+state NC or by the loss of the track (an undecided step keeps it).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InvalidValueError, ShapeError
+from .camera import CameraMount
+from .source import Frame, FrameSource, LatestFrame
+
+__all__ = ["Chain", "ChainStep", "Watch", "WatchOptions", "decision_config_for"]
+
+log = logging.getLogger("skysentry.onboard")
+
+
+def decision_config_for(camera: CameraMount, vision: Any, dt: float, base: Any = None) -> Any:
+    """The decision of the chain: ``base`` (a :class:`~skysentry.decide.DecisionConfig`) or the loop's —
+    horizon ``vision.horizon``, S_LIM0 and min √(k f R_V0) derived for the camera's focal length
+    (eq. 8, eq. 6; :func:`skysentry.sim.vision.decision_thresholds`)."""
+    from ..decide import DecisionConfig
+    from ..sim.vision import decision_thresholds
+
+    if base is not None:
+        return base
+    th = decision_thresholds(float(camera.focal_px), float(dt))
+    return DecisionConfig(
+        focal_px=float(camera.focal_px),
+        horizon=int(vision.horizon),
+        s_lim0=th["s_lim0"],
+        sqrt_kfrv0_min=th["sqrt_kfrv0_min"],
+    )
+
+
+def _angles(d: NDArray[np.float64]) -> tuple[float, float]:
+    """Azimuth (+ right / east of north) and elevation (+ up) [rad] of a direction in a z-down frame."""
+    return math.atan2(d[1], d[0]), math.atan2(-d[2], math.hypot(d[0], d[1]))
+
+
+@dataclass
+class ChainStep:
+    """What the chain did with one frame."""
+
+    frame: int
+    t: float
+    result: Any
+    declared: tuple[int, int] | None
+    measurement: Any
+    fed: tuple[float, float, float, float] | None
+    decision: Any
+    track_id: int | None
+    alert: bool
+    alert_changed: bool
+    track_started: bool
+    track_lost: int | None
+    los: dict[str, float] | None
+
+
+class Chain:
+    """Detector → image parameters → decision for one camera (module docstring).
+
+    Parameters
+    ----------
+    camera : CameraMount
+        Size, focal length and mounting.
+    vision : VisionConfig
+        Detector, seeding rule, tracker, fit horizon and size median (the closed loop's defaults).
+    decision : DecisionConfig
+        Decision parameters (:func:`decision_config_for`).
+    """
+
+    def __init__(self, camera: CameraMount, vision: Any, decision: Any) -> None:
+        from ..decide import Decider
+        from ..detect import Detector
+        from ..sim.vision import image_params_tracker
+
+        self.camera = camera
+        self.vision = vision
+        self.decision_config = decision
+        self._decider_cls = Decider
+        self.detector = Detector((camera.height, camera.width), vision.detector)
+        self.tracker = image_params_tracker(vision, camera.intrinsics)
+        self._r_bc = camera.camera_to_body
+        self._f = float(camera.focal_px)
+        self._cx, self._cy = camera.intrinsics.cx, camera.intrinsics.cy
+        self.track_id: int | None = None
+        self.n_tracks = 0
+        self._decider: Any = None
+        self._sizes: list[tuple[float, float]] = []
+        self._ref_yaw = 0.0
+        self._alert = False
+        self._mode: str | None = None
+        self.frames = 0
+
+    # -- geometry ---------------------------------------------------------------------------------
+    def line_of_sight(
+        self, px: float, py: float, attitude: tuple[float, float, float] | None
+    ) -> dict[str, float]:
+        """Bearing/elevation [deg] of pixel (px, py) in the camera frame, the body frame and, with an
+        attitude (roll, pitch, yaw), the NED frame."""
+        from ..imageparams import euler_to_rotation
+
+        d_c = np.array([px - self._cx, py - self._cy, self._f])
+        # camera frame: x right, y down, z forward → azimuth atan(x/f), elevation atan(−y/√(x²+f²))
+        out = {
+            "bearing_cam_deg": math.degrees(math.atan2(d_c[0], d_c[2])),
+            "elevation_cam_deg": math.degrees(math.atan2(-d_c[1], math.hypot(d_c[0], d_c[2]))),
+        }
+        d_b = self._r_bc @ d_c
+        az, el = _angles(d_b)
+        out["bearing_body_deg"], out["elevation_body_deg"] = math.degrees(az), math.degrees(el)
+        if attitude is not None:
+            d_n = euler_to_rotation(*attitude) @ d_b
+            az_n, el_n = _angles(d_n)
+            out["bearing_ned_deg"], out["elevation_ned_deg"] = math.degrees(az_n) % 360.0, math.degrees(el_n)
+        return out
+
+    def _end_track(self) -> int | None:
+        lost = self.track_id
+        self.track_id = None
+        self._decider = None
+        self._sizes.clear()
+        return lost
+
+    def step(self, frame: Frame, attitude: tuple[float, float, float] | None) -> ChainStep:
+        """Run one frame (``attitude``: (roll, pitch, yaw) [rad] at its capture time, or None)."""
+        from ..imageparams import camera_to_reference_rotation
+
+        img = frame.image
+        if img.shape != (self.camera.height, self.camera.width):
+            raise ShapeError(
+                f"SOURCE: frame {frame.index} is {img.shape[1]}x{img.shape[0]} but the camera is "
+                f"{self.camera.width}x{self.camera.height} (the camera changed size)"
+            )
+        self.frames += 1
+        mode = "attitude" if attitude is not None else "image-only"
+        lost: int | None = None
+        if self._mode is not None and mode != self._mode:
+            self.tracker.reset()
+            lost = self._end_track()
+            was_alert, self._alert = self._alert, False
+        else:
+            was_alert = self._alert
+        self._mode = mode
+        res = self.detector.step(img)
+        declared = None
+        for d in res.declarations:
+            if d.rule == self.vision.rule:
+                declared = (int(d.row), int(d.col))
+                break
+        rotation = None
+        if attitude is not None:
+            if not self.tracker.active:
+                self._ref_yaw = float(attitude[2])
+            rotation = camera_to_reference_rotation(
+                *attitude, reference_yaw=self._ref_yaw, camera_to_body=self._r_bc
+            )
+        m = self.tracker.update(
+            self.detector.morphology_output(),
+            t=float(frame.t),
+            rotation=rotation,
+            declared=declared,
+            raw=img.astype(np.float32, copy=False),
+        )
+        started = False
+        if self.tracker.active and self.track_id is None:
+            self.n_tracks += 1
+            self.track_id = self.n_tracks
+            self._decider = self._decider_cls(self.decision_config)
+            started = True
+        fed = None
+        ds = None
+        los = None
+        if m is not None and self.track_id is not None:
+            c = m.compensated
+            vals = (c.x, c.y, c.sx, c.sy)
+            if all(math.isfinite(v) for v in vals) and c.sx > 0 and c.sy > 0:
+                meas = [float(v) for v in vals]
+                self._sizes.append((meas[2], meas[3]))
+                n = int(self.vision.size_median)
+                if n > 1:
+                    recent = np.asarray(self._sizes[-n:])
+                    meas[2], meas[3] = (float(v) for v in np.median(recent, axis=0))
+                fed = (meas[0], meas[1], meas[2], meas[3])
+                ds = self._decider.step(float(frame.t), *fed)
+                if ds.state == "collision":
+                    self._alert = True
+                elif ds.state == "non-collision":
+                    self._alert = False
+            los = self.line_of_sight(m.measured.x, m.measured.y, attitude)
+            los["size_rad"] = max(m.measured.sx, m.measured.sy) / self._f
+        if not self.tracker.active and self.track_id is not None:
+            lost = self._end_track()
+            self._alert = False
+        return ChainStep(
+            frame=frame.index,
+            t=float(frame.t),
+            result=res,
+            declared=declared,
+            measurement=m,
+            fed=fed,
+            decision=ds,
+            track_id=self.track_id if self.track_id is not None else lost,
+            alert=self._alert,
+            alert_changed=self._alert != was_alert,
+            track_started=started,
+            track_lost=lost,
+            los=los,
+        )
+
+
+@dataclass
+class WatchOptions:
+    """Run options of :class:`Watch` (rates in Hz, times in s)."""
+
+    collision_hz: float = 1.0
+    los_hz: float = 15.0
+    frame_timeout: float = 5.0
+    attitude_wait: float = 0.05
+    img_pattern: str = "frame{index:06d}.png"
+    max_frames: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Watch:
+    """The onboard loop: a source, the chain and the outputs (events, MAVLink, video, AOT).
+
+    :meth:`run` returns the run summary (frames received, processed, dropped, alerts, latencies, link
+    counters). A ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends the run cleanly: every
+    output is flushed and the summary says ``"interrupted": true``.
+    """
+
+    def __init__(
+        self,
+        source: FrameSource,
+        chain_factory: Callable[[Frame], Chain],
+        *,
+        link: Any = None,
+        events: Any = None,
+        recorder: Any = None,
+        aot: Any = None,
+        options: WatchOptions | None = None,
+        on_step: Callable[[Frame, ChainStep], None] | None = None,
+    ) -> None:
+        self.source = source
+        self.chain_factory = chain_factory
+        self.chain: Chain | None = None
+        self.link = link
+        self.events = events
+        self.recorder = recorder
+        self.aot = aot
+        self.opt = options or WatchOptions()
+        self.on_step = on_step
+        self.latency_collision: list[float] = []
+        self.latency_frame: list[float] = []
+        self.alerts = 0
+        self.collision_sent = 0
+        self.clear_sent = 0
+        self.stale_attitude = 0
+        self.attitude_mode: str | None = None
+        self._last_collision: dict[int, float] = {}
+        self._last_los: dict[int, float] = {}
+        self._stop = threading.Event()
+
+    # -- attitude -----------------------------------------------------------------------------------
+    def _attitude_for(self, frame: Frame) -> tuple[tuple[float, float, float] | None, str]:
+        link = self.link
+        if link is not None and link.attitude.count > 0:
+            if frame.clock == "autopilot":
+                deadline = time.monotonic() + self.opt.attitude_wait
+                while True:
+                    latest = link.attitude.latest()
+                    if latest is not None and latest.t >= frame.t - 1e-6:
+                        break
+                    if time.monotonic() >= deadline:
+                        break
+                    time.sleep(0.001)
+                s = link.attitude.at(frame.t)
+                if s is None:
+                    self.stale_attitude += 1
+                    s = link.attitude.latest()
+            else:
+                s = link.attitude.latest()
+                if s is not None and time.monotonic() - s.arrival > 1.0:
+                    self.stale_attitude += 1
+                    s = None
+            if s is not None:
+                return (s.roll, s.pitch, s.yaw), "autopilot"
+        if link is None and frame.attitude is not None:
+            return frame.attitude, "source"
+        return None, "none"
+
+    def _say(self, text: str, *, severity: int | None = None) -> None:
+        print(f"watch: {text}", file=sys.stderr, flush=True)
+        if self.link is not None:
+            self.link.send_statustext(f"skysentry: {text}"[:50], severity=severity, force=True)
+
+    # -- outputs ------------------------------------------------------------------------------------
+    def _mavlink(self, frame: Frame, st: ChainStep) -> None:
+        link = self.link
+        if link is None:
+            return
+        mu = link.mavutil.mavlink
+        now = time.monotonic()
+        tid = st.track_id
+        t_tc = st.decision.t_tc if st.decision is not None else None
+        if tid is not None and st.alert:
+            last = self._last_collision.get(tid)
+            if st.alert_changed or last is None or now - last >= 1.0 / self.opt.collision_hz:
+                if link.send_collision(tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_HIGH, t_tc=t_tc):
+                    self.collision_sent += 1
+                    if st.alert_changed:
+                        self.latency_collision.append(time.monotonic() - frame.arrival)
+                self._last_collision[tid] = now
+        elif tid is not None and st.alert_changed:
+            if link.send_collision(tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_NONE, t_tc=t_tc):
+                self.clear_sent += 1
+            self._last_collision.pop(tid, None)
+        if st.los is not None and st.track_id is not None and st.track_lost is None:
+            last = self._last_los.get(st.track_id)
+            if last is None or now - last >= 1.0 / self.opt.los_hz - 1e-4:
+                link.send_los(
+                    st.track_id,
+                    t=frame.t,
+                    azimuth=math.radians(st.los["bearing_body_deg"]),
+                    elevation=math.radians(st.los["elevation_body_deg"]),
+                    size_rad=st.los["size_rad"],
+                )
+                self._last_los[st.track_id] = now
+        if st.alert_changed and tid is not None:
+            if st.alert:
+                ttc = f" t_TC {t_tc:.1f} s" if t_tc is not None else ""
+                self._say(f"track {tid} COLLISION{ttc}", severity=mu.MAV_SEVERITY_WARNING)
+            else:
+                self._say(f"track {tid} cleared", severity=mu.MAV_SEVERITY_NOTICE)
+
+    def _events(self, frame: Frame, st: ChainStep, attitude: Any) -> None:
+        ev = self.events
+        if ev is None:
+            return
+        base = {"frame": frame.index, "t": frame.t}
+        if st.declared is not None:
+            row, col = st.declared
+            stat = next(
+                (d.statistic for d in st.result.declarations if d.rule == self.chain.vision.rule), None
+            )  # type: ignore[union-attr]
+            ev.write(
+                "detection",
+                **base,
+                rule=self.chain.vision.rule,  # type: ignore[union-attr]
+                pixel=[col, row],
+                statistic=stat,
+                **self.chain.line_of_sight(float(col), float(row), attitude),  # type: ignore[union-attr]
+            )
+        m = st.measurement
+        if m is not None and st.track_id is not None and st.track_lost is None:
+            d = st.decision
+            ev.write(
+                "track",
+                **base,
+                track_id=st.track_id,
+                pixel=[m.measured.x, m.measured.y],
+                size_px=[m.measured.sx, m.measured.sy],
+                image_params=list(st.fed) if st.fed is not None else None,
+                compensated=attitude is not None,
+                rates=list(d.rates) if d is not None and d.rates is not None else None,
+                cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
+                t_tc=d.t_tc if d is not None else None,
+                state=d.state if d is not None else "undecided",
+                **(st.los or {}),
+            )
+        if st.alert_changed and st.track_id is not None:
+            d = st.decision
+            ev.write(
+                "decision",
+                **base,
+                track_id=st.track_id,
+                decision="C" if st.alert else "NC",
+                reason=("decision" if st.track_lost is None else "track lost"),
+                t_tc=d.t_tc if d is not None else None,
+                cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
+                rates=list(d.rates) if d is not None and d.rates is not None else None,
+            )
+        if st.track_lost is not None:
+            ev.write("track_lost", **base, track_id=st.track_lost)
+
+    def _record(self, frame: Frame, st: ChainStep) -> None:
+        m = st.measurement
+        box = None
+        if m is not None and all(
+            math.isfinite(v) for v in (m.measured.x, m.measured.y, m.measured.sx, m.measured.sy)
+        ):
+            box = (m.measured.x, m.measured.y, m.measured.sx, m.measured.sy)
+        r = st.result
+        peak = (float(r.greedy1_peak[1]), float(r.greedy1_peak[0]))
+        d = st.decision
+        lines = [
+            f"frame {frame.index}  t {frame.t:7.2f} s",
+            f"greedy1 {r.greedy1:.3f}  greedy2 {r.greedy2:.3f}  ISD -log10 {r.isd_log10:.2f}",
+            ("ALERT C" if st.alert else (d.state if d is not None else "no track"))
+            + (f"  t_TC {d.t_tc:.1f} s" if d is not None and d.t_tc is not None else ""),
+        ]
+        if self.recorder is not None:
+            self.recorder.write(frame.image, box=box, crosshair=peak, text=lines)
+        if self.aot is not None:
+            from .aot import aot_score, detection_entry
+
+            dets = []
+            if box is not None and st.track_id is not None and st.track_lost is None:
+                stat = getattr(r, self.chain.vision.rule, r.greedy1)  # type: ignore[union-attr]
+                dets.append(
+                    detection_entry(
+                        st.track_id, box[0], box[1], box[2], box[3], aot_score(self.chain.vision.rule, stat)
+                    )
+                )  # type: ignore[union-attr]
+            self.aot.add(self.opt.img_pattern.format(index=frame.index), dets)
+
+    # -- the loop -------------------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Ask the loop to end after the current frame."""
+        self._stop.set()
+
+    def run(self) -> dict[str, Any]:
+        pacer = LatestFrame(self.source, frame_timeout=self.opt.frame_timeout) if self.source.live else None
+        processed = 0
+        interrupted = False
+        t_start = time.monotonic()
+        last_frame_t: float | None = None
+        skipped_time = 0
+        old_term = None
+        if threading.current_thread() is threading.main_thread():
+            old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+        try:
+            while not self._stop.is_set():
+                frame = pacer.get() if pacer is not None else self.source.read()
+                if frame is None:
+                    break
+                if last_frame_t is not None and frame.t <= last_frame_t:
+                    skipped_time += 1
+                    continue
+                last_frame_t = frame.t
+                if self.chain is None:
+                    self.chain = self.chain_factory(frame)
+                attitude, mode = self._attitude_for(frame)
+                if mode != self.attitude_mode:
+                    if mode == "none":
+                        self._say("no attitude: image-only (ego motion not compensated)")
+                    else:
+                        self._say(f"attitude from the {mode}: ego motion compensated")
+                    if self.events is not None:
+                        self.events.write("attitude", frame=frame.index, t=frame.t, source=mode)
+                    self.attitude_mode = mode
+                st = self.chain.step(frame, attitude)
+                if st.alert_changed and st.alert:
+                    self.alerts += 1
+                self._mavlink(frame, st)
+                self._events(frame, st, attitude)
+                if self.recorder is not None or self.aot is not None:
+                    self._record(frame, st)
+                self.latency_frame.append(time.monotonic() - frame.arrival)
+                processed += 1
+                if self.on_step is not None:
+                    self.on_step(frame, st)
+                if self.opt.max_frames is not None and processed >= self.opt.max_frames:
+                    break
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if pacer is not None:
+                pacer.stop()
+            if old_term is not None:
+                signal.signal(signal.SIGTERM, old_term)
+        if (
+            self.chain is not None
+            and self.chain._alert
+            and self.link is not None
+            and self.chain.track_id is not None
+        ):
+            # leave no alert standing
+            self.link.send_collision(self.chain.track_id, threat_level=0, t_tc=None)
+            self.clear_sent += 1
+        wall = time.monotonic() - t_start
+        received = pacer.received if pacer is not None else processed + skipped_time
+        dropped = pacer.dropped if pacer is not None else 0
+        summary: dict[str, Any] = {
+            "source": self.source.name,
+            "frames_received": received,
+            "frames_processed": processed,
+            "frames_dropped": dropped,
+            "frames_out_of_order": skipped_time,
+            "source_reconnects": self.source.reconnects,
+            "tracks": self.chain.n_tracks if self.chain is not None else 0,
+            "alerts": self.alerts,
+            "collision_messages": self.collision_sent,
+            "clear_messages": self.clear_sent,
+            "stale_attitude": self.stale_attitude,
+            "wall_s": wall,
+            "interrupted": interrupted,
+            "latency_frame_s": _stats(self.latency_frame),
+            "latency_collision_s": _stats(self.latency_collision),
+        }
+        if self.link is not None:
+            summary["mavlink"] = self.link.counters()
+        return summary
+
+
+def _stats(v: list[float]) -> dict[str, float | int | None]:
+    if not v:
+        return {"n": 0, "median": None, "p99": None, "max": None}
+    a = np.asarray(v)
+    return {
+        "n": int(a.size),
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def check_speed(speed: float, option: str = "--speed") -> float:
+    if not math.isfinite(speed) or speed < 0:
+        raise InvalidValueError(f"{option}: must be a number >= 0, got {speed}")
+    return float(speed)
