@@ -82,6 +82,8 @@ class ChainStep:
     track_id: int | None
     alert: bool
     alert_changed: bool
+    state: str | None
+    state_changed: bool
     track_started: bool
     track_lost: int | None
     los: dict[str, float] | None
@@ -120,6 +122,7 @@ class Chain:
         self._sizes: list[tuple[float, float]] = []
         self._ref_yaw = 0.0
         self._alert = False
+        self._state: str | None = None
         self._mode: str | None = None
         self.frames = 0
 
@@ -149,6 +152,7 @@ class Chain:
     def _end_track(self) -> int | None:
         lost = self.track_id
         self.track_id = None
+        self._state = None
         self._decider = None
         self._sizes.clear()
         return lost
@@ -166,6 +170,7 @@ class Chain:
         self.frames += 1
         mode = "attitude" if attitude is not None else "image-only"
         lost: int | None = None
+        was_state = self._state
         if self._mode is not None and mode != self._mode:
             self.tracker.reset()
             lost = self._end_track()
@@ -214,6 +219,7 @@ class Chain:
                     meas[2], meas[3] = (float(v) for v in np.median(recent, axis=0))
                 fed = (meas[0], meas[1], meas[2], meas[3])
                 ds = self._decider.step(float(frame.t), *fed)
+                self._state = ds.state
                 if ds.state == "collision":
                     self._alert = True
                 elif ds.state == "non-collision":
@@ -234,6 +240,8 @@ class Chain:
             track_id=self.track_id if self.track_id is not None else lost,
             alert=self._alert,
             alert_changed=self._alert != was_alert,
+            state=self._state,
+            state_changed=self._state != was_state and self._state is not None,
             track_started=started,
             track_lost=lost,
             los=los,
@@ -400,13 +408,15 @@ class Watch:
                 state=d.state if d is not None else "undecided",
                 **(st.los or {}),
             )
-        if st.alert_changed and st.track_id is not None:
+        if (st.alert_changed or st.state_changed) and st.track_id is not None:
             d = st.decision
             ev.write(
                 "decision",
                 **base,
                 track_id=st.track_id,
-                decision="C" if st.alert else "NC",
+                state=st.state,
+                alert=st.alert,
+                alert_changed=st.alert_changed,
                 reason=("decision" if st.track_lost is None else "track lost"),
                 t_tc=d.t_tc if d is not None else None,
                 cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
