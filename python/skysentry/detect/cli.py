@@ -140,6 +140,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)"
     )
     p.add_argument("--save-config", metavar="FILE.json", help="write the configuration used")
+    p.add_argument(
+        "--record",
+        metavar="FILE",
+        help="annotated video: Greedy 1 peak crosshair, declaration boxes, statistics caption "
+        "(.mkv lossless FFV1, .avi MJPG, .webm VP8)",
+    )
+    p.add_argument("--record-fourcc", metavar="CODE", help="with --record: another OpenCV codec (e.g. XVID)")
+    p.add_argument(
+        "--aot", metavar="FILE.json", help="declarations in the Airborne Object Tracking result format"
+    )
+    p.add_argument(
+        "--aot-rule",
+        help="with --aot: the rule whose declarations are written (default: the first of greedy1, greedy2, "
+        "isd, isd_log10 with a threshold)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_detect)
 
@@ -209,22 +224,29 @@ def run_detect(args: argparse.Namespace) -> int:
             print(f"sky mask: automatic, {100.0 * float(sky.mean()):.1f} % of the frame searched")
     total = frame_count(src)
     frames = read_frames(src)
+    extras = _Extras(args, src, cfg)
     det: Detector | None = None
     rows: list[tuple[Any, ...]] = []
     decls: list[tuple[Any, ...]] = []
     first: dict[str, Any] = {}
-    for frame in progress(
-        frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None
-    ):
+    try:
+        for frame in progress(
+            frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None
+        ):
+            if det is None:
+                det = Detector(frame.shape, cfg)
+            r = det.step(frame)
+            rows.append((r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10))
+            for d in r.declarations:
+                decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
+                first.setdefault(d.rule, d)
+            extras.add(frame, r)
         if det is None:
-            det = Detector(frame.shape, cfg)
-        r = det.step(frame)
-        rows.append((r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10))
-        for d in r.declarations:
-            decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
-            first.setdefault(d.rule, d)
-    if det is None:
-        raise InputError(f"{src}: no frames")
+            raise InputError(f"{src}: no frames")
+        extras.close()
+    except BaseException:
+        extras.abort()
+        raise
     if args.stats:
         with atomic_open(args.stats, newline="") as fh:
             w = csv.writer(fh)
@@ -256,6 +278,75 @@ def run_detect(args: argparse.Namespace) -> int:
                 f"{rule}: first declaration at frame {d.frame}, pixel ({d.row}, {d.col}), statistic {d.statistic:.6g}"
             )
     return 0
+
+
+class _Extras:
+    """``--record`` and ``--aot`` (skysentry.onboard.record, skysentry.onboard.aot), written atomically."""
+
+    def __init__(self, args: argparse.Namespace, src: Path, cfg: Any) -> None:
+        self.recorder: Any = None
+        self.aot: Any = None
+        self.names: list[str] | None = None
+        self.k = 0
+        if args.record:
+            from ..onboard.record import DetectionRecorder
+
+            fps = 10.0
+            if src.is_file():
+                import cv2
+
+                cap = cv2.VideoCapture(str(src))
+                v = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+                cap.release()
+                fps = v if math.isfinite(v) and v > 0 else fps
+            self.recorder = DetectionRecorder(
+                args.record, fps=fps, se=cfg.se, thresholds=cfg.thresholds, fourcc=args.record_fourcc
+            )
+        if args.aot:
+            from ..errors import InvalidValueError
+            from ..onboard.aot import AotWriter
+            from ..onboard.record import DeclarationTracks, se_size
+            from .config import RULES
+
+            rule = args.aot_rule or next((r for r in RULES if r in cfg.thresholds), None)
+            if rule is None or rule not in cfg.thresholds:
+                raise InvalidValueError(f"--aot-rule: no threshold is set for {rule!r}, so it never declares")
+            self.rule = rule
+            self.aot = AotWriter(args.aot)
+            self.tracks = DeclarationTracks()
+            self.box = se_size(cfg.se)
+            if src.is_dir():
+                from ..video import image_files
+
+                self.names = [p.name for p in image_files(src)]
+
+    def add(self, frame: Any, r: Any) -> None:
+        if self.recorder is not None:
+            self.recorder.write(frame, r)
+        if self.aot is not None:
+            from ..onboard.aot import aot_score, detection_entry
+
+            dets = []
+            for d in r.declarations:
+                if d.rule == self.rule:
+                    tid = self.tracks.assign(d.frame, d.row, d.col)
+                    score = aot_score(d.rule, d.statistic)
+                    dets.append(detection_entry(tid, d.col, d.row, self.box[1], self.box[0], score))
+            name = self.names[self.k] if self.names is not None else f"frame{self.k:06d}.png"
+            self.aot.add(name, dets)
+        self.k += 1
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        if self.aot is not None:
+            self.aot.close()
+
+    def abort(self) -> None:
+        if self.recorder is not None:
+            self.recorder.abort()
+        if self.aot is not None:
+            self.aot.abort()
 
 
 def plot_statistics(rows: list[tuple[Any, ...]], thresholds: dict[str, float], path: Path) -> None:
