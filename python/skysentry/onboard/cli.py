@@ -19,14 +19,26 @@ from typing import Any
 __all__ = ["load_vision_config", "register"]
 
 
+class _StderrHandler(logging.Handler):
+    """Writes to whatever ``sys.stderr`` is at the time of the record."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            print(self.format(record), file=sys.stderr, flush=True)
+        except Exception:  # noqa: BLE001 - logging must never raise
+            pass
+
+
 def _logging(prefix: str) -> None:
     lg = logging.getLogger("skysentry.onboard")
-    if not lg.handlers:
-        h = logging.StreamHandler(sys.stderr)
-        h.setFormatter(logging.Formatter(f"{prefix}: %(message)s"))
-        lg.addHandler(h)
-        lg.setLevel(logging.WARNING)
-        lg.propagate = False
+    for h in list(lg.handlers):
+        if isinstance(h, _StderrHandler):
+            lg.removeHandler(h)
+    h = _StderrHandler()
+    h.setFormatter(logging.Formatter(f"{prefix}: %(message)s"))
+    lg.addHandler(h)
+    lg.setLevel(logging.WARNING)
+    lg.propagate = False
 
 
 def _float(text: str, option: str, *, minimum: float | None = None) -> float:

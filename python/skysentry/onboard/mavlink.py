@@ -33,6 +33,7 @@ import logging
 import math
 import os
 import re
+import socket
 import threading
 import time
 from collections import deque
@@ -221,6 +222,14 @@ class MavlinkLink:
     # -- connection -------------------------------------------------------------------------------
     def _open(self) -> Any:
         mu = self.mavutil
+        m = _URL.match(self.url)
+        if m is not None:
+            try:
+                socket.getaddrinfo(m.group(2), int(m.group(3)))
+            except OSError as exc:
+                raise InputError(
+                    f"{self.option} {self.url}: cannot open the link ({exc.strerror or exc})"
+                ) from None
         try:
             conn = mu.mavlink_connection(
                 self._device,

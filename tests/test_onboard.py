@@ -1,0 +1,525 @@
+"""skysentry.onboard: camera file, sources and pacing, MAVLink adapter, attitude compensation, bad inputs,
+AOT results and ``skysentry detect --record/--aot`` (issue 14). Everything on 127.0.0.1, bounded in time."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+
+from skysentry.cli import main  # noqa: E402
+from skysentry.errors import InputError  # noqa: E402
+from skysentry.onboard.camera import CameraMount, load_camera  # noqa: E402
+from skysentry.onboard.mavlink import AttitudeHistory, AttitudeSample, MavlinkLink  # noqa: E402
+from skysentry.onboard.source import Frame, FrameSource, StreamSource  # noqa: E402
+from skysentry.onboard.stream import HEADER, MAGIC  # noqa: E402
+from skysentry.onboard.watch import Chain, Watch, WatchOptions, decision_config_for  # noqa: E402
+from skysentry.sim.vision import VisionConfig  # noqa: E402
+
+CAM = {
+    "width": 64,
+    "height": 48,
+    "focal_px": 600.0,
+    "mount_roll_deg": 0.0,
+    "mount_pitch_deg": 0.0,
+    "mount_yaw_deg": 0.0,
+}
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _one_error_line(capsys: pytest.CaptureFixture[str], *needles: str) -> str:
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("skysentry: error:")]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.fixture()
+def camera_file(tmp_path: Path) -> Path:
+    p = tmp_path / "cam.json"
+    p.write_text(json.dumps(CAM))
+    return p
+
+
+def _blob_frame(
+    rng: np.random.Generator, row: int, col: int, shape: tuple[int, int] = (48, 64)
+) -> np.ndarray:
+    img = 150.0 + rng.normal(0.0, 1.5, shape)
+    img[row - 1 : row + 2, col - 1 : col + 2] -= 60.0
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# camera file
+# ---------------------------------------------------------------------------------------------------------
+def test_camera_file_hfov_and_mount(tmp_path: Path) -> None:
+    p = tmp_path / "c.json"
+    p.write_text(
+        json.dumps(
+            {**{k: v for k, v in CAM.items() if k != "focal_px"}, "hfov_deg": 60.0, "mount_pitch_deg": 90.0}
+        )
+    )
+    cam = load_camera(p)
+    assert cam.focal_px == pytest.approx(32.0 / math.tan(math.radians(30.0)))
+    assert cam.hfov_deg == pytest.approx(60.0)
+    # pitched up 90°: the optical axis (camera z) points along body −z (up)
+    np.testing.assert_allclose(cam.camera_to_body @ [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(CameraMount().camera_to_body @ [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        ({k: v for k, v in CAM.items() if k != "mount_pitch_deg"}, "mount_pitch_deg"),
+        ({k: v for k, v in CAM.items() if k != "focal_px"}, "focal_px (or hfov_deg)"),
+        ({**CAM, "zoom": 2}, "zoom"),
+        ({**CAM, "width": "wide"}, "width"),
+    ],
+)
+def test_camera_file_bad_keys_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: dict[str, Any], needle: str
+) -> None:
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(content))
+    t0 = time.monotonic()
+    assert main(["watch", "0", "--camera", str(p)]) == 2
+    assert time.monotonic() - t0 < 5
+    _one_error_line(capsys, "--camera", "bad.json", needle)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# MAVLink: bad endpoints, malformed input, attitude history
+# ---------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("url", "needle"),
+    [
+        ("tcp:127.0.0.1:{port}", "cannot open the link"),
+        ("udpout:127.0.0.1", "not udpout:HOST:PORT"),
+        ("/dev/ttyskysentry-none", "cannot open the link"),
+        ("udpout:no-such-host.invalid:14550", "cannot open the link"),
+    ],
+)
+def test_unreachable_or_bad_mavlink_endpoint_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path, url: str, needle: str
+) -> None:
+    video = tmp_path / "v.mkv"
+    from skysentry.video import write_video
+
+    rng = np.random.default_rng(0)
+    write_video(video, [_blob_frame(rng, 20, 30) for _ in range(3)], fps=10.0)
+    url = url.format(port=_free_port(socket.SOCK_STREAM))
+    t0 = time.monotonic()
+    assert (
+        main(
+            [
+                "watch",
+                str(video),
+                "--camera",
+                str(camera_file),
+                "--mavlink",
+                url,
+                "--events",
+                str(tmp_path / "e.jsonl"),
+            ]
+        )
+        == 2
+    )
+    assert time.monotonic() - t0 < 15
+    _one_error_line(capsys, "--mavlink", needle)
+    assert not (tmp_path / "e.jsonl").exists()  # no partial output
+
+
+def test_malformed_mavlink_is_counted_and_skipped() -> None:
+    port = _free_port(socket.SOCK_DGRAM)
+    link = MavlinkLink(f"udpin:127.0.0.1:{port}", system=1, component=191, heartbeat_hz=0)
+    try:
+        enc = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+        good = enc.attitude_encode(1500, 0.1, -0.2, 0.3, 0.0, 0.0, 0.0).pack(enc)
+        bad = bytearray(enc.attitude_encode(1600, 0.1, -0.2, 0.3, 0.0, 0.0, 0.0).pack(enc))
+        bad[12] ^= 0xFF  # corrupt the payload: the CRC no longer matches
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(bytes(bad), ("127.0.0.1", port))
+            s.sendto(b"\xfd\x09\x00\x00garbage-bytes", ("127.0.0.1", port))
+            for _ in range(3):  # the parser resynchronises on the following packets
+                s.sendto(good, ("127.0.0.1", port))
+            deadline = time.monotonic() + 5
+            while link.attitude.count < 1 and time.monotonic() < deadline:
+                time.sleep(0.01)
+        assert link.malformed >= 1
+        assert link.attitude.count >= 1
+        a = link.attitude.latest()
+        assert a is not None and (a.t, a.roll, a.pitch, a.yaw) == pytest.approx(
+            (1.5, 0.1, -0.2, 0.3), abs=1e-6
+        )
+    finally:
+        link.close()
+
+
+def test_attitude_history_interpolates_across_the_yaw_wrap() -> None:
+    h = AttitudeHistory()
+    h.add(AttitudeSample(1.0, 0.0, 0.0, 0.0, math.pi - 0.1))
+    h.add(AttitudeSample(2.0, 1.0, 0.2, 0.0, -math.pi + 0.1))
+    s = h.at(1.5)
+    assert s is not None
+    assert s.roll == pytest.approx(0.1)
+    assert abs(math.remainder(s.yaw - math.pi, 2 * math.pi)) < 1e-12  # through ±180°, not through 0
+    assert h.at(2.1).yaw == pytest.approx(-math.pi + 0.1)  # type: ignore[union-attr]
+    assert h.at(3.0) is None  # too far outside
+
+
+# ---------------------------------------------------------------------------------------------------------
+# ATTITUDE drives the ego-motion compensation
+# ---------------------------------------------------------------------------------------------------------
+class _BlobSource(FrameSource):
+    """A fixed dark blob; before each frame an ATTITUDE for its capture time is sent over UDP."""
+
+    def __init__(self, n: int, yaw_rate: float, send: Any = None) -> None:
+        super().__init__("blob")
+        self.live = False
+        self.n, self.k, self.yaw_rate, self.send = n, 0, yaw_rate, send
+        self.rng = np.random.default_rng(3)
+
+    def yaw(self, t: float) -> float:
+        return 0.4 + self.yaw_rate * t
+
+    def read(self) -> Frame | None:
+        if self.k >= self.n:
+            return None
+        t = 0.1 * (self.k + 1)
+        if self.send is not None:
+            self.send(t, self.yaw(t))
+        f = Frame(index=self.k, t=t, image=_blob_frame(self.rng, 20, 41), clock="autopilot")
+        self.k += 1
+        return f
+
+
+def _run_blob_watch(link: MavlinkLink | None, src: _BlobSource) -> list[tuple[Frame, Any]]:
+    vis = VisionConfig()
+    cam = CameraMount(**CAM)  # type: ignore[arg-type]
+    steps: list[tuple[Frame, Any]] = []
+    w = Watch(
+        src,
+        lambda f: Chain(cam, vis, decision_config_for(cam, vis, 0.1)),
+        link=link,
+        options=WatchOptions(attitude_wait=1.0),
+        on_step=lambda f, st: steps.append((f, st)),
+    )
+    w.run()
+    return steps
+
+
+def test_attitude_messages_compensate_the_image_parameters() -> None:
+    port = _free_port(socket.SOCK_DGRAM)
+    link = MavlinkLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0)
+    tx = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    def send(t: float, yaw: float) -> None:
+        sock.sendto(
+            tx.attitude_encode(int(round(t * 1000)), 0.0, 0.0, yaw, 0.0, 0.0, 0.0).pack(tx),
+            ("127.0.0.1", port),
+        )
+
+    try:
+        src = _BlobSource(30, yaw_rate=0.2, send=send)
+        steps = _run_blob_watch(link, src)
+    finally:
+        link.close()
+        sock.close()
+    fed = [(f, st) for f, st in steps if st.fed is not None]
+    assert len(fed) >= 10
+    start = next(f for f, st in steps if st.track_started)
+    # ATTITUDE carries float32 angles
+    psi_ref = float(np.float32(src.yaw(start.t)))
+    f_px, cx, cy = CAM["focal_px"], (CAM["width"] - 1) / 2, (CAM["height"] - 1) / 2
+    for fr, st in fed:
+        x = st.measurement.measured.x - cx
+        y = st.measurement.measured.y - cy
+        d = (
+            float(np.float32(src.yaw(fr.t))) - psi_ref
+        )  # pure yaw: x' = f tan(atan(x/f) + Δψ), y' = y f / (f cos Δψ − x sin Δψ)
+        assert st.fed[0] == pytest.approx(f_px * math.tan(math.atan(x / f_px) + d), abs=1e-6)
+        assert st.fed[1] == pytest.approx(y * f_px / (f_px * math.cos(d) - x * math.sin(d)), abs=1e-6)
+    # the yaw moved the compensated x by tens of pixels while the blob stood still in the image
+    assert abs(fed[-1][1].fed[0] - fed[0][1].fed[0]) > 20.0
+
+
+def test_without_attitude_the_chain_runs_image_only() -> None:
+    steps = _run_blob_watch(None, _BlobSource(20, yaw_rate=0.5))
+    fed = [st for _, st in steps if st.fed is not None]
+    assert fed
+    cx = (CAM["width"] - 1) / 2
+    for st in fed:
+        assert st.fed[0] == pytest.approx(st.measurement.measured.x - cx, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# pacing: frames are dropped, not queued, under a slow pipeline
+# ---------------------------------------------------------------------------------------------------------
+class _Ticker(FrameSource):
+    def __init__(self, period: float, n: int, live: bool = True) -> None:
+        super().__init__("ticker")
+        self.live, self.period, self.n, self.k = live, period, n, 0
+        self.t0 = time.monotonic()
+        self.rng = np.random.default_rng(1)
+
+    def read(self) -> Frame | None:
+        if self.k >= self.n:
+            return None
+        if self.live:
+            wait = self.t0 + self.k * self.period - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+        f = Frame(index=self.k, t=self.k * self.period, image=_blob_frame(self.rng, 20, 30))
+        self.k += 1
+        return f
+
+
+@pytest.mark.parametrize("live", [True, False])
+def test_slow_pipeline_drops_frames_instead_of_lagging(live: bool) -> None:
+    period, delay, n = 0.01, 0.05, 60
+    cam = CameraMount(**CAM)  # type: ignore[arg-type]
+    vis = VisionConfig()
+    seen: list[int] = []
+    age: list[float] = []
+
+    def slow(f: Frame, st: Any) -> None:
+        seen.append(f.index)
+        age.append(time.monotonic() - f.arrival)
+        time.sleep(delay)
+
+    src = _Ticker(period, n, live=live)
+    w = Watch(src, lambda f: Chain(cam, vis, decision_config_for(cam, vis, period)), on_step=slow)
+    s = w.run()
+    assert s["frames_processed"] == len(seen)
+    if not live:
+        assert seen == list(range(n)) and s["frames_dropped"] == 0
+        return
+    # every frame is either processed or counted as dropped
+    assert s["frames_received"] == n
+    assert s["frames_processed"] + s["frames_dropped"] == n
+    assert s["frames_dropped"] >= n // 2
+    gaps = np.diff(seen)
+    assert gaps.min() >= 1 and np.median(gaps) >= 3  # ≈ delay / period frames skipped each time
+    # no lag builds up: a processed frame waited at most one pipeline pass (plus scheduling slack; the
+    # first frame also builds the chain)
+    assert max(age[1:]) < delay + 0.1
+    assert seen[-1] >= n - 1 - delay / period - 2
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the camera stream: stops, changes size, breaks and comes back
+# ---------------------------------------------------------------------------------------------------------
+class _Server:
+    """A one-connection-at-a-time frame server driven by a script of actions."""
+
+    def __init__(self, script: list[tuple[str, Any]]) -> None:
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.script = script
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self) -> None:
+        conn = None
+        k = 0
+        rng = np.random.default_rng(0)
+        for action, arg in self.script:
+            if action == "accept":
+                if conn is not None:
+                    conn.close()
+                conn, _ = self.sock.accept()
+            elif action == "frames":
+                n, shape = arg
+                for _ in range(n):
+                    img = _blob_frame(rng, 20, 30, shape)
+                    assert conn is not None
+                    conn.sendall(HEADER.pack(MAGIC, k, 0.1 * (k + 1), shape[0], shape[1], 1) + img.tobytes())
+                    k += 1
+            elif action == "drop":
+                assert conn is not None
+                conn.close()
+            elif action == "end":
+                assert conn is not None
+                conn.sendall(HEADER.pack(MAGIC, 0, 0.0, 0, 0, 0))
+                conn.close()
+            elif action == "stall":
+                self.done.wait(arg)
+        self.done.wait(10)
+        if conn is not None:
+            conn.close()
+        self.sock.close()
+
+    def close(self) -> None:
+        self.done.set()
+        self.thread.join(timeout=5)
+
+
+def test_camera_that_stops_delivering_is_an_error_not_a_hang(
+    camera_file: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("stall", 30)])
+    try:
+        t0 = time.monotonic()
+        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}", "--camera", str(camera_file), "--frame-timeout", "0.5",
+                   "--events", str(tmp_path / "e.jsonl")])  # fmt: skip
+        assert time.monotonic() - t0 < 10
+    finally:
+        srv.close()
+    assert rc == 2
+    _one_error_line(capsys, "no frame for 0.5 s", "camera stopped delivering")
+    assert not (tmp_path / "e.jsonl").exists()
+
+
+def test_camera_that_changes_size_is_an_error(camera_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("frames", (2, (60, 80))), ("end", None)])
+    try:
+        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}", "--camera", str(camera_file)])
+    finally:
+        srv.close()
+    assert rc == 2
+    _one_error_line(capsys, "80x60", "64x48", "changed size")
+
+
+def test_stream_that_breaks_is_reconnected_and_counted() -> None:
+    srv = _Server([("accept", None), ("frames", (2, (48, 64))), ("drop", None), ("accept", None),
+                   ("frames", (3, (48, 64))), ("end", None)])  # fmt: skip
+    try:
+        src = StreamSource(f"tcp:127.0.0.1:{srv.port}", connect_timeout=5.0)
+        got = []
+        while (f := src.read()) is not None:
+            got.append(f.index)
+        src.close()
+    finally:
+        srv.close()
+    assert got == [0, 1, 2, 3, 4]
+    assert src.reconnects == 1
+
+
+def test_stream_that_never_comes_up_is_an_error(capsys: pytest.CaptureFixture[str]) -> None:
+    port = _free_port(socket.SOCK_STREAM)
+    with pytest.raises(InputError, match="cannot connect"):
+        StreamSource(f"tcp:127.0.0.1:{port}", connect_timeout=0.3)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# AOT results and detect --record
+# ---------------------------------------------------------------------------------------------------------
+#: The documented format (docs/onboard.md §6), checked here independently of skysentry.onboard.aot.
+AOT_DOC = {"track_id": int, "x": float, "y": float, "w": float, "h": float, "n": str, "s": float}
+
+
+def _check_aot_doc(data: Any) -> None:
+    assert isinstance(data, list)
+    for e in data:
+        assert sorted(e) == ["detections", "img_name"]
+        assert isinstance(e["img_name"], str) and e["img_name"]
+        assert isinstance(e["detections"], list) and e["detections"]
+        for d in e["detections"]:
+            assert sorted(d) == sorted(AOT_DOC)
+            for k, typ in AOT_DOC.items():
+                assert isinstance(d[k], typ) and not isinstance(d[k], bool), (k, d[k])
+            assert 0.0 < d["s"] < 1.0 and d["w"] > 0 and d["h"] > 0
+
+
+@pytest.fixture(scope="module")
+def synthetic_video(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray, np.ndarray]:
+    from skysentry.detect.synthetic import make_sequence
+    from skysentry.video import write_video
+
+    frames, truth = make_sequence((96, 128), 60, seed=3, appear=10)
+    p = tmp_path_factory.mktemp("aot") / "seq.mkv"
+    write_video(p, list(frames), fps=10.0)
+    return p, frames, truth
+
+
+def test_detect_aot_results_follow_the_documented_schema(
+    synthetic_video: tuple[Path, np.ndarray, np.ndarray], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    video, frames, truth = synthetic_video
+    out = tmp_path / "aot.json"
+    assert (
+        main(
+            [
+                "detect",
+                str(video),
+                "--threshold",
+                "greedy1=0.5",
+                "--aot",
+                str(out),
+                "--sky",
+                "off",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    data = json.loads(out.read_text())
+    _check_aot_doc(data)
+    assert len(data) >= 10
+    names = [e["img_name"] for e in data]
+    assert names == sorted(set(names))
+    hits = 0
+    for e in data:
+        k = int(e["img_name"][5:11])
+        row, col = float(truth[k][0]), float(truth[k][1])
+        d = e["detections"][0]
+        # x, y is the top-left corner: the box must contain the true target centre (pixel edges at ±0.5)
+        hits += d["x"] <= col + 0.5 <= d["x"] + d["w"] and d["y"] <= row + 0.5 <= d["y"] + d["h"]
+    assert hits >= 0.9 * len(data)
+    assert len({e["detections"][0]["track_id"] for e in data}) == 1  # one target, one track
+
+
+def test_detect_record_draws_peak_box_and_caption(
+    synthetic_video: tuple[Path, np.ndarray, np.ndarray], tmp_path: Path
+) -> None:
+    import csv
+
+    import cv2
+
+    video, frames, _ = synthetic_video
+    rec, stats = tmp_path / "rec.mkv", tmp_path / "stats.csv"
+    assert main(["detect", str(video), "--record", str(rec), "--stats", str(stats), "--threshold", "greedy1=0.5",
+                 "--sky", "off", "--no-progress"]) == 0  # fmt: skip
+    cap = cv2.VideoCapture(str(rec))
+    out = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        out.append(img)
+    cap.release()
+    assert len(out) == len(frames) and out[0].shape == (96, 128, 3)
+    with stats.open() as fh:
+        rows = list(csv.DictReader(fh))
+    k = 40
+    r, c = int(rows[k]["greedy1_row"]), int(rows[k]["greedy1_col"])
+    img = out[k]
+    # the crosshair (red, BGR (0, 0, 255)) has its arms 5..14 px from the peak; the frame itself is grey
+    arm = [img[r, cc] for cc in range(c + 6, min(c + 13, 127))] + [
+        img[r, cc] for cc in range(max(c - 12, 0), c - 5)
+    ]
+    assert arm and all(p[2] > 200 and p[0] < 60 and p[1] < 60 for p in arm)
+    # a declaration box (green) and the caption (white text) are on the frame
+    assert np.any((img[:, :, 1] > 200) & (img[:, :, 0] < 60) & (img[:, :, 2] < 60))
+    assert np.any(np.all(img[:20] > 240, axis=2))
