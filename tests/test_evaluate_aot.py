@@ -100,3 +100,23 @@ def test_on_target_box_and_bad_inputs() -> None:
         encounter_outcome(t, np.ones(4, bool), 0.0)
     with pytest.raises(InvalidValueError):
         AotCriteria(min_fraction=0.0)
+
+
+def test_evaluation_edr_applies_the_zfa_threshold_and_the_box() -> None:
+    from skysentry.evaluate.aot import evaluation_edr
+
+    n = 900
+    t = _truth(RANGE)
+    stat = np.where(np.arange(n) >= 600, 0.9, 0.1)  # above the threshold from frame 600 (range 400 m)
+    on = SimpleNamespace(stat=stat, row=np.full(n, 40.0), col=np.full(n, 50.0))
+    off = SimpleNamespace(stat=stat, row=np.full(n, 40.0), col=np.full(n, 80.0))  # peak off the box
+    ev = SimpleNamespace(
+        results={("greedy1", "seed000"): SimpleNamespace(threshold=0.5), ("greedy2", "seed000"): SimpleNamespace(threshold=0.95)},
+        tracks={"a": {"greedy1": on, "greedy2": on}, "b": {"greedy1": off, "greedy2": on}},
+        truths={"a": t, "b": t},
+        fps={"a": FPS, "b": FPS},
+    )  # fmt: skip
+    r = evaluation_edr(ev)
+    assert (r["greedy1"]["valid_encounters"], r["greedy1"]["detected"]) == (2, 1)
+    assert r["greedy1"]["mean_detection_range_m"] == pytest.approx(1000.0 - 614)
+    assert r["greedy2"]["detected"] == 0  # 0.9 < 0.95 never fires

@@ -161,3 +161,33 @@ def encounter_detection_rate(outcomes: Iterable[EncounterOutcome]) -> dict[str, 
         mean_detection_range_m=float(np.mean(ranges)) if ranges else None,
     )
     return res
+
+
+def evaluation_edr(
+    evaluation: Any, *, view: str | None = None, criteria: AotCriteria | None = None
+) -> dict[str, Any]:
+    """AOT-like EDR of every rule of a :class:`skysentry.evaluate.runner.Evaluation` at its ZFA threshold.
+
+    A frame is matched when the rule's statistic reaches the threshold and its peak pixel is on the
+    target (:func:`on_target`); sequences without a known range are not valid encounters. Returns
+    ``{rule: encounter_detection_rate(...)}`` for the results of ``view`` (default: the first view of
+    each rule). The hook for the evaluate summary (``summary.json``/report) is one call of this.
+    """
+    cr = AotCriteria() if criteria is None else criteria
+    out: dict[str, Any] = {}
+    for (rule, v), res in evaluation.results.items():
+        if rule in out or (view is not None and v != view):
+            continue
+        h = float(res.threshold)
+        outcomes = []
+        for name, tracks in evaluation.tracks.items():
+            tr = tracks.get(rule)
+            truth = evaluation.truths.get(name)
+            if tr is None or truth is None:
+                continue
+            with np.errstate(invalid="ignore"):
+                fired = np.asarray(tr.stat, float) >= h
+            matched = fired & on_target(truth, tr.row, tr.col, cr.margin_px)
+            outcomes.append(encounter_outcome(truth, matched, float(evaluation.fps[name]), criteria=cr))
+        out[rule] = {"view": v, "threshold": h, **encounter_detection_rate(outcomes)}
+    return out
