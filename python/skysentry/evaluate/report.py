@@ -272,7 +272,8 @@ def _figure_sequence(ev: Evaluation) -> str:
 
 
 def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
-    """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``."""
+    """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``,
+    ``aot_edr.json`` (AOT-like encounter detection rate per rule, :mod:`skysentry.evaluate.aot`)."""
     from .runner import save_config
 
     out.mkdir(parents=True, exist_ok=True)
@@ -298,6 +299,12 @@ def write_report(ev: Evaluation, cfg: EvaluateConfig, out: Path) -> None:
     if seq in ev.truths:
         fig5(ev, seq, out / f"fig5_{seq}.png")
     fig6(ev, out / "fig6.png")
+    import json
+
+    from .aot import evaluation_edr  # AOT-like encounter detection rate (issue 14)
+
+    with atomic_open(out / "aot_edr.json") as fh:
+        json.dump(evaluation_edr(ev, view="continuous"), fh, indent=2)
     if ev.errors:
         with atomic_open(out / "errors.txt") as fh:
             fh.write("\n".join(f"{k}: {v}" for k, v in ev.errors.items()) + "\n")
