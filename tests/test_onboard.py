@@ -174,6 +174,29 @@ def test_malformed_mavlink_is_counted_and_skipped() -> None:
         link.close()
 
 
+def test_serial_device_that_disappears_is_reopened_with_backoff() -> None:
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    link = MavlinkLink(path, heartbeat_hz=0)
+    try:
+        enc = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+        os.write(master, enc.attitude_encode(250, 0.0, 0.1, 0.2, 0.0, 0.0, 0.0).pack(enc))
+        deadline = time.monotonic() + 5
+        while link.attitude.count < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert link.attitude.count == 1
+        os.close(master)  # the device goes away
+        os.close(slave)
+        deadline = time.monotonic() + 8
+        while link.reconnects < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert link.reconnects >= 2  # retried (0.5 s, then 1 s), never raised into the caller
+    finally:
+        t0 = time.monotonic()
+        link.close()
+        assert time.monotonic() - t0 < 3
+
+
 def test_attitude_history_interpolates_across_the_yaw_wrap() -> None:
     h = AttitudeHistory()
     h.add(AttitudeSample(1.0, 0.0, 0.0, 0.0, math.pi - 0.1))
@@ -354,14 +377,16 @@ class _Server:
                 for _ in range(n):
                     img = _blob_frame(rng, 20, 30, shape)
                     assert conn is not None
-                    conn.sendall(HEADER.pack(MAGIC, k, 0.1 * (k + 1), shape[0], shape[1], 1) + img.tobytes())
+                    conn.sendall(
+                        HEADER.pack(MAGIC, k, 0.1 * (k + 1), shape[0], shape[1], 1, 0) + img.tobytes()
+                    )
                     k += 1
             elif action == "drop":
                 assert conn is not None
                 conn.close()
             elif action == "end":
                 assert conn is not None
-                conn.sendall(HEADER.pack(MAGIC, 0, 0.0, 0, 0, 0))
+                conn.sendall(HEADER.pack(MAGIC, 0, 0.0, 0, 0, 0, 0))
                 conn.close()
             elif action == "stall":
                 self.done.wait(arg)
@@ -414,6 +439,70 @@ def test_stream_that_breaks_is_reconnected_and_counted() -> None:
         srv.close()
     assert got == [0, 1, 2, 3, 4]
     assert src.reconnects == 1
+
+
+def test_lockstep_stream_waits_for_the_pipeline_and_drops_nothing() -> None:
+    from skysentry.onboard.stream import FrameStreamServer
+
+    n, delay = 12, 0.05
+    srv = FrameStreamServer("127.0.0.1", 0, lockstep=True, ack_timeout=5.0)
+    rng = np.random.default_rng(0)
+    cam = CameraMount(**CAM)  # type: ignore[arg-type]
+    vis = VisionConfig()
+    result: dict[str, Any] = {}
+
+    def watch() -> None:
+        src = StreamSource(f"tcp:127.0.0.1:{srv.port}", connect_timeout=5.0)
+        w = Watch(src, lambda f: Chain(cam, vis, decision_config_for(cam, vis, 0.1)),
+                  on_step=lambda f, st: time.sleep(delay))  # fmt: skip
+        result.update(w.run())
+        src.close()
+
+    th = threading.Thread(target=watch, daemon=True)
+    th.start()
+    deadline = time.monotonic() + 5
+    while not srv.connected and time.monotonic() < deadline:
+        time.sleep(0.01)
+    t0 = time.monotonic()
+    for k in range(n):
+        srv.send(k, 0.1 * (k + 1), _blob_frame(rng, 20, 30))
+    elapsed = time.monotonic() - t0
+    srv.close()
+    th.join(timeout=10)
+    assert result["frames_processed"] == n and result["frames_dropped"] == 0
+    assert srv.ack_timeouts == 0 and srv.dropped == 0
+    assert elapsed >= (n - 1) * delay  # the server waited for every frame
+
+
+def test_camera_stream_server_never_waits_for_a_slow_client() -> None:
+    from skysentry.onboard.source import LatestFrame
+    from skysentry.onboard.stream import FrameStreamServer
+
+    srv = FrameStreamServer("127.0.0.1", 0)
+    src = StreamSource(f"tcp:127.0.0.1:{srv.port}", connect_timeout=5.0)
+    pacer = LatestFrame(src, frame_timeout=5.0)
+    deadline = time.monotonic() + 5
+    while not srv.connected and time.monotonic() < deadline:
+        time.sleep(0.01)
+    rng = np.random.default_rng(0)
+    n = 40
+    t0 = time.monotonic()
+    for k in range(n):
+        srv.send(k, 0.01 * (k + 1), _blob_frame(rng, 20, 30))
+        time.sleep(0.005)
+    send_s = time.monotonic() - t0
+    srv.close()
+    got = []
+    while (f := pacer.get()) is not None:
+        got.append(f.index)
+        time.sleep(0.05)  # a slow pipeline
+    src.close()
+    assert send_s < 2.0  # the camera did not wait for the 50 ms pipeline
+    assert got == sorted(got) and got[-1] >= n - 2
+    # every frame is accounted for: sent or dropped at the server, then taken or dropped by the pacing
+    assert srv.sent + srv.dropped == n
+    assert pacer.received == srv.sent and len(got) + pacer.dropped == pacer.received
+    assert srv.dropped + pacer.dropped > 0
 
 
 def test_stream_that_never_comes_up_is_an_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -90,12 +90,14 @@ def _env() -> dict[str, str]:
     return env
 
 
-def _fly(daa: Path, camera: Path, out: Path, speed: str = SPEED) -> tuple[dict, dict, list[dict], str]:
+def _fly(
+    daa: Path, camera: Path, out: Path, speed: str = SPEED, extra: tuple[str, ...] = ()
+) -> tuple[dict, dict, list[dict], str]:
     udp = _free_port(socket.SOCK_DGRAM)
     tcp = _free_port(socket.SOCK_STREAM)
     veh = subprocess.Popen(
         _cmd("sim-vehicle", str(daa), "--mavlink", f"udpin:127.0.0.1:{udp}", "--video", f"tcp:127.0.0.1:{tcp}",
-             "--camera", str(camera), "--speed", speed, "--wait", "20", "--summary", str(out / "vehicle.json")),
+             "--camera", str(camera), "--speed", speed, "--wait", "20", "--summary", str(out / "vehicle.json"), *extra),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env(), text=True,
     )  # fmt: skip
     try:
@@ -120,7 +122,11 @@ def _fly(daa: Path, camera: Path, out: Path, speed: str = SPEED) -> tuple[dict, 
 def test_head_on_collision_arrives_in_time_vehicle_turns_nmac_cleared(
     scenarios: dict[str, Path], tmp_path: Path
 ) -> None:
-    vehicle, watch, events, err = _fly(scenarios["cpa0"], scenarios["camera"], tmp_path)
+    # lock-step (no frame dropped) keeps the outcome independent of the load on a shared test machine;
+    # the pacing that drops frames is tested on its own (test_onboard.py) and by the Ctrl-C test below
+    vehicle, watch, events, err = _fly(
+        scenarios["cpa0"], scenarios["camera"], tmp_path, extra=("--lockstep",)
+    )
     # the straight lines collide: the no-avoidance shadow has an NMAC (independent of the chain)
     assert vehicle["nmac_no_avoid"] is True
     assert vehicle["min_sep_no_avoid_m"] < 1.0
@@ -146,9 +152,14 @@ def test_head_on_collision_arrives_in_time_vehicle_turns_nmac_cleared(
 
 
 def test_crossing_cpa120_sends_no_collision(scenarios: dict[str, Path], tmp_path: Path) -> None:
-    # 3× real time: the crossing intruder moves ≈ 1 px per frame, the most the HMM's transition patch
-    # follows; frames dropped under CPU contention (two processes on a shared machine) would break it
-    vehicle, watch, events, _ = _fly(scenarios["cpa120"], scenarios["camera"], tmp_path, speed="3")
+    # lock-step: the crossing intruder moves ≈ 1 px per frame, the most the HMM's transition patch
+    # follows, so a burst of frames dropped under CPU contention (two processes on a shared machine)
+    # would lose it; the vehicle waits for watch on every frame instead (no frame dropped)
+    vehicle, watch, events, _ = _fly(
+        scenarios["cpa120"], scenarios["camera"], tmp_path, extra=("--lockstep",)
+    )
+    assert vehicle["lockstep"] is True and vehicle["frames_dropped_at_sender"] == 0
+    assert watch["frames_dropped"] == 0 and watch["frames_processed"] == vehicle["samples"]
     # the intruder was seen and tracked (the test is not vacuous) ...
     tracks = [e for e in events if e["event"] == "track"]
     assert watch["tracks"] >= 1 and len(tracks) >= 30

@@ -175,6 +175,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--wait", default="30", help="seconds to wait for watch to connect to --video (default 30)"
     )
     v.add_argument("--summary", metavar="FILE.json", help="write the outcome (COLLISION time, turn, NMAC)")
+    v.add_argument("--lockstep", action="store_true", help="wait for watch to process each frame before the next "
+                   "(SIL lock-step: no frame dropped, the simulation slows to watch's pace)")  # fmt: skip
     v.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     v.set_defaults(func=_sim_vehicle)
 
@@ -332,5 +334,6 @@ def _sim_vehicle(args: argparse.Namespace) -> int:
         wait_s=_float(args.wait, "--wait", minimum=0.0),
         summary=args.summary,
         quiet=args.quiet,
+        lockstep=args.lockstep,
     )
     return 130 if out["interrupted"] else 0

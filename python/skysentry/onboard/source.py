@@ -83,6 +83,8 @@ class Frame:
     clock: str = "local"
     attitude: tuple[float, float, float] | None = None
     truth: dict[str, Any] | None = None
+    #: Called once the frame has been processed (the lock-step stream's acknowledgement).
+    ack: Callable[[], None] | None = None
 
 
 class FrameSource(ABC):
@@ -242,8 +244,18 @@ class StreamSource(FrameSource):
                 continue
             if got is None:
                 return None
-            index, t, img = got
-            return Frame(index=index, t=t, image=img, clock="autopilot")
+            index, t, img, flags = got
+            ack = None
+            if flags & 1:
+                sock = self._sock
+
+                def ack(sock: socket.socket = sock, index: int = index) -> None:
+                    from .stream import ACK
+
+                    with contextlib.suppress(OSError):
+                        sock.sendall(ACK.pack(index))
+
+            return Frame(index=index, t=t, image=img, clock="autopilot", ack=ack)
         return None  # pragma: no cover
 
     def close(self) -> None:

@@ -9,10 +9,14 @@ connects to it. Each frame is a 28-byte little-endian header followed by the pix
     height u16   rows (0 with width 0: end of stream)
     width  u16   columns
     bpp    u8    bytes per pixel (1: 8-bit grey)
-    pad    3 x
+    flags  u8    bit 0: lock-step — the client answers the frame with its index (u64) once processed
+    pad    2 x
 
-The server behaves like a camera: it never waits for a slow client. One sender thread per client sends
-the newest frame; a frame replaced before it was sent is counted in :attr:`FrameStreamServer.dropped`.
+By default the server behaves like a camera: it never waits for a slow client. One sender thread per
+client sends the newest frame; a frame replaced before it was sent is counted in
+:attr:`FrameStreamServer.dropped`. With ``lockstep=True`` (SIL lock-step, as PX4 SITL runs its simulator
+in lock-step with the flight stack) :meth:`FrameStreamServer.send` waits until the client has processed
+the frame, so no frame is dropped and the simulation slows down to the client's pace.
 """
 
 from __future__ import annotations
@@ -28,10 +32,12 @@ from numpy.typing import NDArray
 
 from ..errors import InputError, InvalidValueError
 
-__all__ = ["HEADER", "MAGIC", "FrameStreamServer", "parse_hostport", "read_frame"]
+__all__ = ["ACK", "HEADER", "LOCKSTEP", "MAGIC", "FrameStreamServer", "parse_hostport", "read_frame"]
 
 MAGIC = b"SSFR"
-HEADER = struct.Struct("<4sQdHHB3x")
+HEADER = struct.Struct("<4sQdHHBB2x")
+ACK = struct.Struct("<Q")
+LOCKSTEP = 1
 
 
 def parse_hostport(text: str, *, option: str) -> tuple[str, int]:
@@ -59,8 +65,8 @@ def _recv_exact(sock: socket.socket, n: int) -> bytes | None:
     return bytes(buf)
 
 
-def read_frame(sock: socket.socket) -> tuple[int, float, NDArray[np.uint8]] | None:
-    """Read one frame ``(index, t, image)``; None at the end-of-stream marker.
+def read_frame(sock: socket.socket) -> tuple[int, float, NDArray[np.uint8], int] | None:
+    """Read one frame ``(index, t, image, flags)``; None at the end-of-stream marker.
 
     Raises :class:`ConnectionError` when the peer goes away mid-stream and :class:`InputError` on a
     malformed header.
@@ -68,7 +74,7 @@ def read_frame(sock: socket.socket) -> tuple[int, float, NDArray[np.uint8]] | No
     head = _recv_exact(sock, HEADER.size)
     if head is None:
         raise ConnectionError("camera stream closed without an end marker")
-    magic, index, t, h, w, bpp = HEADER.unpack(head)
+    magic, index, t, h, w, bpp, flags = HEADER.unpack(head)
     if magic != MAGIC:
         raise InputError(f"camera stream: bad frame header (magic {magic!r}, expected {MAGIC!r})")
     if h == 0 and w == 0:
@@ -78,7 +84,7 @@ def read_frame(sock: socket.socket) -> tuple[int, float, NDArray[np.uint8]] | No
     data = _recv_exact(sock, h * w)
     if data is None:
         raise ConnectionError("camera stream closed in the middle of a frame")
-    return int(index), float(t), np.frombuffer(data, dtype=np.uint8).reshape(h, w)
+    return int(index), float(t), np.frombuffer(data, dtype=np.uint8).reshape(h, w), int(flags)
 
 
 class FrameStreamServer:
@@ -88,9 +94,12 @@ class FrameStreamServer:
     ----------
     host, port : str, int
         Address to listen on (port 0: any free port, see :attr:`port`).
+    lockstep : bool
+        Wait for the client's acknowledgement of every frame (module docstring), at most
+        ``ack_timeout`` seconds (then counted in :attr:`ack_timeouts` and continued).
     """
 
-    def __init__(self, host: str, port: int) -> None:
+    def __init__(self, host: str, port: int, *, lockstep: bool = False, ack_timeout: float = 10.0) -> None:
         try:
             self._sock = socket.create_server((host, port), reuse_port=False)
         except OSError as exc:
@@ -98,6 +107,9 @@ class FrameStreamServer:
         self._sock.settimeout(0.2)
         self.host = host
         self.port = int(self._sock.getsockname()[1])
+        self.lockstep = bool(lockstep)
+        self.ack_timeout = float(ack_timeout)
+        self.ack_timeouts = 0
         self.sent = 0
         self.dropped = 0
         self.clients = 0
@@ -157,7 +169,11 @@ class FrameStreamServer:
         img = np.ascontiguousarray(image)
         if img.ndim != 2 or img.dtype != np.uint8:
             raise InvalidValueError(f"frame: expected a 2-D uint8 image, got {img.dtype} {img.shape}")
-        data = HEADER.pack(MAGIC, int(index), float(t), img.shape[0], img.shape[1], 1) + img.tobytes()
+        flags = LOCKSTEP if self.lockstep else 0
+        data = HEADER.pack(MAGIC, int(index), float(t), img.shape[0], img.shape[1], 1, flags) + img.tobytes()
+        if self.lockstep:
+            self._send_locked(int(index), data)
+            return
         with self._cond:
             if self._client is None:
                 self.dropped += 1
@@ -167,9 +183,39 @@ class FrameStreamServer:
             self._pending = data
             self._cond.notify_all()
 
+    def _send_locked(self, index: int, data: bytes) -> None:
+        client = self._client
+        if client is None:
+            self.dropped += 1
+            return
+        try:
+            client.sendall(data)
+            self.sent += 1
+            client.settimeout(self.ack_timeout)
+            while True:
+                ack = b""
+                while len(ack) < ACK.size:
+                    chunk = client.recv(ACK.size - len(ack))
+                    if not chunk:
+                        raise ConnectionError("client closed")
+                    ack += chunk
+                if ACK.unpack(ack)[0] >= index:
+                    break
+        except TimeoutError:
+            self.ack_timeouts += 1
+        except OSError:
+            with self._cond:
+                if self._client is client:
+                    self._client = None
+            with contextlib.suppress(OSError):
+                client.close()
+        finally:
+            with contextlib.suppress(OSError):
+                client.settimeout(None)
+
     def close(self, *, flush_s: float = 1.0) -> None:
         """Send the end-of-stream marker (after the pending frame, waiting up to ``flush_s``) and stop."""
-        end = HEADER.pack(MAGIC, 0, 0.0, 0, 0, 0)
+        end = HEADER.pack(MAGIC, 0, 0.0, 0, 0, 0, 0)
         with self._cond:
             self._cond.wait_for(lambda: self._pending is None or self._client is None, timeout=flush_s)
             client = self._client

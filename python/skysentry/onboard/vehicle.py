@@ -100,8 +100,14 @@ def run_vehicle(
     wait_s: float = 30.0,
     summary: str | None = None,
     quiet: bool = False,
+    lockstep: bool = False,
 ) -> dict[str, Any]:
-    """Fly the vehicle (module docstring) and return its summary."""
+    """Fly the vehicle (module docstring) and return its summary.
+
+    ``lockstep``: wait for watch to finish each frame before the next (the camera stream's lock-step,
+    :mod:`skysentry.onboard.stream`): no frame is dropped, the simulation runs at most ``speed`` times
+    real time and slower when watch is slower — as PX4 SITL runs in lock-step with its simulator.
+    """
     from ..decide import ThresholdInputs, derive_thresholds
     from .mavlink import MavlinkLink
     from .source import sim_setup
@@ -122,7 +128,7 @@ def run_vehicle(
     t_cdec = float(derive_thresholds(ThresholdInputs(focal_px=f, dt=dt))["t_Cdec_UAV"])
     from pymavlink.dialects.v20 import common as mav
 
-    server = FrameStreamServer(host, port)
+    server = FrameStreamServer(host, port, lockstep=lockstep)
     link = None
     try:
         link = MavlinkLink(
@@ -249,6 +255,8 @@ def _fly(setup: Any, sim: Any, server: Any, link: Any, *, speed: float, f: float
         "speed": speed if math.isfinite(speed) else 0.0,
         "frames_sent": server.sent,
         "frames_dropped_at_sender": server.dropped,
+        "lockstep": server.lockstep,
+        "ack_timeouts": server.ack_timeouts,
         "samples": k,
         "late_samples": late,
         "t_c": r.t_c,

@@ -478,6 +478,8 @@ class Watch:
                     break
                 if last_frame_t is not None and frame.t <= last_frame_t:
                     skipped_time += 1
+                    if frame.ack is not None:
+                        frame.ack()
                     continue
                 last_frame_t = frame.t
                 if self.chain is None:
@@ -502,6 +504,8 @@ class Watch:
                 processed += 1
                 if self.on_step is not None:
                     self.on_step(frame, st)
+                if frame.ack is not None:
+                    frame.ack()
                 if self.opt.max_frames is not None and processed >= self.opt.max_frames:
                     break
         except KeyboardInterrupt:
