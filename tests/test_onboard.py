@@ -106,6 +106,23 @@ def test_camera_file_bad_keys_one_error_line(
     _one_error_line(capsys, "--camera", "bad.json", needle)
 
 
+def test_line_of_sight_through_a_pitched_and_yawed_mount() -> None:
+    cam = CameraMount(**{**CAM, "mount_pitch_deg": 10.0, "mount_yaw_deg": -30.0})  # type: ignore[arg-type]
+    ch = Chain(cam, VisionConfig(), decision_config_for(cam, VisionConfig(), 0.1))
+    cx, cy = cam.intrinsics.cx, cam.intrinsics.cy
+    los = ch.line_of_sight(cx, cy, (0.0, 0.0, math.radians(100.0)))
+    # the optical axis: camera angles zero, body angles the mount's, NED bearing = heading + mount yaw
+    assert (los["bearing_cam_deg"], los["elevation_cam_deg"]) == pytest.approx((0.0, 0.0), abs=1e-9)
+    assert (los["bearing_body_deg"], los["elevation_body_deg"]) == pytest.approx((-30.0, 10.0), abs=1e-9)
+    assert (los["bearing_ned_deg"], los["elevation_ned_deg"]) == pytest.approx((70.0, 10.0), abs=1e-9)
+    # a pixel f·tan(5°) right of the centre on a level mount: 5° right
+    ch0 = Chain(
+        CameraMount(**CAM), VisionConfig(), decision_config_for(CameraMount(**CAM), VisionConfig(), 0.1)
+    )  # type: ignore[arg-type]
+    los0 = ch0.line_of_sight(cx + 600.0 * math.tan(math.radians(5.0)), cy, None)
+    assert los0["bearing_body_deg"] == pytest.approx(5.0) and "bearing_ned_deg" not in los0
+
+
 # ---------------------------------------------------------------------------------------------------------
 # MAVLink: bad endpoints, malformed input, attitude history
 # ---------------------------------------------------------------------------------------------------------

@@ -176,10 +176,10 @@ def test_crossing_cpa120_sends_no_collision(scenarios: dict[str, Path], tmp_path
 
 
 def test_ctrl_c_ends_cleanly_and_flushes_outputs(scenarios: dict[str, Path], tmp_path: Path) -> None:
-    ev, aot = tmp_path / "events.jsonl", tmp_path / "aot.json"
+    ev, aot, rec = tmp_path / "events.jsonl", tmp_path / "aot.json", tmp_path / "watch.mkv"
     p = subprocess.Popen(
         _cmd("watch", f"sim:{scenarios['cpa0']}", "--speed", "1", "--camera", str(scenarios["camera"]),
-             "--events", str(ev), "--aot", str(aot), "--summary", str(tmp_path / "s.json")),
+             "--events", str(ev), "--aot", str(aot), "--record", str(rec), "--summary", str(tmp_path / "s.json")),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env(), text=True,
     )  # fmt: skip
     try:
@@ -201,5 +201,16 @@ def test_ctrl_c_ends_cleanly_and_flushes_outputs(scenarios: dict[str, Path], tmp
     lines = [json.loads(line) for line in ev.read_text().splitlines()]
     assert lines[0]["event"] == "start" and lines[-1]["event"] == "stop"
     assert lines[-1]["interrupted"] is True and lines[-1]["frames_processed"] > 5
-    assert isinstance(json.loads(aot.read_text()), list)
+    from skysentry.onboard.aot import check_aot
+
+    check_aot(json.loads(aot.read_text()))
+    # the annotated video holds every processed frame (lossless FFV1, closed cleanly)
+    import cv2
+
+    cap = cv2.VideoCapture(str(rec))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == lines[-1]["frames_processed"]
     assert not list(tmp_path.glob(".*tmp*"))  # no temporary files left

@@ -481,24 +481,24 @@ class LatestFrame:
                 self._error = exc
                 self._cond.notify_all()
 
-    def get(self) -> Frame | None:
+    def get(self, stop: threading.Event | None = None) -> Frame | None:
+        """The newest frame (waiting for one); None at the end of the stream or when ``stop`` is set."""
+        deadline = time.monotonic() + self.frame_timeout
         with self._cond:
-            ok = self._cond.wait_for(
-                lambda: self._frame is not None or self._done or self._error is not None,
-                timeout=self.frame_timeout,
-            )
-            if self._frame is not None:
-                f, self._frame = self._frame, None
-                return f
-            if self._error is not None:
-                raise self._error
-            if self._done:
-                return None
-            if not ok:
-                raise InputError(
-                    f"SOURCE {self.source.name}: no frame for {self.frame_timeout:g} s (camera stopped delivering)"
-                )
-        return None  # pragma: no cover
+            while True:
+                if self._frame is not None:
+                    f, self._frame = self._frame, None
+                    return f
+                if self._error is not None:
+                    raise self._error
+                if self._done or (stop is not None and stop.is_set()):
+                    return None
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise InputError(
+                        f"SOURCE {self.source.name}: no frame for {self.frame_timeout:g} s (camera stopped delivering)"
+                    )
+                self._cond.wait(min(left, 0.1))
 
     def stop(self) -> None:
         self._stop = True

@@ -265,8 +265,8 @@ class Watch:
     """The onboard loop: a source, the chain and the outputs (events, MAVLink, video, AOT).
 
     :meth:`run` returns the run summary (frames received, processed, dropped, alerts, latencies, link
-    counters). A ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into one) ends the run cleanly: every
-    output is flushed and the summary says ``"interrupted": true``.
+    counters). Ctrl-C or SIGTERM (when run in the main thread) ends the run after the current frame, a
+    second one at once; either way every output is flushed and the summary says ``"interrupted": true``.
     """
 
     def __init__(
@@ -468,12 +468,22 @@ class Watch:
         t_start = time.monotonic()
         last_frame_t: float | None = None
         skipped_time = 0
-        old_term = None
+        old: dict[int, Any] = {}
+        stopped_by_signal = []
+
+        def on_signal(signum: int, _frame: Any) -> None:
+            # the first Ctrl-C (or SIGTERM) ends the run after the current frame; a second one at once
+            if stopped_by_signal:
+                raise KeyboardInterrupt
+            stopped_by_signal.append(signum)
+            self._stop.set()
+
         if threading.current_thread() is threading.main_thread():
-            old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, on_signal)
         try:
             while not self._stop.is_set():
-                frame = pacer.get() if pacer is not None else self.source.read()
+                frame = pacer.get(self._stop) if pacer is not None else self.source.read()
                 if frame is None:
                     break
                 if last_frame_t is not None and frame.t <= last_frame_t:
@@ -513,8 +523,9 @@ class Watch:
         finally:
             if pacer is not None:
                 pacer.stop()
-            if old_term is not None:
-                signal.signal(signal.SIGTERM, old_term)
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        interrupted = interrupted or bool(stopped_by_signal)
         if (
             self.chain is not None
             and self.chain._alert
@@ -559,10 +570,6 @@ def _stats(v: list[float]) -> dict[str, float | int | None]:
         "p99": float(np.percentile(a, 99)),
         "max": float(a.max()),
     }
-
-
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
 
 
 def check_speed(speed: float, option: str = "--speed") -> float:
