@@ -319,12 +319,14 @@ class _Ticker(FrameSource):
     def __init__(self, period: float, n: int, live: bool = True) -> None:
         super().__init__("ticker")
         self.live, self.period, self.n, self.k = live, period, n, 0
-        self.t0 = time.monotonic()
+        self.t0: float | None = None
         self.rng = np.random.default_rng(1)
 
     def read(self) -> Frame | None:
         if self.k >= self.n:
             return None
+        if self.t0 is None:
+            self.t0 = time.monotonic()
         if self.live:
             wait = self.t0 + self.k * self.period - time.monotonic()
             if wait > 0:
@@ -347,8 +349,9 @@ def test_slow_pipeline_drops_frames_instead_of_lagging(live: bool) -> None:
         age.append(time.monotonic() - f.arrival)
         time.sleep(delay)
 
+    chain = Chain(cam, vis, decision_config_for(cam, vis, period))  # built before the source starts
     src = _Ticker(period, n, live=live)
-    w = Watch(src, lambda f: Chain(cam, vis, decision_config_for(cam, vis, period)), on_step=slow)
+    w = Watch(src, lambda f: chain, on_step=slow)
     s = w.run()
     assert s["frames_processed"] == len(seen)
     if not live:
@@ -360,9 +363,9 @@ def test_slow_pipeline_drops_frames_instead_of_lagging(live: bool) -> None:
     assert s["frames_dropped"] >= n // 2
     gaps = np.diff(seen)
     assert gaps.min() >= 1 and np.median(gaps) >= 3  # ≈ delay / period frames skipped each time
-    # no lag builds up: a processed frame waited at most one pipeline pass (plus scheduling slack; the
-    # first frame also builds the chain)
-    assert max(age[1:]) < delay + 0.1
+    # no lag builds up: a processed frame waited at most one pipeline pass plus scheduling slack (queued
+    # frames would age by ≈ delay − period per frame: 2.4 s by the last one)
+    assert len(age) >= 5 and max(age) < delay + 0.25
     assert seen[-1] >= n - 1 - delay / period - 2
 
 

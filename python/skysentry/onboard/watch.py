@@ -332,7 +332,7 @@ class Watch:
     def _say(self, text: str, *, severity: int | None = None) -> None:
         print(f"watch: {text}", file=sys.stderr, flush=True)
         if self.link is not None:
-            self.link.send_statustext(f"skysentry: {text}"[:50], severity=severity, force=True)
+            self.link.send_statustext(f"skysentry: {text}"[:50], severity=severity)
 
     # -- outputs ------------------------------------------------------------------------------------
     def _mavlink(self, frame: Frame, st: ChainStep) -> None:
@@ -406,6 +406,7 @@ class Watch:
                 cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
                 t_tc=d.t_tc if d is not None else None,
                 state=d.state if d is not None else "undecided",
+                own_position=self._own_position(),
                 **(st.los or {}),
             )
         if (st.alert_changed or st.state_changed) and st.track_id is not None:
@@ -424,6 +425,13 @@ class Watch:
             )
         if st.track_lost is not None:
             ev.write("track_lost", **base, track_id=st.track_lost)
+
+    def _own_position(self) -> list[float] | None:
+        """[lat, lon [deg], altitude AMSL [m]] from the latest GLOBAL_POSITION_INT, if any."""
+        p = getattr(self.link, "position", None) if self.link is not None else None
+        if p is None:
+            return None
+        return [p.lat / 1e7, p.lon / 1e7, p.alt / 1000.0]
 
     def _record(self, frame: Frame, st: ChainStep) -> None:
         m = st.measurement
