@@ -47,6 +47,7 @@ def _one_error_line(capsys: pytest.CaptureFixture[str], *needles: str) -> str:
     err = capsys.readouterr().err
     lines = [ln for ln in err.splitlines() if ln.startswith("skysentry: error:")]
     assert len(lines) == 1, err
+    assert all(ln.startswith(("skysentry: error:", "watch: ")) for ln in err.splitlines() if ln.strip()), err
     assert "Traceback" not in err
     for n in needles:
         assert n in lines[0], lines[0]
@@ -121,6 +122,24 @@ def test_line_of_sight_through_a_pitched_and_yawed_mount() -> None:
     )  # type: ignore[arg-type]
     los0 = ch0.line_of_sight(cx + 600.0 * math.tan(math.radians(5.0)), cy, None)
     assert los0["bearing_body_deg"] == pytest.approx(5.0) and "bearing_ned_deg" not in los0
+
+
+@pytest.mark.parametrize(
+    ("source", "needle"),
+    [
+        ("no-such-video.mkv", "no such file"),
+        ("rtsp://127.0.0.1:{port}/cam", "OpenCV cannot open it"),
+        ("sim:no-such.daa", "no such file"),
+        ("tcp:127.0.0.1", "expected tcp:HOST:PORT"),
+    ],
+)
+def test_bad_source_one_error_line(capfd: pytest.CaptureFixture[str], source: str, needle: str) -> None:
+    t0 = time.monotonic()
+    assert main(["watch", source.format(port=_free_port(socket.SOCK_STREAM))]) == 2
+    assert time.monotonic() - t0 < 15
+    # capfd: also what OpenCV/FFmpeg would write to the file descriptor directly
+    err = _one_error_line(capfd, "SOURCE", needle)
+    assert err
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
 import socket
 import threading
 import time
@@ -140,11 +141,21 @@ class OpenCVSource(FrameSource):
 
     def _open(self) -> Any:
         cv2 = self._cv2
-        target: Any = int(self.spec) if self.spec.isdigit() else self.spec
-        if "!" in self.spec:
-            cap = cv2.VideoCapture(self.spec, cv2.CAP_GSTREAMER)
-        else:
-            cap = cv2.VideoCapture(target)
+        spec = self.spec
+        if not spec.isdigit() and "!" not in spec and "://" not in spec and not Path(spec).exists():
+            raise InputError(f"SOURCE {spec!r}: no such file (and not a camera index, URL or pipeline)")
+        target: Any = int(spec) if spec.isdigit() else spec
+        # OpenCV's and FFmpeg's own warnings would add lines to the one-line error contract
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+        logging_mod = getattr(getattr(cv2, "utils", None), "logging", None)
+        level = logging_mod.getLogLevel() if logging_mod is not None else None
+        if logging_mod is not None:
+            logging_mod.setLogLevel(logging_mod.LOG_LEVEL_SILENT)
+        try:
+            cap = cv2.VideoCapture(spec, cv2.CAP_GSTREAMER) if "!" in spec else cv2.VideoCapture(target)
+        finally:
+            if logging_mod is not None and level is not None:
+                logging_mod.setLogLevel(level)
         if not cap.isOpened():
             cap.release()
             raise InputError(
