@@ -146,6 +146,12 @@ def test_head_on_collision_arrives_in_time_vehicle_turns_nmac_cleared(
     assert vehicle["max_course_change_deg"] > 45.0
     assert vehicle["nmac_avoid"] is False
     assert vehicle["min_sep_avoid_m"] > NMAC_H_M
+    # the camera and decision configuration are in the event log
+    cam = next(e for e in events if e["event"] == "camera")
+    assert (cam["camera"]["width"], cam["camera"]["height"], cam["camera"]["focal_px"]) == (640, 480, 600.0)
+    assert cam["decision"]["s_lim0"] == pytest.approx(
+        0.51, abs=0.006
+    )  # seed 001: S_LIM0 = 0.51 px/s at f = 600
     # the autopilot's attitude was used
     assert any(e["event"] == "attitude" and e["source"] == "autopilot" for e in events)
     assert "COLLISION" in err

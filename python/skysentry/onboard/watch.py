@@ -502,6 +502,16 @@ class Watch:
                 last_frame_t = frame.t
                 if self.chain is None:
                     self.chain = self.chain_factory(frame)
+                    if self.events is not None:
+                        cam = self.chain.camera
+                        self.events.write(
+                            "camera",
+                            frame=frame.index,
+                            t=frame.t,
+                            camera=cam.to_dict(),
+                            hfov_deg=cam.hfov_deg,
+                            decision=self.chain.decision_config.to_dict(),
+                        )
                 attitude, mode = self._attitude_for(frame)
                 if mode != self.attitude_mode:
                     if mode == "none":
