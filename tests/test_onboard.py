@@ -651,3 +651,26 @@ def test_detect_record_draws_peak_box_and_caption(
     # a declaration box (green) and the caption (white text) are on the frame
     assert np.any((img[:, :, 1] > 200) & (img[:, :, 0] < 60) & (img[:, :, 2] < 60))
     assert np.any(np.all(img[:20] > 240, axis=2))
+
+
+def test_sim_vehicle_without_watch_or_with_bad_inputs_is_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from skysentry.sim import ExplicitStates
+    from skysentry.sim.daa import DaaScenario, write_daa
+
+    daa = tmp_path / "e.daa"
+    st = ExplicitStates(own_pos=(0.0, 0.0, -300.0), own_vel=(20.0, 0.0, 0.0),
+                        intruder_pos=(2000.0, 0.0, -300.0), intruder_vel=(-64.0, 0.0, 0.0))  # fmt: skip
+    write_daa(daa, DaaScenario("Ownship", "Intruder", st, 0.0))
+    udp, tcp = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
+    t0 = time.monotonic()
+    args = ["sim-vehicle", str(daa), "--mavlink", f"udpin:127.0.0.1:{udp}", "--video", f"tcp:127.0.0.1:{tcp}"]
+    assert main([*args, "--wait", "0.3", "--quiet", "--summary", str(tmp_path / "s.json")]) == 2
+    assert time.monotonic() - t0 < 10
+    _one_error_line(capsys, "--video", "no watch connected within 0.3 s")
+    assert not (tmp_path / "s.json").exists()
+    assert main(["sim-vehicle", str(tmp_path / "missing.daa"), "--mavlink", f"udpin:127.0.0.1:{udp}"]) == 2
+    _one_error_line(capsys, "missing.daa")
+    assert main([*args, "--speed", "-1"]) == 2
+    _one_error_line(capsys, "--speed")
