@@ -128,7 +128,7 @@ def test_line_of_sight_through_a_pitched_and_yawed_mount() -> None:
     ("source", "needle"),
     [
         ("no-such-video.mkv", "no such file"),
-        ("rtsp://127.0.0.1:{port}/cam", "OpenCV cannot open it"),
+        ("rtsp://127.0.0.1:{port}/cam", "cannot reach 127.0.0.1"),
         ("sim:no-such.daa", "no such file"),
         ("tcp:127.0.0.1", "expected tcp:HOST:PORT"),
     ],

@@ -144,6 +144,7 @@ class OpenCVSource(FrameSource):
         spec = self.spec
         if not spec.isdigit() and "!" not in spec and "://" not in spec and not Path(spec).exists():
             raise InputError(f"SOURCE {spec!r}: no such file (and not a camera index, URL or pipeline)")
+        _check_reachable(spec)
         target: Any = int(spec) if spec.isdigit() else spec
         # OpenCV's and FFmpeg's own warnings would add lines to the one-line error contract
         os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
@@ -200,6 +201,32 @@ class OpenCVSource(FrameSource):
 
     def close(self) -> None:
         self._cap.release()
+
+
+_DEFAULT_PORTS = {"rtsp": 554, "rtsps": 322, "http": 80, "https": 443, "rtmp": 1935}
+
+
+def _check_reachable(spec: str) -> None:
+    """A camera URL over TCP (rtsp, http, rtmp) whose server refuses or does not answer within 3 s is an
+    :class:`InputError` here, before OpenCV and FFmpeg try (and print their own messages)."""
+    if "://" not in spec:
+        return
+    from urllib.parse import urlsplit
+
+    u = urlsplit(spec)
+    port_default = _DEFAULT_PORTS.get(u.scheme.lower())
+    if port_default is None or not u.hostname:
+        return
+    try:
+        port = u.port or port_default
+    except ValueError:
+        raise InputError(f"SOURCE {spec!r}: bad port") from None
+    try:
+        socket.create_connection((u.hostname, port), timeout=3.0).close()
+    except OSError as exc:
+        raise InputError(
+            f"SOURCE {spec!r}: cannot reach {u.hostname}:{port} ({exc.strerror or exc})"
+        ) from None
 
 
 class StreamSource(FrameSource):
