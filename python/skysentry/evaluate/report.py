@@ -345,7 +345,8 @@ def write_report(
     ev: Evaluation, cfg: EvaluateConfig, out: Path, *, thresholds: ThresholdsFile | None = None
 ) -> None:
     """Write ``summary.csv/.md``, ``per_sequence.csv/.md``, ``config.json``, ``fig5_SEQ.png``, ``fig6.png``,
-    the operating curves ``curve.csv/.png``, ``review.html`` and, with ``thresholds``,
+    the operating curves ``curve.csv/.png``, ``review.html``, ``aot_edr.json`` (AOT-like encounter
+    detection rate per rule, :mod:`skysentry.evaluate.aot`) and, with ``thresholds``,
     ``fixed_summary.csv``, ``fixed_per_sequence.csv`` (scores at those thresholds)."""
     from .curve import operating_curve, plot_curves, write_curves
     from .fixed import score_thresholds
@@ -407,6 +408,10 @@ def write_report(
     write_review(
         ev, cfg, out / "review.html", fixed=fixed, worst=cfg.review_worst, late_s=cfg.late_s, gap_s=cfg.gap_s
     )
+    from .aot import evaluation_edr  # AOT-like encounter detection rate (issue 14)
+
+    with atomic_open(out / "aot_edr.json") as fh:
+        json.dump(evaluation_edr(ev, view="continuous"), fh, indent=2)
     if ev.errors:
         with atomic_open(out / "errors.txt") as fh:
             fh.write("\n".join(f"{k}: {v}" for k, v in ev.errors.items()) + "\n")
