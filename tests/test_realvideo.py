@@ -339,3 +339,21 @@ def test_real_profile_declares_on_the_confirmed_statistic() -> None:
     assert first.raw["greedy1"] >= first.greedy1
     det.reset()
     assert det.frame_index == 0
+
+
+def test_pooled_greedy1_is_the_window_mass_of_the_posterior() -> None:
+    """pool = p: Greedy 1 is max_i of the posterior summed over the (2p+1)² window around i (zero
+    outside the image); pool = 0: eq. (8) per pixel."""
+    frames, _ = _panning_sequence(8, (0.0, 0.0))
+    for pool in (0, 2):
+        det = Detector(frames[0].shape, DetectorConfig(bank="image", clutter_alpha=None, confirm=(1, 1), pool=pool))
+        for f in frames:
+            r = det.step(f)
+        post = det.posterior(0).astype(np.float64)
+        k = 2 * pool + 1
+        pad = np.pad(post, pool)
+        win = np.array(
+            [[pad[i : i + k, j : j + k].sum() for j in range(post.shape[1])] for i in range(post.shape[0])]
+        )
+        assert r.greedy1 == pytest.approx(win.max(), rel=1e-5)
+        assert win[r.greedy1_peak] == pytest.approx(win.max(), rel=1e-5)

@@ -288,6 +288,7 @@ class DetectorConfig:
     clutter_mode: str = "scene"
     kappa: float = 0.5
     evidence_cap: float = 8.0
+    evidence_floor: float = 0.0
     pool: int = 3
     confirm: tuple[int, int] = (3, 5)
     confirm_radius: float = 3.0
@@ -396,6 +397,8 @@ class DetectorConfig:
             raise InvalidValueError(
                 f"evidence_cap: must be > 0 with kappa·evidence_cap ≤ 80, got {self.evidence_cap!r}"
             )
+        if not _finite(self.evidence_floor) or not 0 <= self.evidence_floor <= 1000:
+            raise InvalidValueError(f"evidence_floor: must be in [0, 1000], got {self.evidence_floor!r}")
         try:
             m, n = (int(v) for v in self.confirm)
             if any(isinstance(v, bool) or float(v) != int(v) for v in self.confirm):

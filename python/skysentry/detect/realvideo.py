@@ -111,7 +111,7 @@ class RealVideoFrontEnd:
         e = self.clutter.update(z, dy, dx) if self.clutter is not None else z
         if self._evmask is not None:
             e = e * self._evmask
-        y = bounded_likelihood(e, kappa=cfg.kappa, cap=cfg.evidence_cap)
+        y = bounded_likelihood(e, kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         best1 = (-math.inf, (0, 0))
         best2 = (-math.inf, (0, 0))
         best_out = (0.0, (0, 0))
