@@ -6,7 +6,8 @@ Stages (one sub-package each, data flowing one way):
 
 from __future__ import annotations
 
-from . import errors
+# _sigint first: Ctrl-C while the command line loads gives one line and status 130 (docs/errors.md)
+from . import _sigint, errors  # noqa: F401
 from ._core import __version__
 from .decide import Decider, DecisionConfig, ThresholdInputs, derive_thresholds
 from .detect import Declaration, Detector, DetectorConfig, FrameResult

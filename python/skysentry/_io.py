@@ -1,53 +1,279 @@
-"""Small I/O helpers shared by every stage: atomic output files and a progress bar."""
+"""Small I/O helpers shared by every stage: atomic outputs, committed together, and a progress bar.
+
+* :func:`atomic_path` / :func:`atomic_open`: one output file, written under a hidden temporary name
+  beside it and renamed onto it only when the block succeeds.
+* :func:`atomic_dir`: one output folder, written under a hidden temporary name and renamed at the end.
+* :class:`OutputSet` (``with commit_outputs():``): every output of one command together. Inside it,
+  the renames of :func:`atomic_path` and :func:`atomic_dir` are deferred until the block ends without an
+  error, so a command's outputs appear together or not at all (docs/errors.md). Writes into a folder
+  that is itself being staged (by :func:`atomic_dir`) are renamed at once, so they can be read back.
+
+Errors name the user's path, never the hidden temporary one (:func:`public_message` maps any temporary
+name back to its target).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
+import shutil
 import sys
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any, TypeVar
 
+from .errors import InputError
+
+__all__ = [
+    "OutputSet",
+    "atomic_dir",
+    "atomic_open",
+    "atomic_path",
+    "commit_outputs",
+    "progress",
+    "public_message",
+]
+
 T = TypeVar("T")
+
+_CURRENT: contextvars.ContextVar[OutputSet | None] = contextvars.ContextVar("skysentry_outputs", default=None)
+#: temporary name → the user's path (most recent last; bounded)
+_TEMP_NAMES: dict[str, str] = {}
+#: temporary folders being written (writes inside them are renamed at once)
+_STAGING_DIRS: set[str] = set()
+
+
+def _remember(tmp: Path, target: Path) -> None:
+    _TEMP_NAMES[str(tmp)] = str(target)
+    _TEMP_NAMES[os.path.abspath(tmp)] = str(target)
+    while len(_TEMP_NAMES) > 512:
+        _TEMP_NAMES.pop(next(iter(_TEMP_NAMES)))
+
+
+def public_message(text: str) -> str:
+    """``text`` with every hidden temporary name replaced by the path the user gave."""
+    for tmp, target in sorted(_TEMP_NAMES.items(), key=lambda kv: -len(kv[0])):
+        if tmp in text:
+            text = text.replace(tmp, target)
+    return text
+
+
+def _umask_mode(base: int) -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return base & ~umask
+
+
+def _inside_staging_dir(target: Path) -> bool:
+    p = os.path.abspath(target)
+    return any(p.startswith(d + os.sep) for d in _STAGING_DIRS)
+
+
+def _make_parent(target: Path, label: str) -> list[Path]:
+    """Create the missing parents of ``target``; return those created (outermost first)."""
+    missing = []
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        missing.append(parent)
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise InputError(f"{label}: cannot write: {parent} is not a folder")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{label}: cannot write ({exc.strerror or exc})") from None
+    return list(reversed(missing))
+
+
+def _remove_empty(dirs: Iterable[Path]) -> None:
+    for d in sorted(dirs, key=lambda p: -len(str(p))):
+        with contextlib.suppress(OSError):
+            d.rmdir()
+
+
+class OutputSet:
+    """The outputs of one command, committed together (use :func:`commit_outputs`).
+
+    While the set is active (``with OutputSet():``), :func:`atomic_path` and :func:`atomic_dir` stage
+    their results under hidden temporary names; leaving the block normally renames every one of them
+    onto its target, leaving it by an exception (including ``KeyboardInterrupt``) removes them all,
+    together with the folders created for them.
+    """
+
+    def __init__(self) -> None:
+        self._files: list[tuple[Path, Path]] = []
+        self._dirs: list[tuple[Path, Path]] = []
+        self._created: list[Path] = []
+        self._token: contextvars.Token[OutputSet | None] | None = None
+
+    def __enter__(self) -> OutputSet:
+        self._token = _CURRENT.set(self)
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        assert self._token is not None
+        _CURRENT.reset(self._token)
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+
+    def _stage_file(self, tmp: Path, target: Path) -> None:
+        self._files.append((tmp, target))
+
+    def _stage_dir(self, tmp: Path, target: Path) -> None:
+        self._dirs.append((tmp, target))
+
+    def commit(self) -> None:
+        """Rename every staged output onto its target."""
+        for tmp, target in self._dirs:
+            _commit_dir(tmp, target)
+        for tmp, target in self._files:
+            os.replace(tmp, target)
+        self._files, self._dirs, self._created = [], [], []
+
+    def discard(self) -> None:
+        """Remove every staged output (and the folders created for them)."""
+        for tmp, _ in self._files:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+        for tmp, _ in self._dirs:
+            _STAGING_DIRS.discard(os.path.abspath(tmp))
+            shutil.rmtree(tmp, ignore_errors=True)
+        _remove_empty(self._created)
+        self._files, self._dirs, self._created = [], [], []
+
+
+def commit_outputs() -> OutputSet:
+    """``with commit_outputs():`` — the outputs written in the block appear together or not at all."""
+    return OutputSet()
+
+
+def _commit_dir(tmp: Path, target: Path) -> None:
+    _STAGING_DIRS.discard(os.path.abspath(tmp))
+    os.chmod(tmp, _umask_mode(0o777))
+    if not target.exists():
+        os.replace(tmp, target)
+        return
+    # an existing folder (a re-run): replace its entries by the new ones, then drop the staging folder
+    for entry in sorted(tmp.iterdir()):
+        dest = target / entry.name
+        if dest.is_dir() and not dest.is_symlink():
+            shutil.rmtree(dest)
+        os.replace(entry, dest)
+    tmp.rmdir()
+
+
+def _check_target(target: Path, label: str) -> None:
+    if target.is_dir():
+        raise InputError(f"{label}: is a folder, expected a file name")
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str], *, what: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds.
 
-    A failure (exception) removes the temporary file, so no half-written output is ever left.
-    The temporary name keeps the suffix of ``path`` so that writers that choose a format by suffix
-    (matplotlib, OpenCV) still work.
+    A failure (exception) removes the temporary file, so no half-written output is ever left. The
+    temporary name keeps the suffix of ``path`` so that writers that choose a format by suffix
+    (matplotlib, OpenCV) still work. Inside an :class:`OutputSet` the rename waits for the whole set.
+    ``what`` (e.g. ``"--stats"``) prefixes error messages; by default they name ``path``.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent)
+    label = f"{what}: {target}" if what else str(target)
+    _check_target(target, label)
+    outs = _CURRENT.get()
+    deferred = outs is not None and not _inside_staging_dir(target)
+    created = _make_parent(target, label)
+    if deferred:
+        assert outs is not None
+        outs._created.extend(created)
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent
+        )
+    except OSError as exc:
+        _remove_empty(created)
+        raise InputError(f"{label}: cannot write ({exc.strerror or exc})") from None
     os.close(fd)
     tmp_path = Path(tmp)
+    _remember(tmp_path, target)
     try:
         yield tmp_path
         # mkstemp creates the file 0600; give the result the usual umask-derived mode.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_path, 0o666 & ~umask)
-        os.replace(tmp_path, target)
-    except BaseException:
+        os.chmod(tmp_path, _umask_mode(0o666))
+        if deferred:
+            assert outs is not None
+            outs._stage_file(tmp_path, target)
+        else:
+            os.replace(tmp_path, target)
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        if not deferred:
+            _remove_empty(created)
+        if isinstance(exc, OSError) and not isinstance(exc, InputError) and exc.filename is not None:
+            if str(exc.filename) in (str(tmp_path), str(target)):
+                raise InputError(f"{label}: cannot write ({exc.strerror or exc})") from None
         raise
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
+def atomic_open(
+    path: str | os.PathLike[str], mode: str = "w", *, what: str | None = None, **kwargs: Any
+) -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path`` and rename it onto ``path`` when the block succeeds."""
-    with atomic_path(path) as tmp, open(tmp, mode, **kwargs) as fh:
+    with atomic_path(path, what=what) as tmp, open(tmp, mode, **kwargs) as fh:
         yield fh
 
 
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike[str], *, what: str | None = None) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; it becomes ``path`` when the block succeeds.
+
+    An existing folder ``path`` keeps the entries the new one does not replace. A failure removes the
+    temporary folder. Inside an :class:`OutputSet` the rename waits for the whole set.
+    """
+    target = Path(path)
+    label = f"{what}: {target}" if what else str(target)
+    if target.exists() and not target.is_dir():
+        raise InputError(f"{label}: exists and is not a folder")
+    outs = _CURRENT.get()
+    deferred = outs is not None and not _inside_staging_dir(target)
+    created = _make_parent(target, label)
+    if deferred:
+        assert outs is not None
+        outs._created.extend(created)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    except OSError as exc:
+        _remove_empty(created)
+        raise InputError(f"{label}: cannot write ({exc.strerror or exc})") from None
+    _remember(tmp, target)
+    _STAGING_DIRS.add(os.path.abspath(tmp))
+    try:
+        yield tmp
+        if deferred:
+            assert outs is not None
+            outs._stage_dir(tmp, target)
+        else:
+            _commit_dir(tmp, target)
+    except BaseException:
+        _STAGING_DIRS.discard(os.path.abspath(tmp))
+        shutil.rmtree(tmp, ignore_errors=True)
+        if not deferred:
+            _remove_empty(created)
+        raise
+
+
 def progress(
-    iterable: Iterable[T], *, total: int | None = None, desc: str = "", unit: str = "it", enable: bool | None = None
+    iterable: Iterable[T],
+    *,
+    total: int | None = None,
+    desc: str = "",
+    unit: str = "it",
+    enable: bool | None = None,
 ) -> Iterable[T]:
     """Wrap ``iterable`` in a tqdm progress bar on stderr (shown only when stderr is a terminal
     unless ``enable`` is given)."""
@@ -55,4 +281,6 @@ def progress(
 
     if enable is None:
         enable = sys.stderr.isatty()
-    return tqdm(iterable, total=total, desc=desc, unit=unit, disable=not enable, file=sys.stderr, dynamic_ncols=True)
+    return tqdm(
+        iterable, total=total, desc=desc, unit=unit, disable=not enable, file=sys.stderr, dynamic_ncols=True
+    )

@@ -2,19 +2,24 @@
 
 Each stage contributes its sub-commands from its own ``cli`` module (``skysentry.detect.cli`` and so
 on) through a ``register(subparsers)`` function; handlers import their heavy dependencies lazily so
-``skysentry --help`` stays fast. Errors print one line ``skysentry: error: ...`` and exit with 2.
+``skysentry --help`` stays fast.
+
+One error path for every command (docs/errors.md): a bad argument (argparse) and a bad input found
+while running both print exactly one line ``skysentry: error: ...`` on stderr and exit with status 2;
+Ctrl-C (also while the modules are still loading) prints ``skysentry: error: interrupted`` and exits
+with 130; a closed stdout (``skysentry thresholds | head -3``) ends the command quietly. OpenCV's and
+FFmpeg's own log lines are silenced, so the one line is all the user sees.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
+import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
-from . import __version__
-from .errors import SkysentryError
+from . import _sigint
 
 #: Modules that contribute sub-commands, in the order of the pipeline.
 COMMAND_MODULES = (
@@ -28,11 +33,71 @@ COMMAND_MODULES = (
     "skysentry.bench",
 )
 
+#: Environment set before OpenCV is first imported: no ``[ WARN:0…]`` lines, no FFmpeg messages
+#: (``moov atom not found``); skysentry reports unreadable inputs itself, in one line.
+QUIET_ENV = {"OPENCV_LOG_LEVEL": "SILENT", "OPENCV_FFMPEG_LOGLEVEL": "-8", "OPENCV_VIDEOIO_DEBUG": "0"}
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with skysentry's error contract: one line ``skysentry: error: MESSAGE``, status 2.
+
+    Used for the top-level parser and (argparse's default) every sub-parser under it."""
+
+    def error(self, message: str) -> NoReturn:
+        if message.startswith("the following arguments are required: COMMAND") or message.startswith(
+            "the following arguments are required: BENCH"
+        ):
+            what = "COMMAND" if "COMMAND" in message else "BENCH"
+            choices = _choices(self, what)
+            message = f"a {what.lower()} is required ({', '.join(choices)}); see {self.prog} --help"
+        _print_error(message)
+        raise SystemExit(2)
+
+
+def _choices(parser: argparse.ArgumentParser, metavar: str) -> list[str]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return list(action.choices)
+    return []
+
+
+def _one_line(text: str) -> str:
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return "; ".join(lines)
+
+
+def _print_error(message: str) -> None:
+    from ._io import public_message
+
+    msg = _one_line(public_message(message))
+    try:
+        print(f"skysentry: error: {msg}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr closed too
+        pass
+
+
+def quiet_native_logs() -> None:
+    """Silence OpenCV's and FFmpeg's log output (before cv2 is imported; also if it already is)."""
+    for k, v in QUIET_ENV.items():
+        os.environ.setdefault(k, v)
+    cv2 = sys.modules.get("cv2")
+    if cv2 is not None and hasattr(cv2, "setLogLevel"):
+        try:
+            cv2.setLogLevel(0)  # LOG_LEVEL_SILENT
+        except Exception:  # pragma: no cover - very old OpenCV
+            pass
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    import importlib
+    import importlib.util
+
+    from . import __version__
+
+    parser = ArgumentParser(
         prog="skysentry",
         description="Vision-based detect-and-avoid: detect dim aircraft, decide collision, simulate avoidance.",
+        epilog="Errors: one line 'skysentry: error: ...', exit status 2; interrupted: 130 (docs/errors.md).",
     )
     parser.add_argument("--version", action="version", version=f"skysentry {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -43,18 +108,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _stdout_closed() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
     try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``skysentry ARGV``; returns the exit status (0 ok, 1 finished with errors listed, 2 bad input,
+    130 interrupted). Argument errors raise ``SystemExit(2)`` after printing their one line."""
+    from .errors import SkysentryError
+
+    quiet_native_logs()
+    try:
+        _sigint.restore()
+        parser = build_parser()
+        args = parser.parse_args(argv)
         rc = args.func(args)
-    except (SkysentryError, OSError, ValueError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"skysentry: error: {msg}", file=sys.stderr)
-        return 2
+        sys.stdout.flush()
     except KeyboardInterrupt:
-        print("skysentry: interrupted", file=sys.stderr)
+        _print_error("interrupted")
         return 130
+    except BrokenPipeError as exc:
+        if exc.filename is None:  # our stdout: the reader went away (`| head`); end quietly
+            _stdout_closed()
+            return 0
+        _print_error(str(exc))
+        return 2
+    except (SkysentryError, OSError, ValueError, TypeError, OverflowError, MemoryError) as exc:
+        if isinstance(exc, MemoryError):
+            msg = "out of memory (reduce the sizes or counts given)"
+        else:
+            msg = str(exc) if str(exc) else type(exc).__name__
+        _print_error(msg)
+        return 2
     return int(rc or 0)
 
 
