@@ -56,7 +56,7 @@ def test_thresholds_options_change_output(tmp_path):
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (("--focal-px", "nan"), "focal_px"),
+        (("--focal-px", "nan"), "--focal-px"),
         (("--horizon", "2"), "horizon"),
         (("--dt", "-1"), "dt"),
         (("--bogus",), "unrecognized arguments"),

@@ -17,10 +17,12 @@ from __future__ import annotations
 import argparse
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 __all__ = [
+    "check_grid",
+    "check_pair",
     "PLOT_SUFFIXES",
     "MAX_SEED",
     "finite_float",
@@ -151,3 +153,31 @@ def plot_path(text: str) -> str:
             f"(expected one of {', '.join(PLOT_SUFFIXES)})"
         )
     return text
+
+
+def _invalid(message: str) -> Exception:
+    from .errors import InvalidValueError
+
+    return InvalidValueError(message)
+
+
+def check_pair(option: str, values: Sequence[float]) -> None:
+    """``MIN MAX`` given to ``option``: MIN ≤ MAX."""
+    lo, hi = values
+    if lo > hi:
+        raise _invalid(f"{option}: MIN {lo:g} is larger than MAX {hi:g}")
+
+
+def check_grid(option: str, values: Sequence[float], *, positive: bool = False, max_points: int = 100_000) -> None:
+    """``START STEP STOP`` given to ``option``: STEP > 0, START ≤ STOP, at most ``max_points`` points
+    (and START > 0 with ``positive``)."""
+    start, step, stop = values
+    if step <= 0:
+        raise _invalid(f"{option}: STEP must be > 0, got {step:g}")
+    if start > stop:
+        raise _invalid(f"{option}: START {start:g} is larger than STOP {stop:g}")
+    if positive and start <= 0:
+        raise _invalid(f"{option}: START must be > 0, got {start:g}")
+    n = (stop - start) / step + 1
+    if n > max_points:
+        raise _invalid(f"{option}: {n:.3g} points, more than {max_points:,} (use a larger STEP)")

@@ -11,13 +11,22 @@ from typing import Any
 __all__ = ["register"]
 
 
+from .._args import check_grid, check_pair, finite_float, int_range, plot_path, positive_float
+
+_POS = positive_float()
+_NONNEG = finite_float(0.0)
+_FINITE = finite_float()
+_HORIZON = int_range(3, 100_000)  # a quadratic fit needs three samples
+
+
 def _speed(text: str) -> float | None:
     if text.lower() in ("curve", "none"):
         return None
     try:
-        return float(text)
+        v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a speed in m/s or 'curve', got {text!r}") from None
+    return _POS(str(v))
 
 
 def _add_threshold_args(p: argparse.ArgumentParser) -> None:
@@ -25,43 +34,47 @@ def _add_threshold_args(p: argparse.ArgumentParser) -> None:
 
     d = ThresholdInputs()
     g = p.add_argument_group("threshold inputs (defaults: the paper's)")
-    g.add_argument("--focal-px", type=float, default=d.focal_px, help="focal length f [px] (%(default)s)")
-    g.add_argument("--dt", type=float, default=d.dt, help="sampling interval Δt [s] (%(default)s)")
-    g.add_argument("--own-speed", type=float, nargs=2, metavar=("MIN", "MAX"), default=list(d.own_speed),
+    g.add_argument("--focal-px", type=_POS, default=d.focal_px, help="focal length f [px] (%(default)s)")
+    g.add_argument("--dt", type=_POS, default=d.dt, help="sampling interval Δt [s] (%(default)s)")
+    g.add_argument("--own-speed", type=_POS, nargs=2, metavar=("MIN", "MAX"), default=list(d.own_speed),
                    help="own-craft speed range [m/s] (17 23)")
-    g.add_argument("--size-sweep", type=float, nargs=3, metavar=("START", "STEP", "STOP"),
+    g.add_argument("--size-sweep", type=_FINITE, nargs=3, metavar=("START", "STEP", "STOP"),
                    default=list(d.size_sweep), help="intruder size sweep R [m] (0.5 0.5 80)")
-    g.add_argument("--uav-size", type=float, default=d.uav.size_min, help="UAV design size R [m] (%(default)s)")
+    g.add_argument("--uav-size", type=_POS, default=d.uav.size_min, help="UAV design size R [m] (%(default)s)")
     g.add_argument("--uav-speed", type=_speed, default=d.uav.speed_max,
                    help="UAV max speed [m/s] or 'curve' (default: curve = 40)")
-    g.add_argument("--uav-separation", type=float, default=d.uav.separation, help="UAV separation [m] (%(default)s)")
-    g.add_argument("--ga-size", type=float, default=d.ga.size_min, help="GA design size R [m] (%(default)s)")
+    g.add_argument("--uav-separation", type=_NONNEG, default=d.uav.separation, help="UAV separation [m] (%(default)s)")
+    g.add_argument("--ga-size", type=_POS, default=d.ga.size_min, help="GA design size R [m] (%(default)s)")
     g.add_argument("--ga-speed", type=_speed, default=d.ga.speed_max, help="GA max speed [m/s] or 'curve' (%(default)s)")
-    g.add_argument("--ga-separation", type=float, default=d.ga.separation, help="GA separation [m] (%(default)s)")
-    g.add_argument("--turn-time", type=float, default=d.turn_time, help="90° turn time [s] (%(default)s)")
-    g.add_argument("--t-cdec-round", type=float, default=d.t_cdec_round,
+    g.add_argument("--ga-separation", type=_NONNEG, default=d.ga.separation, help="GA separation [m] (%(default)s)")
+    g.add_argument("--turn-time", type=_POS, default=d.turn_time, help="90° turn time [s] (%(default)s)")
+    g.add_argument("--t-cdec-round", type=_NONNEG, default=d.t_cdec_round,
                    help="rounding step of the t_Cdec increments [s], 0 = none (%(default)s)")
-    g.add_argument("--s-lim0-round", type=float, default=d.s_lim0_round,
+    g.add_argument("--s-lim0-round", type=_NONNEG, default=d.s_lim0_round,
                    help="S_LIM0 rounded down to this step, 0 = none (%(default)s)")
-    g.add_argument("--cpa-c", type=float, default=d.cpa_c, help="CPA_C of eq. (10) (%(default)s)")
-    g.add_argument("--cpa-c-modified", type=float, default=d.cpa_c_modified,
+    g.add_argument("--cpa-c", type=_POS, default=d.cpa_c, help="CPA_C of eq. (10) (%(default)s)")
+    g.add_argument("--cpa-c-modified", type=_POS, default=d.cpa_c_modified,
                    help="CPA_C of the modified rule (%(default)s)")
-    g.add_argument("--horizon", type=int, default=d.horizon, help="fit horizon N (%(default)s)")
-    g.add_argument("--t-xdel-t0", type=float, default=d.t_xdel_t0, help="t_TC of the t_xdel computation [s] (%(default)s)")
+    g.add_argument("--horizon", type=_HORIZON, default=d.horizon, help="fit horizon N (%(default)s)")
+    g.add_argument("--t-xdel-t0", type=_NONNEG, default=d.t_xdel_t0, help="t_TC of the t_xdel computation [s] (%(default)s)")
     for name, val in (("alpha-grid", d.alpha_grid), ("beta-grid", d.beta_grid),
                       ("kb-alpha-grid", d.kb_alpha_grid), ("kb-beta-grid", d.kb_beta_grid)):
-        g.add_argument(f"--{name}", type=float, nargs=3, metavar=("START", "STEP", "STOP"), default=list(val),
+        g.add_argument(f"--{name}", type=_FINITE, nargs=3, metavar=("START", "STEP", "STOP"), default=list(val),
                        help=f"angle grid [deg] ({' '.join(str(x) for x in val)})")
-    g.add_argument("--kb-own-speeds", type=float, nargs="*", default=list(d.kb_own_speeds),
+    g.add_argument("--kb-own-speeds", type=_POS, nargs="*", default=list(d.kb_own_speeds),
                    help="own speeds of the k_b range sweep [m/s] (20; none = --own-speed)")
-    g.add_argument("--kb-exponent", type=float, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
-    g.add_argument("--r-max", type=float, default=None, help="override max(r) of eq. (9) (paper: 0.766)")
-    g.add_argument("--kb-max", type=float, default=None, help="override the upper end of the k_b range")
+    g.add_argument("--kb-exponent", type=_FINITE, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
+    g.add_argument("--r-max", type=_POS, default=None, help="override max(r) of eq. (9) (paper: 0.766)")
+    g.add_argument("--kb-max", type=_POS, default=None, help="override the upper end of the k_b range")
 
 
 def _inputs_from_args(a: argparse.Namespace) -> Any:
     from .thresholds import IntruderClass, ThresholdInputs
 
+    check_pair("--own-speed", a.own_speed)
+    check_grid("--size-sweep", a.size_sweep, positive=True)
+    for name in ("alpha-grid", "beta-grid", "kb-alpha-grid", "kb-beta-grid"):
+        check_grid(f"--{name}", getattr(a, name.replace("-", "_")))
     return ThresholdInputs(
         focal_px=a.focal_px,
         dt=a.dt,
@@ -106,19 +119,19 @@ def _add_decision_args(p: argparse.ArgumentParser) -> None:
 
     d = DecisionConfig()
     g = p.add_argument_group("decision configuration (defaults: the paper's Section VI campaign)")
-    g.add_argument("--focal-px", type=float, default=d.focal_px, help="focal length [px] (%(default)s)")
-    g.add_argument("--horizon", type=int, default=d.horizon, help="fit horizon N (%(default)s)")
-    g.add_argument("--s-lim0", type=float, default=d.s_lim0, help="S_LIM0 [px/s] (%(default)s)")
-    g.add_argument("--sqrt-kfrv0-min", type=float, default=None, help="min √(k f R_V0) (default √(f·0.5/63))")
+    g.add_argument("--focal-px", type=_POS, default=d.focal_px, help="focal length [px] (%(default)s)")
+    g.add_argument("--horizon", type=_HORIZON, default=d.horizon, help="fit horizon N (%(default)s)")
+    g.add_argument("--s-lim0", type=_NONNEG, default=d.s_lim0, help="S_LIM0 [px/s] (%(default)s)")
+    g.add_argument("--sqrt-kfrv0-min", type=_POS, default=None, help="min √(k f R_V0) (default √(f·0.5/63))")
     g.add_argument("--rule", choices=X_LIM_RULES, default=d.x_lim_rule, help="x_LIM rule (%(default)s)")
-    g.add_argument("--cpa-c", type=float, default=d.cpa_c, help="CPA_C (%(default)s)")
-    g.add_argument("--r-max", type=float, default=None, help="max(r) for --rule original (paper: 0.766)")
-    g.add_argument("--x-lim", type=float, default=None, help="fixed x_LIM [px/s] for --rule fixed")
-    g.add_argument("--kb-exponent", type=float, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
+    g.add_argument("--cpa-c", type=_POS, default=d.cpa_c, help="CPA_C (%(default)s)")
+    g.add_argument("--r-max", type=_POS, default=None, help="max(r) for --rule original (paper: 0.766)")
+    g.add_argument("--x-lim", type=_NONNEG, default=None, help="fixed x_LIM [px/s] for --rule fixed")
+    g.add_argument("--kb-exponent", type=_FINITE, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
     g.add_argument("--no-kb", action="store_true", help="use k_b = 1 (no scaling of the limits)")
-    g.add_argument("--fixed-s-lim", type=float, default=None, help="fixed S_LIM [px/s]")
+    g.add_argument("--fixed-s-lim", type=_POS, default=None, help="fixed S_LIM [px/s]")
     g.add_argument("--size-rule", choices=SIZE_RULES, default=d.size_rule, help="size rates needed for C (%(default)s)")
-    g.add_argument("--max-gap", type=float, default=None, help="reset the fit after a gap longer than this [s]")
+    g.add_argument("--max-gap", type=_POS, default=None, help="reset the fit after a gap longer than this [s]")
 
 
 def _config_from_args(a: argparse.Namespace) -> Any:
@@ -146,19 +159,25 @@ def _fmt(v: float) -> str:
 
 
 def _cmd_decide(a: argparse.Namespace) -> int:
+    from .._io import commit_outputs
+    from ..errors import InvalidValueError
     from .decider import decide_track
     from .io import read_track_csv
 
     cfg = _config_from_args(a)
     cfg.validate()
     tr = read_track_csv(a.track)
-    tl = decide_track(tr["t"], tr["x"], tr["y"], tr["sx"], tr["sy"], config=cfg)
-    if a.out:
-        tl.to_csv(a.out)
-    if a.plot:
-        from .plot import plot_timeline
+    try:
+        tl = decide_track(tr["t"], tr["x"], tr["y"], tr["sx"], tr["sy"], config=cfg)
+    except InvalidValueError as exc:  # a bad value in the file: name the file
+        raise InvalidValueError(f"{a.track}: {exc}") from None
+    with commit_outputs():  # --out, its .config.json and --plot together, or none
+        if a.out:
+            tl.to_csv(a.out)
+        if a.plot:
+            from .plot import plot_timeline
 
-        plot_timeline(tl, a.plot, title=str(a.track))
+            plot_timeline(tl, a.plot, title=str(a.track))
     if a.json:
         json.dump({"first_decision": tl.first_decision, "config": cfg.to_dict(), "rows": tl.rows()}, sys.stdout)
         print()
@@ -194,7 +213,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("track", help="CSV with columns t,x,y,sx,sy (s, px relative to the principal point, px)")
     _add_decision_args(q)
     q.add_argument("--out", help="write the timeline CSV here (atomically; config saved beside it)")
-    q.add_argument("--plot", help="draw the rates and limits (like Figs. 10-11) to this image file")
+    q.add_argument("--plot", type=plot_path, help="draw the rates and limits (like Figs. 10-11) to this image file")
     q.add_argument("--json", action="store_true", help="print the timeline as JSON")
     q.add_argument("--quiet", action="store_true", help="print only the first decision")
     q.set_defaults(func=_cmd_decide)

@@ -96,6 +96,9 @@ def _load_mask(path: str) -> Any:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from .._args import finite_float, plot_path, probability
+    from .config import FLOAT32_MAX
+
     p = subparsers.add_parser(
         "detect",
         help="detect dim aircraft in a video or a folder of images (morphology + HMM + Greedy/ISD rules)",
@@ -117,9 +120,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--p-stay",
         help="weight of the stay transition in the paper/full patch (default 0.5; 'equal' = equal weights)",
     )
-    p.add_argument("--p-enter", help="P(out-of-image → image) per frame (default 0.01)")
-    p.add_argument("--p-exit", help="P(pixel → out-of-image) per frame (default 0.01)")
-    p.add_argument("--scale", help="s in b = s·y + 1 (default 1, the paper)")
+    p.add_argument("--p-enter", type=probability, help="P(out-of-image → image) per frame (default 0.01)")
+    p.add_argument("--p-exit", type=probability, help="P(pixel → out-of-image) per frame (default 0.01)")
+    p.add_argument(
+        "--scale",
+        type=finite_float(0.0, FLOAT32_MAX / 512),
+        help="s in b = s·y + 1 (default 1, the paper; s·y must stay within float32)",
+    )
     p.add_argument(
         "--threshold",
         action="append",
@@ -137,7 +144,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
     p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
     p.add_argument(
-        "--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)"
+        "--plot",
+        metavar="FILE.png",
+        type=plot_path,
+        help="plot the three statistics vs frame with thresholds (Fig. 5)",
     )
     p.add_argument("--save-config", metavar="FILE.json", help="write the configuration used")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -170,13 +180,9 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["se"] = args.se
     if args.patch is not None:
         over["patch"] = args.patch if args.patch in ("paper", "full") else load_patch_file(args.patch)
-    for opt, name in (("--p-enter", "p_enter"), ("--p-exit", "p_exit"), ("--scale", "scale")):
-        text = getattr(args, name)
-        if text is not None:
-            try:
-                over[name] = float(text)
-            except ValueError:
-                raise InvalidValueError(f"{opt}: expected a number, got '{text}'") from None
+    for name in ("p_enter", "p_exit", "scale"):  # range-checked by argparse (skysentry._args)
+        if getattr(args, name) is not None:
+            over[name] = float(getattr(args, name))
     if args.p_stay is not None:
         over["p_stay"] = parse_p_stay(args.p_stay)
     if args.threshold:
@@ -185,11 +191,18 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["thresholds"] = th
     if args.mask is not None:
         over["mask"] = _load_mask(args.mask)
-    return dataclasses.replace(cfg, **over) if over else cfg
+    if not over:
+        return cfg
+    try:
+        return dataclasses.replace(cfg, **over)
+    except InvalidValueError as exc:  # name the option, not the field
+        opt = {"thresholds": "--threshold", "p_stay": "--p-stay", "scale": "--scale", "se": "--se"}
+        field = str(exc).split(":", 1)[0].split("[", 1)[0]
+        raise InvalidValueError(f"{opt[field]}: {exc}" if field in opt else str(exc)) from None
 
 
 def run_detect(args: argparse.Namespace) -> int:
-    from .._io import atomic_open, atomic_path, progress
+    from .._io import atomic_open, atomic_path, commit_outputs, progress
     from ..errors import InputError
     from ..video import frame_count, read_frames
     from .detector import Detector
@@ -225,23 +238,25 @@ def run_detect(args: argparse.Namespace) -> int:
             first.setdefault(d.rule, d)
     if det is None:
         raise InputError(f"{src}: no frames")
-    if args.stats:
-        with atomic_open(args.stats, newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(STATS_COLUMNS)
-            for row in rows:
-                w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in row])
-    if args.detections:
-        with atomic_open(args.detections, newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(DETECTION_COLUMNS)
-            for d in decls:
-                w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in d])
-    if args.plot:
-        with atomic_path(args.plot) as tmp:
-            plot_statistics(rows, cfg.thresholds, tmp)
-    if args.save_config:
-        cfg.save(args.save_config)
+    with commit_outputs():  # all of --stats, --detections, --plot, --save-config, or none
+        if args.stats:
+            with atomic_open(args.stats, newline="", what="--stats") as fh:
+                w = csv.writer(fh)
+                w.writerow(STATS_COLUMNS)
+                for row in rows:
+                    w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in row])
+        if args.detections:
+            with atomic_open(args.detections, newline="", what="--detections") as fh:
+                w = csv.writer(fh)
+                w.writerow(DETECTION_COLUMNS)
+                for d in decls:
+                    w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in d])
+        if args.plot:
+            with atomic_path(args.plot, what="--plot") as tmp:
+                plot_statistics(rows, cfg.thresholds, tmp)
+        if args.save_config:
+            with atomic_open(args.save_config, what="--save-config") as fh:
+                fh.write(cfg.to_json() + "\n")
     print(f"frames: {len(rows)} ({det.shape[0]}x{det.shape[1]})")
     from .config import RULES
 

@@ -39,12 +39,33 @@ FULL_PATCH: tuple[tuple[int, int], ...] = tuple((dr, dc) for dr in (-1, 0, 1) fo
 #: Default thresholds, chosen on the built-in synthetic example (no declaration before the target
 #: appears on seeds 1, 2, 4 and 5 of :func:`skysentry.detect.synthetic.make_sequence`); tune them per camera.
 DEFAULT_THRESHOLDS: Mapping[str, float] = {"greedy1": 0.3, "greedy2": 0.05, "isd_log10": 2.5}
+#: Range of each rule's statistic: a threshold outside it can never be crossed (or always is).
+#: Greedy 1 is a probability (eq. (8)); Greedy 2's ζ = Σ ω x with ω = +1 at the centre and −1 around it
+#: lies in [−1, 1] (eq. (9)); ISD's 1 − X̂^{N+1} in [0, 1]; −log10 X̂^{N+1} in [0, ∞).
+THRESHOLD_RANGES: Mapping[str, tuple[float, float]] = {
+    "greedy1": (0.0, 1.0),
+    "greedy2": (-1.0, 1.0),
+    "isd": (0.0, 1.0),
+    "isd_log10": (0.0, math.inf),
+}
+#: Largest float32: b = s·y + 1 must stay below it (or every statistic becomes NaN).
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 #: A patch: ``'paper'``, ``'full'``, ``{"offsets": [[dr, dc], ...], "weights": [...]}`` (weights
 #: optional: equal), or a list of those for a filter bank (a bank of one is a list of one).
 PatchSpec = str | Mapping[str, Any] | Sequence[Any]
 
 _SE_RE = re.compile(r"^(rect:\d+(x\d+)?|disk:\d+)$")
+
+
+def check_scale(scale: float, y_max: float, what: str) -> None:
+    """Refuse a scale whose evidence ``b = scale·y_max + 1`` overflows float32 (``y_max``: the largest
+    morphology output, e.g. 255 for uint8 frames, or a float frame's max − min)."""
+    if scale * y_max + 1.0 > FLOAT32_MAX / 2:
+        raise InvalidValueError(
+            f"scale: {scale:g} × {y_max:g} ({what}) overflows float32 (b = s·y + 1 must stay below "
+            f"{FLOAT32_MAX / 2:.3g}); use a smaller scale"
+        )
 
 
 def named_patch_weights(offsets: Sequence[tuple[int, int]], p_stay: float | None) -> list[float]:
@@ -227,6 +248,7 @@ class DetectorConfig:
                 raise InvalidValueError(f"{name}: must be a probability in [0, 1], got {v}")
         if not isinstance(self.scale, int | float) or not math.isfinite(self.scale) or self.scale < 0:
             raise InvalidValueError(f"scale: must be finite and ≥ 0, got {self.scale}")
+        check_scale(float(self.scale), 255.0, "uint8")
         if not isinstance(self.thresholds, Mapping):
             raise InvalidValueError("thresholds: expected a mapping rule → threshold")
         th: dict[str, float] = {}
@@ -241,6 +263,12 @@ class DetectorConfig:
                 raise InvalidValueError(f"thresholds[{k}]: must be a number, got {v!r}") from None
             if not math.isfinite(fv):
                 raise InvalidValueError(f"thresholds[{k}]: must be finite, got {v}")
+            lo, hi = THRESHOLD_RANGES[k]
+            if not lo <= fv <= hi:
+                raise InvalidValueError(
+                    f"thresholds[{k}]: {fv:g} is outside [{lo:g}, {hi:g}], the range of the {k} statistic "
+                    "(no frame could ever cross it, or every frame would)"
+                )
             th[k] = fv
         object.__setattr__(self, "thresholds", th)
         for name in ("mask", "search_mask"):

@@ -17,8 +17,10 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import threading
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -26,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from .. import _core
-from ..errors import DtypeError, InvalidValueError, ShapeError
-from .config import DetectorConfig
+from ..errors import DtypeError, InvalidValueError, ShapeError, StateError
+from .config import DetectorConfig, check_scale
 
 __all__ = ["Declaration", "Detector", "FrameResult", "HmmFilter", "morphology", "structuring_element"]
 
@@ -79,6 +81,29 @@ def _check_frame(frame: Any, arg: str = "frame") -> np.ndarray:
     return frame
 
 
+def _check_frame_range(frame: np.ndarray, scale: float) -> None:
+    """Evidence ``b = scale·y + 1`` must stay finite in float32: y ≤ 255 (uint8), 65535 (uint16) or a
+    float frame's max − min (the largest morphology output)."""
+    if frame.dtype == np.uint8:
+        return  # bounded by DetectorConfig (scale × 255)
+    if frame.dtype == np.uint16:
+        y_max, what = 65535.0, "the uint16 maximum"
+    else:
+        lo, hi = float(frame.min()), float(frame.max())
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise InvalidValueError("frame: NaN or infinite pixel values")
+        y_max, what = hi - lo, "the frame's max − min"
+    check_scale(scale, y_max, what)
+
+
+def _check_index(index: Any, n: int) -> int:
+    if isinstance(index, bool) or not isinstance(index, int | np.integer):
+        raise InvalidValueError(f"index: expected an integer filter index, got {index!r}")
+    if not 0 <= int(index) < n:
+        raise InvalidValueError(f"index: filter {index} out of range (bank of {n})")
+    return int(index)
+
+
 def _check_shape(shape: Any) -> tuple[int, int]:
     try:
         h, w = (int(x) for x in shape)
@@ -123,6 +148,14 @@ class Detector:
         A :class:`DetectorConfig` (default: the paper's settings).
     **overrides
         Fields of :class:`DetectorConfig` replacing those of ``config``.
+
+    Notes
+    -----
+    Threading contract: a detector is one stream of frames, stepped by one thread at a time. A call
+    to :meth:`step`, :meth:`reset` or :meth:`posterior` while another thread is inside one of them
+    raises :class:`~skysentry.errors.StateError` (never a silent race); serialise the calls yourself
+    or use one detector per thread (docs/errors.md). Detectors on different threads run in parallel:
+    the Rust core releases the GIL.
     """
 
     def __init__(
@@ -155,6 +188,7 @@ class Detector:
             search_mask=cfg.search_mask,
         )
         self._dtype: np.dtype | None = None
+        self._lock = threading.Lock()
 
     @property
     def config(self) -> DetectorConfig:
@@ -183,7 +217,11 @@ class Detector:
         DtypeError
             Unsupported dtype, not C-contiguous, or a dtype different from the first frame's.
         InvalidValueError
-            NaN or infinite pixels (the detector state is then unchanged).
+            NaN or infinite pixels, or pixels so large that ``scale·y + 1`` overflows float32 (the
+            detector state is then unchanged).
+        StateError
+            Another thread is inside :meth:`step` of this detector. A detector is a stream: one
+            thread steps it (or serialise the calls yourself); use one detector per thread otherwise.
         """
         _check_frame(frame)
         if frame.shape != self._shape:
@@ -192,7 +230,9 @@ class Detector:
             )
         if self._dtype is not None and frame.dtype != self._dtype:
             raise DtypeError(f"frame: dtype changed mid-stream from {self._dtype} to {frame.dtype}")
-        k, g1, p1, g2, p2, isd, isdl, pi, decl = self._core.step(frame)
+        _check_frame_range(frame, float(self._config.scale))
+        with self._exclusive("step"):
+            k, g1, p1, g2, p2, isd, isdl, pi, decl = self._core.step(frame)
         self._dtype = frame.dtype
         return FrameResult(
             frame=k,
@@ -206,6 +246,19 @@ class Detector:
             declarations=tuple(Declaration(k, rule, r, c, v) for rule, r, c, v in decl),
         )
 
+    @contextlib.contextmanager
+    def _exclusive(self, what: str) -> Iterator[None]:
+        """One call at a time: the Rust state is borrowed mutably while the GIL is released."""
+        if not self._lock.acquire(blocking=False):
+            raise StateError(
+                f"{what}: another thread is using this Detector; a detector is one stream, stepped by one "
+                "thread at a time (serialise the calls, or use one Detector per thread)"
+            )
+        try:
+            yield
+        finally:
+            self._lock.release()
+
     def run(self, frames: Iterable[np.ndarray]) -> Iterator[FrameResult]:
         """Step every frame of ``frames`` lazily, yielding each result."""
         for f in frames:
@@ -213,12 +266,15 @@ class Detector:
 
     def reset(self) -> None:
         """Back to the initial condition π = 1/(N+1), frame 0 (the configuration is kept)."""
-        self._core.reset()
+        with self._exclusive("reset"):
+            self._core.reset()
         self._dtype = None
 
     def posterior(self, index: int = 0) -> np.ndarray:
         """Copy of the pixel posterior X̂^i (float32, ``(H, W)``) of filter ``index`` of the bank."""
-        return self._core.posterior(index)
+        i = _check_index(index, self.n_filters)
+        with self._exclusive("posterior"):
+            return self._core.posterior(i)
 
     def _min_log_out(self) -> float:
         return min(self._core.log_out(i) for i in range(self.n_filters))
@@ -293,8 +349,8 @@ class HmmFilter:
         self._core.reset()
 
     def posterior(self, index: int = 0) -> np.ndarray:
-        return self._core.posterior(index)
+        return self._core.posterior(_check_index(index, int(self._core.n_filters)))
 
     def log_out(self, index: int = 0) -> float:
         """ln X̂^{N+1} of filter ``index``."""
-        return float(self._core.log_out(index))
+        return float(self._core.log_out(_check_index(index, int(self._core.n_filters))))

@@ -1,0 +1,318 @@
+"""The bad-input table of ``tests/test_bad_input.py``: one row per case, data only.
+
+A row is ``Case(argv, files, expect)``: the command line (split like a shell would), the files to create
+in a fresh empty folder first (name → kind, see :data:`FILE_KINDS` in the test module; a name ending in
+``/`` is a folder), and a substring the single ``skysentry: error:`` line must contain (the option or
+the file it names). Every case must exit with status 2 and leave the folder exactly as it was.
+
+Families (``VALUE_FAMILIES``) expand one option over a list of bad values: add a command's option with
+its bad values there, or a one-off row to ``ONE_OFF``. New commands add their rows the same way.
+"""
+
+from __future__ import annotations
+
+import shlex
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Case:
+    argv: tuple[str, ...]
+    files: dict[str, str] = field(default_factory=dict)
+    expect: str = ""
+    rc: int = 2
+
+    @property
+    def id(self) -> str:
+        return " ".join(self.argv)[:90]
+
+
+def C(cmd: str, expect: str, **files: str) -> Case:
+    """A row: ``cmd`` (shell syntax), the expected substring, files as ``name=kind`` (``__`` → ``.``,
+    ``_D`` suffix → a folder)."""
+    fs = {k.replace("__", ".").replace("_D", "/"): v for k, v in files.items()}
+    return Case(tuple(shlex.split(cmd)), fs, expect)
+
+
+# Inputs every family below can rely on.
+FRAMES = {"frames/": "frames"}  # a folder of 4 PNG frames 24×32
+TRACK = {"track.csv": "track"}  # a valid decide track
+DAA = {"enc.daa": "daa"}  # a valid two-aircraft .daa scenario
+DATASET = {"ds/": "dataset"}  # a valid one-sequence data set
+
+NUMBER_JUNK = ("abc", "nan", "inf", "-inf", "1e400", "")
+PROB_BAD = ("-0.1", "1.5", "nan", "inf", "abc", "1e400")
+POS_BAD = ("0", "-1", "nan", "inf", "abc", "-1e-9")
+NONNEG_BAD = ("-1", "nan", "inf", "abc")
+INT_POS_BAD = ("0", "-1", "abc", "2.5", "1e3", "nan")
+INT_NONNEG_BAD = ("-1", "abc", "2.5", "nan")
+SEED_BAD = ("-1", "abc", "1.5", "99999999999999999999999")
+SIZE_BAD = ("-64x48", "0x0", "64", "abcxdef", "100000x100000", "64x48x3", "2x2")
+
+# (command prefix, files, option, bad values, expected substring)
+VALUE_FAMILIES: list[tuple[str, dict[str, str], str, tuple[str, ...], str]] = [
+    # detect
+    ("detect frames", FRAMES, "--p-enter", PROB_BAD, "--p-enter"),
+    ("detect frames", FRAMES, "--p-exit", PROB_BAD, "--p-exit"),
+    ("detect frames", FRAMES, "--scale", ("-1", "nan", "inf", "abc", "1e39", "1e300"), "--scale"),
+    ("detect frames", FRAMES, "--p-stay", ("2", "-1", "abc", "nan"), "--p-stay"),
+    ("detect frames", FRAMES, "--se", ("rect:4", "rect:0", "disk:200", "blob", "rect:3x4", "rect:-1"), "se"),
+    ("detect frames", FRAMES, "--polarity", ("up", "", "DARK"), "polarity"),
+    ("detect frames", FRAMES, "--sky", ("maybe", "on", ""), "--sky"),
+    (
+        "detect frames",
+        FRAMES,
+        "--threshold",
+        (
+            "greedy1=-1",
+            "greedy1=2",
+            "greedy2=1.5",
+            "greedy2=-3",
+            "isd=2",
+            "isd=-0.1",
+            "isd_log10=-1",
+            "bogus=1",
+            "greedy1",
+            "greedy1=abc",
+            "greedy1=nan",
+            "greedy1=inf",
+            "=0.5",
+        ),
+        "--threshold",
+    ),
+    ("detect frames", FRAMES, "--plot", ("out.xyz", "out", "out.png/", "out.gif"), "--plot"),
+    # thresholds
+    ("thresholds", {}, "--focal-px", POS_BAD, "--focal-px"),
+    ("thresholds", {}, "--dt", POS_BAD, "--dt"),
+    ("thresholds", {}, "--uav-size", POS_BAD, "--uav-size"),
+    ("thresholds", {}, "--ga-size", POS_BAD, "--ga-size"),
+    ("thresholds", {}, "--uav-separation", ("-1", "nan", "inf", "abc"), "--uav-separation"),
+    ("thresholds", {}, "--ga-separation", ("-1", "nan", "inf", "abc"), "--ga-separation"),
+    ("thresholds", {}, "--uav-speed", ("0", "-5", "nan", "abc"), "--uav-speed"),
+    ("thresholds", {}, "--ga-speed", ("0", "-5", "nan", "abc"), "--ga-speed"),
+    ("thresholds", {}, "--turn-time", POS_BAD, "--turn-time"),
+    ("thresholds", {}, "--t-cdec-round", NONNEG_BAD, "--t-cdec-round"),
+    ("thresholds", {}, "--s-lim0-round", NONNEG_BAD, "--s-lim0-round"),
+    ("thresholds", {}, "--cpa-c", POS_BAD, "--cpa-c"),
+    ("thresholds", {}, "--horizon", ("0", "1", "-3", "2.5", "abc"), "--horizon"),
+    ("thresholds", {}, "--kb-exponent", ("nan", "inf", "abc"), "--kb-exponent"),
+    ("thresholds", {}, "--r-max", ("0", "-1", "nan", "abc"), "--r-max"),
+    ("thresholds", {}, "--kb-max", ("0", "-1", "nan", "abc"), "--kb-max"),
+    # decide
+    ("decide track.csv", TRACK, "--focal-px", POS_BAD, "--focal-px"),
+    ("decide track.csv", TRACK, "--horizon", ("0", "1", "-3", "2.5", "abc"), "--horizon"),
+    ("decide track.csv", TRACK, "--s-lim0", ("-1", "nan", "inf", "abc"), "--s-lim0"),
+    ("decide track.csv", TRACK, "--cpa-c", POS_BAD, "--cpa-c"),
+    ("decide track.csv", TRACK, "--rule", ("bogus", ""), "--rule"),
+    ("decide track.csv", TRACK, "--size-rule", ("bogus",), "--size-rule"),
+    ("decide track.csv", TRACK, "--x-lim", ("-1", "nan", "abc"), "--x-lim"),
+    ("decide track.csv", TRACK, "--max-gap", ("0", "-1", "nan", "abc"), "--max-gap"),
+    ("decide track.csv", TRACK, "--kb-exponent", ("nan", "inf", "abc"), "--kb-exponent"),
+    ("decide track.csv", TRACK, "--fixed-s-lim", ("-1", "nan", "abc"), "--fixed-s-lim"),
+    ("decide track.csv", TRACK, "--sqrt-kfrv0-min", ("-1", "nan", "abc"), "--sqrt-kfrv0-min"),
+    ("decide track.csv", TRACK, "--plot", ("out.xyz", "out", "plot.gif"), "--plot"),
+    # campaign
+    ("campaign table1 --out c", {}, "--seed", SEED_BAD, "--seed"),
+    ("campaign table1 --out c", {}, "--workers", INT_POS_BAD, "--workers"),
+    ("campaign table1 --out c", {}, "--batch-size", INT_POS_BAD, "--batch-size"),
+    ("campaign table1 --out c", {}, "--variant", ("bogus", ""), "--variant"),
+    ("campaign table1 --out c", {}, "--turbulence", ("strong", ""), "--turbulence"),
+    ("campaign table1 --out c", {}, "--pixelization", ("half",), "--pixelization"),
+    ("campaign table1 --out c", {}, "--perception", ("lidar",), "--perception"),
+    ("campaign table1 --out c", {}, "--scheduler", ("http://x:1", "x:1", "tcp://", "tcp://h:notaport"), "scheduler"),
+    # simulate
+    ("simulate", {}, "--speed", ("0", "-1", "nan", "inf", "abc", "1e9"), "--speed"),
+    ("simulate", {}, "--cpa", ("-1", "nan", "inf", "abc"), "--cpa"),
+    ("simulate", {}, "--beta", ("nan", "inf", "abc", "400"), "--beta"),
+    ("simulate", {}, "--alpha", ("nan", "inf", "abc", "100"), "--alpha"),
+    ("simulate", {}, "--tau", ("nan", "inf", "abc"), "--tau"),
+    ("simulate", {}, "--intruder-size", ("0", "-1", "nan", "inf", "abc"), "--intruder-size"),
+    ("simulate", {}, "--seed", SEED_BAD, "--seed"),
+    ("simulate", {}, "--turbulence", ("strong",), "--turbulence"),
+    ("simulate", {}, "--plot", ("out.xyz", "out"), "--plot"),
+    # render
+    ("render single --out r", {}, "--size", SIZE_BAD, "--size"),
+    ("render single --out r", {}, "--frames", ("0", "-1", "abc", "2.5", "1000000000"), "--frames"),
+    ("render single --out r", {}, "--seed", SEED_BAD, "--seed"),
+    ("render single --out r", {}, "--format", ("gif", ""), "--format"),
+    ("render paper15 --out r", {}, "--encounters", ("-1", "abc", "1000000000", "2.5"), "--encounters"),
+    ("render paper15 --out r", {}, "--clutter", ("-1", "abc", "1000000"), "--clutter"),
+    ("render paper15 --out r", {}, "--onset-fraction", PROB_BAD, "--onset-fraction"),
+    # evaluate
+    ("evaluate ds", DATASET, "--margin", ("-1", "nan", "inf", "abc"), "--margin"),
+    ("evaluate ds", DATASET, "--polarity", ("up",), "--polarity"),
+    ("evaluate ds", DATASET, "--sky", ("maybe",), "--sky"),
+    ("evaluate ds", DATASET, "--sky-margin", INT_NONNEG_BAD, "--sky-margin"),
+    ("evaluate ds", DATASET, "--border", INT_NONNEG_BAD, "--border"),
+    ("evaluate ds", DATASET, "--evidence-border", INT_NONNEG_BAD, "--evidence-border"),
+    ("evaluate ds", DATASET, "--p-enter", PROB_BAD, "--p-enter"),
+    ("evaluate ds", DATASET, "--p-exit", PROB_BAD, "--p-exit"),
+    ("evaluate ds", DATASET, "--scale", ("-1", "nan", "abc", "1e39"), "--scale"),
+    ("evaluate ds", DATASET, "--p-stay", ("2", "abc"), "--p-stay"),
+    ("evaluate ds", DATASET, "--se", ("rect:4", "blob"), "se"),
+    ("evaluate ds", DATASET, "--rules", ("greedy9", "", ",,"), "rule"),
+    ("evaluate ds", DATASET, "--figure-sequence", ("NOPE",), "--figure-sequence"),
+    # demo
+    ("demo --out d", {}, "--seed", SEED_BAD, "--seed"),
+    ("demo --out d", {}, "--clouds", PROB_BAD, "--clouds"),
+    ("demo --out d", {}, "--size", SIZE_BAD, "--size"),
+    ("demo --out d", {}, "--focal-px", POS_BAD, "--focal-px"),
+    ("demo --out d", {}, "--intruder-size", POS_BAD, "--intruder-size"),
+    ("demo --out d", {}, "--intruder-speed", POS_BAD + ("1e9",), "--intruder-speed"),
+    ("demo --out d", {}, "--cpa", ("-1", "nan", "inf", "abc"), "--cpa"),
+    ("demo --out d", {}, "--t-before", POS_BAD + ("1e9",), "--t-before"),
+    ("demo --out d", {}, "--frame-dt", ("0", "-1", "2", "nan", "abc"), "--frame-dt"),
+    # bench
+    ("bench detect", {}, "--sizes", ("100000x100000", "3x3", "abc", "0x10", "-5x5"), "--sizes"),
+    ("bench detect", {}, "--budget", ("-1", "nan", "inf", "0", "abc"), "--budget"),
+    ("bench campaign", {}, "--workers", ("0", "-1", "abc"), "--workers"),
+    ("bench campaign", {}, "--repeat", ("0", "-1", "abc"), "--repeat"),
+    ("bench campaign", {}, "--variant", ("bogus",), "--variant"),
+]
+
+ONE_OFF: list[Case] = [
+    # the command line itself
+    C("", "command is required"),
+    C("frobnicate", "frobnicate"),
+    C("--frobnicate", "--frobnicate"),
+    C("detect", "INPUT"),
+    C("detect frames --frobnicate", "--frobnicate", frames_D="frames"),
+    C("bench", "bench is required"),
+    C("bench frobnicate", "frobnicate"),
+    C("campaign table1", "--out"),
+    C("campaign table2 --out c", "table2"),
+    C("render --out r", "WHAT"),
+    C("render single", "--out"),
+    C("decide", "track"),
+    C("evaluate", "DATASET"),
+    # detect: inputs
+    C("detect nosuch.mkv", "nosuch.mkv"),
+    C("detect empty.mkv", "empty.mkv", empty__mkv="empty"),
+    C("detect text.mkv", "text.mkv", text__mkv="text"),
+    C("detect bin.mkv", "bin.mkv", bin__mkv="binary"),
+    C("detect cut.mkv", "cut.mkv", cut__mkv="truncated_mkv"),
+    C("detect notes.txt", "notes.txt", notes__txt="text"),
+    C("detect emptydir", "emptydir", emptydir_D="folder"),
+    C("detect textdir", "textdir", textdir_D="folder_text_png"),
+    C("detect mixed", "mixed", mixed_D="frames_mixed_sizes"),
+    C("detect frames --mask nosuch.png", "--mask", frames_D="frames"),
+    C("detect frames --mask notes.png", "--mask", frames_D="frames", notes__png="text"),
+    C("detect frames --mask small.png", "mask", frames_D="frames", small__png="png_8x8"),
+    C("detect frames --mask black.png", "mask", frames_D="frames", black__png="png_black"),
+    C("detect frames --patch nosuch.json", "--patch", frames_D="frames"),
+    C("detect frames --patch bin.json", "bin.json", frames_D="frames", bin__json="binary"),
+    C("detect frames --patch p.json", "p.json", frames_D="frames", p__json="text"),
+    C("detect frames --patch p.json", "p.json", frames_D="frames", p__json="json_number"),
+    C("detect frames --patch p.json", "patch", frames_D="frames", p__json="json_patch_bad_sum"),
+    C("detect frames --config nosuch.json", "nosuch.json", frames_D="frames"),
+    C("detect frames --config bin.json", "bin.json", frames_D="frames", bin__json="binary"),
+    C("detect frames --config c.json", "c.json", frames_D="frames", c__json="text"),
+    C("detect frames --config c.json", "c.json", frames_D="frames", c__json="json_list"),
+    C("detect frames --config c.json", "unknown field", frames_D="frames", c__json="json_unknown_field"),
+    C("detect frames --config c.json", "scale", frames_D="frames", c__json="json_scale_overflow"),
+    C("detect frames --config c.json", "greedy1", frames_D="frames", c__json="json_bad_threshold"),
+    C("detect f32 --sky off", "scale", f32_D="frames_f32_extreme"),
+    C("detect u16 --scale 1e34 --sky off", "scale", u16_D="frames_u16"),
+    # detect: outputs (nothing left behind, the message names the user's path)
+    C("detect frames --stats afile/s.csv", "afile/s.csv", frames_D="frames", afile="text"),
+    C("detect frames --stats adir", "adir", frames_D="frames", adir_D="folder"),
+    C("detect frames --stats A.csv --detections afile/B.csv", "afile/B.csv", frames_D="frames", afile="text"),
+    C("detect frames --stats A.csv --plot afile/p.png", "afile/p.png", frames_D="frames", afile="text"),
+    C("detect frames --stats A.csv --save-config afile/c.json", "afile/c.json", frames_D="frames", afile="text"),
+    C("detect frames --stats new/A.csv --detections afile/B.csv", "afile/B.csv", frames_D="frames", afile="text"),
+    C("detect frames --stats " + "n" * 300 + ".csv", "n" * 20, frames_D="frames"),
+    # thresholds
+    C("thresholds --own-speed 23 17", "--own-speed"),
+    C("thresholds --own-speed 0 17", "--own-speed"),
+    C("thresholds --own-speed nan 17", "--own-speed"),
+    C("thresholds --own-speed 17", "--own-speed"),
+    C("thresholds --size-sweep 0 0 0", "--size-sweep"),
+    C("thresholds --size-sweep 1 -1 2", "--size-sweep"),
+    C("thresholds --size-sweep 5 1 2", "--size-sweep"),
+    C("thresholds --size-sweep 0.5 1e-9 80", "--size-sweep"),
+    C("thresholds --alpha-grid 0 0 10", "--alpha-grid"),
+    C("thresholds --beta-grid 0 nan 10", "--beta-grid"),
+    C("thresholds --kb-alpha-grid 0 1 1e9", "--kb-alpha-grid"),
+    C("thresholds --kb-own-speeds 0", "--kb-own-speeds"),
+    C("thresholds --kb-own-speeds nan", "--kb-own-speeds"),
+    C("thresholds --out afile/t.txt", "afile/t.txt", afile="text"),
+    C("thresholds --out adir", "adir", adir_D="folder"),
+    # decide: inputs and outputs
+    C("decide nosuch.csv", "nosuch.csv"),
+    C("decide empty.csv", "empty.csv", empty__csv="empty"),
+    C("decide bin.csv", "bin.csv", bin__csv="binary"),
+    C("decide notes.csv", "notes.csv", notes__csv="text"),
+    C("decide t.csv", "t.csv", t__csv="track_missing_column"),
+    C("decide t.csv", "t.csv", t__csv="track_not_number"),
+    C("decide t.csv", "t.csv", t__csv="track_header_only"),
+    C("decide t.csv", "t.csv", t__csv="track_nan"),
+    C("decide t.csv", "t.csv", t__csv="track_time_backwards"),
+    C("decide adir", "adir", adir_D="folder"),
+    C("decide track.csv --out afile/o.csv", "afile/o.csv", track__csv="track", afile="text"),
+    C("decide track.csv --out A.csv --plot afile/B.png", "afile/B.png", track__csv="track", afile="text"),
+    C("decide track.csv --out afile/A.csv --plot B.png", "afile/A.csv", track__csv="track", afile="text"),
+    C("decide track.csv --out adir", "adir", track__csv="track", adir_D="folder"),
+    C("decide track.csv --rule fixed", "x_lim", track__csv="track"),
+    # campaign
+    C("campaign table1 --out c --scheduler tcp://127.0.0.1:1", "127.0.0.1:1"),
+    C("campaign table1 --out c --vision-config v.json", "--vision-config", v__json="json_object"),
+    C("campaign table1 --out c --perception vision --vision-config nosuch.json", "nosuch.json"),
+    C("campaign table1 --out c --perception vision --vision-config bin.json", "bin.json", bin__json="binary"),
+    C("campaign table1 --out c --perception vision --vision-config v.json", "v.json", v__json="text"),
+    C("campaign table1 --out c --perception vision --vision-config v.json", "v.json", v__json="json_list"),
+    C("campaign table1 --out c --perception vision --variant rectangle", "--variant"),
+    C("campaign table1 --out c --perception vision --turbulence light", "--turbulence"),
+    C("campaign table1 --out afile", "afile", afile="text"),
+    C("campaign table1 --out afile/c", "afile", afile="text"),
+    # simulate: files
+    C("simulate nosuch.daa", "nosuch.daa"),
+    C("simulate empty.daa", "empty.daa", empty__daa="empty"),
+    C("simulate bin.daa", "bin.daa", bin__daa="binary"),
+    C("simulate notes.daa", "notes.daa", notes__daa="text"),
+    C("simulate three.daa", "three.daa", three__daa="daa_three_aircraft"),
+    C("simulate fast.daa", "fast.daa", fast__daa="daa_fast"),
+    C("simulate nan.daa", "nan.daa", nan__daa="daa_nan"),
+    C("simulate adir", "adir", adir_D="folder"),
+    C("simulate enc.daa --intruder-size 0", "--intruder-size", enc__daa="daa"),
+    C("simulate --save-daa afile/s.daa", "afile/s.daa", afile="text"),
+    C("simulate --save-daa A.daa --plot afile/p.png", "afile/p.png", afile="text"),
+    C("simulate --plot adir", "--plot", adir_D="folder"),
+    # render
+    C("render nosuch.json --out r", "nosuch.json"),
+    C("render bin.json --out r", "bin.json", bin__json="binary"),
+    C("render notes.json --out r", "notes.json", notes__json="text"),
+    C("render l.json --out r", "l.json", l__json="json_list"),
+    C("render single --out afile", "afile", afile="text"),
+    C("render single --out full", "full", full_D="folder_nonempty"),
+    C("render paper15 --out full", "full", full_D="folder_nonempty"),
+    C("render paper15 --out afile", "afile", afile="text"),
+    # evaluate
+    C("evaluate nosuch", "nosuch"),
+    C("evaluate emptydir", "emptydir", emptydir_D="folder"),
+    C("evaluate notes.txt", "notes.txt", notes__txt="text"),
+    C("evaluate ds --mask nosuch.png", "nosuch.png", ds_D="dataset"),
+    C("evaluate ds --mask notes.png", "notes.png", ds_D="dataset", notes__png="text"),
+    C("evaluate ds --patch nosuch.json", "--patch", ds_D="dataset"),
+    C("evaluate ds --patch bin.json", "bin.json", ds_D="dataset", bin__json="binary"),
+    C("evaluate ds --border 2 --evidence-border 3", "evidence", ds_D="dataset"),
+    C("evaluate far", "truth", far_D="dataset_truth_far"),
+    C("evaluate bintruth", "truth.csv", bintruth_D="dataset_truth_binary"),
+    C("evaluate badmeta", "meta.json", badmeta_D="dataset_meta_binary"),
+    C("evaluate ds --out afile", "afile", ds_D="dataset", afile="text"),
+    # demo
+    C("demo --out afile", "afile", afile="text"),
+    C("demo --out afile/d", "afile", afile="text"),
+    # bench
+    C("bench detect --json afile/b.json --sizes 8x8 --budget 0.01", "afile/b.json", afile="text"),
+    C("bench campaign --workers", "--workers"),
+]
+
+
+def cases() -> list[Case]:
+    rows: list[Case] = []
+    for prefix, files, opt, values, expect in VALUE_FAMILIES:
+        for v in values:
+            argv = (*shlex.split(prefix), f"{opt}={v}" if v.startswith("-") or v == "" else opt, *(() if v.startswith("-") or v == "" else (v,)))
+            rows.append(Case(argv, dict(files), expect))
+    rows.extend(ONE_OFF)
+    return rows
