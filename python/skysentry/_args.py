@@ -31,6 +31,7 @@ __all__ = [
     "plot_path",
     "positive_float",
     "positive_int",
+    "scheduler_address",
     "probability",
     "seed",
     "size_wxh",
@@ -168,7 +169,9 @@ def check_pair(option: str, values: Sequence[float]) -> None:
         raise _invalid(f"{option}: MIN {lo:g} is larger than MAX {hi:g}")
 
 
-def check_grid(option: str, values: Sequence[float], *, positive: bool = False, max_points: int = 100_000) -> None:
+def check_grid(
+    option: str, values: Sequence[float], *, positive: bool = False, max_points: int = 100_000
+) -> None:
     """``START STEP STOP`` given to ``option``: STEP > 0, START ≤ STOP, at most ``max_points`` points
     (and START > 0 with ``positive``)."""
     start, step, stop = values
@@ -181,3 +184,11 @@ def check_grid(option: str, values: Sequence[float], *, positive: bool = False, 
     n = (stop - start) / step + 1
     if n > max_points:
         raise _invalid(f"{option}: {n:.3g} points, more than {max_points:,} (use a larger STEP)")
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler address ``tcp://HOST:PORT`` (PORT in 1–65535)."""
+    m = re.fullmatch(r"tcp://([^\s:/]+|\[[0-9a-fA-F:]+\]):(\d{1,5})", text.strip())
+    if not m or not 1 <= int(m.group(2)) <= 65535:
+        raise argparse.ArgumentTypeError(f"scheduler: expected tcp://HOST:PORT, got {text!r}")
+    return text.strip()

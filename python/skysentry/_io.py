@@ -20,7 +20,7 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any, TypeVar
 
@@ -32,6 +32,7 @@ __all__ = [
     "atomic_open",
     "atomic_path",
     "commit_outputs",
+    "discard_new_dir_on_error",
     "progress",
     "public_message",
 ]
@@ -264,6 +265,23 @@ def atomic_dir(path: str | os.PathLike[str], *, what: str | None = None) -> Iter
         shutil.rmtree(tmp, ignore_errors=True)
         if not deferred:
             _remove_empty(created)
+        raise
+
+
+@contextlib.contextmanager
+def discard_new_dir_on_error(
+    path: str | os.PathLike[str], *, keep_if: Callable[[Path], bool] | None = None
+) -> Iterator[Path]:
+    """For outputs that must be resumable (a campaign's Parquet parts): if ``path`` does not exist yet
+    and the block fails, remove what the block created there, unless ``keep_if(path)`` says it holds
+    finished work worth resuming. An existing ``path`` is never touched."""
+    target = Path(path)
+    existed = target.exists()
+    try:
+        yield target
+    except BaseException:
+        if not existed and target.is_dir() and not (keep_if is not None and keep_if(target)):
+            shutil.rmtree(target, ignore_errors=True)
         raise
 
 

@@ -366,16 +366,10 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 640x480), got {text!r}") from None
-    return w, h
-
-
 def register(subparsers: Any) -> None:
     """Add ``demo`` to the ``skysentry`` parser."""
+    from ._args import finite_float, positive_float, seed, size_wxh
+
     p = subparsers.add_parser(
         "demo",
         help="one head-on encounter with vision in the loop, end to end, into one HTML report",
@@ -385,25 +379,27 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", default="skysentry-demo", help="output directory (default: ./skysentry-demo)")
     p.add_argument(
-        "--seed", type=int, default=1, help="seed of the sampling phase and the renderer (default 1)"
+        "--seed", type=seed, default=1, help="seed of the sampling phase and the renderer (default 1)"
     )
     p.add_argument(
-        "--clouds", type=float, default=0.0, help="cloud coverage in [0, 1] (default 0: clear sky)"
+        "--clouds", type=finite_float(0.0, 1.0), default=0.0, help="cloud coverage in [0, 1] (default 0: clear sky)"
     )
     p.add_argument(
-        "--size", type=_size, default=(640, 480), metavar="WxH", help="frame size (default 640x480)"
+        "--size",
+        type=size_wxh(minimum=32, maximum=4096, max_pixels=4096 * 3072),
+        default=(640, 480), metavar="WxH", help="frame size (default 640x480)"
     )
-    p.add_argument("--focal-px", type=float, default=600.0, help="focal length in pixels (default 600)")
-    p.add_argument("--intruder-size", type=float, default=10.0, help="intruder size R [m] (default 10)")
-    p.add_argument("--intruder-speed", type=float, default=64.0, help="intruder speed [m/s] (default 64)")
+    p.add_argument("--focal-px", type=positive_float(1e5), default=600.0, help="focal length in pixels (default 600)")
+    p.add_argument("--intruder-size", type=positive_float(1000.0), default=10.0, help="intruder size R [m] (default 10)")
+    p.add_argument("--intruder-speed", type=positive_float(1000.0), default=64.0, help="intruder speed [m/s] (default 64)")
     p.add_argument(
-        "--cpa", type=float, default=0.0, help="miss distance in intruder sizes (default 0: collision)"
+        "--cpa", type=finite_float(0.0, 1e4), default=0.0, help="miss distance in intruder sizes (default 0: collision)"
     )
     p.add_argument(
-        "--t-before", type=float, default=38.0, help="seconds simulated before the crossing (default 38)"
+        "--t-before", type=positive_float(600.0), default=38.0, help="seconds simulated before the crossing (default 38)"
     )
     p.add_argument(
-        "--frame-dt", type=float, default=0.07, help="camera sampling interval [s] (default 0.07, seed 001)"
+        "--frame-dt", type=finite_float(0.01, 1.0), default=0.07, help="camera sampling interval [s] (default 0.07, seed 001)"
     )
     p.add_argument("--no-video", action="store_true", help="skip the overlay video")
     p.set_defaults(func=_demo)

@@ -220,28 +220,28 @@ def format_table(res: dict[str, Any]) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from .._io import atomic_open
-    from ..errors import InvalidValueError
 
-    sizes = DEFAULT_SIZES
-    if args.sizes:
-        try:
-            sizes = tuple(tuple(int(v) for v in s.lower().split("x")) for s in args.sizes)  # type: ignore[misc]
-        except ValueError:
-            raise InvalidValueError(f"--sizes: expected WxH values, got {args.sizes}") from None
-        if any(len(s) != 2 or min(s) < 5 for s in sizes):
-            raise InvalidValueError(f"--sizes: expected WxH values of at least 5x5, got {args.sizes}")
+    sizes = tuple(args.sizes) if args.sizes else DEFAULT_SIZES  # range-checked by argparse (_args.size_wxh)
     res = run_bench(sizes, budget=args.budget, numpy_budget=args.budget)
     print(format_table(res))
     if args.json:
-        with atomic_open(args.json) as fh:
+        with atomic_open(args.json, what="--json") as fh:
             json.dump(res, fh, indent=2)
     return 0
 
 
 def register_bench(sub: argparse._SubParsersAction) -> None:
     """Add ``detect`` to the sub-commands of ``skysentry bench``."""
+    from .._args import positive_float, size_wxh
+
     p = sub.add_parser("detect", help="frames per second of the detection front end vs numpy+OpenCV")
-    p.add_argument("--sizes", nargs="+", metavar="WxH", help="frame sizes (default 1024x768 1920x1080 3840x2160)")
-    p.add_argument("--budget", type=float, default=1.0, help="seconds per measurement (default 1)")
+    p.add_argument(
+        "--sizes",
+        nargs="+",
+        metavar="WxH",
+        type=size_wxh(minimum=5, maximum=16384, max_pixels=2**26),
+        help="frame sizes (default 1024x768 1920x1080 3840x2160; at most 2^26 pixels each)",
+    )
+    p.add_argument("--budget", type=positive_float(600.0), default=1.0, help="seconds per measurement (default 1)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.set_defaults(func=_run)

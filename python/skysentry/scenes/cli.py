@@ -3,19 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import re
 
 __all__ = ["register"]
 
 
-def _size(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"--size must look like WIDTHxHEIGHT (e.g. 640x480), got {text!r}")
-    return int(m.group(1)), int(m.group(2))
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from .._args import nonneg_int, positive_int, probability, seed, size_wxh
+
     p = subparsers.add_parser(
         "render",
         help="render synthetic sky encounters with ground truth (dataset layout)",
@@ -30,19 +24,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "--out", required=True, help="output folder (a data set for paper15, a sequence otherwise)"
     )
     p.add_argument(
-        "--seed", type=int, default=None, help="random seed (default 0; overrides the JSON's seed)"
+        "--seed", type=seed, default=None, help="random seed (default 0; overrides the JSON's seed)"
     )
     p.add_argument(
-        "--size", type=_size, default=None, help="image size WIDTHxHEIGHT (paper15 default 640x480)"
+        "--size",
+        type=size_wxh(minimum=16, maximum=8192, max_pixels=2**25),
+        default=None, help="image size WIDTHxHEIGHT (paper15 default 640x480)"
     )
-    p.add_argument("--frames", type=int, default=None, help="frames per sequence (paper15 default 300)")
-    p.add_argument("--encounters", type=int, default=15, help="paper15: number of encounters (default 15)")
+    p.add_argument("--frames", type=positive_int(100_000), default=None, help="frames per sequence (paper15 default 300)")
+    p.add_argument("--encounters", type=nonneg_int(1000), default=15, help="paper15: number of encounters (default 15)")
     p.add_argument(
-        "--clutter", type=int, default=3, help="paper15: number of clutter-only sequences (default 3)"
+        "--clutter", type=nonneg_int(1000), default=3, help="paper15: number of clutter-only sequences (default 3)"
     )
     p.add_argument(
         "--onset-fraction",
-        type=float,
+        type=probability,
         default=0.6,
         help="paper15: fraction of frames before the intruder appears",
     )

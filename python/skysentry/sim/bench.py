@@ -59,9 +59,14 @@ def run(args: argparse.Namespace) -> int:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The benchmark's options (shared by ``skysentry bench campaign`` and the script)."""
-    p.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts to time (default 1 2)")
-    p.add_argument("--variant", default="paper", help="campaign variant (default paper)")
-    p.add_argument("--repeat", type=int, default=1, help="best of this many runs per worker count")
+    from .._args import positive_int
+    from .campaign import VARIANTS
+
+    p.add_argument(
+        "--workers", type=positive_int(1024), nargs="+", default=[1, 2], help="worker counts to time (default 1 2)"
+    )
+    p.add_argument("--variant", default="paper", choices=VARIANTS, help="campaign variant (default paper)")
+    p.add_argument("--repeat", type=positive_int(100), default=1, help="best of this many runs per worker count")
     p.add_argument("--json", action="store_true", help="print JSON instead of a Markdown table")
 
 

@@ -11,18 +11,23 @@ from typing import Any
 __all__ = ["register"]
 
 
+#: Fastest intruder or own craft accepted [m/s] (Table I's fastest intruder: 265 m/s).
+MAX_SPEED_MPS = 1000.0
+
+
 def register(subparsers: Any) -> None:
     """Add ``campaign`` and ``simulate`` to the ``skysentry`` parser."""
+    from .._args import finite_float, plot_path, positive_float, positive_int, scheduler_address, seed
     p = subparsers.add_parser("campaign", help="run the Table I simulation campaign of seed 001 (Section VI)")
     p.add_argument("grid", choices=["table1"], help="which campaign (the paper's Table I grid)")
     p.add_argument("--out", required=True, help="output directory (Parquet parts, campaign.json, summary.csv/.md)")
-    p.add_argument("--seed", type=int, default=0, help="campaign seed (sampling phases, gusts)")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+    p.add_argument("--seed", type=seed, default=0, help="campaign seed (sampling phases, gusts)")
+    p.add_argument("--workers", type=positive_int(1024), default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", type=scheduler_address, default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument("--variant", default="paper", choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "all"])
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
-    p.add_argument("--batch-size", type=int, default=50)
+    p.add_argument("--batch-size", type=positive_int(100_000), default=50)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--perception", default="ideal", choices=["ideal", "vision"],
@@ -41,23 +46,38 @@ def register(subparsers: Any) -> None:
     s.add_argument("file", nargs="?", default=None,
                    help="scenario file (.daa: NAME, sx, sy, sz, vx, vy, vz, time; own craft first); "
                         "without it the Section IV encounter of --cpa/--beta/--alpha/--tau/--speed is run")
-    s.add_argument("--intruder-size", type=float, default=None,
+    s.add_argument("--intruder-size", type=positive_float(1000.0), default=None,
                    help="intruder size R [m] (not in .daa files; default 10 for a file, 1.2 otherwise)")
-    s.add_argument("--speed", type=float, default=20.0, help="Section IV: intruder speed V_i [m/s]")
-    s.add_argument("--cpa", type=float, default=0.0, help="Section IV: relative miss distance CPA")
-    s.add_argument("--beta", type=float, default=0.0, help="Section IV: horizontal direction angle [deg]")
-    s.add_argument("--alpha", type=float, default=0.0, help="Section IV: vertical direction angle [deg]")
-    s.add_argument("--tau", type=float, default=0.0, help="Section IV: miss direction [deg]")
+    s.add_argument("--speed", type=positive_float(MAX_SPEED_MPS), default=20.0, help="Section IV: intruder speed V_i [m/s]")
+    s.add_argument("--cpa", type=finite_float(0.0), default=0.0, help="Section IV: relative miss distance CPA")
+    s.add_argument("--beta", type=finite_float(-180.0, 180.0), default=0.0, help="Section IV: horizontal direction angle [deg]")
+    s.add_argument("--alpha", type=finite_float(-90.0, 90.0), default=0.0, help="Section IV: vertical direction angle [deg]")
+    s.add_argument("--tau", type=finite_float(-360.0, 360.0), default=0.0, help="Section IV: miss direction [deg]")
     s.add_argument("--save-daa", default=None, help="also write the encounter's straight lines as a .daa file")
-    s.add_argument("--plot", default=None, help="write top/side views to this PNG")
+    s.add_argument("--plot", type=plot_path, default=None, help="write top/side views to this PNG")
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--no-avoidance", action="store_true")
     s.set_defaults(func=_simulate)
 
 
 def _campaign(args: argparse.Namespace) -> int:
+    from .._io import discard_new_dir_on_error
+    from ..errors import InvalidValueError
+
+    if args.vision_config is not None and args.perception != "vision":
+        raise InvalidValueError("--vision-config: only used with --perception vision (add it, or drop the file)")
+    if args.scheduler is not None:
+        from .._net import probe_scheduler
+
+        probe_scheduler(args.scheduler)  # a few seconds at most, before anything is written
+    # a new --out that fails before its first finished batch leaves nothing; finished parts are kept (resume)
+    with discard_new_dir_on_error(args.out, keep_if=lambda d: any((d / "parts").glob("*.parquet"))):
+        return _campaign_run(args)
+
+
+def _campaign_run(args: argparse.Namespace) -> int:
     if args.perception == "vision":
         from .vision_campaign import campaign_command
 
@@ -98,6 +118,7 @@ def _simulate(args: argparse.Namespace) -> int:
     )
     if args.file is not None:
         sc = read_daa(args.file)
+        _check_daa_speeds(args.file, sc)
         size = 10.0 if args.intruder_size is None else args.intruder_size
         cfg = EncounterConfig(intruder_size=size, states=sc.states, **common)
         title = f"{Path(args.file).name}: {sc.own_name} vs {sc.intruder_name}"
@@ -107,10 +128,13 @@ def _simulate(args: argparse.Namespace) -> int:
                               alpha_v_deg=args.alpha, tau_deg=args.tau, **common)
         title = f"R={size:g} m, V_i={args.speed:g} m/s, CPA={args.cpa:g}, beta={args.beta:g}, alpha={args.alpha:g}, tau={args.tau:g}"
     r = simulate_encounter(cfg)
-    if args.save_daa:
-        write_daa(args.save_daa, encounter_scenario(cfg))
-    if args.plot:
-        plot_encounter(r, args.plot, title=title)
+    from .._io import commit_outputs
+
+    with commit_outputs():  # --save-daa and --plot together, or none
+        if args.save_daa:
+            write_daa(args.save_daa, encounter_scenario(cfg))
+        if args.plot:
+            plot_encounter(r, args.plot, title=title)
     if args.json:
         json.dump(r.scalars(), sys.stdout, indent=2)
         print()
@@ -121,3 +145,14 @@ def _simulate(args: argparse.Namespace) -> int:
             f"NMAC {r.nmac_avoid}/{r.nmac_no_avoid}, LoWC {r.lowc_avoid}/{r.lowc_no_avoid} (with/without)"
         )
     return 0
+
+
+def _check_daa_speeds(path: str, sc: Any) -> None:
+    import math
+
+    from ..errors import InvalidValueError
+
+    for who, vel in (("own craft", sc.states.own_vel), ("intruder", sc.states.intruder_vel)):
+        v = math.sqrt(sum(float(c) ** 2 for c in vel))
+        if not v <= MAX_SPEED_MPS:
+            raise InvalidValueError(f"{path}: {who} speed {v:.3g} m/s is beyond {MAX_SPEED_MPS:g} m/s")

@@ -52,6 +52,8 @@ def read_daa(path: str | os.PathLike[str]) -> DaaScenario:
         text = p.read_text()
     except OSError as exc:
         raise InputError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a text .daa file (undecodable bytes)") from None
     rows = [r for r in csv.reader(ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#"))]
     if len(rows) < 4:
         raise InputError(f"{p}: expected a header row, a units row and at least two aircraft rows")
@@ -89,6 +91,9 @@ def read_daa(path: str | os.PathLike[str]) -> DaaScenario:
     first = [d for d in data if d[1]["time"] == t0]
     if len(first) < 2:
         raise InputError(f"{p}: need the own craft and one intruder at the first time {t0}")
+    names = sorted({d[0] for d in data})
+    if len(first) > 2 or len(names) > 2:
+        raise InputError(f"{p}: {len(names)} aircraft ({', '.join(names)}); simulate flies the own craft and one intruder")
     if first[0][0] == first[1][0]:
         raise InputError(f"{p}: own craft and intruder have the same name {first[0][0]!r}")
 
