@@ -111,8 +111,7 @@ def test_cli_bad_arguments(tmp_path, capsys):
     assert main(["campaign", "table1", "--out", str(tmp_path), "--scheduler", "http://x:1"]) == 2
     assert "scheduler" in capsys.readouterr().err
     assert main(["campaign", "table1", "--out", str(tmp_path / "w"), "--workers", "0"]) == 2
-    with pytest.raises(SystemExit):
-        main(["campaign", "table1", "--out", str(tmp_path), "--variant", "nope"])
+    assert main(["campaign", "table1", "--out", str(tmp_path), "--variant", "nope"]) == 2
 
 
 def test_resume_after_killed_process(tmp_path):

@@ -87,7 +87,7 @@ def test_demo_report_in_chromium(browser: Browser, demo: tuple[Path, str]) -> No
         (["--intruder-size", "-2"], "intruder-size"),
         (["--focal-px", "nan"], "focal-px"),
         (["--seed", "-1"], "seed"),
-        (["--frame-dt", "0"], "frame_dt"),
+        (["--frame-dt", "0"], "frame-dt"),
     ],
 )
 def test_demo_bad_input_is_one_line_and_exit_2(
@@ -101,7 +101,5 @@ def test_demo_bad_input_is_one_line_and_exit_2(
 
 
 def test_demo_bad_size_is_an_argparse_error(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["demo", "--size", "640by480"])
-    assert exc.value.code == 2
-    assert "WxH" in capsys.readouterr().err
+    assert main(["demo", "--size", "640by480"]) == 2
+    assert "WIDTHxHEIGHT" in capsys.readouterr().err

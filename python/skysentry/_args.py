@@ -147,6 +147,8 @@ def size_wxh(
 
 def plot_path(text: str) -> str:
     """An output image path whose suffix matplotlib can write (checked before any work is done)."""
+    if text.endswith(("/", "\\")) or Path(text).name in ("", ".", ".."):
+        raise argparse.ArgumentTypeError(f"{text!r} names a folder, expected an image file name")
     suffix = Path(text).suffix.lower()
     if suffix not in PLOT_SUFFIXES:
         raise argparse.ArgumentTypeError(

@@ -38,6 +38,14 @@ COMMAND_MODULES = (
 QUIET_ENV = {"OPENCV_LOG_LEVEL": "SILENT", "OPENCV_FFMPEG_LOGLEVEL": "-8", "OPENCV_VIDEOIO_DEBUG": "0"}
 
 
+class UsageError(SystemExit):
+    """A command-line argument error (already printed as one line); :func:`main` returns 2 for it,
+    anywhere else it exits with status 2 like argparse does."""
+
+    def __init__(self) -> None:
+        super().__init__(2)
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse with skysentry's error contract: one line ``skysentry: error: MESSAGE``, status 2.
 
@@ -50,8 +58,11 @@ class ArgumentParser(argparse.ArgumentParser):
             what = "COMMAND" if "COMMAND" in message else "BENCH"
             choices = _choices(self, what)
             message = f"a {what.lower()} is required ({', '.join(choices)}); see {self.prog} --help"
+            unknown = [a for a in getattr(self, "_argv", ()) if a.startswith("-")]
+            if unknown:
+                message = f"unrecognized arguments: {' '.join(unknown)}; {message}"
         _print_error(message)
-        raise SystemExit(2)
+        raise UsageError()
 
 
 def _choices(parser: argparse.ArgumentParser, metavar: str) -> list[str]:
@@ -119,16 +130,19 @@ def _stdout_closed() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``skysentry ARGV``; returns the exit status (0 ok, 1 finished with errors listed, 2 bad input,
-    130 interrupted). Argument errors raise ``SystemExit(2)`` after printing their one line."""
+    130 interrupted); ``--help`` and ``--version`` exit through ``SystemExit(0)`` as argparse does."""
     from .errors import SkysentryError
 
     quiet_native_logs()
     try:
         _sigint.restore()
         parser = build_parser()
+        parser._argv = list(sys.argv[1:] if argv is None else argv)  # type: ignore[attr-defined]
         args = parser.parse_args(argv)
         rc = args.func(args)
         sys.stdout.flush()
+    except UsageError:
+        return 2
     except KeyboardInterrupt:
         _print_error("interrupted")
         return 130
@@ -141,6 +155,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (SkysentryError, OSError, ValueError, TypeError, OverflowError, MemoryError) as exc:
         if isinstance(exc, MemoryError):
             msg = "out of memory (reduce the sizes or counts given)"
+        elif isinstance(exc, OSError) and not isinstance(exc, SkysentryError) and exc.filename is not None:
+            msg = f"{exc.filename}: {exc.strerror or exc}"
         else:
             msg = str(exc) if str(exc) else type(exc).__name__
         _print_error(msg)

@@ -138,16 +138,23 @@ def run_demo(
     ``stats.csv`` (one row per camera frame: truth, detection statistics, declaration, measured and
     compensated image parameters, decision state), ``timeline.csv`` (the decision's samples: fed
     parameters, rates, limits, state), ``config.json`` (demo, encounter and vision configurations) and
-    ``summary.json``.
+    ``summary.json``. The folder is written under a temporary name beside ``out`` and renamed at the
+    end, so a failure or Ctrl-C leaves nothing (an existing ``out`` is updated only when the run
+    succeeds).
     """
+    from ._io import atomic_dir
+
+    with atomic_dir(out, what="--out") as tmp:
+        return _run_demo(config, tmp, Path(out))
+
+
+def _run_demo(config: DemoConfig | None, out_dir: Path, final_dir: Path) -> dict[str, Any]:
     from .report import EncounterRecord, FrameSnapshot, OverlayVideoWriter, write_encounter_report
     from .report.encounter import record_fields_from_timeline
     from .sim import simulate_encounter
     from .sim.vision import FrameInfo, declaration_on_target, run_vision_encounter, vision_encounter_config
 
     cfg = DemoConfig() if config is None else config
-    out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
     t_wall = time.perf_counter()
     enc = cfg.encounter()
     vis = cfg.vision()
@@ -292,7 +299,7 @@ def run_demo(
     )
     wall = time.perf_counter() - t_wall
     summary = {
-        "report": str(report),
+        "report": str(final_dir / report.name),
         "range_at_detection_m": run.first_detection_range_m,
         "first_detection_time_s": run.first_detection_time,
         "decision": res.decision,

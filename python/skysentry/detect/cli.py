@@ -161,9 +161,12 @@ def parse_p_stay(text: str) -> float | None:
     if text.strip().lower() in ("equal", "none"):
         return None
     try:
-        return float(text)
+        v = float(text)
     except ValueError:
         raise InvalidValueError(f"--p-stay: expected a probability or 'equal', got '{text}'") from None
+    if not 0.0 <= v <= 1.0:
+        raise InvalidValueError(f"--p-stay: must be a probability in [0, 1] or 'equal', got '{text}'")
+    return v
 
 
 def _build_config(args: argparse.Namespace) -> Any:
@@ -196,7 +199,14 @@ def _build_config(args: argparse.Namespace) -> Any:
     try:
         return dataclasses.replace(cfg, **over)
     except InvalidValueError as exc:  # name the option, not the field
-        opt = {"thresholds": "--threshold", "p_stay": "--p-stay", "scale": "--scale", "se": "--se"}
+        opt = {
+            "thresholds": "--threshold",
+            "p_stay": "--p-stay",
+            "scale": "--scale",
+            "se": "--se",
+            "polarity": "--polarity",
+            "patch": "--patch",
+        }
         field = str(exc).split(":", 1)[0].split("[", 1)[0]
         raise InvalidValueError(f"{opt[field]}: {exc}" if field in opt else str(exc)) from None
 

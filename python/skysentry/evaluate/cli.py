@@ -99,7 +99,13 @@ def _run(args: argparse.Namespace) -> int:
         keep_going=args.keep_going,
         figure_sequence=args.figure_sequence,
     )
-    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out)
+    from contextlib import nullcontext
+
+    from .._io import atomic_dir, commit_outputs
+
+    # tables, figures and statistics appear together, or not at all
+    with commit_outputs(), atomic_dir(args.out, what="--out") if args.out else nullcontext() as out_dir:
+        ev = evaluate_dataset(args.dataset, cfg, out_dir=out_dir)
     print(summary_markdown(ev))
     if args.out:
         print(f"results in {args.out}")

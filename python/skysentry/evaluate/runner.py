@@ -194,6 +194,7 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     except StopIteration:
         raise InputError(f"{seq.source}: no frames") from None
     shape = first.shape[:2]
+    check_truth_in_frame(seq, shape)
     mask: np.ndarray | None = None
     kind = "none"
     if config.mask is not None:
@@ -257,6 +258,21 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     if k + 1 != n:
         raise InputError(f"{seq.source}: {k + 1} frames read but {seq.path / 'truth.csv'} has {n} rows")
     return table, kind
+
+
+def check_truth_in_frame(seq: Any, shape: tuple[int, ...]) -> None:
+    """A target centre more than one frame size outside the frame is a broken truth file (wrong
+    columns, units or image size), not a target entering the view: refuse it, naming file and row."""
+    h, w = int(shape[0]), int(shape[1])
+    t = seq.truth
+    x, y = np.asarray(t.x, dtype=float), np.asarray(t.y, dtype=float)
+    bad = np.asarray(t.present, dtype=bool) & ((x < -w) | (x > 2 * w) | (y < -h) | (y > 2 * h))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            f"{seq.path / 'truth.csv'}: frame {k}: target centre ({x[k]:g}, {y[k]:g}) lies far outside the "
+            f"{w}x{h} frame ({int(bad.sum())} such row(s))"
+        )
 
 
 def write_statistics(path: str | os.PathLike[str], table: dict[str, np.ndarray]) -> None:
@@ -334,6 +350,11 @@ def evaluate_dataset(
     """Evaluate a data set: statistics per sequence, ZFA thresholds, tables and figures (if ``out_dir``)."""
     cfg = config or EvaluateConfig()
     ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset, keep_going=cfg.keep_going)
+    names = sorted(seq.name for seq in ds.sequences)
+    if cfg.figure_sequence is not None and cfg.figure_sequence not in names:
+        raise InvalidValueError(
+            f"--figure-sequence: no sequence {cfg.figure_sequence!r} in the data set ({', '.join(names)})"
+        )
     errors = dict(ds.errors)
     tracks: dict[str, dict[str, RuleTrack]] = {}
     truths: dict[str, Truth] = {}

@@ -169,4 +169,9 @@ def scene_from_json(path: str | os.PathLike[str]) -> SequenceConfig:
         data = json.loads(p.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise InputError(f"{p}: cannot read render config: {exc}") from exc
-    return SequenceConfig.from_dict(data)
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a text JSON file (undecodable bytes)") from None
+    try:
+        return SequenceConfig.from_dict(data)
+    except (InvalidValueError, TypeError, KeyError, AttributeError) as exc:
+        raise InvalidValueError(f"{p}: {exc}") from None
