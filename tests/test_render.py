@@ -278,8 +278,7 @@ def test_cli_render_paper15(tmp_path):
 
 
 def test_cli_render_bad_input(tmp_path, capsys):
-    with pytest.raises(SystemExit):
-        main(["render", "paper15", "--out", str(tmp_path / "x"), "--size", "big"])
+    assert main(["render", "paper15", "--out", str(tmp_path / "x"), "--size", "big"]) == 2
     assert main(["render", str(tmp_path / "missing.json"), "--out", str(tmp_path / "y")]) == 2
     assert "cannot read render config" in capsys.readouterr().err
 

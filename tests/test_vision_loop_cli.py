@@ -52,7 +52,5 @@ def test_campaign_cli_vision_bad_options(
 
 
 def test_campaign_cli_rejects_unknown_perception(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["campaign", "table1", "--perception", "telepathy", "--out", "x"])
-    assert exc.value.code == 2
+    assert main(["campaign", "table1", "--perception", "telepathy", "--out", "x"]) == 2
     assert "perception" in capsys.readouterr().err

@@ -76,6 +76,11 @@ def _as_frame(frame: np.ndarray, name: str = "frame") -> np.ndarray:
     a = a.astype(np.float32)
     if not np.all(np.isfinite(a)):
         raise InvalidValueError(f"{name} contains NaN or infinite values")
+    lo, hi = float(a.min()), float(a.max())
+    if max(abs(lo), abs(hi)) > 1e6:  # float frames far beyond 16-bit grey levels: the squared texture
+        # statistics below would overflow float32; the mask depends on relative levels only, so map
+        # the frame's range onto [0, 65535] (computed in float64)
+        a = ((a.astype(np.float64) - lo) * (65535.0 / (hi - lo) if hi > lo else 0.0)).astype(np.float32)
     return a
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_open, progress
+from .._io import atomic_dir, atomic_open, progress
 from ..errors import InputError, InvalidValueError
 from .config import CameraConfig, CloudConfig, EncounterConfig, SceneConfig, SequenceConfig
 from .encounter import render_sequence
@@ -165,12 +165,14 @@ def render_paper15(
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise InputError(f"{out}: exists and is not empty (use overwrite=True / --overwrite)")
     seqs = paper15_sequences(cfg)
-    paths = []
-    for name, seq in progress(
-        seqs.items(), total=len(seqs), desc="paper15", unit="seq", enable=show_progress
-    ):
-        paths.append(render_sequence(seq, out / name, overwrite=overwrite, show_progress=False))
-    with atomic_open(out / "paper15.json") as fh:
-        json.dump(dataclasses.asdict(cfg), fh, indent=2)
-        fh.write("\n")
-    return paths
+    # the whole set is written under a temporary name beside ``out`` and renamed at the end: a failure
+    # or Ctrl-C halfway leaves no partial data set (docs/errors.md)
+    with atomic_dir(out) as tmp:
+        for name, seq in progress(
+            seqs.items(), total=len(seqs), desc="paper15", unit="seq", enable=show_progress
+        ):
+            render_sequence(seq, tmp / name, overwrite=True, show_progress=False)
+        with atomic_open(tmp / "paper15.json") as fh:
+            json.dump(dataclasses.asdict(cfg), fh, indent=2)
+            fh.write("\n")
+    return [out / name for name in seqs]
