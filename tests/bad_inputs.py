@@ -119,7 +119,13 @@ VALUE_FAMILIES: list[tuple[str, dict[str, str], str, tuple[str, ...], str]] = [
     ("campaign table1 --out c", {}, "--turbulence", ("strong", ""), "--turbulence"),
     ("campaign table1 --out c", {}, "--pixelization", ("half",), "--pixelization"),
     ("campaign table1 --out c", {}, "--perception", ("lidar",), "--perception"),
-    ("campaign table1 --out c", {}, "--scheduler", ("http://x:1", "x:1", "tcp://", "tcp://h:notaport"), "scheduler"),
+    (
+        "campaign table1 --out c",
+        {},
+        "--scheduler",
+        ("http://x:1", "x:1", "tcp://", "tcp://h:notaport"),
+        "scheduler",
+    ),
     # simulate
     ("simulate", {}, "--speed", ("0", "-1", "nan", "inf", "abc", "1e9"), "--speed"),
     ("simulate", {}, "--cpa", ("-1", "nan", "inf", "abc"), "--cpa"),
@@ -211,15 +217,28 @@ ONE_OFF: list[Case] = [
     C("detect frames --config c.json", "unknown field", frames_D="frames", c__json="json_unknown_field"),
     C("detect frames --config c.json", "scale", frames_D="frames", c__json="json_scale_overflow"),
     C("detect frames --config c.json", "greedy1", frames_D="frames", c__json="json_bad_threshold"),
-    C("detect f32 --sky off", "scale", f32_D="frames_f32_extreme"),
+    C("detect f32 --sky off", "f32", f32_D="frames_f32_extreme"),
+    C("detect f32", "f32", f32_D="frames_f32_extreme"),
+    C("detect f32 --scale 1e-30", "f32", f32_D="frames_f32_extreme"),
+    C("detect f32big --scale 2", "scale", f32big_D="frames_f32_large"),
     C("detect u16 --scale 1e34 --sky off", "scale", u16_D="frames_u16"),
     # detect: outputs (nothing left behind, the message names the user's path)
     C("detect frames --stats afile/s.csv", "afile/s.csv", frames_D="frames", afile="text"),
     C("detect frames --stats adir", "adir", frames_D="frames", adir_D="folder"),
     C("detect frames --stats A.csv --detections afile/B.csv", "afile/B.csv", frames_D="frames", afile="text"),
     C("detect frames --stats A.csv --plot afile/p.png", "afile/p.png", frames_D="frames", afile="text"),
-    C("detect frames --stats A.csv --save-config afile/c.json", "afile/c.json", frames_D="frames", afile="text"),
-    C("detect frames --stats new/A.csv --detections afile/B.csv", "afile/B.csv", frames_D="frames", afile="text"),
+    C(
+        "detect frames --stats A.csv --save-config afile/c.json",
+        "afile/c.json",
+        frames_D="frames",
+        afile="text",
+    ),
+    C(
+        "detect frames --stats new/A.csv --detections afile/B.csv",
+        "afile/B.csv",
+        frames_D="frames",
+        afile="text",
+    ),
     C("detect frames --stats " + "n" * 300 + ".csv", "n" * 20, frames_D="frames"),
     # thresholds
     C("thresholds --own-speed 23 17", "--own-speed"),
@@ -312,7 +331,11 @@ def cases() -> list[Case]:
     rows: list[Case] = []
     for prefix, files, opt, values, expect in VALUE_FAMILIES:
         for v in values:
-            argv = (*shlex.split(prefix), f"{opt}={v}" if v.startswith("-") or v == "" else opt, *(() if v.startswith("-") or v == "" else (v,)))
+            argv = (
+                *shlex.split(prefix),
+                f"{opt}={v}" if v.startswith("-") or v == "" else opt,
+                *(() if v.startswith("-") or v == "" else (v,)),
+            )
             rows.append(Case(argv, dict(files), expect))
     rows.extend(ONE_OFF)
     return rows

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import shutil
+import signal
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -50,6 +50,14 @@ def _frames_f32(folder: Path) -> None:
         cv2.imwrite(str(folder / f"{k:06d}.tif"), img)
 
 
+def _frames_f32_large(folder: Path) -> None:
+    folder.mkdir()
+    for k in range(3):
+        img = np.full((24, 32), 3.0e38, np.float32)
+        img[5 + k, 7] = 2.0e38
+        cv2.imwrite(str(folder / f"{k:06d}.tif"), img)
+
+
 def _frames_u16(folder: Path) -> None:
     folder.mkdir()
     for k in range(3):
@@ -58,10 +66,14 @@ def _frames_u16(folder: Path) -> None:
         cv2.imwrite(str(folder / f"{k:06d}.png"), img)
 
 
-def _dataset(root: Path, truth: str | None = None, meta: bytes | None = None, truth_bytes: bytes | None = None) -> None:
+def _dataset(
+    root: Path, truth: str | None = None, meta: bytes | None = None, truth_bytes: bytes | None = None
+) -> None:
     seq = root / "seq01"
     _frames(seq / "frames", 3)
-    (seq / "truth.csv").write_text(truth or HEADER + "".join(f"{k},1,10,12,2,2,{1000 - k}\n" for k in range(3)))
+    (seq / "truth.csv").write_text(
+        truth or HEADER + "".join(f"{k},1,10,12,2,2,{1000 - k}\n" for k in range(3))
+    )
     if truth_bytes is not None:
         (seq / "truth.csv").write_bytes(truth_bytes)
     if meta is None:
@@ -72,7 +84,9 @@ def _dataset(root: Path, truth: str | None = None, meta: bytes | None = None, tr
 
 BINARY = bytes(range(256)) * 8 + b"\xff\xfe\x00\x9c"
 
-TRACK = "t,x,y,sx,sy\n" + "".join(f"{0.07 * k:.2f},{1 + 0.1 * k},{2 - 0.05 * k},{3 + 0.02 * k},{3 + 0.02 * k}\n" for k in range(80))
+TRACK = "t,x,y,sx,sy\n" + "".join(
+    f"{0.07 * k:.2f},{1 + 0.1 * k},{2 - 0.05 * k},{3 + 0.02 * k},{3 + 0.02 * k}\n" for k in range(80)
+)
 
 DAA_HEAD = "NAME, sx, sy, sz, vx, vy, vz, time\nunitless, [m], [m], [m], [m/s], [m/s], [m/s], [s]\n"
 
@@ -102,6 +116,7 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "frames": _frames,
     "frames_mixed_sizes": _frames_mixed,
     "frames_f32_extreme": _frames_f32,
+    "frames_f32_large": _frames_f32_large,
     "frames_u16": _frames_u16,
     "truncated_mkv": _truncated_mkv,
     "png_8x8": lambda p: _png(p, np.full((8, 8), 255, np.uint8)),
@@ -119,14 +134,23 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "track_header_only": lambda p: p.write_text("t,x,y,sx,sy\n"),
     "track_nan": lambda p: p.write_text("t,x,y,sx,sy\n0,1,2,3,4\nnan,1,2,3,4\n0.14,1,2,3,4\n"),
     "track_time_backwards": lambda p: p.write_text("t,x,y,sx,sy\n0,1,2,3,4\n0.2,1,2,3,4\n0.1,1,2,3,4\n"),
-    "daa": lambda p: p.write_text(DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -40, 0, 0\n"),
-    "daa_three_aircraft": lambda p: p.write_text(
-        DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -40, 0, 0\nthird, 500, 3000, 1000, 0, -40, 0, 0\n"
+    "daa": lambda p: p.write_text(
+        DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -40, 0, 0\n"
     ),
-    "daa_fast": lambda p: p.write_text(DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -1e9, 0, 0\n"),
-    "daa_nan": lambda p: p.write_text(DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, nan, 1000, 0, -40, 0, 0\n"),
+    "daa_three_aircraft": lambda p: p.write_text(
+        DAA_HEAD
+        + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -40, 0, 0\nthird, 500, 3000, 1000, 0, -40, 0, 0\n"
+    ),
+    "daa_fast": lambda p: p.write_text(
+        DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -1e9, 0, 0\n"
+    ),
+    "daa_nan": lambda p: p.write_text(
+        DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, nan, 1000, 0, -40, 0, 0\n"
+    ),
     "dataset": _dataset,
-    "dataset_truth_far": lambda p: _dataset(p, truth=HEADER + "".join(f"{k},1,1e6,-5e5,2,2,1000\n" for k in range(3))),
+    "dataset_truth_far": lambda p: _dataset(
+        p, truth=HEADER + "".join(f"{k},1,1e6,-5e5,2,2,1000\n" for k in range(3))
+    ),
     "dataset_truth_binary": lambda p: _dataset(p, truth_bytes=BINARY),
     "dataset_meta_binary": lambda p: _dataset(p, meta=BINARY),
 }
@@ -166,15 +190,14 @@ def alarm() -> Iterator[None]:
         signal.signal(signal.SIGALRM, old)
 
 
-def run_case(case: Case, root: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> str:
+def run_case(
+    case: Case, root: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> str:
     make_files(root, case.files)
     before = _snapshot(root)
     monkeypatch.chdir(root)
     monkeypatch.setenv("SKYSENTRY_TEST", "1")
-    try:
-        rc = main(list(case.argv))
-    except SystemExit as exc:  # argparse errors exit through the parser
-        rc = exc.code
+    rc = main(list(case.argv))  # argument errors too return their status (no SystemExit)
     cap = capsys.readouterr()
     lines = cap.err.strip().splitlines()
     assert "Traceback" not in cap.err, cap.err
@@ -198,7 +221,13 @@ def test_table_is_large_and_unique() -> None:
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
-def test_bad_input(case: Case, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, alarm: None) -> None:
+def test_bad_input(
+    case: Case,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    alarm: None,
+) -> None:
     root = tmp_path / "case"
     root.mkdir()
     try:

@@ -213,7 +213,7 @@ def _build_config(args: argparse.Namespace) -> Any:
 
 def run_detect(args: argparse.Namespace) -> int:
     from .._io import atomic_open, atomic_path, commit_outputs, progress
-    from ..errors import InputError
+    from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
     from ..video import frame_count, read_frames
     from .detector import Detector
 
@@ -239,9 +239,12 @@ def run_detect(args: argparse.Namespace) -> int:
     for frame in progress(
         frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None
     ):
-        if det is None:
-            det = Detector(frame.shape, cfg)
-        r = det.step(frame)
+        try:
+            if det is None:
+                det = Detector(frame.shape, cfg)
+            r = det.step(frame)
+        except (InvalidValueError, ShapeError, DtypeError) as exc:  # name the input and the frame
+            raise type(exc)(f"{src}: frame {len(rows)}: {exc}") from None
         rows.append((r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10))
         for d in r.declarations:
             decls.append((d.frame, d.rule, d.row, d.col, d.statistic))

@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import DtypeError, InvalidValueError, ShapeError, StateError
-from .config import DetectorConfig, check_scale
+from .config import FLOAT32_MAX, DetectorConfig, check_scale
 
 __all__ = ["Declaration", "Detector", "FrameResult", "HmmFilter", "morphology", "structuring_element"]
 
@@ -93,6 +93,11 @@ def _check_frame_range(frame: np.ndarray, scale: float) -> None:
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise InvalidValueError("frame: NaN or infinite pixel values")
         y_max, what = hi - lo, "the frame's max − min"
+        if y_max > FLOAT32_MAX / 2:  # the morphology output (closing − frame) itself would overflow
+            raise InvalidValueError(
+                f"frame: pixel values span {lo:.3g} … {hi:.3g}, a range float32 cannot hold "
+                f"(max − min must stay below {FLOAT32_MAX / 2:.3g}); rescale the frames"
+            )
     check_scale(scale, y_max, what)
 
 

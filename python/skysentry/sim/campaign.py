@@ -196,6 +196,9 @@ def build_grid(cfg: Any) -> list[dict[str, Any]]:
 def _worker_init() -> None:
     for k in THREAD_ENV:
         os.environ[k] = "1"
+    from ._watchdog import start as start_parent_watchdog
+
+    start_parent_watchdog()  # a worker exits when the campaign's main process dies (even by SIGKILL)
 
 
 def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
