@@ -76,7 +76,7 @@ def test_cli_simulate_plot_and_errors(tmp_path, capsys):
     assert main(["simulate", str(bad)]) == 2
     assert "skysentry: error:" in capsys.readouterr().err
     assert main(["simulate", str(p), "--intruder-size", "-3"]) == 2
-    assert "intruder_size" in capsys.readouterr().err
+    assert "--intruder-size" in capsys.readouterr().err
     assert main(["simulate", str(tmp_path / "missing.daa")]) == 2
 
 

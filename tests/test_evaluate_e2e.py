@@ -209,6 +209,6 @@ def test_cli_detector_options(dataset, tmp_path, capsys):
     assert main(["evaluate", str(root), "--se", "hex:3"]) == 2
     assert "se" in capsys.readouterr().err
     assert main(["evaluate", str(root), "--p-stay", "1.5"]) == 2
-    assert "p_stay" in capsys.readouterr().err
+    assert "--p-stay" in capsys.readouterr().err
     assert main(["evaluate", str(root), "--p-stay", "often"]) == 2
     assert "--p-stay" in capsys.readouterr().err
