@@ -1,0 +1,138 @@
+"""API half of the error contract (docs/errors.md): typed errors from Detector and HmmFilter, the
+detector's threading rule, and the output-commit helpers of ``skysentry._io``."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skysentry._io import atomic_dir, atomic_open, atomic_path, commit_outputs, public_message
+from skysentry.detect import Detector, DetectorConfig, HmmFilter
+from skysentry.errors import InputError, InvalidValueError, StateError
+
+
+@pytest.mark.parametrize("index", [-1, 1, 2**70, "a", 0.5, None, True])
+def test_posterior_index_is_a_typed_error(index: object) -> None:
+    det = Detector((8, 8))
+    with pytest.raises(InvalidValueError, match="index"):
+        det.posterior(index)  # type: ignore[arg-type]
+    hf = HmmFilter((8, 8))
+    with pytest.raises(InvalidValueError, match="index"):
+        hf.posterior(index)  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="index"):
+        hf.log_out(index)  # type: ignore[arg-type]
+
+
+def test_posterior_of_a_bank_by_numpy_integer() -> None:
+    det = Detector((8, 8), patch=["paper", "full"])
+    assert det.posterior(np.int64(1)).shape == (8, 8)
+    with pytest.raises(InvalidValueError, match=r"filter 2 out of range \(bank of 2\)"):
+        det.posterior(2)
+
+
+@pytest.mark.parametrize(
+    ("kw", "needle"),
+    [
+        ({"scale": 1e39}, "overflows float32"),
+        ({"thresholds": {"greedy1": -1.0}}, "outside [0, 1]"),
+        ({"thresholds": {"greedy1": 1.5}}, "outside [0, 1]"),
+        ({"thresholds": {"greedy2": 1.01}}, "outside [-1, 1]"),
+        ({"thresholds": {"isd": 2.0}}, "outside [0, 1]"),
+        ({"thresholds": {"isd_log10": -0.5}}, "outside [0, inf]"),
+    ],
+)
+def test_config_refuses_what_no_statistic_can_cross(kw: dict, needle: str) -> None:
+    with pytest.raises(InvalidValueError) as exc:
+        DetectorConfig(**kw)
+    assert needle in str(exc.value)
+
+
+def test_uint16_scale_overflow_refused_and_detector_not_poisoned() -> None:
+    det = Detector((16, 16), scale=1e34)  # fine for uint8 (255e34), too much for uint16 (65535e34)
+    rng = np.random.default_rng(0)
+    with pytest.raises(InvalidValueError, match="uint16"):
+        det.step(rng.integers(0, 65536, (16, 16)).astype(np.uint16))
+    assert det.frame_index == 0
+    r = det.step(rng.integers(0, 256, (16, 16)).astype(np.uint8))
+    assert r.frame == 1 and np.isfinite([r.greedy1, r.greedy2, r.isd, r.isd_log10]).all()
+
+
+def test_four_threads_on_one_detector_get_state_error_never_a_race() -> None:
+    det = Detector((240, 320))
+    frame = np.random.default_rng(1).integers(0, 256, (240, 320)).astype(np.uint8)
+    ok: list[int] = []
+    errors: list[BaseException] = []
+    lock = threading.Lock()
+
+    def work() -> None:
+        for _ in range(15):
+            try:
+                det.step(frame)
+                with lock:
+                    ok.append(1)
+            except BaseException as exc:  # noqa: BLE001 - everything is recorded and checked
+                with lock:
+                    errors.append(exc)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(isinstance(e, StateError) and "one thread at a time" in str(e) for e in errors), errors
+    assert len(ok) + len(errors) == 60
+    assert det.frame_index == len(ok)  # every successful call counted once: no lost or doubled step
+    # and the posterior is what the same frames give in one thread
+    ref = Detector((240, 320))
+    for _ in range(len(ok)):
+        ref.step(frame)
+    np.testing.assert_array_equal(det.posterior(), ref.posterior())
+
+
+def test_commit_outputs_all_or_nothing(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.csv", tmp_path / "sub" / "b.csv"
+    with pytest.raises(RuntimeError):
+        with commit_outputs():
+            with atomic_open(a) as fh:
+                fh.write("a\n")
+            with atomic_open(b) as fh:
+                fh.write("b\n")
+            assert not a.exists() and not b.exists()  # nothing appears before the end
+            raise RuntimeError("the last output failed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no file, no temporary, no folder
+    with commit_outputs():
+        with atomic_open(a) as fh:
+            fh.write("a\n")
+        with atomic_open(b) as fh:
+            fh.write("b\n")
+    assert a.read_text() == "a\n" and b.read_text() == "b\n"
+
+
+def test_atomic_dir_and_reads_inside_it(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with commit_outputs(), atomic_dir(out) as d:
+        with atomic_path(d / "video.bin") as tmp:  # inside a staged folder: renamed at once...
+            tmp.write_bytes(b"x")
+        assert (d / "video.bin").read_bytes() == b"x"  # ...so it can be read back before the end
+        assert not out.exists()
+    assert (out / "video.bin").read_bytes() == b"x"
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_dir(out) as d:
+            (d / "new.txt").write_text("new")
+            raise KeyboardInterrupt
+    assert sorted(p.name for p in out.iterdir()) == ["video.bin"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_write_errors_name_the_users_path(tmp_path: Path) -> None:
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    with pytest.raises(InputError) as exc:
+        with atomic_open(blocker / "b.csv", what="--detections") as fh:
+            fh.write("never")
+    assert str(exc.value).startswith(f"--detections: {blocker / 'b.csv'}: cannot write")
+    with atomic_path(tmp_path / "c.png") as tmp:
+        assert public_message(f"cannot save {tmp}") == f"cannot save {tmp_path / 'c.png'}"
