@@ -21,17 +21,22 @@ class Case:
     files: dict[str, str] = field(default_factory=dict)
     expect: str = ""
     rc: int = 2
+    #: ``module:function=interrupt|enospc`` (or ``module:Class.method``): it raises KeyboardInterrupt
+    #: (status 130) or a full disk (OSError ENOSPC) when called, i.e. in the middle of the command
+    inject: str = ""
 
     @property
     def id(self) -> str:
-        return " ".join(self.argv)[:90]
+        where = f" <{self.inject.rsplit('.', 1)[-1]}>" if self.inject else ""
+        return " ".join(self.argv)[:90] + where
 
 
-def C(cmd: str, expect: str, **files: str) -> Case:
+def C(cmd: str, expect: str, *, inject: str = "", **files: str) -> Case:
     """A row: ``cmd`` (shell syntax), the expected substring, files as ``name=kind`` (``__`` → ``.``,
     ``_D`` suffix → a folder)."""
     fs = {k.replace("__", ".").replace("_D", "/"): v for k, v in files.items()}
-    return Case(tuple(shlex.split(cmd)), fs, expect)
+    rc = 130 if inject.endswith("=interrupt") else 2
+    return Case(tuple(shlex.split(cmd)), fs, expect, rc, inject)
 
 
 # Inputs every family below can rely on.
@@ -39,6 +44,9 @@ FRAMES = {"frames/": "frames"}  # a folder of 4 PNG frames 24×32
 TRACK = {"track.csv": "track"}  # a valid decide track
 DAA = {"enc.daa": "daa"}  # a valid two-aircraft .daa scenario
 DATASET = {"ds/": "dataset"}  # a valid one-sequence data set
+FRAMES_KW = {"frames_D": "frames"}  # the same, as C()'s keyword arguments
+TRACK_KW = {"track__csv": "track"}
+DATASET_KW = {"ds_D": "dataset"}
 
 NUMBER_JUNK = ("abc", "nan", "inf", "-inf", "1e400", "")
 PROB_BAD = ("-0.1", "1.5", "nan", "inf", "abc", "1e400")
@@ -321,6 +329,50 @@ ONE_OFF: list[Case] = [
     # demo
     C("demo --out afile", "afile", afile="text"),
     C("demo --out afile/d", "afile", afile="text"),
+    # interrupted (Ctrl-C) or a full disk in the middle: outputs already staged must not appear
+    *[
+        C(cmd, "interrupted" if how == "interrupt" else expect, inject=f"{where}={how}", **files)
+        for cmd, where, expect, files in [
+            (
+                "detect frames --stats A.csv --detections B.csv --plot p.png --save-config c.json",
+                "skysentry.detect.cli:plot_statistics",
+                "--plot: p.png",
+                FRAMES_KW,
+            ),
+            (
+                "detect frames --stats new/A.csv --plot new/p.png",
+                "matplotlib.figure:Figure.savefig",
+                "--plot: new/p.png",
+                FRAMES_KW,
+            ),
+            (
+                "decide track.csv --out A.csv --plot B.png",
+                "matplotlib.figure:Figure.savefig",
+                "B.png",
+                TRACK_KW,
+            ),
+            ("simulate --save-daa A.daa --plot p.png", "matplotlib.figure:Figure.savefig", "p.png", {}),
+            ("evaluate ds --out res", "matplotlib.figure:Figure.savefig", "res/", DATASET_KW),
+            (
+                "render paper15 --out set --encounters 2 --clutter 1 --frames 2 --size 64x48",
+                "json:dump",
+                "set/paper15.json",
+                {},
+            ),
+            ("demo --out d --size 160x120 --no-video --t-before 2", "csv:writer", "d/stats.csv", {}),
+        ]
+        for how in ("interrupt", "enospc")
+    ],
+    C(
+        "demo --out d --size 160x120 --no-video --t-before 2",
+        "interrupted",
+        inject="skysentry.report:write_encounter_report=interrupt",
+    ),
+    C(
+        "campaign table1 --out c --workers 1",
+        "interrupted",
+        inject="skysentry.sim.campaign:_run_local=interrupt",
+    ),
     # bench
     C("bench detect --json afile/b.json --sizes 8x8 --budget 0.01", "afile/b.json", afile="text"),
     C("bench campaign --workers", "--workers"),

@@ -190,10 +190,32 @@ def alarm() -> Iterator[None]:
         signal.signal(signal.SIGALRM, old)
 
 
+def _inject(spec: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``module:function=interrupt|enospc`` (or ``module:Class.method``): make it raise."""
+    import errno
+    import importlib
+
+    target, _, how = spec.partition("=")
+    module, _, attr = target.partition(":")
+    owner = importlib.import_module(module)
+    *path, name = attr.split(".")
+    for part in path:
+        owner = getattr(owner, part)
+
+    def fail(*args: object, **kwargs: object) -> None:
+        if how == "interrupt":
+            raise KeyboardInterrupt
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(owner, name, fail)
+
+
 def run_case(
     case: Case, root: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> str:
     make_files(root, case.files)
+    if case.inject:
+        _inject(case.inject, monkeypatch)
     before = _snapshot(root)
     monkeypatch.chdir(root)
     monkeypatch.setenv("SKYSENTRY_TEST", "1")

@@ -214,8 +214,9 @@ def atomic_path(path: str | os.PathLike[str], *, what: str | None = None) -> Ite
             tmp_path.unlink()
         if not deferred:
             _remove_empty(created)
-        if isinstance(exc, OSError) and not isinstance(exc, InputError) and exc.filename is not None:
-            if str(exc.filename) in (str(tmp_path), str(target)):
+        # a write that failed (disk full, …): name the user's path, not the temporary one
+        if isinstance(exc, OSError) and not isinstance(exc, InputError):
+            if exc.filename is None or str(exc.filename) in (str(tmp_path), str(target)):
                 raise InputError(f"{label}: cannot write ({exc.strerror or exc})") from None
         raise
 
