@@ -238,7 +238,7 @@ CASES = cases()
 
 def test_table_is_large_and_unique() -> None:
     assert len(CASES) >= 300
-    keys = [(c.argv, tuple(sorted(c.files.items()))) for c in CASES]
+    keys = [(c.argv, tuple(sorted(c.files.items())), c.inject) for c in CASES]
     assert len(set(keys)) == len(keys)
 
 

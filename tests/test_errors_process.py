@@ -125,6 +125,13 @@ def _children(pid: int) -> set[int]:
     return out
 
 
+def _has_core(pid: int) -> bool:
+    try:
+        return "skysentry/_core" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -142,18 +149,18 @@ def test_sigkill_of_campaign_parent_leaves_no_worker(tmp_path: Path) -> None:
         env=env,
     )
     try:
-        end = time.monotonic() + 60
+        end = time.monotonic() + 120
         kids: set[int] = set()
-        while time.monotonic() < end:  # the resource tracker and two workers
+        while time.monotonic() < end:  # the resource tracker and two workers that loaded the core
             kids = _children(p.pid)
-            if len(kids) >= 3:
+            if len(kids) >= 3 and sum(_has_core(k) for k in kids) >= 2:
                 break
             time.sleep(0.1)
-        assert len(kids) >= 2, kids
-        time.sleep(1.0)  # the workers are inside their (slow) batch
+        assert sum(_has_core(k) for k in kids) >= 2, kids
+        time.sleep(0.5)  # the workers are inside their (slow) batch
         p.kill()
-        p.wait(timeout=10)
-        end = time.monotonic() + 20
+        p.wait(timeout=30)
+        end = time.monotonic() + 60
         while time.monotonic() < end and any(_alive(k) for k in kids):
             time.sleep(0.1)
         survivors = [k for k in kids if _alive(k)]

@@ -42,7 +42,10 @@ def start(interval: float = 0.5) -> None:
     """Start the watchdog thread once per process (call from the pool's initializer)."""
     if _started:
         return
-    ppid = os.getppid()
+    import multiprocessing
+
+    parent = multiprocessing.parent_process()  # the process that spawned us, even if it died already
+    ppid = parent.pid if parent is not None and parent.pid is not None else os.getppid()
     if ppid <= 1:
         return
     t = threading.Thread(target=_watch, args=(ppid, interval), name="skysentry-parent-watchdog", daemon=True)
