@@ -192,5 +192,5 @@ def scheduler_address(text: str) -> str:
     """A Dask scheduler address ``tcp://HOST:PORT`` (PORT in 1–65535)."""
     m = re.fullmatch(r"tcp://([^\s:/]+|\[[0-9a-fA-F:]+\]):(\d{1,5})", text.strip())
     if not m or not 1 <= int(m.group(2)) <= 65535:
-        raise argparse.ArgumentTypeError(f"scheduler: expected tcp://HOST:PORT, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected tcp://HOST:PORT, got {text!r}")
     return text.strip()

@@ -207,8 +207,16 @@ def _build_config(args: argparse.Namespace) -> Any:
             "polarity": "--polarity",
             "patch": "--patch",
         }
-        field = str(exc).split(":", 1)[0].split("[", 1)[0]
-        raise InvalidValueError(f"{opt[field]}: {exc}" if field in opt else str(exc)) from None
+        msg = str(exc)
+        head, _, rest = msg.partition(":")
+        field = head.split("[", 1)[0]
+        if field not in opt:
+            raise
+        # "se: …" → "--se: …"; "thresholds[isd]: …" → "--threshold isd: …"
+        where = opt[field] + (f" {head[len(field) + 1 : -1]}" if head != field else "")
+        if field == "patch" and args.patch not in (None, "paper", "full"):
+            where = f"--patch {args.patch}"
+        raise InvalidValueError(f"{where}:{rest}") from None
 
 
 def run_detect(args: argparse.Namespace) -> int:
