@@ -19,7 +19,8 @@ __all__ = ["install", "is_cli_process", "restore"]
 
 def is_cli_process() -> bool:
     """Whether this interpreter runs the ``skysentry`` console script."""
-    return os.path.basename(sys.argv[0] if sys.argv else "").startswith("skysentry")
+    name = os.path.basename(sys.argv[0] if sys.argv else "")
+    return name in ("skysentry", "skysentry.exe", "skysentry-script.py")
 
 
 def _quiet_interrupt(signum: int, frame: object) -> None:
