@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
-from typing import Any
 
 import numpy as np
 
@@ -27,39 +27,33 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """
     p = os.fspath(path)
     try:
-        fh = open(p, newline="")
+        with open(p, newline="") as f:
+            fh = io.StringIO(f.read(), newline="")  # read whole: a binary file fails here, named
     except OSError as exc:
         raise InputError(f"{p}: cannot read track file ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a text CSV file (undecodable bytes)") from None
     with fh:
-        try:
-            return _parse_track(fh, p)
-        except UnicodeDecodeError:
-            raise InputError(f"{p}: not a text CSV file (undecodable bytes)") from None
-        except csv.Error as exc:
-            raise InputError(f"{p}: not a CSV file ({exc})") from None
-
-
-def _parse_track(fh: Any, p: str) -> dict[str, np.ndarray]:
-    reader = csv.DictReader(fh)
-    header = [h.strip() for h in (reader.fieldnames or [])]
-    if not header:
-        raise InputError(f"{p}: empty file (expected a header with columns {', '.join(TRACK_COLUMNS)})")
-    reader.fieldnames = header
-    missing = [c for c in TRACK_COLUMNS if c not in header]
-    if missing:
-        raise InputError(f"{p}: missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
-    cols: dict[str, list[float]] = {c: [] for c in TRACK_COLUMNS}
-    for row in reader:
-        line = reader.line_num
-        for c in TRACK_COLUMNS:
-            cell = row.get(c)
-            if cell is None:
-                raise InputError(f"{p}:{line}: column {c} is missing in this row")
-            try:
-                val = float(cell)
-            except ValueError:
-                raise InputError(f"{p}:{line}: column {c}: not a number: {cell!r}") from None
-            cols[c].append(val)
+        reader = csv.DictReader(fh)
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        if not header:
+            raise InputError(f"{p}: empty file (expected a header with columns {', '.join(TRACK_COLUMNS)})")
+        reader.fieldnames = header
+        missing = [c for c in TRACK_COLUMNS if c not in header]
+        if missing:
+            raise InputError(f"{p}: missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
+        cols: dict[str, list[float]] = {c: [] for c in TRACK_COLUMNS}
+        for row in reader:
+            line = reader.line_num
+            for c in TRACK_COLUMNS:
+                cell = row.get(c)
+                if cell is None:
+                    raise InputError(f"{p}:{line}: column {c} is missing in this row")
+                try:
+                    val = float(cell)
+                except ValueError:
+                    raise InputError(f"{p}:{line}: column {c}: not a number: {cell!r}") from None
+                cols[c].append(val)
     if not cols["t"]:
         raise InputError(f"{p}: the track has no rows")
     return {c: np.asarray(v, dtype=np.float64) for c, v in cols.items()}
