@@ -136,3 +136,16 @@ def test_write_errors_name_the_users_path(tmp_path: Path) -> None:
     assert str(exc.value).startswith(f"--detections: {blocker / 'b.csv'}: cannot write")
     with atomic_path(tmp_path / "c.png") as tmp:
         assert public_message(f"cannot save {tmp}") == f"cannot save {tmp_path / 'c.png'}"
+
+
+def test_nested_output_sets_commit_with_the_outer_one(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    with pytest.raises(RuntimeError):
+        with commit_outputs():
+            with commit_outputs(), atomic_open(a) as fh:  # e.g. a library call that commits its own files
+                fh.write("a")
+            assert not a.exists()
+            with atomic_open(b) as fh:
+                fh.write("b")
+            raise RuntimeError("later failure")
+    assert list(tmp_path.iterdir()) == []

@@ -108,18 +108,25 @@ class OutputSet:
         self._dirs: list[tuple[Path, Path]] = []
         self._created: list[Path] = []
         self._token: contextvars.Token[OutputSet | None] | None = None
+        self._parent: OutputSet | None = None
 
     def __enter__(self) -> OutputSet:
+        self._parent = _CURRENT.get()  # a nested set joins the enclosing one
         self._token = _CURRENT.set(self)
         return self
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         assert self._token is not None
         _CURRENT.reset(self._token)
-        if exc_type is None:
-            self.commit()
-        else:
+        if exc_type is not None:
             self.discard()
+        elif self._parent is not None:
+            self._parent._files += self._files
+            self._parent._dirs += self._dirs
+            self._parent._created += self._created
+            self._files, self._dirs, self._created = [], [], []
+        else:
+            self.commit()
 
     def _stage_file(self, tmp: Path, target: Path) -> None:
         self._files.append((tmp, target))

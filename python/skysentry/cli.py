@@ -56,7 +56,7 @@ class ArgumentParser(argparse.ArgumentParser):
             "the following arguments are required: BENCH"
         ):
             what = "COMMAND" if "COMMAND" in message else "BENCH"
-            choices = _choices(self, what)
+            choices = _choices(self)
             message = f"a {what.lower()} is required ({', '.join(choices)}); see {self.prog} --help"
             unknown = [a for a in getattr(self, "_argv", ()) if a.startswith("-")]
             if unknown:
@@ -65,7 +65,7 @@ class ArgumentParser(argparse.ArgumentParser):
         raise UsageError()
 
 
-def _choices(parser: argparse.ArgumentParser, metavar: str) -> list[str]:
+def _choices(parser: argparse.ArgumentParser) -> list[str]:
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             return list(action.choices)
