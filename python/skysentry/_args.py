@@ -27,6 +27,7 @@ __all__ = [
     "MAX_SEED",
     "finite_float",
     "int_range",
+    "output_path",
     "nonneg_int",
     "plot_path",
     "positive_float",
@@ -145,10 +146,23 @@ def size_wxh(
     return parse
 
 
+def output_path(text: str) -> str:
+    """An output file path that can be created: not a folder, below a folder (checked before any work
+    is done, so a long run does not end in a refused write)."""
+    p = Path(text)
+    if not text or text.endswith(("/", "\\")) or p.name in ("", ".", "..") or p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} names a folder, expected a file name")
+    parent = p.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: cannot write there, {str(parent)!r} is not a folder")
+    return text
+
+
 def plot_path(text: str) -> str:
     """An output image path whose suffix matplotlib can write (checked before any work is done)."""
-    if text.endswith(("/", "\\")) or Path(text).name in ("", ".", ".."):
-        raise argparse.ArgumentTypeError(f"{text!r} names a folder, expected an image file name")
+    output_path(text)
     suffix = Path(text).suffix.lower()
     if suffix not in PLOT_SUFFIXES:
         raise argparse.ArgumentTypeError(

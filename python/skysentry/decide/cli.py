@@ -11,7 +11,7 @@ from typing import Any
 __all__ = ["register"]
 
 
-from .._args import check_grid, check_pair, finite_float, int_range, plot_path, positive_float
+from .._args import check_grid, check_pair, finite_float, int_range, output_path, plot_path, positive_float
 
 _POS = positive_float()
 _NONNEG = finite_float(0.0)
@@ -202,7 +202,7 @@ def register(subparsers: Any) -> None:
     )
     _add_threshold_args(p)
     p.add_argument("--json", action="store_true", help="print JSON (keys named after the paper's symbols)")
-    p.add_argument("--out", help="write to this file (atomically) instead of stdout")
+    p.add_argument("--out", type=output_path, help="write to this file (atomically) instead of stdout")
     p.set_defaults(func=_cmd_thresholds)
 
     q = subparsers.add_parser(
@@ -212,7 +212,7 @@ def register(subparsers: Any) -> None:
     )
     q.add_argument("track", help="CSV with columns t,x,y,sx,sy (s, px relative to the principal point, px)")
     _add_decision_args(q)
-    q.add_argument("--out", help="write the timeline CSV here (atomically; config saved beside it)")
+    q.add_argument("--out", type=output_path, help="write the timeline CSV here (atomically; config saved beside it)")
     q.add_argument("--plot", type=plot_path, help="draw the rates and limits (like Figs. 10-11) to this image file")
     q.add_argument("--json", action="store_true", help="print the timeline as JSON")
     q.add_argument("--quiet", action="store_true", help="print only the first decision")

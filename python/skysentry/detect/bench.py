@@ -232,7 +232,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def register_bench(sub: argparse._SubParsersAction) -> None:
     """Add ``detect`` to the sub-commands of ``skysentry bench``."""
-    from .._args import positive_float, size_wxh
+    from .._args import output_path, positive_float, size_wxh
 
     p = sub.add_parser("detect", help="frames per second of the detection front end vs numpy+OpenCV")
     p.add_argument(
@@ -242,6 +242,8 @@ def register_bench(sub: argparse._SubParsersAction) -> None:
         type=size_wxh(minimum=5, maximum=16384, max_pixels=2**26),
         help="frame sizes (default 1024x768 1920x1080 3840x2160; at most 2^26 pixels each)",
     )
-    p.add_argument("--budget", type=positive_float(600.0), default=1.0, help="seconds per measurement (default 1)")
-    p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    p.add_argument(
+        "--budget", type=positive_float(600.0), default=1.0, help="seconds per measurement (default 1)"
+    )
+    p.add_argument("--json", metavar="FILE", type=output_path, help="also write the results as JSON")
     p.set_defaults(func=_run)

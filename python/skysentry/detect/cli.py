@@ -96,7 +96,7 @@ def _load_mask(path: str) -> Any:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from .._args import finite_float, plot_path, probability
+    from .._args import finite_float, output_path, plot_path, probability
     from .config import FLOAT32_MAX
 
     p = subparsers.add_parser(
@@ -141,15 +141,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="auto (default): estimate a sky mask when the frames show ground (skysentry.detect.sky); "
         "off: search the whole frame. Ignored when --mask (or a mask in --config) is given",
     )
-    p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
-    p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
+    p.add_argument("--stats", metavar="FILE.csv", type=output_path, help="write per-frame statistics")
+    p.add_argument("--detections", metavar="FILE.csv", type=output_path, help="write the declarations")
     p.add_argument(
         "--plot",
         metavar="FILE.png",
         type=plot_path,
         help="plot the three statistics vs frame with thresholds (Fig. 5)",
     )
-    p.add_argument("--save-config", metavar="FILE.json", help="write the configuration used")
+    p.add_argument(
+        "--save-config", metavar="FILE.json", type=output_path, help="write the configuration used"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_detect)
 

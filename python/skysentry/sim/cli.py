@@ -17,7 +17,15 @@ MAX_SPEED_MPS = 1000.0
 
 def register(subparsers: Any) -> None:
     """Add ``campaign`` and ``simulate`` to the ``skysentry`` parser."""
-    from .._args import finite_float, plot_path, positive_float, positive_int, scheduler_address, seed
+    from .._args import (
+        finite_float,
+        output_path,
+        plot_path,
+        positive_float,
+        positive_int,
+        scheduler_address,
+        seed,
+    )
     p = subparsers.add_parser("campaign", help="run the Table I simulation campaign of seed 001 (Section VI)")
     p.add_argument("grid", choices=["table1"], help="which campaign (the paper's Table I grid)")
     p.add_argument("--out", required=True, help="output directory (Parquet parts, campaign.json, summary.csv/.md)")
@@ -53,7 +61,7 @@ def register(subparsers: Any) -> None:
     s.add_argument("--beta", type=finite_float(-180.0, 180.0), default=0.0, help="Section IV: horizontal direction angle [deg]")
     s.add_argument("--alpha", type=finite_float(-90.0, 90.0), default=0.0, help="Section IV: vertical direction angle [deg]")
     s.add_argument("--tau", type=finite_float(-360.0, 360.0), default=0.0, help="Section IV: miss direction [deg]")
-    s.add_argument("--save-daa", default=None, help="also write the encounter's straight lines as a .daa file")
+    s.add_argument("--save-daa", type=output_path, default=None, help="also write the encounter's straight lines as a .daa file")
     s.add_argument("--plot", type=plot_path, default=None, help="write top/side views to this PNG")
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
