@@ -83,16 +83,22 @@ def test_ctrl_c_while_modules_load(marker: str) -> None:
 
 
 def test_ctrl_c_of_demo_leaves_nothing(tmp_path: Path) -> None:
-    out = tmp_path / "demo"
+    """The issue's case: Ctrl-C once stats.csv, timeline.csv and config.json are written, while the
+    report is being made. Nothing may be left: no files, no temporary folder."""
     p = subprocess.Popen(
-        _cmd("demo", "--out", str(out), "--size", "160x120", "--no-video"),
+        _cmd("demo", "--out", "demo", "--size", "320x240", "--no-video"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env=ENV,
         cwd=tmp_path,
     )
-    time.sleep(4.0)  # the issue's case: well into the encounter loop
+    end = time.monotonic() + 120
+    while time.monotonic() < end and p.poll() is None:
+        if any((d / "config.json").exists() for d in tmp_path.glob(".demo.*.tmp")):
+            break
+        time.sleep(0.005)
+    assert p.poll() is None, "the demo ended before it could be interrupted"
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
