@@ -290,6 +290,9 @@ ONE_OFF: list[Case] = [
     C("campaign table1 --out c --perception vision --variant rectangle", "--variant"),
     C("campaign table1 --out c --perception vision --turbulence light", "--turbulence"),
     C("campaign table1 --out afile", "afile", afile="text"),
+    C("campaign table1 --out c", "c/campaign.json", **{"c/campaign.json": "binary"}),
+    C("campaign table1 --out c", "different campaign", **{"c/campaign.json": "json_object"}),
+    C("campaign table1 --out c --perception vision", "c/campaign.json", **{"c/campaign.json": "text"}),
     C("campaign table1 --out afile/c", "afile", afile="text"),
     # simulate: files
     C("simulate nosuch.daa", "nosuch.daa"),

@@ -167,7 +167,9 @@ def _snapshot(root: Path) -> dict[str, tuple[bool, int]]:
 
 def make_files(root: Path, files: dict[str, str]) -> None:
     for name, kind in files.items():
-        FILE_KINDS[kind](root / name.rstrip("/"))
+        path = root / name.rstrip("/")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        FILE_KINDS[kind](path)
 
 
 class _Timeout(Exception):

@@ -289,7 +289,7 @@ def _prepare_out(out: Path, cfg: Any, n: int, *, kind: str | None = None) -> Non
     if cfg_path.exists():
         try:
             old = json.loads(cfg_path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise InputError(f"out: cannot read {cfg_path}: {exc}") from None
         if old.get("fingerprint") != meta["fingerprint"]:
             raise InputError(f"out: {out} holds a different campaign (fingerprint {old.get('fingerprint')}); use a new directory")
