@@ -389,24 +389,47 @@ def register(subparsers: Any) -> None:
         "--seed", type=seed, default=1, help="seed of the sampling phase and the renderer (default 1)"
     )
     p.add_argument(
-        "--clouds", type=finite_float(0.0, 1.0), default=0.0, help="cloud coverage in [0, 1] (default 0: clear sky)"
+        "--clouds",
+        type=finite_float(0.0, 1.0),
+        default=0.0,
+        help="cloud coverage in [0, 1] (default 0: clear sky)",
     )
     p.add_argument(
         "--size",
         type=size_wxh(minimum=32, maximum=4096, max_pixels=4096 * 3072),
-        default=(640, 480), metavar="WxH", help="frame size (default 640x480)"
-    )
-    p.add_argument("--focal-px", type=positive_float(1e5), default=600.0, help="focal length in pixels (default 600)")
-    p.add_argument("--intruder-size", type=positive_float(1000.0), default=10.0, help="intruder size R [m] (default 10)")
-    p.add_argument("--intruder-speed", type=positive_float(1000.0), default=64.0, help="intruder speed [m/s] (default 64)")
-    p.add_argument(
-        "--cpa", type=finite_float(0.0, 1e4), default=0.0, help="miss distance in intruder sizes (default 0: collision)"
+        default=(640, 480),
+        metavar="WxH",
+        help="frame size (default 640x480)",
     )
     p.add_argument(
-        "--t-before", type=positive_float(600.0), default=38.0, help="seconds simulated before the crossing (default 38)"
+        "--focal-px", type=positive_float(1e5), default=600.0, help="focal length in pixels (default 600)"
     )
     p.add_argument(
-        "--frame-dt", type=finite_float(0.01, 1.0), default=0.07, help="camera sampling interval [s] (default 0.07, seed 001)"
+        "--intruder-size", type=positive_float(1000.0), default=10.0, help="intruder size R [m] (default 10)"
+    )
+    p.add_argument(
+        "--intruder-speed",
+        type=positive_float(1000.0),
+        default=64.0,
+        help="intruder speed [m/s] (default 64)",
+    )
+    p.add_argument(
+        "--cpa",
+        type=finite_float(0.0, 1e4),
+        default=0.0,
+        help="miss distance in intruder sizes (default 0: collision)",
+    )
+    p.add_argument(
+        "--t-before",
+        type=positive_float(600.0),
+        default=38.0,
+        help="seconds simulated before the crossing (default 38)",
+    )
+    p.add_argument(
+        "--frame-dt",
+        type=finite_float(0.01, 1.0),
+        default=0.07,
+        help="camera sampling interval [s] (default 0.07, seed 001)",
     )
     p.add_argument("--no-video", action="store_true", help="skip the overlay video")
     p.set_defaults(func=_demo)

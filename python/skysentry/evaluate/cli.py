@@ -27,7 +27,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="comma-separated rules (greedy1, greedy2, isd, isd_log10, baseline)",
     )
     p.add_argument("--out", default=None, help="output folder for tables, figures and statistics")
-    p.add_argument("--margin", type=finite_float(0.0, 1000.0), default=3.0, help="pixels the truth box is grown by (default 3)")
+    p.add_argument(
+        "--margin",
+        type=finite_float(0.0, 1000.0),
+        default=3.0,
+        help="pixels the truth box is grown by (default 3)",
+    )
     p.add_argument(
         "--keep-going", action="store_true", help="score the valid sequences when some are invalid"
     )
@@ -44,9 +49,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="automatic sky masking where frames have ground",
     )
     p.add_argument("--mask", default=None, help="user mask image (non-zero = search), overrides --sky")
-    p.add_argument("--sky-margin", type=nonneg_int(1000), default=4, help="margin of the automatic sky mask (pixels)")
     p.add_argument(
-        "--border", type=nonneg_int(10_000), default=4, help="pixels along the image edge not searched (default 4)"
+        "--sky-margin", type=nonneg_int(1000), default=4, help="margin of the automatic sky mask (pixels)"
+    )
+    p.add_argument(
+        "--border",
+        type=nonneg_int(10_000),
+        default=4,
+        help="pixels along the image edge not searched (default 4)",
     )
     p.add_argument(
         "--evidence-border",
@@ -65,9 +75,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         default=None,
         help="detector: stay weight of the paper/full patch (default 0.5; 'equal' = equal weights)",
     )
-    p.add_argument("--p-enter", type=probability, default=None, help="detector: probability of entering the image")
-    p.add_argument("--p-exit", type=probability, default=None, help="detector: probability of leaving the image")
-    p.add_argument("--scale", type=finite_float(0.0, FLOAT32_MAX / 512), default=None, help="detector: measurement scale")
+    p.add_argument(
+        "--p-enter", type=probability, default=None, help="detector: probability of entering the image"
+    )
+    p.add_argument(
+        "--p-exit", type=probability, default=None, help="detector: probability of leaving the image"
+    )
+    p.add_argument(
+        "--scale", type=finite_float(0.0, FLOAT32_MAX / 512), default=None, help="detector: measurement scale"
+    )
     p.add_argument("--figure-sequence", default=None, help="sequence of the Fig. 5-like plot")
     p.set_defaults(func=_run)
 

@@ -29,12 +29,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument(
         "--size",
         type=size_wxh(minimum=16, maximum=8192, max_pixels=2**25),
-        default=None, help="image size WIDTHxHEIGHT (paper15 default 640x480)"
+        default=None,
+        help="image size WIDTHxHEIGHT (paper15 default 640x480)",
     )
-    p.add_argument("--frames", type=positive_int(100_000), default=None, help="frames per sequence (paper15 default 300)")
-    p.add_argument("--encounters", type=nonneg_int(1000), default=15, help="paper15: number of encounters (default 15)")
     p.add_argument(
-        "--clutter", type=nonneg_int(1000), default=3, help="paper15: number of clutter-only sequences (default 3)"
+        "--frames", type=positive_int(100_000), default=None, help="frames per sequence (paper15 default 300)"
+    )
+    p.add_argument(
+        "--encounters", type=nonneg_int(1000), default=15, help="paper15: number of encounters (default 15)"
+    )
+    p.add_argument(
+        "--clutter",
+        type=nonneg_int(1000),
+        default=3,
+        help="paper15: number of clutter-only sequences (default 3)",
     )
     p.add_argument(
         "--onset-fraction",
