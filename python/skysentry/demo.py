@@ -138,16 +138,23 @@ def run_demo(
     ``stats.csv`` (one row per camera frame: truth, detection statistics, declaration, measured and
     compensated image parameters, decision state), ``timeline.csv`` (the decision's samples: fed
     parameters, rates, limits, state), ``config.json`` (demo, encounter and vision configurations) and
-    ``summary.json``.
+    ``summary.json``. The folder is written under a temporary name beside ``out`` and renamed at the
+    end, so a failure or Ctrl-C leaves nothing (an existing ``out`` is updated only when the run
+    succeeds).
     """
+    from ._io import atomic_dir
+
+    with atomic_dir(out, what="--out") as tmp:
+        return _run_demo(config, tmp, Path(out))
+
+
+def _run_demo(config: DemoConfig | None, out_dir: Path, final_dir: Path) -> dict[str, Any]:
     from .report import EncounterRecord, FrameSnapshot, OverlayVideoWriter, write_encounter_report
     from .report.encounter import record_fields_from_timeline
     from .sim import simulate_encounter
     from .sim.vision import FrameInfo, declaration_on_target, run_vision_encounter, vision_encounter_config
 
     cfg = DemoConfig() if config is None else config
-    out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
     t_wall = time.perf_counter()
     enc = cfg.encounter()
     vis = cfg.vision()
@@ -292,7 +299,7 @@ def run_demo(
     )
     wall = time.perf_counter() - t_wall
     summary = {
-        "report": str(report),
+        "report": str(final_dir / report.name),
         "range_at_detection_m": run.first_detection_range_m,
         "first_detection_time_s": run.first_detection_time,
         "decision": res.decision,
@@ -366,16 +373,10 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH (e.g. 640x480), got {text!r}") from None
-    return w, h
-
-
 def register(subparsers: Any) -> None:
     """Add ``demo`` to the ``skysentry`` parser."""
+    from ._args import finite_float, positive_float, seed, size_wxh
+
     p = subparsers.add_parser(
         "demo",
         help="one head-on encounter with vision in the loop, end to end, into one HTML report",
@@ -385,25 +386,50 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", default="skysentry-demo", help="output directory (default: ./skysentry-demo)")
     p.add_argument(
-        "--seed", type=int, default=1, help="seed of the sampling phase and the renderer (default 1)"
+        "--seed", type=seed, default=1, help="seed of the sampling phase and the renderer (default 1)"
     )
     p.add_argument(
-        "--clouds", type=float, default=0.0, help="cloud coverage in [0, 1] (default 0: clear sky)"
+        "--clouds",
+        type=finite_float(0.0, 1.0),
+        default=0.0,
+        help="cloud coverage in [0, 1] (default 0: clear sky)",
     )
     p.add_argument(
-        "--size", type=_size, default=(640, 480), metavar="WxH", help="frame size (default 640x480)"
-    )
-    p.add_argument("--focal-px", type=float, default=600.0, help="focal length in pixels (default 600)")
-    p.add_argument("--intruder-size", type=float, default=10.0, help="intruder size R [m] (default 10)")
-    p.add_argument("--intruder-speed", type=float, default=64.0, help="intruder speed [m/s] (default 64)")
-    p.add_argument(
-        "--cpa", type=float, default=0.0, help="miss distance in intruder sizes (default 0: collision)"
+        "--size",
+        type=size_wxh(minimum=32, maximum=4096, max_pixels=4096 * 3072),
+        default=(640, 480),
+        metavar="WxH",
+        help="frame size (default 640x480)",
     )
     p.add_argument(
-        "--t-before", type=float, default=38.0, help="seconds simulated before the crossing (default 38)"
+        "--focal-px", type=positive_float(1e5), default=600.0, help="focal length in pixels (default 600)"
     )
     p.add_argument(
-        "--frame-dt", type=float, default=0.07, help="camera sampling interval [s] (default 0.07, seed 001)"
+        "--intruder-size", type=positive_float(1000.0), default=10.0, help="intruder size R [m] (default 10)"
+    )
+    p.add_argument(
+        "--intruder-speed",
+        type=positive_float(1000.0),
+        default=64.0,
+        help="intruder speed [m/s] (default 64)",
+    )
+    p.add_argument(
+        "--cpa",
+        type=finite_float(0.0, 1e4),
+        default=0.0,
+        help="miss distance in intruder sizes (default 0: collision)",
+    )
+    p.add_argument(
+        "--t-before",
+        type=positive_float(600.0),
+        default=38.0,
+        help="seconds simulated before the crossing (default 38)",
+    )
+    p.add_argument(
+        "--frame-dt",
+        type=finite_float(0.01, 1.0),
+        default=0.07,
+        help="camera sampling interval [s] (default 0.07, seed 001)",
     )
     p.add_argument("--no-video", action="store_true", help="skip the overlay video")
     p.set_defaults(func=_demo)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 
@@ -26,9 +27,12 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """
     p = os.fspath(path)
     try:
-        fh = open(p, newline="")
+        with open(p, newline="") as f:
+            fh = io.StringIO(f.read(), newline="")  # read whole: a binary file fails here, named
     except OSError as exc:
         raise InputError(f"{p}: cannot read track file ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a text CSV file (undecodable bytes)") from None
     with fh:
         reader = csv.DictReader(fh)
         header = [h.strip() for h in (reader.fieldnames or [])]

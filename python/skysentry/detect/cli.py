@@ -96,6 +96,9 @@ def _load_mask(path: str) -> Any:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from .._args import finite_float, output_path, plot_path, probability
+    from .config import FLOAT32_MAX
+
     p = subparsers.add_parser(
         "detect",
         help="detect dim aircraft in a video or a folder of images (morphology + HMM + Greedy/ISD rules)",
@@ -125,9 +128,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="weight of the stay transition in the paper/full patch ('equal' = equal weights); "
         "default: equal (real profile), 0.5 (paper profile)",
     )
-    p.add_argument("--p-enter", help="P(out-of-image → image) per frame (default 0.01)")
-    p.add_argument("--p-exit", help="P(pixel → out-of-image) per frame (default 0.01)")
-    p.add_argument("--scale", help="paper profile: s in b = s·y + 1 (default 1, the paper)")
+    p.add_argument("--p-enter", type=probability, help="P(out-of-image → image) per frame (default 0.01)")
+    p.add_argument("--p-exit", type=probability, help="P(pixel → out-of-image) per frame (default 0.01)")
+    p.add_argument(
+        "--scale",
+        type=finite_float(0.0, FLOAT32_MAX / 512),
+        help="paper profile: s in b = s·y + 1 (default 1, the paper; s·y must stay within float32)",
+    )
     p.add_argument(
         "--motion", choices=("phase", "off"), help="real profile: camera-motion estimate (default phase)"
     )
@@ -165,12 +172,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="auto (default): estimate a sky mask when the frames show ground (skysentry.detect.sky); "
         "off: search the whole frame. Ignored when --mask (or a mask in --config) is given",
     )
-    p.add_argument("--stats", metavar="FILE.csv", help="write per-frame statistics")
-    p.add_argument("--detections", metavar="FILE.csv", help="write the declarations")
+    p.add_argument("--stats", metavar="FILE.csv", type=output_path, help="write per-frame statistics")
+    p.add_argument("--detections", metavar="FILE.csv", type=output_path, help="write the declarations")
     p.add_argument(
-        "--plot", metavar="FILE.png", help="plot the three statistics vs frame with thresholds (Fig. 5)"
+        "--plot",
+        metavar="FILE.png",
+        type=plot_path,
+        help="plot the three statistics vs frame with thresholds (Fig. 5)",
     )
-    p.add_argument("--save-config", metavar="FILE.json", help="write the configuration used")
+    p.add_argument(
+        "--save-config", metavar="FILE.json", type=output_path, help="write the configuration used"
+    )
     p.add_argument(
         "--record",
         metavar="FILE",
@@ -197,9 +209,12 @@ def parse_p_stay(text: str) -> float | None:
     if text.strip().lower() in ("equal", "none"):
         return None
     try:
-        return float(text)
+        v = float(text)
     except ValueError:
         raise InvalidValueError(f"--p-stay: expected a probability or 'equal', got '{text}'") from None
+    if not 0.0 <= v <= 1.0:
+        raise InvalidValueError(f"--p-stay: must be a probability in [0, 1] or 'equal', got '{text}'")
+    return v
 
 
 def parse_clutter_alpha(text: str) -> float | None:
@@ -251,13 +266,9 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["se"] = args.se
     if args.patch is not None:
         over["patch"] = args.patch if args.patch in ("paper", "full") else load_patch_file(args.patch)
-    for opt, name in (("--p-enter", "p_enter"), ("--p-exit", "p_exit"), ("--scale", "scale")):
-        text = getattr(args, name)
-        if text is not None:
-            try:
-                over[name] = float(text)
-            except ValueError:
-                raise InvalidValueError(f"{opt}: expected a number, got '{text}'") from None
+    for name in ("p_enter", "p_exit", "scale"):  # range-checked by argparse (skysentry._args)
+        if getattr(args, name) is not None:
+            over[name] = float(getattr(args, name))
     if args.p_stay is not None:
         over["p_stay"] = parse_p_stay(args.p_stay)
     th_file = None
@@ -277,7 +288,27 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["thresholds"] = th
     if args.mask is not None:
         over["mask"] = _load_mask(args.mask)
-    cfg = dataclasses.replace(cfg, **over) if over else cfg
+    try:
+        cfg = dataclasses.replace(cfg, **over) if over else cfg
+    except InvalidValueError as exc:  # name the option, not the field
+        opt = {
+            "thresholds": "--threshold",
+            "p_stay": "--p-stay",
+            "scale": "--scale",
+            "se": "--se",
+            "polarity": "--polarity",
+            "patch": "--patch",
+        }
+        msg = str(exc)
+        head, _, rest = msg.partition(":")
+        field = head.split("[", 1)[0]
+        if field not in opt:
+            raise
+        # "se: …" → "--se: …"; "thresholds[isd]: …" → "--threshold isd: …"
+        where = opt[field] + (f" {head[len(field) + 1 : -1]}" if head != field else "")
+        if field == "patch" and args.patch not in (None, "paper", "full"):
+            where = f"--patch {args.patch}"
+        raise InvalidValueError(f"{where}:{rest}") from None
     if th_file is not None:
         import sys
 
@@ -288,8 +319,8 @@ def _build_config(args: argparse.Namespace) -> Any:
 
 
 def run_detect(args: argparse.Namespace) -> int:
-    from .._io import atomic_open, atomic_path, progress
-    from ..errors import InputError
+    from .._io import atomic_open, atomic_path, commit_outputs, progress
+    from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
     from ..video import frame_count, read_frames
     from .detector import Detector
 
@@ -313,41 +344,48 @@ def run_detect(args: argparse.Namespace) -> int:
     rows: list[tuple[Any, ...]] = []
     decls: list[tuple[Any, ...]] = []
     first: dict[str, Any] = {}
-    try:
-        for frame in progress(
-            frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None
-        ):
+    with commit_outputs():  # all of --stats, --detections, --plot, --save-config, --record, --aot, or none
+        try:
+            for frame in progress(
+                frames, total=total, desc="detect", unit="frame", enable=False if args.no_progress else None
+            ):
+                try:
+                    if det is None:
+                        det = Detector(frame.shape, cfg)
+                    r = det.step(frame)
+                except (InvalidValueError, ShapeError, DtypeError) as exc:  # name the input and the frame
+                    raise type(exc)(f"{src}: frame {len(rows)}: {exc}") from None
+                rows.append(
+                    (r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10)
+                )
+                for d in r.declarations:
+                    decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
+                    first.setdefault(d.rule, d)
+                extras.add(frame, r)
             if det is None:
-                det = Detector(frame.shape, cfg)
-            r = det.step(frame)
-            rows.append((r.frame, r.greedy1, *r.greedy1_peak, r.greedy2, *r.greedy2_peak, r.isd, r.isd_log10))
-            for d in r.declarations:
-                decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
-                first.setdefault(d.rule, d)
-            extras.add(frame, r)
-        if det is None:
-            raise InputError(f"{src}: no frames")
-        extras.close()
-    except BaseException:
-        extras.abort()
-        raise
-    if args.stats:
-        with atomic_open(args.stats, newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(STATS_COLUMNS)
-            for row in rows:
-                w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in row])
-    if args.detections:
-        with atomic_open(args.detections, newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(DETECTION_COLUMNS)
-            for d in decls:
-                w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in d])
-    if args.plot:
-        with atomic_path(args.plot) as tmp:
-            plot_statistics(rows, cfg.thresholds, tmp)
-    if args.save_config:
-        cfg.save(args.save_config)
+                raise InputError(f"{src}: no frames")
+            extras.close()
+        except BaseException:
+            extras.abort()
+            raise
+        if args.stats:
+            with atomic_open(args.stats, newline="", what="--stats") as fh:
+                w = csv.writer(fh)
+                w.writerow(STATS_COLUMNS)
+                for row in rows:
+                    w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in row])
+        if args.detections:
+            with atomic_open(args.detections, newline="", what="--detections") as fh:
+                w = csv.writer(fh)
+                w.writerow(DETECTION_COLUMNS)
+                for d in decls:
+                    w.writerow([f"{v:.17g}" if isinstance(v, float) else v for v in d])
+        if args.plot:
+            with atomic_path(args.plot, what="--plot") as tmp:
+                plot_statistics(rows, cfg.thresholds, tmp)
+        if args.save_config:
+            with atomic_open(args.save_config, what="--save-config") as fh:
+                fh.write(cfg.to_json() + "\n")
     print(f"frames: {len(rows)} ({det.shape[0]}x{det.shape[1]})")
     from .config import RULES
 

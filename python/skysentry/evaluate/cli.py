@@ -13,12 +13,20 @@ __all__ = ["register"]
 
 def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     """Options that decide the per-frame statistics (shared by evaluate and calibrate)."""
+    from .._args import finite_float, nonneg_int, probability
+    from ..detect.config import FLOAT32_MAX
+
     p.add_argument(
         "--rules",
         default="greedy1,greedy2,isd,baseline",
         help="comma-separated rules (greedy1, greedy2, isd, isd_log10, baseline)",
     )
-    p.add_argument("--margin", type=float, default=3.0, help="pixels the truth box is grown by (default 3)")
+    p.add_argument(
+        "--margin",
+        type=finite_float(0.0, 1000.0),
+        default=3.0,
+        help="pixels the truth box is grown by (default 3)",
+    )
     p.add_argument(
         "--keep-going", action="store_true", help="score the valid sequences when some are invalid"
     )
@@ -35,13 +43,18 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         help="automatic sky masking where frames have ground",
     )
     p.add_argument("--mask", default=None, help="user mask image (non-zero = search), overrides --sky")
-    p.add_argument("--sky-margin", type=int, default=4, help="margin of the automatic sky mask (pixels)")
     p.add_argument(
-        "--border", type=int, default=4, help="pixels along the image edge not searched (default 4)"
+        "--sky-margin", type=nonneg_int(1000), default=4, help="margin of the automatic sky mask (pixels)"
+    )
+    p.add_argument(
+        "--border",
+        type=nonneg_int(10_000),
+        default=4,
+        help="pixels along the image edge not searched (default 4)",
     )
     p.add_argument(
         "--evidence-border",
-        type=int,
+        type=nonneg_int(10_000),
         default=2,
         help="pixels along the image edge without evidence (b = 1), at most --border (default 2)",
     )
@@ -80,11 +93,19 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--clutter-mode", choices=("scene", "relative"), default=None, help="real profile: clutter model"
     )
-    p.add_argument("--pool", type=int, default=None, help="real profile: Greedy 1 pooling radius (px)")
+    p.add_argument(
+        "--pool", type=nonneg_int(64), default=None, help="real profile: Greedy 1 pooling radius (px)"
+    )
     p.add_argument("--confirm", default=None, metavar="M/N", help="real profile: M-of-N confirmation")
-    p.add_argument("--p-enter", type=float, default=None, help="detector: probability of entering the image")
-    p.add_argument("--p-exit", type=float, default=None, help="detector: probability of leaving the image")
-    p.add_argument("--scale", type=float, default=None, help="detector: measurement scale")
+    p.add_argument(
+        "--p-enter", type=probability, default=None, help="detector: probability of entering the image"
+    )
+    p.add_argument(
+        "--p-exit", type=probability, default=None, help="detector: probability of leaving the image"
+    )
+    p.add_argument(
+        "--scale", type=finite_float(0.0, FLOAT32_MAX / 512), default=None, help="detector: measurement scale"
+    )
     p.add_argument(
         "--gap",
         type=float,
@@ -256,7 +277,13 @@ def _run(args: argparse.Namespace) -> int:
             )
     if args.thresholds is None and args.force_thresholds:
         raise InvalidValueError("--force-thresholds needs --thresholds FILE")
-    ev = evaluate_dataset(args.dataset, cfg, out_dir=args.out, thresholds=th, stats_cache=args.stats_cache)
+    from contextlib import nullcontext
+
+    from .._io import atomic_dir, commit_outputs
+
+    # tables, figures and statistics appear together, or not at all
+    with commit_outputs(), atomic_dir(args.out, what="--out") if args.out else nullcontext() as out_dir:
+        ev = evaluate_dataset(args.dataset, cfg, out_dir=out_dir, thresholds=th, stats_cache=args.stats_cache)
     print(summary_markdown(ev))
     if th is not None:
         from .fixed import score_thresholds

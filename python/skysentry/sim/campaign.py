@@ -196,6 +196,9 @@ def build_grid(cfg: Any) -> list[dict[str, Any]]:
 def _worker_init() -> None:
     for k in THREAD_ENV:
         os.environ[k] = "1"
+    from ._watchdog import start as start_parent_watchdog
+
+    start_parent_watchdog()  # a worker exits when the campaign's main process dies (even by SIGKILL)
 
 
 def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -286,7 +289,7 @@ def _prepare_out(out: Path, cfg: Any, n: int, *, kind: str | None = None) -> Non
     if cfg_path.exists():
         try:
             old = json.loads(cfg_path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise InputError(f"out: cannot read {cfg_path}: {exc}") from None
         if old.get("fingerprint") != meta["fingerprint"]:
             raise InputError(f"out: {out} holds a different campaign (fingerprint {old.get('fingerprint')}); use a new directory")
