@@ -14,9 +14,12 @@ from skysentry.detect import Detector, DetectorConfig, HmmFilter
 from skysentry.errors import InputError, InvalidValueError, StateError
 
 
-@pytest.mark.parametrize("index", [-1, 1, 2**70, "a", 0.5, None, True])
-def test_posterior_index_is_a_typed_error(index: object) -> None:
-    det = Detector((8, 8))
+@pytest.mark.parametrize("profile", ["paper", "real"])
+@pytest.mark.parametrize("index", [-1, "bank size", 2**70, "a", 0.5, None, True])
+def test_posterior_index_is_a_typed_error(index: object, profile: str) -> None:
+    det = Detector((8, 8), profile=profile)
+    if index == "bank size":
+        index = det.n_filters  # one past the last filter (1 in the paper profile, 2 in the real one)
     with pytest.raises(InvalidValueError, match="index"):
         det.posterior(index)  # type: ignore[arg-type]
     hf = HmmFilter((8, 8))
@@ -27,7 +30,7 @@ def test_posterior_index_is_a_typed_error(index: object) -> None:
 
 
 def test_posterior_of_a_bank_by_numpy_integer() -> None:
-    det = Detector((8, 8), patch=["paper", "full"])
+    det = Detector((8, 8), profile="paper", patch=["paper", "full"])
     assert det.posterior(np.int64(1)).shape == (8, 8)
     with pytest.raises(InvalidValueError, match=r"filter 2 out of range \(bank of 2\)"):
         det.posterior(2)
@@ -51,7 +54,7 @@ def test_config_refuses_what_no_statistic_can_cross(kw: dict, needle: str) -> No
 
 
 def test_uint16_scale_overflow_refused_and_detector_not_poisoned() -> None:
-    det = Detector((16, 16), scale=1e34)  # fine for uint8 (255e34), too much for uint16 (65535e34)
+    det = Detector((16, 16), profile="paper", scale=1e34)  # fine for uint8 (255e34), not uint16 (65535e34)
     rng = np.random.default_rng(0)
     with pytest.raises(InvalidValueError, match="uint16"):
         det.step(rng.integers(0, 65536, (16, 16)).astype(np.uint16))

@@ -112,7 +112,7 @@ def test_compensated_filter_locks_on_a_panning_scene_and_uncompensated_does_not(
     frames, truth = _panning_sequence(30, (0.0, 3.0))
     hits = {}
     for bank in ("scene", "image"):
-        det = Detector(frames[0].shape, DetectorConfig(bank=bank, clutter_alpha=None, confirm=(1, 1)))
+        det = Detector(frames[0].shape, DetectorConfig(bank=bank, clutter_alpha=None, confirm=(1, 1), pool=0))
         on = 0
         for k, f in enumerate(frames):
             r = det.step(f)
