@@ -140,7 +140,11 @@ def test_zero_motion_equals_dense_reference_exactly() -> None:
     for f in frames:
         det.step(f)
         z = normalised_evidence(det.morphology_output(), box=cfg.norm_box, floor_fraction=cfg.norm_floor)
-        ys.append(bounded_likelihood(z, kappa=cfg.kappa, cap=cfg.evidence_cap).astype(np.float64))
+        ys.append(
+            bounded_likelihood(z, kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor).astype(
+                np.float64
+            )
+        )
     offs, wts = zip(*[((dr, dc), 1 / 9) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], strict=True)
     x = dense_filter(ys, dense_transition(h, w, offs, wts, 0.03, 0.02), 1.0)
     np.testing.assert_allclose(det.posterior(0).ravel(), x[:-1], rtol=2e-5, atol=1e-12)
@@ -179,7 +183,16 @@ def test_bounded_likelihood_caps_every_pixel() -> None:
     b1 = bounded_likelihood(e, kappa=0.5, cap=8.0)
     np.testing.assert_allclose(b1, np.expm1(0.5 * np.array([[0, 0, 2, 8, 8]])), rtol=1e-6)
     assert np.isfinite(b1).all()
-    for bad in ({"kappa": 0.0}, {"kappa": float("nan")}, {"cap": -1.0}, {"kappa": 10.0, "cap": 9.0}):
+    # the dead zone: evidence up to the floor counts as none, the cap applies above it
+    b2 = bounded_likelihood(e, kappa=0.5, cap=4.0, floor=2.0)
+    np.testing.assert_allclose(b2, np.expm1(0.5 * np.array([[0, 0, 0, 4, 4]])), rtol=1e-6)
+    for bad in (
+        {"kappa": 0.0},
+        {"kappa": float("nan")},
+        {"cap": -1.0},
+        {"kappa": 10.0, "cap": 9.0},
+        {"floor": -1.0},
+    ):
         with pytest.raises(InvalidValueError):
             bounded_likelihood(e, **bad)
 
@@ -346,7 +359,9 @@ def test_pooled_greedy1_is_the_window_mass_of_the_posterior() -> None:
     outside the image); pool = 0: eq. (8) per pixel."""
     frames, _ = _panning_sequence(8, (0.0, 0.0))
     for pool in (0, 2):
-        det = Detector(frames[0].shape, DetectorConfig(bank="image", clutter_alpha=None, confirm=(1, 1), pool=pool))
+        det = Detector(
+            frames[0].shape, DetectorConfig(bank="image", clutter_alpha=None, confirm=(1, 1), pool=pool)
+        )
         for f in frames:
             r = det.step(f)
         post = det.posterior(0).astype(np.float64)

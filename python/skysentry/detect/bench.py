@@ -83,7 +83,9 @@ def _frames(h: int, w: int, seed: int = 0) -> list[np.ndarray]:
     return [np.clip(base + rng.normal(0, 3, (h, w)), 0, 255).astype(np.uint8) for _ in range(2)]
 
 
-def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200) -> tuple[float, float]:
+def _time(
+    fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200
+) -> tuple[float, float]:
     """(best, median) seconds per call of ``fn(i)`` over repetitions filling ``budget`` seconds. The
     machine is shared, so the best repetition is the least disturbed one (as ``timeit`` reports)."""
     fn(0)  # warm-up
@@ -137,12 +139,21 @@ print(before, after, peak)
 
 def peak_memory(h: int, w: int) -> dict[str, float]:
     """Peak RSS of a fresh process that builds a detector at ``h × w`` and steps 5 frames."""
-    out = subprocess.run([sys.executable, "-c", _MEM_SCRIPT, str(h), str(w)], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _MEM_SCRIPT, str(h), str(w)], capture_output=True, text=True, check=True
+    )
     before, after, peak = (int(x) for x in out.stdout.split())
-    return {"rss_before_mb": before / 1e6, "rss_after_mb": after / 1e6, "peak_rss_mb": peak / 1e6, "detector_mb": (after - before) / 1e6}
+    return {
+        "rss_before_mb": before / 1e6,
+        "rss_after_mb": after / 1e6,
+        "peak_rss_mb": peak / 1e6,
+        "detector_mb": (after - before) / 1e6,
+    }
 
 
-def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float = 1.0, numpy_budget: float = 1.0) -> dict[str, Any]:
+def run_bench(
+    sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float = 1.0, numpy_budget: float = 1.0
+) -> dict[str, Any]:
     """Run the benchmark; returns the table as a dict (also printed by the CLI)."""
     from .. import _core
     from ..detect import Detector, HmmFilter

@@ -314,7 +314,10 @@ def _build_config(args: argparse.Namespace) -> Any:
 
         diff = th_file.check(cfg, polarity=cfg.polarity, force=getattr(args, "force_thresholds", False))
         if diff:
-            print(f"skysentry: warning: --force-thresholds: {th_file.path} differs: {'; '.join(diff)}", file=sys.stderr)
+            print(
+                f"skysentry: warning: --force-thresholds: {th_file.path} differs: {'; '.join(diff)}",
+                file=sys.stderr,
+            )
     return cfg
 
 

@@ -89,6 +89,8 @@ def real_thresholds(config: DetectorConfig | None = None) -> dict[str, float]:
     if config is not None and json.loads(json.dumps(shipped.detector)) != detector_fingerprint(config):
         return {}
     return shipped.detector_thresholds()
+
+
 def check_scale(scale: float, y_max: float, what: str) -> None:
     """Refuse a scale whose evidence ``b = scale·y_max + 1`` overflows float32 (``y_max``: the largest
     morphology output, e.g. 255 for uint8 frames, or a float frame's max − min)."""
@@ -274,9 +276,10 @@ class DetectorConfig:
     clutter_radius
         Real profile: the background is dilated by this many pixels before it is subtracted, so a
         sharp static feature is cancelled despite a motion estimate off by up to that (default 1).
-    kappa, evidence_cap
-        Real profile: the bounded likelihood ``b = exp(κ·min(e, cap))``; defaults 0.5 and 8 (at most
-        ``e^4`` ≈ 55 per pixel and frame).
+    kappa, evidence_cap, evidence_floor
+        Real profile: the bounded likelihood ``b = exp(κ·clip(e − floor, 0, cap))``; defaults 0.5, 8
+        (at most ``e^4`` ≈ 55 per pixel and frame) and 2 (evidence within two local noise levels counts
+        as none: see :func:`skysentry.detect.evidence.bounded_likelihood`).
     pool
         Real profile: Greedy 1 on the pooled posterior ``max_i Σ_{j∈W(i)} X̂^j`` over a
         ``(2p+1)×(2p+1)`` window (the probability that the target lies within it), because a real
@@ -307,7 +310,7 @@ class DetectorConfig:
     clutter_mode: str = "scene"
     kappa: float = 0.5
     evidence_cap: float = 8.0
-    evidence_floor: float = 0.0
+    evidence_floor: float = 2.0
     pool: int = 3
     confirm: tuple[int, int] = (3, 5)
     confirm_radius: float = 3.0

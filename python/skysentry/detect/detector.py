@@ -319,6 +319,7 @@ class Detector:
             motion=out["motion"],
             raw={r: v for r, (v, _p) in out["raw"].items()},
         )
+
     @contextlib.contextmanager
     def _exclusive(self, what: str) -> Iterator[None]:
         """One call at a time: the Rust state is borrowed mutably while the GIL is released."""

@@ -179,7 +179,7 @@ def load_thresholds(path: str | os.PathLike[str]) -> ThresholdsFile:
 
 def _from_record(data: Any, p: Path) -> ThresholdsFile:
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise InputError(f"{p}: not a skysentry thresholds file (expected \"format\": \"{FORMAT}\")")
+        raise InputError(f'{p}: not a skysentry thresholds file (expected "format": "{FORMAT}")')
     if data.get("format_version") != FORMAT_VERSION:
         raise InputError(
             f"{p}: format_version {data.get('format_version')!r} is not supported (expected {FORMAT_VERSION})"
