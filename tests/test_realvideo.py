@@ -372,3 +372,28 @@ def test_pooled_greedy1_is_the_window_mass_of_the_posterior() -> None:
         )
         assert r.greedy1 == pytest.approx(win.max(), rel=1e-5)
         assert win[r.greedy1_peak] == pytest.approx(win.max(), rel=1e-5)
+
+
+def test_pooled_greedy2_is_eq9_on_window_blocks() -> None:
+    """pool = p: Greedy 2 is max_i [P(i) − Σ_{8 neighbouring windows} P], P the window mass of the posterior."""
+    frames, _ = _panning_sequence(8, (0.0, 0.0))
+    det = Detector(frames[0].shape, DetectorConfig(bank="image", clutter_alpha=None, confirm=(1, 1), pool=1))
+    for f in frames:
+        r = det.step(f)
+    post = det.posterior(0).astype(np.float64)
+    h, w = post.shape
+    pad = np.pad(post, 1)
+    p = np.array([[pad[i : i + 3, j : j + 3].sum() for j in range(w)] for i in range(h)])
+    pp = np.pad(p, 3)
+    zeta = np.array(
+        [
+            [
+                p[i, j]
+                - sum(pp[i + 3 + a, j + 3 + b] for a in (-3, 0, 3) for b in (-3, 0, 3) if (a, b) != (0, 0))
+                for j in range(w)
+            ]
+            for i in range(h)
+        ]
+    )
+    assert r.greedy2 == pytest.approx(zeta.max(), rel=1e-4, abs=1e-9)
+    assert zeta[r.greedy2_peak] == pytest.approx(zeta.max(), rel=1e-4, abs=1e-9)

@@ -284,7 +284,9 @@ class DetectorConfig:
         Real profile: Greedy 1 on the pooled posterior ``max_i Σ_{j∈W(i)} X̂^j`` over a
         ``(2p+1)×(2p+1)`` window (the probability that the target lies within it), because a real
         aircraft of 10–20 px spreads its posterior over its extent and a per-pixel maximum then
-        favours point-like clutter; 0 = eq. (8) per pixel. Default 3 (7×7).
+        favours point-like clutter; and Greedy 2 on the same blocks, ``P(i) − Σ`` of the 8 windows
+        around it (eq. (9) at the window's scale: the paper's ζ is negative on any target spread over
+        two or more pixels). 0 = eqs. (8) and (9) per pixel. Default 3 (7×7).
     confirm, confirm_radius
         Real profile: M-of-N confirmation ``(M, N)`` of every rule and the radius (px) of a consistent
         peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (3, 5), 3 px.

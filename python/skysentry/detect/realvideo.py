@@ -75,6 +75,11 @@ class RealVideoFrontEnd:
         searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
         self._searched = searched
         self._pool_k = 2 * cfg.pool + 1 if cfg.pool else 0
+        if self._pool_k:
+            # the 3×3 block kernel of eq. (9) at the window's scale: ones at offsets 0, ±k
+            k = self._pool_k
+            self._ring = np.zeros((2 * k + 1, 2 * k + 1), np.float32)
+            self._ring[:: k, :: k] = 1.0
         self._evmask = None if cfg.mask is None else cfg.mask.astype(np.float32)
         self.hat = np.zeros(shape, dtype=np.float32)
         self.evidence = np.zeros(shape, dtype=np.float32)
@@ -120,7 +125,7 @@ class RealVideoFrontEnd:
                 flt.shift(dy, dx)
             for j, (g1, p1, g2, p2, ln_out) in enumerate(flt.step(y)):
                 if self._pool_k:
-                    g1, p1 = self._pooled_max(flt.posterior(j))
+                    (g1, p1), (g2, p2) = self._pooled_rules(flt.posterior(j))
                 if g1 > best1[0]:
                     best1 = (g1, p1)
                 if g2 > best2[0]:
@@ -153,16 +158,25 @@ class RealVideoFrontEnd:
     def n_filters(self) -> int:
         return len(self.filters) * self.filters[0].n_filters
 
-    def _pooled_max(self, post: np.ndarray) -> tuple[float, tuple[int, int]]:
-        """Greedy 1 on the pooled posterior: ``max_i Σ_{j ∈ W(i)} X̂^j`` over a (2p+1)² window — the
-        probability that the target lies within the window around pixel i."""
-        pooled = cv2.boxFilter(
-            post, -1, (self._pool_k, self._pool_k), normalize=False, borderType=cv2.BORDER_CONSTANT
-        )
+    def _pooled_rules(
+        self, post: np.ndarray
+    ) -> tuple[tuple[float, tuple[int, int]], tuple[float, tuple[int, int]]]:
+        """Greedy 1 and Greedy 2 at the scale of the pooling window ``W`` ((2p+1)², zero outside the
+        image): eq. (8) on the pooled posterior ``P(i) = Σ_{j∈W(i)} X̂^j`` — the probability that the
+        target lies within the window around pixel i — and eq. (9) on the same blocks,
+        ``ζ(i) = P(i) − Σ_{8 neighbouring windows} P`` (the neighbours one window width away), so a
+        target of the window's size is as compact to eq. (9) as a one-pixel target is to the paper's."""
+        k = self._pool_k
+        pooled = cv2.boxFilter(post, -1, (k, k), normalize=False, borderType=cv2.BORDER_CONSTANT)
+        ring = cv2.filter2D(pooled, -1, self._ring, borderType=cv2.BORDER_CONSTANT)
+        zeta = 2.0 * pooled - ring
         if self._searched is not None:
-            pooled = np.where(self._searched, pooled, -1.0)
-        i = int(np.argmax(pooled))
-        return float(pooled.flat[i]), divmod(i, self.shape[1])
+            pooled = np.where(self._searched, pooled, -np.inf)
+            zeta = np.where(self._searched, zeta, -np.inf)
+        i1 = int(np.argmax(pooled))
+        i2 = int(np.argmax(zeta))
+        w = self.shape[1]
+        return (float(pooled.flat[i1]), divmod(i1, w)), (float(zeta.flat[i2]), divmod(i2, w))
 
     def posterior(self, index: int) -> np.ndarray:
         """Filter ``index`` of the bank: motion hypotheses outer, patches inner."""
