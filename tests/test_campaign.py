@@ -63,6 +63,14 @@ def test_slice_all_collision_for_small_cpa(tmp_path):
     assert all(s["pct_C_cpa_0"] == s["pct_C_cpa_10"] == s["pct_C_cpa_20"] == 100.0 for s in summary)
     assert (tmp_path / "a" / "summary.md").read_text().count("100.0 / 100") == 6
     assert (tmp_path / "a" / "campaign.json").exists()
+    # safety metrics: per-encounter Parquet columns, safety.csv/.png, the safety table in summary.md
+    for r in rows:
+        assert r["induced_nmac"] == (r["nmac_avoid"] and not r["nmac_no_avoid"])
+        assert r["alert"] and r["sep_change_m"] == pytest.approx(r["min_sep_avoid_m"] - r["min_sep_no_avoid_m"])
+    md = (tmp_path / "a" / "summary.md").read_text()
+    assert "risk ratio" in md and "**all encounters** | 36 |" in md
+    assert (tmp_path / "a" / "safety.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "a" / "safety.csv").read_text().count("\n") == 1 + 6
 
 
 def test_resume_after_interruption_and_dead_worker(tmp_path, monkeypatch):

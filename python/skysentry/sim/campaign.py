@@ -221,7 +221,7 @@ def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         else:
             row.update(status="failed", error=text)
         rows.append(row)
-    return rows
+    return _add_safety_flags(rows)
 
 
 def _batches(points: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
@@ -260,8 +260,27 @@ def _schema() -> Any:
             ("hold_time", f64), ("return_time", f64), ("turn_direction", i64), ("n_samples", i64),
             ("n_visible", i64), ("sample_phase", f64), ("duration", f64),
         ]  # fmt: skip
+        cols += _safety_fields()
         _SCHEMA_CACHE["s"] = pa.schema(cols)
     return _SCHEMA_CACHE["s"]
+
+
+def _safety_fields() -> list[tuple[str, Any]]:
+    """The derived safety columns of :mod:`skysentry.sim.safety` as Arrow fields."""
+    import pyarrow as pa
+
+    from .safety import SAFETY_COLUMNS
+
+    types = {"bool": pa.bool_(), "f64": pa.float64()}
+    return [(n, types[t]) for n, t in SAFETY_COLUMNS]
+
+
+def _add_safety_flags(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    from .safety import encounter_flags
+
+    for r in rows:
+        r.update(encounter_flags(r))
+    return rows
 
 
 def _write_part(path: Path, rows: list[dict[str, Any]], schema: Any = None) -> None:
@@ -497,16 +516,21 @@ def summary_markdown(summary: Iterable[dict[str, Any]], *, title: str = "") -> s
 
 
 def write_summary(out: str | os.PathLike[str], *, title: str = "") -> list[dict[str, Any]]:
-    """Write ``summary.csv`` and ``summary.md`` into ``out``; return the summary rows."""
+    """Write ``summary.csv`` and ``summary.md`` (Table I, then the safety tables of
+    :mod:`skysentry.sim.safety`), ``safety.csv`` and ``safety.png`` into ``out``; return the summary rows."""
+    from .safety import write_safety
+
     out = Path(out)
-    summary = summarize(load_results(out))
+    table = load_results(out)
+    summary = summarize(table)
+    safety_md = write_safety(out, table.to_pylist(), title=title)
     keys = list(summary[0]) if summary else []
     with atomic_open(out / "summary.csv", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(summary)
     with atomic_open(out / "summary.md") as fh:
-        fh.write(summary_markdown(summary, title=title))
+        fh.write(summary_markdown(summary, title=title) + "\n" + safety_md)
     return summary
 
 

@@ -482,6 +482,8 @@ class VisionRun:
             "min_sep_no_avoid_m": r.min_sep_no_avoid_m,
             "nmac_avoid": r.nmac_avoid,
             "nmac_no_avoid": r.nmac_no_avoid,
+            "lowc_avoid": r.lowc_avoid,
+            "lowc_no_avoid": r.lowc_no_avoid,
             "avoidance_started": r.avoidance_started,
             "n_frames": int(self.frames["t"].size),
             "wall_s": self.timing.get("total", math.nan),

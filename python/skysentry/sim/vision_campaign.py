@@ -52,6 +52,7 @@ from .campaign import (
     grid_kwargs_from_dict,
 )
 from .core import EncounterConfig
+from .safety import SAFETY_COLUMNS, encounter_flags, write_safety
 from .vision import PERCEPTIONS, VisionConfig
 
 __all__ = [
@@ -215,6 +216,8 @@ _SCHEMA_FIELDS: tuple[tuple[str, str], ...] = (
     ("avoidance_started", "bool"), ("cpa_true_m", "f64"), ("n_frames", "i64"), ("wall_s", "f64"),
     ("ideal_decision", "str"), ("ideal_decision_time", "f64"), ("ideal_t_tc_true_at_decision", "f64"),
     ("ideal_min_sep_avoid_m", "f64"), ("ideal_nmac_avoid", "bool"), ("t_before", "f64"),
+    ("lowc_avoid", "bool"), ("lowc_no_avoid", "bool"),
+    *SAFETY_COLUMNS,
 )  # fmt: skip
 
 
@@ -278,12 +281,15 @@ def run_vision_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                     min_sep_no_avoid_m=ideal.min_sep_no_avoid_m,
                     nmac_avoid=ideal.nmac_avoid,
                     nmac_no_avoid=ideal.nmac_no_avoid,
+                    lowc_avoid=ideal.lowc_avoid,
+                    lowc_no_avoid=ideal.lowc_no_avoid,
                     avoidance_started=ideal.avoidance_started,
                     wall_s=time.perf_counter() - t0,
                 )
             row.update(status="ok", error=None)
         except Exception as exc:  # noqa: BLE001 - recorded as a failed encounter with its reason
             row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        row.update(encounter_flags(row))
         rows.append(row)
     return rows
 
@@ -453,7 +459,7 @@ def write_vision_summary(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(summary)
-    md = _md(summary)
+    md = _md(summary) + "\n" + write_safety(out, table.to_pylist(), title="vision campaign")
     with atomic_open(out / "summary.md") as fh:
         fh.write(md)
     rows = [r for r in table.to_pylist() if r["status"] == "ok"]
