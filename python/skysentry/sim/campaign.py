@@ -31,7 +31,7 @@ from typing import Any
 
 from .._io import atomic_open, atomic_path, progress
 from ..errors import InputError, InvalidValueError
-from .core import CameraConfig, EncounterConfig, EncounterResult
+from .core import AVOIDANCE_PROFILES, AvoidanceConfig, CameraConfig, EncounterConfig, EncounterResult
 
 __all__ = [
     "TABLE1_SPEEDS",
@@ -93,8 +93,10 @@ class CampaignConfig:
     pixelization: str = "centroid"
     batch_size: int = 50
     decision: dict[str, Any] = field(default_factory=dict)
+    avoidance: str = "paper"
 
     def __post_init__(self) -> None:
+        _check_avoidance(self.avoidance)
         if self.variant not in VARIANTS:
             opts = ", ".join(f"'{v}'" for v in VARIANTS)
             raise InvalidValueError(f"variant: unknown value {self.variant!r} (expected {opts})")
@@ -143,7 +145,14 @@ class CampaignConfig:
             turbulence=self.turbulence,
             camera=cam,
             decision=dict(self.decision),
+            avoidance=AvoidanceConfig(profile=self.avoidance),
         )
+
+
+def _check_avoidance(profile: str) -> None:
+    if profile not in AVOIDANCE_PROFILES:
+        opts = ", ".join(f"'{v}'" for v in AVOIDANCE_PROFILES)
+        raise InvalidValueError(f"avoidance: unknown profile {profile!r} (expected {opts})")
 
 
 def grid_kwargs_from_dict(cls: type, d: Mapping[str, Any], what: str) -> dict[str, Any]:
@@ -258,7 +267,9 @@ def _schema() -> Any:
             ("min_hsep_avoid_m", f64), ("min_hsep_no_avoid_m", f64), ("nmac_avoid", b), ("nmac_no_avoid", b),
             ("lowc_avoid", b), ("lowc_no_avoid", b), ("avoidance_started", b), ("avoidance_time", f64),
             ("hold_time", f64), ("return_time", f64), ("turn_direction", i64), ("n_samples", i64),
-            ("n_visible", i64), ("sample_phase", f64), ("duration", f64),
+            ("n_visible", i64), ("sample_phase", f64), ("duration", f64), ("avoidance_declined", b),
+            ("predicted_rel_miss_paper", f64), ("predicted_rel_miss_mirror", f64),
+            ("predicted_rel_miss_straight", f64),
         ]  # fmt: skip
         cols += _safety_fields()
         _SCHEMA_CACHE["s"] = pa.schema(cols)

@@ -23,6 +23,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
     p.add_argument("--batch-size", type=int, default=50)
+    p.add_argument(
+        "--avoidance", default="paper", choices=["paper", "checked"],
+        help="avoidance profile: paper (Section V as printed, default) or checked (direction, or no turn, "
+        "chosen by the predicted miss of each option; docs/simulator.md)",
+    )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--perception", default="ideal", choices=["ideal", "vision"],
@@ -54,6 +59,7 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--no-avoidance", action="store_true")
+    s.add_argument("--avoidance", default="paper", choices=["paper", "checked"], help="avoidance profile (default paper)")
     s.set_defaults(func=_simulate)
 
 
@@ -69,8 +75,9 @@ def _campaign(args: argparse.Namespace) -> int:
     report = {}
     for v in variants:
         cfg = CampaignConfig(
-            variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization, batch_size=args.batch_size
-        )
+            variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
+            batch_size=args.batch_size, avoidance=args.avoidance,
+        )  # fmt: skip
         d = out / v if len(variants) > 1 else out
         info = run_campaign(
             cfg, d, workers=args.workers, scheduler=args.scheduler, show_progress=False if args.no_progress else None
@@ -94,7 +101,7 @@ def _simulate(args: argparse.Namespace) -> int:
         turbulence=args.turbulence,
         seed=args.seed,
         record=args.plot is not None,
-        avoidance=AvoidanceConfig(enabled=not args.no_avoidance),
+        avoidance=AvoidanceConfig(enabled=not args.no_avoidance, profile=args.avoidance),
     )
     if args.file is not None:
         sc = read_daa(args.file)

@@ -35,6 +35,8 @@ __all__ = [
 _SHAPES = ("aircraft", "rectangle")
 _MISS = ("image", "perpendicular")
 _TURB = ("none", "light", "moderate")
+#: Avoidance profiles (:class:`AvoidanceConfig`).
+AVOIDANCE_PROFILES = ("paper", "checked")
 
 
 def _finite(name: str, v: Any, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -87,13 +89,20 @@ class CameraConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class AvoidanceConfig:
-    """Section V avoidance: turn towards the intruder until it is at ±``hold_bearing_deg``."""
+    """Section V avoidance: turn towards the intruder until it is at ±``hold_bearing_deg``.
+
+    ``profile``: ``"paper"`` (Section V as printed) or ``"checked"`` (the same manoeuvre, its direction —
+    or not turning at all — chosen by the miss each option is predicted to give from the image
+    parameters; ``crates/skysentry-core/src/sim/predict.rs``, docs/simulator.md).
+    """
 
     enabled: bool = True
+    profile: str = "paper"
     hold_bearing_deg: float = 80.0
     tolerance_deg: float = 2.0
 
     def __post_init__(self) -> None:
+        _choice("avoidance.profile", self.profile, AVOIDANCE_PROFILES)
         if not 0 < _finite("avoidance.hold_bearing_deg", self.hold_bearing_deg) < 180:
             raise InvalidValueError(f"avoidance.hold_bearing_deg: must be inside (0, 180), got {self.hold_bearing_deg}")
         _finite("avoidance.tolerance_deg", self.tolerance_deg, positive=True)

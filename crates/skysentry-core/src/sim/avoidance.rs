@@ -15,9 +15,26 @@
 //!
 //! The line of sight comes from the camera measurement (its raw pixel ray rotated to NED with the
 //! known attitude); when the intruder is not visible the last course command is held.
+//!
+//! Profiles: `paper` is the manoeuvre above, unchanged. `checked` flies the same manoeuvre (the
+//! same ±80° tracking and return to path) but first checks the turn direction against what the
+//! image parameters predict ([`super::predict`]): it turns the other way when the mirror turn is
+//! predicted to keep the intruder farther away, and does not turn when flying straight on is
+//! predicted to be safer than either turn.
 
 use super::autopilot::{heading_towards_path, wrap_pi};
 use crate::error::{CoreError, CoreResult};
+
+/// Avoidance profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// Section V: turn towards the side where the intruder is seen.
+    #[default]
+    Paper,
+    /// The paper's manoeuvre with the direction (or no turn) checked against the predicted miss.
+    Checked,
+}
 
 /// Avoidance options.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -25,6 +42,8 @@ use crate::error::{CoreError, CoreResult};
 pub struct AvoidanceConfig {
     /// Execute the manoeuvre on a C decision.
     pub enabled: bool,
+    /// Manoeuvre profile ("paper" or "checked").
+    pub profile: Profile,
     /// Bearing at which the intruder is held [deg] (80, Section V).
     pub hold_bearing_deg: f64,
     /// The turn counts as complete within this bearing tolerance [deg].
@@ -35,6 +54,7 @@ impl Default for AvoidanceConfig {
     fn default() -> Self {
         Self {
             enabled: true,
+            profile: Profile::Paper,
             hold_bearing_deg: 80.0,
             tolerance_deg: 2.0,
         }
@@ -122,13 +142,23 @@ impl Avoidance {
         matches!(self.mode, Mode::Turn | Mode::Hold)
     }
 
+    /// The paper's turn direction for line-of-sight azimuth `los` and own heading `psi`: towards the
+    /// side where the intruder is seen (+1 right for a bearing ≥ 0, −1 left).
+    pub fn paper_direction(los: f64, psi: f64) -> f64 {
+        if wrap_pi(los - psi) >= 0.0 { 1.0 } else { -1.0 }
+    }
+
     /// Start on a C decision at time `t` with line-of-sight azimuth `los` and own heading `psi`.
     pub fn start(&mut self, t: f64, los: f64, psi: f64) {
+        self.start_with_direction(t, los, Self::paper_direction(los, psi));
+    }
+
+    /// Start turning in direction `d` (+1 right, −1 left) at time `t`, line-of-sight azimuth `los`.
+    pub fn start_with_direction(&mut self, t: f64, los: f64, d: f64) {
         if !self.cfg.enabled || self.started_at.is_some() {
             return;
         }
-        let bearing = wrap_pi(los - psi);
-        self.direction = if bearing >= 0.0 { 1.0 } else { -1.0 };
+        self.direction = if d >= 0.0 { 1.0 } else { -1.0 };
         self.course_cmd = wrap_pi(los + self.direction * self.cfg.hold_bearing_deg.to_radians());
         self.mode = Mode::Turn;
         self.started_at = Some(t);

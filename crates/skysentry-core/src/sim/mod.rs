@@ -8,6 +8,7 @@
 //! * [`camera`]: pinhole eq. (1), earth → body → camera, pixelization, Δt sampling, ego-motion
 //!   compensation of the centroid (optionally of the sizes), optional finite field of view;
 //! * [`avoidance`]: the Section V turn towards the intruder to ±80°, hold, return to path;
+//! * [`predict`]: the self-checking avoidance's predicted miss of each turn option;
 //! * [`metrics`]: minimum separation, NMAC and loss of well clear;
 //! * [`wind`]: optional Dryden gusts (B&M Section 4.4) and the seeded generator;
 //! * [`run`]: one encounter end to end ([`simulate_encounter`]) and the step-wise [`Simulation`].
@@ -19,6 +20,7 @@ pub mod camera;
 pub mod encounter;
 pub mod intruder;
 pub mod metrics;
+pub mod predict;
 pub mod run;
 pub mod wind;
 

@@ -14,11 +14,12 @@
 
 use super::aircraft::{AEROSONDE, Aircraft, Controls, Trim, mat_t_vec, trim_level};
 use super::autopilot::{Autopilot, AutopilotConfig, Commands, WaypointPath, wrap_pi};
-use super::avoidance::{Avoidance, AvoidanceConfig, Mode};
+use super::avoidance::{Avoidance, AvoidanceConfig, Mode, Profile};
 use super::camera::{Camera, CameraConfig, Measurement};
 use super::encounter::{GeometryInputs, MissPlane, build_geometry, closest_approach};
 use super::intruder::{Intruder, IntruderShape, R0};
 use super::metrics::SeparationTracker;
+use super::predict::{Choice, OwnKinematics, choose, los_geometry};
 use super::wind::{Dryden, SplitMix64, Turbulence};
 use crate::decide::{Decider, DecisionConfig, DecisionState, DecisionStep, SizeRule, XLimRule};
 use crate::error::{CoreError, CoreResult};
@@ -289,6 +290,13 @@ pub struct EncounterResult {
     pub return_time: Option<f64>,
     /// +1 right, −1 left, 0 none.
     pub turn_direction: i8,
+    /// `checked` profile: a C decision on which the check chose not to turn.
+    pub avoidance_declined: bool,
+    /// `checked` profile: worst-case predicted miss (in units of the size hypothesis) of the paper's
+    /// turn, the mirror turn and no turn at the decision (see [`crate::sim::predict`]).
+    pub predicted_rel_miss_paper: Option<f64>,
+    pub predicted_rel_miss_mirror: Option<f64>,
+    pub predicted_rel_miss_straight: Option<f64>,
     pub n_samples: usize,
     pub n_visible: usize,
     pub sample_phase: f64,
@@ -347,6 +355,7 @@ pub struct Simulation {
     finished: bool,
     last: Option<DecisionStep>,
     first: Option<DecisionStep>,
+    choice: Option<Choice>,
     n_samples: usize,
     n_visible: usize,
     traj: Option<Trajectory>,
@@ -463,6 +472,7 @@ impl Simulation {
             finished: false,
             last: None,
             first: None,
+            choice: None,
             n_samples: 0,
             n_visible: 0,
             traj: record.then(Trajectory::default),
@@ -646,7 +656,7 @@ impl Simulation {
                 if ds.state == DecisionState::Collision
                     && let Some(l) = los
                 {
-                    self.start_avoidance(t, l);
+                    self.start_avoidance(t, l, [x, y, sx], ds.rates);
                 }
             }
             self.last = Some(ds);
@@ -677,9 +687,31 @@ impl Simulation {
         Ok(step)
     }
 
-    fn start_avoidance(&mut self, t: f64, los: f64) {
+    fn start_avoidance(&mut self, t: f64, los: f64, meas: [f64; 3], rates: Option<[f64; 4]>) {
         if !self.cfg.avoidance.enabled {
             return;
+        }
+        let psi = self.own.state.psi;
+        let mut direction = Avoidance::paper_direction(los, psi);
+        if self.cfg.avoidance.profile == Profile::Checked
+            && let Some([dx, dy, dsx, _]) = rates
+        {
+            let reference = self.camera.reference;
+            let to_ned = |v: &[f64; 3]| mat_t_vec(&reference, v);
+            if let Some(g) = los_geometry(&to_ned, self.camera.cfg.focal_px, meas, [dx, dy, dsx]) {
+                let own = OwnKinematics {
+                    vel: self.own.state.velocity_ned(),
+                    phi_max: self.cfg.autopilot.phi_max_deg.to_radians(),
+                    tau_chi: 1.0,
+                    hold: self.cfg.avoidance.hold_bearing_deg.to_radians(),
+                };
+                let c = choose(&g, &own, direction);
+                self.choice = Some(c);
+                if c.direction == 0.0 {
+                    return;
+                }
+                direction = c.direction;
+            }
         }
         self.shadow = Some(Shadow {
             ac: self.own.clone(),
@@ -687,7 +719,7 @@ impl Simulation {
             path: self.path.clone(),
             controls: self.controls.unwrap_or_default(),
         });
-        self.avoid.start(t, los, self.own.state.psi);
+        self.avoid.start_with_direction(t, los, direction);
     }
 
     /// Run to the end with the ideal measurement and return the result.
@@ -744,6 +776,10 @@ impl Simulation {
             hold_time: self.avoid.hold_at,
             return_time: self.avoid.returned_at,
             turn_direction: turn,
+            avoidance_declined: self.choice.is_some_and(|c| c.direction == 0.0),
+            predicted_rel_miss_paper: self.choice.map(|c| c.score_paper),
+            predicted_rel_miss_mirror: self.choice.map(|c| c.score_mirror),
+            predicted_rel_miss_straight: self.choice.map(|c| c.score_straight),
             n_samples: self.n_samples,
             n_visible: self.n_visible,
             sample_phase: self.phase,
