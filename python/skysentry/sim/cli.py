@@ -13,8 +13,15 @@ __all__ = ["register"]
 
 def register(subparsers: Any) -> None:
     """Add ``campaign`` and ``simulate`` to the ``skysentry`` parser."""
-    p = subparsers.add_parser("campaign", help="run the Table I simulation campaign of seed 001 (Section VI)")
-    p.add_argument("grid", choices=["table1"], help="which campaign (the paper's Table I grid)")
+    p = subparsers.add_parser(
+        "campaign", help="run the Table I simulation campaign of seed 001 (Section VI), or statistical encounters"
+    )
+    p.add_argument(
+        "grid", choices=["table1", "sample"],
+        help="table1: the paper's Table I grid; sample: --n encounters drawn from the distributions of "
+        "skysentry.sim.sample (docs/campaign-table1.md)",
+    )  # fmt: skip
+    p.add_argument("--n", type=int, default=1000, help="sample: number of encounters (default 1000)")
     p.add_argument("--out", required=True, help="output directory (Parquet parts, campaign.json, summary.csv/.md)")
     p.add_argument("--seed", type=int, default=0, help="campaign seed (sampling phases, gusts)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
@@ -22,7 +29,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--variant", default="paper", choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "all"])
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
-    p.add_argument("--batch-size", type=int, default=50)
+    p.add_argument("--batch-size", type=int, default=None, help="encounters per batch (table1 50, sample 200)")
     p.add_argument(
         "--avoidance", default="paper", choices=["paper", "checked"],
         help="avoidance profile: paper (Section V as printed, default) or checked (direction, or no turn, "
@@ -64,6 +71,10 @@ def register(subparsers: Any) -> None:
 
 
 def _campaign(args: argparse.Namespace) -> int:
+    if args.grid == "sample":
+        from .sample import sample_command
+
+        return sample_command(args)
     if args.perception == "vision":
         from .vision_campaign import campaign_command
 
@@ -76,7 +87,7 @@ def _campaign(args: argparse.Namespace) -> int:
     for v in variants:
         cfg = CampaignConfig(
             variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
-            batch_size=args.batch_size, avoidance=args.avoidance,
+            batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance,
         )  # fmt: skip
         d = out / v if len(variants) > 1 else out
         info = run_campaign(
