@@ -269,7 +269,7 @@ def _schema() -> Any:
             ("hold_time", f64), ("return_time", f64), ("turn_direction", i64), ("n_samples", i64),
             ("n_visible", i64), ("sample_phase", f64), ("duration", f64), ("avoidance_declined", b),
             ("predicted_rel_miss_paper", f64), ("predicted_rel_miss_mirror", f64),
-            ("predicted_rel_miss_straight", f64),
+            ("predicted_rel_miss_straight", f64), ("cpa_se_x_at_decision", f64), ("cpa_se_y_at_decision", f64),
         ]  # fmt: skip
         cols += _safety_fields()
         _SCHEMA_CACHE["s"] = pa.schema(cols)

@@ -280,6 +280,9 @@ class EncounterResult:
             if k == "cpa_est_at_decision":
                 v = v or [None, None]
                 out["cpa_est_x_at_decision"], out["cpa_est_y_at_decision"] = v
+            elif k == "cpa_se_at_decision":
+                v = v or [None, None]
+                out["cpa_se_x_at_decision"], out["cpa_se_y_at_decision"] = v
             elif k == "rates_at_decision":
                 v = v or [None] * 4
                 for n, x in zip(("dx", "dy", "dsx", "dsy"), v, strict=True):

@@ -21,7 +21,7 @@ use crate::CoreError;
 use crate::error::{CoreResult, ensure_finite};
 
 use super::geometry::k_b_eq7;
-use super::rates::QuadraticRate;
+use super::rates::{QuadraticRate, cpa_with_se};
 use super::thresholds::{ThresholdInputs, Thresholds, x_lim_eq10, x_lim_modified};
 
 /// Which rule gives `x_LIM(k_b)` (Section V).
@@ -257,6 +257,10 @@ pub struct DecisionStep {
     pub t_tc: Option<f64>,
     /// Estimated `[CPA_x, CPA_y] = [(dx/dt)/(dS_x/dt), (dy/dt)/(dS_y/dt)]`, eq. (3) (when both size rates > 0).
     pub cpa: Option<[f64; 2]>,
+    /// Standard errors `[se(CPA_x), se(CPA_y)]` of [`cpa`](Self::cpa) from the quadratic fits'
+    /// residuals (delta method, [`super::rates::cpa_with_se`]); the CPA's 95 % interval is
+    /// `cpa ± 1.96 se` (coverage checked on tracks with known noise in the rates tests).
+    pub cpa_se: Option<[f64; 2]>,
     /// Classification of this step.
     pub state: DecisionState,
     /// First C / NC decision so far (time, state), latched.
@@ -322,6 +326,23 @@ impl Decider {
         let ry = ey.push_fit(t, y)?;
         let rsx = esx.push_fit(t, sx)?;
         let rsy = esy.push_fit(t, sy)?;
+        let cpa_se = match (
+            ex.fit_with_rate_se(),
+            ey.fit_with_rate_se(),
+            esx.fit_with_rate_se(),
+            esy.fit_with_rate_se(),
+        ) {
+            (Some((a, sa)), Some((b, sb)), Some((c, sc)), Some((d, sd))) => {
+                match (
+                    cpa_with_se(a.rate, sa, c.rate, sc),
+                    cpa_with_se(b.rate, sb, d.rate, sd),
+                ) {
+                    (Some((_, u)), Some((_, v))) => Some([u, v]),
+                    _ => None,
+                }
+            }
+            _ => None,
+        };
         let (rates, t_tc, cpa, state) = match (rx, ry, rsx, rsy) {
             (Some(a), Some(b), Some(c), Some(d)) => {
                 let rates = [a.rate, b.rate, c.rate, d.rate];
@@ -355,6 +376,7 @@ impl Decider {
             x_lim,
             t_tc,
             cpa,
+            cpa_se,
             state,
             first_decision: self.first,
         })

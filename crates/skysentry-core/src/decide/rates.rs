@@ -283,6 +283,69 @@ impl QuadraticRate {
     }
 }
 
+impl QuadraticRate {
+    /// The fit at the newest sample with the standard error of its rate from the fit's residuals
+    /// (`None` before `N` samples or with `N < 4`, where no residual degree of freedom is left).
+    ///
+    /// Ordinary least squares on the window, in `w = (s − s_i)/span`: with the design matrix
+    /// `X = [1, w, w²]`, the residual variance `σ̂² = RSS / (N − 3)` and `Cov(â) = σ̂² (XᵀX)⁻¹`; the
+    /// rate at the newest sample is `â₁ / span`, so its standard error is
+    /// `σ̂ √[(XᵀX)⁻¹]₁₁ / span`. Computed directly from the window (O(N)); the fit itself is the same
+    /// as [`fit`](Self::fit) (to round-off).
+    pub fn fit_with_rate_se(&self) -> Option<(QuadraticFit, f64)> {
+        let n = self.buf.len();
+        if n < self.horizon || n < 4 {
+            return None;
+        }
+        let (s_new, v_new) = *self.buf.back()?;
+        let (s_old, _) = *self.buf.front()?;
+        let h = s_new - s_old;
+        if h.is_nan() || h <= 0.0 {
+            return None;
+        }
+        let mut a = [[0.0; 3]; 3];
+        let mut b = [0.0; 3];
+        for &(s, v) in &self.buf {
+            let w = (s - s_new) / h;
+            let p = [1.0, w, w * w];
+            for i in 0..3 {
+                b[i] += p[i] * (v - v_new);
+                for j in 0..3 {
+                    a[i][j] += p[i] * p[j];
+                }
+            }
+        }
+        let c = solve3(a, b)?;
+        let mut rss = 0.0;
+        for &(s, v) in &self.buf {
+            let w = (s - s_new) / h;
+            let r = (v - v_new) - (c[0] + c[1] * w + c[2] * w * w);
+            rss += r * r;
+        }
+        let sigma2 = rss / (n as f64 - 3.0);
+        let e1 = solve3(a, [0.0, 1.0, 0.0])?;
+        let var_rate = sigma2 * e1[1].max(0.0) / (h * h);
+        let fit = QuadraticFit {
+            value: c[0] + v_new,
+            rate: c[1] / h,
+            accel: 2.0 * c[2] / (h * h),
+        };
+        Some((fit, var_rate.sqrt()))
+    }
+}
+
+/// The relative CPA estimate of eq. (3), `CPA = (dx/dt) / (dS/dt)`, and its standard error by the
+/// delta method from the standard errors of the two rates (independent channels):
+/// `se² = (se_x² + CPA² se_S²) / (dS/dt)²`. `None` unless the size rate is positive.
+pub fn cpa_with_se(rate_x: f64, se_x: f64, rate_s: f64, se_s: f64) -> Option<(f64, f64)> {
+    if !(rate_s > 0.0 && rate_x.is_finite() && se_x.is_finite() && se_s.is_finite()) {
+        return None;
+    }
+    let cpa = rate_x / rate_s;
+    let se = ((se_x * se_x + cpa * cpa * se_s * se_s) / (rate_s * rate_s)).sqrt();
+    Some((cpa, se))
+}
+
 /// Reference (direct, O(N)) least-squares quadratic fit at the last sample of `s`, `v`.
 ///
 /// Used by the threshold derivation (`t_xdel`) and in tests; `s` must be strictly increasing and
@@ -312,6 +375,86 @@ pub fn quadratic_fit_at_last(s: &[f64], v: &[f64]) -> CoreResult<QuadraticFit> {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::sim::wind::SplitMix64;
+
+    /// One window of a track with known truth (quadratic x(t), S(t): the fit model is exact) plus
+    /// white Gaussian noise of known σ; returns (CPA estimate, its se, rate_x, se_x) at the last sample.
+    fn noisy_window(rng: &mut SplitMix64, n: usize, sigma: f64) -> (f64, f64, f64, f64) {
+        let dt = 0.07;
+        let mut qx = QuadraticRate::new(n).unwrap();
+        let mut qs = QuadraticRate::new(n).unwrap();
+        for k in 0..n {
+            let t = k as f64 * dt;
+            qx.push(t, 2.0 + 3.0 * t + 0.5 * t * t + sigma * rng.normal())
+                .unwrap();
+            qs.push(t, 10.0 + 1.5 * t + 0.2 * t * t + sigma * rng.normal())
+                .unwrap();
+        }
+        let (fx, sex) = qx.fit_with_rate_se().unwrap();
+        let (fs, ses) = qs.fit_with_rate_se().unwrap();
+        let (cpa, se) = cpa_with_se(fx.rate, sex, fs.rate, ses).unwrap();
+        (cpa, se, fx.rate, sex)
+    }
+
+    #[test]
+    fn rate_se_matches_monte_carlo_spread() {
+        // the residual-based standard error of the rate equals, on average, the rate's actual spread
+        let (n, sigma) = (20, 0.05);
+        let t_last = (n - 1) as f64 * 0.07;
+        let true_rate = 3.0 + t_last;
+        let mut rng = SplitMix64::new(11);
+        let runs: Vec<(f64, f64)> = (0..2000)
+            .map(|_| {
+                let (_, _, r, se) = noisy_window(&mut rng, n, sigma);
+                (r, se)
+            })
+            .collect();
+        let m = runs.len() as f64;
+        let mean = runs.iter().map(|r| r.0).sum::<f64>() / m;
+        let sd = (runs.iter().map(|r| (r.0 - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
+        let rms_se = (runs.iter().map(|r| r.1 * r.1).sum::<f64>() / m).sqrt();
+        assert!(
+            (mean - true_rate).abs() < 3.0 * sd / m.sqrt(),
+            "{mean} vs {true_rate}"
+        );
+        assert!(
+            (rms_se / sd - 1.0).abs() < 0.05,
+            "se {rms_se} vs spread {sd}"
+        );
+        // the fit equals the streaming fit
+        let mut q = QuadraticRate::new(5).unwrap();
+        let mut last = None;
+        for k in 0..9 {
+            let t = k as f64 * 0.1;
+            last = q.push_fit(t, (t * 3.1).sin()).unwrap();
+        }
+        let (f, se) = q.fit_with_rate_se().unwrap();
+        assert!((f.rate - last.unwrap().rate).abs() < 1e-9 && se > 0.0);
+        assert!(QuadraticRate::new(3).unwrap().fit_with_rate_se().is_none());
+    }
+
+    #[test]
+    fn cpa_interval_covers_truth_at_stated_rate() {
+        // known truth: CPA = dx/dS at the last sample; 95 % normal interval over 2000 seeds. With
+        // N = 40 (37 residual degrees of freedom) the nominal coverage of ±1.96 se is P(|t_37| < 1.96)
+        // = 0.942; the delta method for the ratio adds a little; accept 0.93-0.96.
+        let (n, sigma) = (40, 0.05);
+        let t_last = (n - 1) as f64 * 0.07;
+        let truth = (3.0 + t_last) / (1.5 + 0.4 * t_last);
+        let mut rng = SplitMix64::new(5);
+        let reps = 2000;
+        let mut cover = 0;
+        for _ in 0..reps {
+            let (cpa, se, _, _) = noisy_window(&mut rng, n, sigma);
+            if (cpa - truth).abs() <= 1.959964 * se {
+                cover += 1;
+            }
+        }
+        let c = cover as f64 / reps as f64;
+        assert!((0.93..=0.96).contains(&c), "coverage {c}");
+        assert!(cpa_with_se(1.0, 0.1, 0.0, 0.1).is_none());
+        assert!(cpa_with_se(f64::NAN, 0.1, 1.0, 0.1).is_none());
+    }
 
     #[test]
     fn exact_on_quadratics_with_irregular_stamps() {

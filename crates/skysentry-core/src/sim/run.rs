@@ -261,6 +261,8 @@ pub struct EncounterResult {
     pub t_cpa_at_decision: Option<f64>,
     pub t_tc_est_at_decision: Option<f64>,
     pub cpa_est_at_decision: Option<[f64; 2]>,
+    /// Standard errors of the CPA estimate at the decision (quadratic-fit residuals, delta method).
+    pub cpa_se_at_decision: Option<[f64; 2]>,
     pub rates_at_decision: Option<[f64; 4]>,
     pub k_b_at_decision: Option<f64>,
     pub s_lim_at_decision: Option<f64>,
@@ -751,6 +753,7 @@ impl Simulation {
             t_cpa_at_decision: td.map(|t| self.t_cpa - t),
             t_tc_est_at_decision: f.and_then(|d| d.t_tc),
             cpa_est_at_decision: f.and_then(|d| d.cpa),
+            cpa_se_at_decision: f.and_then(|d| d.cpa_se),
             rates_at_decision: f.and_then(|d| d.rates),
             k_b_at_decision: f.map(|d| d.k_b),
             s_lim_at_decision: f.map(|d| d.s_lim),
