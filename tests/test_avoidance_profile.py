@@ -77,3 +77,26 @@ def test_bad_profile():
         AvoidanceConfig(profile="clever")
     with pytest.raises(InvalidValueError, match="avoidance: unknown profile"):
         CampaignConfig(avoidance="clever")
+
+
+# the issue's example and further induced-NMAC grid points of the paper's turn (paper variant, seed 0)
+ISSUE_NAMED = INDUCED + [
+    (60.0, 257.0, 20.0, 50.0, 0.0, 0.0),  # the issue's: 822 m without avoidance, 14 m with the paper's turn
+    (60.0, 205.0, 20.0, -50.0, 0.0, 180.0),  # 834 m without, 123 m with
+    (40.0, 222.0, 20.0, 50.0, 0.0, 0.0),  # 553 m without, 146 m with
+]
+
+
+@pytest.mark.parametrize("geom", ISSUE_NAMED)
+def test_bearing_rate_profile_keeps_separation_on_named_geometries(geom):
+    """Turning away from the side the bearing drifts to: separation with avoidance >= without."""
+    cfg = _encounter(*geom)
+    paper = _fly(cfg, "paper")
+    assert paper.nmac_avoid and not paper.nmac_no_avoid
+    br = _fly(cfg, "bearing_rate")
+    assert br.decision == "C" and br.avoidance_started
+    assert br.min_sep_avoid_m >= br.min_sep_no_avoid_m
+    assert not br.nmac_avoid
+    # the rule: away from the drift of the compensated image x (the rate at the decision)
+    dx = br.rates_at_decision[0]
+    assert abs(dx) > 0.5 and br.turn_direction == (-1 if dx > 0 else 1)

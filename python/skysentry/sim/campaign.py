@@ -94,9 +94,12 @@ class CampaignConfig:
     batch_size: int = 50
     decision: dict[str, Any] = field(default_factory=dict)
     avoidance: str = "paper"
+    both_equipped: bool = False
 
     def __post_init__(self) -> None:
         _check_avoidance(self.avoidance)
+        if not isinstance(self.both_equipped, bool):
+            raise InvalidValueError(f"both_equipped: must be true or false, got {self.both_equipped!r}")
         if self.variant not in VARIANTS:
             opts = ", ".join(f"'{v}'" for v in VARIANTS)
             raise InvalidValueError(f"variant: unknown value {self.variant!r} (expected {opts})")
@@ -146,6 +149,7 @@ class CampaignConfig:
             camera=cam,
             decision=dict(self.decision),
             avoidance=AvoidanceConfig(profile=self.avoidance),
+            both_equipped=self.both_equipped,
         )
 
 
@@ -270,6 +274,8 @@ def _schema() -> Any:
             ("n_visible", i64), ("sample_phase", f64), ("duration", f64), ("avoidance_declined", b),
             ("predicted_rel_miss_paper", f64), ("predicted_rel_miss_mirror", f64),
             ("predicted_rel_miss_straight", f64), ("cpa_se_x_at_decision", f64), ("cpa_se_y_at_decision", f64),
+            ("intruder_decision", s), ("intruder_decision_time", f64), ("intruder_avoidance_time", f64),
+            ("intruder_turn_direction", i64),
         ]  # fmt: skip
         cols += _safety_fields()
         _SCHEMA_CACHE["s"] = pa.schema(cols)

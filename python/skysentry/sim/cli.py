@@ -22,6 +22,11 @@ def register(subparsers: Any) -> None:
         "skysentry.sim.sample (docs/campaign-table1.md)",
     )  # fmt: skip
     p.add_argument("--n", type=int, default=1000, help="sample: number of encounters (default 1000)")
+    p.add_argument(
+        "--both-equipped", action="store_true",
+        help="the intruder runs the same decision and avoidance; both turn right on C (right-of-way rule, "
+        "docs/simulator.md)",
+    )  # fmt: skip
     p.add_argument("--out", required=True, help="output directory (Parquet parts, campaign.json, summary.csv/.md)")
     p.add_argument("--seed", type=int, default=0, help="campaign seed (sampling phases, gusts)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
@@ -31,7 +36,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
     p.add_argument("--batch-size", type=int, default=None, help="encounters per batch (table1 50, sample 200)")
     p.add_argument(
-        "--avoidance", default="paper", choices=["paper", "checked"],
+        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"],
         help="avoidance profile: paper (Section V as printed, default) or checked (direction, or no turn, "
         "chosen by the predicted miss of each option; docs/simulator.md)",
     )  # fmt: skip
@@ -66,7 +71,8 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--no-avoidance", action="store_true")
-    s.add_argument("--avoidance", default="paper", choices=["paper", "checked"], help="avoidance profile (default paper)")
+    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"], help="avoidance profile (default paper)")
+    s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
     s.set_defaults(func=_simulate)
 
 
@@ -88,6 +94,7 @@ def _campaign(args: argparse.Namespace) -> int:
         cfg = CampaignConfig(
             variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
             batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance,
+            both_equipped=args.both_equipped,
         )  # fmt: skip
         d = out / v if len(variants) > 1 else out
         info = run_campaign(
@@ -112,6 +119,7 @@ def _simulate(args: argparse.Namespace) -> int:
         turbulence=args.turbulence,
         seed=args.seed,
         record=args.plot is not None,
+        both_equipped=args.both_equipped,
         avoidance=AvoidanceConfig(enabled=not args.no_avoidance, profile=args.avoidance),
     )
     if args.file is not None:

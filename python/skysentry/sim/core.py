@@ -36,7 +36,7 @@ _SHAPES = ("aircraft", "rectangle")
 _MISS = ("image", "perpendicular")
 _TURB = ("none", "light", "moderate")
 #: Avoidance profiles (:class:`AvoidanceConfig`).
-AVOIDANCE_PROFILES = ("paper", "checked")
+AVOIDANCE_PROFILES = ("paper", "checked", "bearing_rate")
 
 
 def _finite(name: str, v: Any, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -182,6 +182,7 @@ class EncounterConfig:
     autopilot: Mapping[str, Any] = field(default_factory=dict)
     states: ExplicitStates | None = None
     record: bool = False
+    both_equipped: bool = False
 
     def __post_init__(self) -> None:
         _finite("own_speed", self.own_speed, positive=True)

@@ -70,6 +70,7 @@ class SampleConfig:
     own_speed_min: float = 17.0
     own_speed_max: float = 23.0
     avoidance: str = "paper"
+    both_equipped: bool = False
     batch_size: int = 200
 
     def __post_init__(self) -> None:
@@ -97,6 +98,8 @@ class SampleConfig:
                 f"{self.own_speed_max}"
             )
         _check_avoidance(self.avoidance)
+        if not isinstance(self.both_equipped, bool):
+            raise InvalidValueError(f"both_equipped: must be true or false, got {self.both_equipped!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -151,6 +154,7 @@ def _points(cfg: SampleConfig, lo: int, hi: int, d: Mapping[str, Any]) -> list[d
             tau_deg=float(d["tau_deg"][i]),
             seed=int(d["seed"][i]),
             avoidance=avoid,
+            both_equipped=cfg.both_equipped,
         )
         pts.append(
             {
@@ -278,8 +282,9 @@ def write_sample_summary(out: str | os.PathLike[str]) -> str:
 def sample_command(args: Any) -> int:
     """``skysentry campaign sample``: draw, run (or resume) and summarise."""
     cfg = SampleConfig(
-        n=args.n, seed=args.seed, avoidance=args.avoidance, batch_size=200 if args.batch_size is None else args.batch_size
-    )
+        n=args.n, seed=args.seed, avoidance=args.avoidance, both_equipped=args.both_equipped,
+        batch_size=200 if args.batch_size is None else args.batch_size,
+    )  # fmt: skip
     info = run_sample(
         cfg, args.out, workers=args.workers, scheduler=args.scheduler,
         show_progress=False if args.no_progress else None,

@@ -34,6 +34,10 @@ pub enum Profile {
     Paper,
     /// The paper's manoeuvre with the direction (or no turn) checked against the predicted miss.
     Checked,
+    /// The paper's manoeuvre, turning away from the side the intruder's bearing drifts to (the sign
+    /// of the compensated image rate ẋ; on a collision course the paper's side rule, right head-on):
+    /// [`crate::sim::equipped::turn_direction`].
+    BearingRate,
 }
 
 /// Avoidance options.

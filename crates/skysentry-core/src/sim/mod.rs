@@ -9,6 +9,7 @@
 //!   compensation of the centroid (optionally of the sizes), optional finite field of view;
 //! * [`avoidance`]: the Section V turn towards the intruder to ±80°, hold, return to path;
 //! * [`predict`]: the self-checking avoidance's predicted miss of each turn option;
+//! * [`equipped`]: both aircraft equipped (the intruder decides and avoids too; right-of-way rule);
 //! * [`metrics`]: minimum separation, NMAC and loss of well clear;
 //! * [`wind`]: optional Dryden gusts (B&M Section 4.4) and the seeded generator;
 //! * [`run`]: one encounter end to end ([`simulate_encounter`]) and the step-wise [`Simulation`].
@@ -18,6 +19,7 @@ pub mod autopilot;
 pub mod avoidance;
 pub mod camera;
 pub mod encounter;
+pub mod equipped;
 pub mod intruder;
 pub mod metrics;
 pub mod predict;

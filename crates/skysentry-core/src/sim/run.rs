@@ -17,6 +17,7 @@ use super::autopilot::{Autopilot, AutopilotConfig, Commands, WaypointPath, wrap_
 use super::avoidance::{Avoidance, AvoidanceConfig, Mode, Profile};
 use super::camera::{Camera, CameraConfig, Measurement};
 use super::encounter::{GeometryInputs, MissPlane, build_geometry, closest_approach};
+use super::equipped::{EquippedIntruder, turn_direction};
 use super::intruder::{Intruder, IntruderShape, R0};
 use super::metrics::SeparationTracker;
 use super::predict::{Choice, OwnKinematics, choose, los_geometry};
@@ -179,6 +180,9 @@ pub struct EncounterConfig {
     pub states: Option<ExplicitStates>,
     /// Keep trajectories and samples in the result.
     pub record: bool,
+    /// Both aircraft equipped: the intruder runs the same decision and avoidance, and both turn
+    /// right on their C decision (right-of-way rule, [`crate::sim::equipped`]).
+    pub both_equipped: bool,
 }
 
 impl Default for EncounterConfig {
@@ -208,6 +212,7 @@ impl Default for EncounterConfig {
             autopilot: AutopilotConfig::default(),
             states: None,
             record: false,
+            both_equipped: false,
         }
     }
 }
@@ -299,6 +304,13 @@ pub struct EncounterResult {
     pub predicted_rel_miss_paper: Option<f64>,
     pub predicted_rel_miss_mirror: Option<f64>,
     pub predicted_rel_miss_straight: Option<f64>,
+    /// With `both_equipped`: the intruder's first decision ("C", "NC", "undecided", or "" when not
+    /// equipped), its time and the start of its avoidance.
+    pub intruder_decision: String,
+    pub intruder_decision_time: Option<f64>,
+    pub intruder_avoidance_time: Option<f64>,
+    /// The intruder's turn direction (+1 right, −1 left, 0 none).
+    pub intruder_turn_direction: i8,
     pub n_samples: usize,
     pub n_visible: usize,
     pub sample_phase: f64,
@@ -358,6 +370,7 @@ pub struct Simulation {
     last: Option<DecisionStep>,
     first: Option<DecisionStep>,
     choice: Option<Choice>,
+    equipped: Option<EquippedIntruder>,
     n_samples: usize,
     n_visible: usize,
     traj: Option<Trajectory>,
@@ -435,6 +448,16 @@ impl Simulation {
             course,
         )?;
         let decider = Decider::new(cfg.decision.to_config(cfg.camera.focal_px)?)?;
+        let equipped = if cfg.both_equipped {
+            Some(EquippedIntruder::new(
+                cfg.camera,
+                cfg.decision.to_config(cfg.camera.focal_px)?,
+                cfg.avoidance,
+                intr_vel,
+            )?)
+        } else {
+            None
+        };
         let avoid = Avoidance::new(cfg.avoidance)?;
         let gusts = Dryden::new(cfg.turbulence, own_speed, rng.next_u64())?;
         let (t_cpa, cpa_m) = closest_approach(own_p0, own_vel, intr_p0, intr_vel);
@@ -475,6 +498,7 @@ impl Simulation {
             last: None,
             first: None,
             choice: None,
+            equipped,
             n_samples: 0,
             n_visible: 0,
             traj: record.then(Trajectory::default),
@@ -509,12 +533,23 @@ impl Simulation {
         &self.camera
     }
 
+    /// Intruder reference point at `t` (its straight line, plus its manoeuvre when equipped).
+    fn intruder_pos(&self, t: f64) -> [f64; 3] {
+        let p = self.intruder.position(t);
+        match &self.equipped {
+            Some(e) => std::array::from_fn(|i| p[i] + e.dev[i]),
+            None => p,
+        }
+    }
+
     fn push_separation(&mut self, t: f64) {
-        let pi = self.intruder.position(t);
+        let pi = self.intruder_pos(t);
         let po = self.own.state.position();
         self.sep.push(t, std::array::from_fn(|i| pi[i] - po[i]));
+        // without avoidance: neither aircraft manoeuvres
+        let pi0 = self.intruder.position(t);
         let pn = self.shadow.as_ref().map_or(po, |s| s.ac.state.position());
-        self.sep_no.push(t, std::array::from_fn(|i| pi[i] - pn[i]));
+        self.sep_no.push(t, std::array::from_fn(|i| pi0[i] - pn[i]));
         if let Some(tr) = self.traj.as_mut() {
             tr.t.push(t);
             tr.own.push(po);
@@ -584,7 +619,7 @@ impl Simulation {
                     probe.rk4_step(&controls, &self.gust, h);
                 }
                 let st = probe.state;
-                let ip = self.intruder.position(ts);
+                let ip = self.intruder_pos(ts);
                 let ideal = self.camera.measure(
                     &st.position(),
                     st.phi,
@@ -608,6 +643,9 @@ impl Simulation {
             if let Some(sh) = self.shadow.as_mut() {
                 let c = sh.controls;
                 sh.ac.rk4_step(&c, &self.gust, dt);
+            }
+            if let Some(e) = self.equipped.as_mut() {
+                e.step(dt);
             }
             self.k += 1;
             self.controls = None;
@@ -668,6 +706,9 @@ impl Simulation {
         let chi_q = self.path.course();
         let e_py = self.path.cross_track(s.pn, s.pe);
         self.avoid.update(t, los, s.psi, s.course(), chi_q, e_py);
+        if let Some(e) = self.equipped.as_mut() {
+            e.sense(t, &sample.intruder_pos, &sample.own_pos, &s.velocity_ned())?;
+        }
         if let Some(log) = self.log.as_mut() {
             let m = meas.unwrap_or([f64::NAN; 4]);
             log.t.push(t);
@@ -695,7 +736,12 @@ impl Simulation {
         }
         let psi = self.own.state.psi;
         let mut direction = Avoidance::paper_direction(los, psi);
-        if self.cfg.avoidance.profile == Profile::Checked
+        if self.cfg.both_equipped || self.cfg.avoidance.profile == Profile::BearingRate {
+            // right-of-way rule: turn away from the side the other drifts to (head-on: right)
+            if let Some(r) = rates {
+                direction = turn_direction(r[0], los - psi);
+            }
+        } else if self.cfg.avoidance.profile == Profile::Checked
             && let Some([dx, dy, dsx, _]) = rates
         {
             let reference = self.camera.reference;
@@ -783,6 +829,23 @@ impl Simulation {
             predicted_rel_miss_paper: self.choice.map(|c| c.score_paper),
             predicted_rel_miss_mirror: self.choice.map(|c| c.score_mirror),
             predicted_rel_miss_straight: self.choice.map(|c| c.score_straight),
+            intruder_decision: match self.equipped.as_ref() {
+                None => String::new(),
+                Some(e) => match e.first.map(|f| f.1) {
+                    Some(DecisionState::Collision) => "C".into(),
+                    Some(DecisionState::NonCollision) => "NC".into(),
+                    _ => "undecided".into(),
+                },
+            },
+            intruder_decision_time: self.equipped.as_ref().and_then(|e| e.first.map(|f| f.0)),
+            intruder_avoidance_time: self.equipped.as_ref().and_then(|e| e.avoid.started_at),
+            intruder_turn_direction: self.equipped.as_ref().map_or(0, |e| {
+                if e.avoid.started_at.is_some() {
+                    e.avoid.direction as i8
+                } else {
+                    0
+                }
+            }),
             n_samples: self.n_samples,
             n_visible: self.n_visible,
             sample_phase: self.phase,
