@@ -37,8 +37,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--batch-size", type=int, default=None, help="encounters per batch (table1 50, sample 200)")
     p.add_argument(
         "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"],
-        help="avoidance profile: paper (Section V as printed, default) or checked (direction, or no turn, "
-        "chosen by the predicted miss of each option; docs/simulator.md)",
+        help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
+        "chosen by the predicted miss of each option) or bearing_rate (turn away from the side the bearing "
+        "drifts to); docs/simulator.md",
     )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
