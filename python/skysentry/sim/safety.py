@@ -298,7 +298,8 @@ def safety_markdown(rows: Sequence[Mapping[str, Any]], *, cpa_max: float = 20.0)
 
 def plot_separation(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str], *, title: str = "") -> None:
     """Scatter of the minimum separation with avoidance against without (log axes, one point per encounter,
-    coloured by outcome), with the y = x line and the NMAC / well-clear radii; written atomically as PNG."""
+    coloured by outcome), with the y = x line and the NMAC / well-clear radii; written atomically as PNG.
+    Separations below 0.1 m (exact collision courses without avoidance) are drawn at 0.1 m."""
     import matplotlib
 
     matplotlib.use("Agg")
