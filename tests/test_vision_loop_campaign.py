@@ -80,6 +80,12 @@ def test_summary_table_and_figures(tmp_path: Path) -> None:
     assert s["median_detection_range_m"] == pytest.approx(float(np.median(det)))
     assert "| 10 | 64 | 0 | 2 |" in (tmp_path / "summary.md").read_text()
     assert summarize_vision(load_vision_results(tmp_path)) == summary
+    # the DAA safety metrics of skysentry.sim.safety: per-encounter columns, safety.csv/.png, summary table
+    for r in rows:
+        assert r["induced_nmac"] == (r["nmac_avoid"] and not r["nmac_no_avoid"])
+        assert r["lowc_avoid"] is not None and r["alert"] == (r["decision"] == "C")
+    assert (tmp_path / "safety.png").stat().st_size > 0 and (tmp_path / "safety.csv").stat().st_size > 0
+    assert "| **all encounters** | 2 |" in (tmp_path / "summary.md").read_text()
 
 
 def test_failed_encounter_is_recorded_with_its_reason() -> None:
