@@ -31,7 +31,7 @@ from typing import Any
 
 from .._io import atomic_open, atomic_path, progress
 from ..errors import InputError, InvalidValueError
-from .core import CameraConfig, EncounterConfig, EncounterResult
+from .core import AVOIDANCE_PROFILES, AvoidanceConfig, CameraConfig, EncounterConfig, EncounterResult
 
 __all__ = [
     "TABLE1_SPEEDS",
@@ -93,8 +93,13 @@ class CampaignConfig:
     pixelization: str = "centroid"
     batch_size: int = 50
     decision: dict[str, Any] = field(default_factory=dict)
+    avoidance: str = "paper"
+    both_equipped: bool = False
 
     def __post_init__(self) -> None:
+        _check_avoidance(self.avoidance)
+        if not isinstance(self.both_equipped, bool):
+            raise InvalidValueError(f"both_equipped: must be true or false, got {self.both_equipped!r}")
         if self.variant not in VARIANTS:
             opts = ", ".join(f"'{v}'" for v in VARIANTS)
             raise InvalidValueError(f"variant: unknown value {self.variant!r} (expected {opts})")
@@ -143,7 +148,15 @@ class CampaignConfig:
             turbulence=self.turbulence,
             camera=cam,
             decision=dict(self.decision),
+            avoidance=AvoidanceConfig(profile=self.avoidance),
+            both_equipped=self.both_equipped,
         )
+
+
+def _check_avoidance(profile: str) -> None:
+    if profile not in AVOIDANCE_PROFILES:
+        opts = ", ".join(f"'{v}'" for v in AVOIDANCE_PROFILES)
+        raise InvalidValueError(f"avoidance: unknown profile {profile!r} (expected {opts})")
 
 
 def grid_kwargs_from_dict(cls: type, d: Mapping[str, Any], what: str) -> dict[str, Any]:
@@ -224,7 +237,7 @@ def run_batch(points: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         else:
             row.update(status="failed", error=text)
         rows.append(row)
-    return rows
+    return _add_safety_flags(rows)
 
 
 def _batches(points: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
@@ -261,10 +274,33 @@ def _schema() -> Any:
             ("min_hsep_avoid_m", f64), ("min_hsep_no_avoid_m", f64), ("nmac_avoid", b), ("nmac_no_avoid", b),
             ("lowc_avoid", b), ("lowc_no_avoid", b), ("avoidance_started", b), ("avoidance_time", f64),
             ("hold_time", f64), ("return_time", f64), ("turn_direction", i64), ("n_samples", i64),
-            ("n_visible", i64), ("sample_phase", f64), ("duration", f64),
+            ("n_visible", i64), ("sample_phase", f64), ("duration", f64), ("avoidance_declined", b),
+            ("predicted_rel_miss_paper", f64), ("predicted_rel_miss_mirror", f64),
+            ("predicted_rel_miss_straight", f64), ("cpa_se_x_at_decision", f64), ("cpa_se_y_at_decision", f64),
+            ("intruder_decision", s), ("intruder_decision_time", f64), ("intruder_avoidance_time", f64),
+            ("intruder_turn_direction", i64),
         ]  # fmt: skip
+        cols += _safety_fields()
         _SCHEMA_CACHE["s"] = pa.schema(cols)
     return _SCHEMA_CACHE["s"]
+
+
+def _safety_fields() -> list[tuple[str, Any]]:
+    """The derived safety columns of :mod:`skysentry.sim.safety` as Arrow fields."""
+    import pyarrow as pa
+
+    from .safety import SAFETY_COLUMNS
+
+    types = {"bool": pa.bool_(), "f64": pa.float64()}
+    return [(n, types[t]) for n, t in SAFETY_COLUMNS]
+
+
+def _add_safety_flags(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    from .safety import encounter_flags
+
+    for r in rows:
+        r.update(encounter_flags(r))
+    return rows
 
 
 def _write_part(path: Path, rows: list[dict[str, Any]], schema: Any = None) -> None:
@@ -500,16 +536,21 @@ def summary_markdown(summary: Iterable[dict[str, Any]], *, title: str = "") -> s
 
 
 def write_summary(out: str | os.PathLike[str], *, title: str = "") -> list[dict[str, Any]]:
-    """Write ``summary.csv`` and ``summary.md`` into ``out``; return the summary rows."""
+    """Write ``summary.csv`` and ``summary.md`` (Table I, then the safety tables of
+    :mod:`skysentry.sim.safety`), ``safety.csv`` and ``safety.png`` into ``out``; return the summary rows."""
+    from .safety import write_safety
+
     out = Path(out)
-    summary = summarize(load_results(out))
+    table = load_results(out)
+    summary = summarize(table)
+    safety_md = write_safety(out, table.to_pylist(), title=title)
     keys = list(summary[0]) if summary else []
     with atomic_open(out / "summary.csv", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(summary)
     with atomic_open(out / "summary.md") as fh:
-        fh.write(summary_markdown(summary, title=title))
+        fh.write(summary_markdown(summary, title=title) + "\n" + safety_md)
     return summary
 
 

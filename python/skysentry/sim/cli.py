@@ -26,8 +26,22 @@ def register(subparsers: Any) -> None:
         scheduler_address,
         seed,
     )
-    p = subparsers.add_parser("campaign", help="run the Table I simulation campaign of seed 001 (Section VI)")
-    p.add_argument("grid", choices=["table1"], help="which campaign (the paper's Table I grid)")
+    p = subparsers.add_parser(
+        "campaign", help="run the Table I simulation campaign of seed 001 (Section VI), or statistical encounters"
+    )
+    p.add_argument(
+        "grid", choices=["table1", "sample"],
+        help="table1: the paper's Table I grid; sample: --n encounters drawn from the distributions of "
+        "skysentry.sim.sample (docs/campaign-table1.md)",
+    )  # fmt: skip
+    p.add_argument(
+        "--n", type=positive_int(10_000_000), default=1000, help="sample: number of encounters (default 1000)"
+    )
+    p.add_argument(
+        "--both-equipped", action="store_true",
+        help="the intruder runs the same decision and avoidance; both turn right on C (right-of-way rule, "
+        "docs/simulator.md)",
+    )  # fmt: skip
     p.add_argument("--out", required=True, help="output directory (Parquet parts, campaign.json, summary.csv/.md)")
     p.add_argument("--seed", type=seed, default=0, help="campaign seed (sampling phases, gusts)")
     p.add_argument("--workers", type=positive_int(1024), default=None, help="local worker processes (default: all cores)")
@@ -35,7 +49,18 @@ def register(subparsers: Any) -> None:
     p.add_argument("--variant", default="paper", choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "all"])
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
-    p.add_argument("--batch-size", type=positive_int(100_000), default=50)
+    p.add_argument(
+        "--batch-size",
+        type=positive_int(100_000),
+        default=None,
+        help="encounters per batch (table1 50, sample 200)",
+    )
+    p.add_argument(
+        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"],
+        help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
+        "chosen by the predicted miss of each option) or bearing_rate (turn away from the side the bearing "
+        "drifts to); docs/simulator.md",
+    )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--perception", default="ideal", choices=["ideal", "vision"],
@@ -67,6 +92,8 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--no-avoidance", action="store_true")
+    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"], help="avoidance profile (default paper)")
+    s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
     s.set_defaults(func=_simulate)
 
 
@@ -86,6 +113,10 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _campaign_run(args: argparse.Namespace) -> int:
+    if args.grid == "sample":
+        from .sample import sample_command
+
+        return sample_command(args)
     if args.perception == "vision":
         from .vision_campaign import campaign_command
 
@@ -97,8 +128,10 @@ def _campaign_run(args: argparse.Namespace) -> int:
     report = {}
     for v in variants:
         cfg = CampaignConfig(
-            variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization, batch_size=args.batch_size
-        )
+            variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
+            batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance,
+            both_equipped=args.both_equipped,
+        )  # fmt: skip
         d = out / v if len(variants) > 1 else out
         info = run_campaign(
             cfg, d, workers=args.workers, scheduler=args.scheduler, show_progress=False if args.no_progress else None
@@ -122,7 +155,8 @@ def _simulate(args: argparse.Namespace) -> int:
         turbulence=args.turbulence,
         seed=args.seed,
         record=args.plot is not None,
-        avoidance=AvoidanceConfig(enabled=not args.no_avoidance),
+        both_equipped=args.both_equipped,
+        avoidance=AvoidanceConfig(enabled=not args.no_avoidance, profile=args.avoidance),
     )
     if args.file is not None:
         sc = read_daa(args.file)
