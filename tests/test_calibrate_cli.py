@@ -229,7 +229,8 @@ def test_thresholds_file_round_trip_and_infinite_thresholds(tmp_path):
     th = load_thresholds(p)
     assert th.thresholds == {"greedy1": -math.inf, "isd": 0.1 + 0.2}  # exact round trip
     d = th.detector_thresholds()
-    assert d["isd_log10"] == 0.30000000000000004 and math.isfinite(d["greedy1"]) and d["greedy1"] < -1e300
+    # -inf (no false alarm possible) becomes the lowest value of the statistic: it declares on every frame
+    assert d["isd_log10"] == 0.30000000000000004 and d["greedy1"] == 0.0
     DetectorConfig(thresholds=d)  # the detector accepts them
     assert th.check(DetectorConfig(polarity="dark")) == []
     with pytest.raises(InvalidValueError, match="scale"):

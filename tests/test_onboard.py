@@ -674,3 +674,14 @@ def test_sim_vehicle_without_watch_or_with_bad_inputs_is_one_error_line(
     _one_error_line(capsys, "missing.daa")
     assert main([*args, "--speed", "-1"]) == 2
     _one_error_line(capsys, "--speed")
+
+
+def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> None:
+    """watch --thresholds: the shipped real-profile file does not fit watch's closed-loop detector."""
+    from skysentry.cli import main
+    from skysentry.detect.thresholds_file import shipped_thresholds_path
+
+    rc = main(["watch", "no-such-camera.mkv", "--thresholds", str(shipped_thresholds_path())])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith("skysentry: error:") and "another detector configuration" in err[0]

@@ -262,7 +262,7 @@ def _confirm(seq, m=3, n=5, radius=2.0, motion=None):
 def test_confirmation_needs_m_consistent_frames() -> None:
     seq = [(0.9, (10, 10)), (0.8, (10, 11)), (0.7, (11, 10)), (0.95, (10, 10)), (0.1, (40, 40))]
     out = _confirm(seq)
-    assert out[:2] == [-math.inf, -math.inf]
+    assert out[:2] == [-math.inf, -math.inf]  # the default floor
     assert out[2] == 0.7  # 3rd largest of {0.9, 0.8, 0.7}
     assert out[3] == 0.8  # {0.9, 0.8, 0.7, 0.95}
     assert out[4] == -math.inf  # a jump: only itself is consistent

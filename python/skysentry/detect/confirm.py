@@ -11,7 +11,7 @@ statistic**
 
 ``c_k = the M-th largest of { s_j : k − N < j ≤ k, peak_j consistent with peak_k }``
 
-(``−inf`` when fewer than M frames are consistent), because ``c_k ≥ h`` ⟺ at least M of the last N
+(``floor`` — the lowest value the statistic can take — when fewer than M frames are consistent), because ``c_k ≥ h`` ⟺ at least M of the last N
 frames have ``s_j ≥ h`` at a position consistent with the current peak. So the zero-false-alarm and
 fixed-threshold machinery of ``skysentry.evaluate`` applies unchanged, and a declaration at threshold
 ``h`` is ``c_k ≥ h``.
@@ -43,9 +43,12 @@ class Confirmation:
         confirmation (``c_k = s_k``).
     radius
         Largest distance (pixels, Chebyshev) between two peaks of one track.
+    floor
+        The confirmed statistic of a frame without M consistent frames: the lowest value the rule's
+        statistic can take (so it never declares there, and tables and plots stay finite).
     """
 
-    def __init__(self, m: int = 3, n: int = 5, *, radius: float = 3.0) -> None:
+    def __init__(self, m: int = 3, n: int = 5, *, radius: float = 3.0, floor: float = -math.inf) -> None:
         for name, v in (("confirm_m", m), ("confirm_n", n)):
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 1000:
                 raise InvalidValueError(f"{name}: must be an integer in [1, 1000], got {v!r}")
@@ -53,7 +56,7 @@ class Confirmation:
             raise InvalidValueError(f"confirm_m ({m}) must not exceed confirm_n ({n})")
         if not (isinstance(radius, int | float) and math.isfinite(radius) and radius >= 0):
             raise InvalidValueError(f"confirm_radius: must be finite and ≥ 0, got {radius!r}")
-        self.m, self.n, self.radius = m, n, float(radius)
+        self.m, self.n, self.radius, self.floor = m, n, float(radius), float(floor)
         # (statistic, image row, image col, scene row, scene col)
         self._hist: deque[tuple[float, float, float, float, float]] = deque(maxlen=n)
         self._cam = [0.0, 0.0]  # camera motion accumulated since the start (rows, cols)
@@ -79,6 +82,6 @@ class Confirmation:
             or (abs(sr - entry[3]) <= rad and abs(sc - entry[4]) <= rad)
         ]
         if len(vals) < self.m:
-            return -math.inf
+            return self.floor
         vals.sort(reverse=True)
         return vals[self.m - 1]

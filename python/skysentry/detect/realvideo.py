@@ -42,6 +42,9 @@ __all__ = ["RealVideoFrontEnd", "STAT_RULES"]
 
 #: the rules whose statistics are confirmed, in FrameResult order
 STAT_RULES = ("greedy1", "greedy2", "isd_log10", "baseline")
+#: the lowest value of each statistic: the confirmed statistic of a frame not (yet) confirmed
+#: (Greedy 1 and the ISD ≥ 0; Greedy 2's ζ = P − Σ neighbours ≥ −1 since the masses sum to ≤ 1; e ≥ 0)
+STAT_FLOOR = {"greedy1": 0.0, "greedy2": -1.0, "isd_log10": 0.0, "baseline": 0.0}
 
 
 class RealVideoFrontEnd:
@@ -71,7 +74,9 @@ class RealVideoFrontEnd:
             else None
         )
         m, n = cfg.confirm
-        self.confirm = {r: Confirmation(m, n, radius=cfg.confirm_radius) for r in STAT_RULES}
+        self.confirm = {
+            r: Confirmation(m, n, radius=cfg.confirm_radius, floor=STAT_FLOOR[r]) for r in STAT_RULES
+        }
         searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
         self._searched = searched
         self._pool_k = 2 * cfg.pool + 1 if cfg.pool else 0

@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -62,6 +61,8 @@ SHIPPED_REAL = "data/thresholds_real.json"
 EVALUATE_STAT_OPTIONS = ("polarity", "sky", "sky_margin", "border", "evidence_border", "mask")
 _RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
 _DETECTOR_RULE = {"greedy1": "greedy1", "greedy2": "greedy2", "isd": "isd_log10", "isd_log10": "isd_log10"}
+#: lowest value of each detector statistic (DetectorConfig's threshold ranges): where a -inf threshold goes
+_STAT_LOW = {"greedy1": 0.0, "greedy2": -1.0, "isd_log10": 0.0}
 _NOT_FINGERPRINT = ("thresholds", "mask", "search_mask", "polarity")
 
 
@@ -124,12 +125,12 @@ class ThresholdsFile:
     def detector_thresholds(self) -> dict[str, float]:
         """Thresholds as :class:`~skysentry.detect.DetectorConfig` keys (``isd`` → ``isd_log10``; the
         single-frame ``baseline`` has none). A ``-inf`` threshold (no false alarm possible on the
-        calibration data) becomes the lowest finite float: the rule declares on every frame."""
+        calibration data) becomes the lowest value of the rule's statistic: it declares on every frame."""
         out: dict[str, float] = {}
         for rule, h in self.thresholds.items():
             key = _DETECTOR_RULE.get(rule)
             if key is not None:
-                out[key] = h if math.isfinite(h) else -sys.float_info.max
+                out[key] = h if math.isfinite(h) else _STAT_LOW[key]
         return out
 
     def differences(

@@ -218,7 +218,8 @@ def fig5(ev: Evaluation, sequence: str, path: Path) -> None:
         if th and finite.size and min(th) < 1e-3 * float(np.abs(finite).max()):
             # a threshold far below the statistic's range (Greedy 2's ZFA threshold can be ~1e-6):
             # symmetric log axis, linear within ± the threshold, so the threshold stays visible
-            ax.set_yscale("symlog", linthresh=min(th))
+            # (floored at 1e-9 of the range: a threshold of one ulp above 0 would overflow the transform)
+            ax.set_yscale("symlog", linthresh=max(min(th), 1e-9 * float(np.abs(finite).max())))
         ax.set_ylabel(_label(rule) + (" (−log10)" if rule == "isd" else ""), fontsize=8)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6, loc="upper left")

@@ -194,7 +194,8 @@ def _strip(ax_fig: Any, stat: np.ndarray, present: np.ndarray, item: ReviewItem)
     seg = stat[a:b][np.isfinite(stat[a:b])]
     t = abs(item.threshold)
     if math.isfinite(t) and t > 0 and seg.size and t < 1e-3 * float(np.abs(seg).max()):
-        ax.set_yscale("symlog", linthresh=t)  # keep a tiny threshold visible (Greedy 2)
+        # keep a tiny threshold visible (Greedy 2); floored so a one-ulp threshold cannot overflow it
+        ax.set_yscale("symlog", linthresh=max(t, 1e-9 * float(np.abs(seg).max())))
     else:
         ax.set_yscale("linear")
     ax.tick_params(labelsize=6)

@@ -197,8 +197,6 @@ def _watch(args: argparse.Namespace) -> int:
     from .watch import Chain, Watch, WatchOptions, check_speed, decision_config_for
 
     _logging("watch")
-    if args.thresholds is not None:
-        raise InputError("--thresholds: calibrated threshold files are not supported by this build of watch")
     speed = check_speed(_float(args.speed, "--speed", minimum=0.0))
     frame_timeout = _float(args.frame_timeout, "--frame-timeout", minimum=0.01)
     los_hz = _float(args.los_rate, "--los-rate", minimum=0.01)
@@ -206,6 +204,16 @@ def _watch(args: argparse.Namespace) -> int:
         raise InvalidValueError(f"--max-frames: must be >= 1, got {args.max_frames}")
     camera = load_camera(args.camera) if args.camera else None
     vision = load_vision_config(args.config, camera, args.rule)
+    if args.thresholds is not None:
+        import dataclasses
+
+        from ..detect.thresholds_file import load_thresholds
+
+        th = load_thresholds(args.thresholds)
+        # refused when calibrated for another detector configuration (docs/evaluation.md)
+        th.check(vision.detector, polarity=vision.detector.polarity, force=False)
+        det = dataclasses.replace(vision.detector, thresholds=th.detector_thresholds())
+        vision = dataclasses.replace(vision, detector=det)
     decision = None
     if args.decision:
         from ..decide import DecisionConfig
