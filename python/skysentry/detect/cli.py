@@ -277,19 +277,20 @@ def _build_config(args: argparse.Namespace) -> Any:
 
         th_file = load_thresholds(args.thresholds)
         over["thresholds"] = th_file.detector_thresholds()
-    if cfg is None:
-        # a new configuration from the options, so that --profile resolves its own defaults
-        thresholds = over.pop("thresholds", None)
-        cfg = DetectorConfig(**over)
-        over = {} if thresholds is None else {"thresholds": thresholds}
-    if args.threshold:
-        th = dict(over.get("thresholds", cfg.thresholds))
-        th.update(dict(_threshold(t) for t in args.threshold))
-        over["thresholds"] = th
     if args.mask is not None:
         over["mask"] = _load_mask(args.mask)
     try:
-        cfg = dataclasses.replace(cfg, **over) if over else cfg
+        if args.threshold:
+            # --threshold overrides single rules of --thresholds, --config or the profile's defaults
+            base = over.get("thresholds")
+            if base is None:
+                base = (cfg if cfg is not None else DetectorConfig(**over)).thresholds
+            over["thresholds"] = {**base, **dict(_threshold(t) for t in args.threshold)}
+        if cfg is None:
+            # a new configuration from the options, so that --profile resolves its own defaults
+            cfg = DetectorConfig(**over)
+        elif over:
+            cfg = dataclasses.replace(cfg, **over)
     except InvalidValueError as exc:  # name the option, not the field
         opt = {
             "thresholds": "--threshold",
@@ -298,6 +299,11 @@ def _build_config(args: argparse.Namespace) -> Any:
             "se": "--se",
             "polarity": "--polarity",
             "patch": "--patch",
+            "clutter_alpha": "--clutter-alpha",
+            "confirm": "--confirm",
+            "profile": "--profile",
+            "motion": "--motion",
+            "bank": "--bank",
         }
         msg = str(exc)
         head, _, rest = msg.partition(":")
@@ -309,6 +315,11 @@ def _build_config(args: argparse.Namespace) -> Any:
         if field == "patch" and args.patch not in (None, "paper", "full"):
             where = f"--patch {args.patch}"
         raise InvalidValueError(f"{where}:{rest}") from None
+    if args.scale is not None and cfg.profile != "paper":
+        raise InvalidValueError(
+            "--scale: the measurement scale of the paper profile; the real profile's evidence is "
+            "scale-free (add --profile paper)"
+        )
     if th_file is not None:
         import sys
 

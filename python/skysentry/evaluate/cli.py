@@ -205,6 +205,13 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         det["patch"] = args.patch if args.patch in ("paper", "full") else load_patch_file(args.patch)
     if args.p_stay is not None:
         det["p_stay"] = parse_p_stay(args.p_stay)
+    if det.get("scale") is not None and det.get("profile", "real") != "paper":
+        from ..errors import InvalidValueError
+
+        raise InvalidValueError(
+            "--scale: the measurement scale of the paper profile; the real profile's evidence is "
+            "scale-free (add --profile paper)"
+        )
     cfg = EvaluateConfig(
         rules=tuple(r.strip() for r in args.rules.split(",") if r.strip()),
         margin=args.margin,
@@ -220,8 +227,18 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         **extra,
     )
     from ..detect import DetectorConfig
+    from ..errors import InvalidValueError
 
-    DetectorConfig(**det)  # detector options are checked before any sequence is read
+    try:
+        DetectorConfig(**det)  # detector options are checked before any sequence is read
+    except (
+        InvalidValueError
+    ) as exc:  # name the option, not the field ("clutter_alpha: …" → "--clutter-alpha: …")
+        head, sep, rest = str(exc).partition(":")
+        field = head.split("[", 1)[0]
+        if not sep or field not in det:
+            raise
+        raise InvalidValueError(f"--{field.replace('_', '-')}{head[len(field) :]}:{rest}") from None
     return cfg
 
 
