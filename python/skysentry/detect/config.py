@@ -264,8 +264,11 @@ class DetectorConfig:
         Real profile: ``'phase'`` (default) estimates the scene's shift between frames by phase
         correlation (:mod:`skysentry.detect.motion`); ``'off'`` assumes a still camera.
     bank
-        Real profile: motion hypotheses of the filter bank — ``'both'`` (default: a scene filter moved
-        with the camera and an image filter that is not, combined by max), ``'scene'`` or ``'image'``.
+        Real profile: motion hypotheses of the filter bank — ``'scene'`` (default: the filter's
+        posterior is moved with the camera), ``'image'`` (not moved: a target the camera follows) or
+        ``'both'`` (one of each, combined by max). Measured on the dev set (docs/evaluation.md): the
+        image hypothesis also follows what the camera carries along — dust on the lens, overlays —
+        and costs more detections than it adds, so the default is the scene filter alone.
     norm_box, norm_floor
         Real profile: the evidence ``z = hat / max(box mean over norm_box px, norm_floor · mean hat,
         1)`` (:func:`skysentry.detect.evidence.normalised_evidence`). Defaults 47 px (several times
@@ -278,7 +281,7 @@ class DetectorConfig:
         sharp static feature is cancelled despite a motion estimate off by up to that (default 1).
     kappa, evidence_cap, evidence_floor
         Real profile: the bounded likelihood ``b = exp(κ·clip(e − floor, 0, cap))``; defaults 0.5, 8
-        (at most ``e^4`` ≈ 55 per pixel and frame) and 2 (evidence within two local noise levels counts
+        (at most ``e^4`` ≈ 55 per pixel and frame) and 3 (evidence within three local noise levels counts
         as none: see :func:`skysentry.detect.evidence.bounded_likelihood`).
     pool
         Real profile: Greedy 1 on the pooled posterior ``max_i Σ_{j∈W(i)} X̂^j`` over a
@@ -289,7 +292,8 @@ class DetectorConfig:
         two or more pixels). 0 = eqs. (8) and (9) per pixel. Default 3 (7×7).
     confirm, confirm_radius
         Real profile: M-of-N confirmation ``(M, N)`` of every rule and the radius (px) of a consistent
-        peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (3, 5), 3 px.
+        peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (2, 3), 3 px (3 of 5 confirmed later and cost
+        detections at zero false alarms on the dev set: docs/evaluation.md).
     """
 
     profile: str = "real"
@@ -304,7 +308,7 @@ class DetectorConfig:
     mask: np.ndarray | None = None
     search_mask: np.ndarray | None = None
     motion: str = "phase"
-    bank: str = "both"
+    bank: str = "scene"
     norm_box: int = 47
     norm_floor: float = 0.5
     clutter_alpha: float | None = 0.05
@@ -312,9 +316,9 @@ class DetectorConfig:
     clutter_mode: str = "scene"
     kappa: float = 0.5
     evidence_cap: float = 8.0
-    evidence_floor: float = 2.0
+    evidence_floor: float = 3.0
     pool: int = 3
-    confirm: tuple[int, int] = (3, 5)
+    confirm: tuple[int, int] = (2, 3)
     confirm_radius: float = 3.0
 
     def __post_init__(self) -> None:
