@@ -301,9 +301,12 @@ pub struct HmmBank {
     scratch: Vec<GroupScratch>,
     stats: Vec<FilterStats>,
     rules: bool,
+    /// Instruction-set level of the kernels (None: [`crate::simd::active`] at each step).
+    level: Option<crate::simd::Level>,
 }
 
 /// Sum of a slice in f64, computed as f32 lanes over blocks of 64 (error ~8 ulp per block).
+#[inline(always)]
 fn sum_f64(x: &[f32]) -> f64 {
     let mut total = 0.0f64;
     for block in x.chunks(64) {
@@ -497,6 +500,7 @@ impl HmmBank {
                 f
             ],
             rules: true,
+            level: None,
         };
         bank.reset();
         Ok(bank)
@@ -585,6 +589,12 @@ impl HmmBank {
         self.params
     }
     /// Whether the rule statistics are computed in the pass (default true).
+    /// Pin the kernels to an instruction-set level (`None`: [`crate::simd::active`] at each step);
+    /// every level gives the same result bit for bit.
+    pub fn set_simd_level(&mut self, level: Option<crate::simd::Level>) {
+        self.level = level;
+    }
+
     pub fn set_rules(&mut self, on: bool) {
         self.rules = on;
     }
@@ -740,6 +750,7 @@ impl HmmBank {
             band_rows: self.band_rows,
             rules: self.rules,
             check_y: matches!(src, YSource::Given(_)),
+            level: self.level.unwrap_or_else(crate::simd::active),
         };
         let chunk = gr * nf * self.w;
         match src {
@@ -872,6 +883,7 @@ struct KernelArgs<'a> {
 /// bounds checks vanish and the loop vectorises), followed by the lane-wise sum/max pass.
 macro_rules! fixed_kernel {
     ($name:ident, $($s:ident $k:literal),+) => {
+        #[inline(always)]
         fn $name(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
             let n = out.len();
             let y = &a.y[..n];
@@ -917,6 +929,7 @@ fixed_kernel!(kernel6, s0 0, s1 1, s2 2, s3 3, s4 4, s5 5);
 fixed_kernel!(kernel9, s0 0, s1 1, s2 2, s3 3, s4 4, s5 5, s6 6, s7 7, s8 8);
 
 /// Returns the run's sum (f64) and maximum.
+#[inline(always)]
 fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
     match a.srcs.len() {
         6 => return kernel6(a, out),
@@ -1042,6 +1055,7 @@ struct Ctx<'a> {
     band_rows: usize,
     rules: bool,
     check_y: bool,
+    level: crate::simd::Level,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1114,6 +1128,26 @@ fn group_pass(
 /// group's chunk, `y` starts at row `y0`), then eq. (9) on the rows whose neighbours are complete.
 #[allow(clippy::too_many_arguments)]
 fn band_pass(
+    ctx: &Ctx<'_>,
+    next: &mut [f32],
+    y: &[f32],
+    y0: usize,
+    g: usize,
+    g0: usize,
+    g1: usize,
+    b0: usize,
+    b1: usize,
+    gs: &mut GroupScratch,
+) {
+    // the same source compiled for AVX-512 / AVX2 / baseline (crate::simd), same result bit for bit
+    crate::simd::dispatch_at(ctx.level, || {
+        band_pass_impl(ctx, next, y, y0, g, g0, g1, b0, b1, gs)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn band_pass_impl(
     ctx: &Ctx<'_>,
     next: &mut [f32],
     y: &[f32],
@@ -1337,6 +1371,62 @@ mod tests {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The fused pass at every instruction-set level (crate::simd, forced per bank) gives the
+    /// baseline's state, statistics and peaks bit for bit: odd sizes, the paper's, the full and an
+    /// unequal patch, with and without a sky mask, over many steps.
+    #[test]
+    fn simd_levels_equal_the_baseline_bit_for_bit() {
+        use crate::simd::Level;
+        let params = HmmParams {
+            p_enter: 0.03,
+            p_exit: 0.02,
+            scale: 0.7,
+        };
+        let odd = Patch::new(
+            vec![(0, 0), (-1, 1), (1, -2), (2, 0)],
+            vec![0.4, 0.3, 0.2, 0.1],
+        )
+        .unwrap();
+        for (h, w, masked) in [(37usize, 131usize, false), (23, 67, true), (5, 9, false)] {
+            let n = h * w;
+            let mut seed = (h * 1000 + w) as u64;
+            let sky: Vec<bool> = (0..n).map(|_| lcg(&mut seed) > 0.2).collect();
+            let patches = vec![Patch::paper(), Patch::full(), odd.clone()];
+            let frames: Vec<Vec<f32>> = (0..25)
+                .map(|_| (0..n).map(|_| (lcg(&mut seed) * 30.0) as f32).collect())
+                .collect();
+            let run = |level: Level| {
+                let mask = if masked { Some(sky.as_slice()) } else { None };
+                let mut bank = HmmBank::new(h, w, patches.clone(), params, mask).unwrap();
+                bank.set_simd_level(Some(level));
+                let mut stats = Vec::new();
+                for y in &frames {
+                    stats.extend(bank.step(y).unwrap().iter().map(|s| {
+                        (
+                            s.greedy1.to_bits(),
+                            s.greedy1_peak,
+                            s.greedy2.to_bits(),
+                            s.greedy2_peak,
+                            s.log_out.to_bits(),
+                        )
+                    }));
+                }
+                let post: Vec<u32> = (0..patches.len())
+                    .flat_map(|f| {
+                        let mut p = vec![0.0f32; n];
+                        bank.posterior_into(f, &mut p).unwrap();
+                        p.into_iter().map(f32::to_bits)
+                    })
+                    .collect();
+                (stats, post)
+            };
+            let base = run(Level::Baseline);
+            for level in [Level::Avx2, Level::Avx512] {
+                assert!(run(level) == base, "{h}x{w} masked={masked} {level:?}");
+            }
+        }
     }
 
     #[test]

@@ -14,8 +14,10 @@ pub mod detector;
 pub mod hmm;
 pub mod morphology;
 pub mod motion;
+pub mod realvideo;
 pub(crate) mod reduce;
 pub mod rules;
+pub mod simd;
 
 // --- decision (seed 001) ---
 pub mod decide;

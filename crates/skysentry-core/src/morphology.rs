@@ -290,6 +290,8 @@ pub struct MorphPlan {
     hw_index: Vec<usize>,
     width: usize,
     height: usize,
+    /// Instruction-set level of the kernels (None: [`crate::simd::active`] at each call).
+    level: Option<crate::simd::Level>,
 }
 
 /// Scratch buffers of one pixel type.
@@ -353,7 +355,15 @@ impl MorphPlan {
             hw_index,
             width,
             height,
+            level: None,
         })
+    }
+
+    /// Pin the kernels to an instruction-set level (`None`: [`crate::simd::active`] at each call);
+    /// every level gives the same result bit for bit.
+    pub fn with_level(mut self, level: Option<crate::simd::Level>) -> Self {
+        self.level = level;
+        self
     }
 
     /// The structuring element.
@@ -397,6 +407,20 @@ impl MorphPlan {
     /// f32 grey levels) and, if given, into `hat` in the frame's own type. Returns `false` if a
     /// non-finite pixel was met in the band (the output is then garbage).
     pub fn band<P: Pixel>(
+        &self,
+        frame: &[P],
+        r0: usize,
+        r1: usize,
+        s: &mut MorphScratch,
+        out: &mut [f32],
+        hat: Option<&mut [P]>,
+    ) -> bool {
+        let level = self.level.unwrap_or_else(crate::simd::active);
+        crate::simd::dispatch_at(level, || self.band_impl(frame, r0, r1, s, out, hat))
+    }
+
+    #[inline(always)]
+    fn band_impl<P: Pixel>(
         &self,
         frame: &[P],
         r0: usize,
@@ -457,6 +481,7 @@ impl MorphPlan {
 
     /// `FIRST = true, SECOND = false`: closing `(I ⊕ S) ⊖ S`; the reverse: opening `(I ⊖ S) ⊕ S`.
     /// Rows `r0..r1` into `res`.
+    #[inline(always)]
     fn closing_like<P: Pixel, const FIRST: bool, const SECOND: bool>(
         &self,
         frame: &[P],
@@ -483,6 +508,7 @@ impl MorphPlan {
 
     /// Horizontal running extremum (max if `MAX`) of every row of `src` into `horiz`, one block of
     /// `rows_cap` rows per distinct half-width (window clipped to the row: outside ignored).
+    #[inline(always)]
     fn horizontal<P: Pixel, const MAX: bool>(&self, src: &[P], horiz: &mut [P], rows_cap: usize) {
         let w = self.width;
         let block = rows_cap * w;
@@ -537,6 +563,7 @@ impl MorphPlan {
     /// Vertical extremum over row offsets: `out[r − o0] = ext_{dr} horiz_{hw(dr)}[r + dr]` for rows
     /// `o0..o1`, with source rows `s0..s1` available (rows outside the image are skipped).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn vertical<P: Pixel, const MAX: bool>(
         &self,
         horiz: &[P],
@@ -686,6 +713,59 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 33) % 256) as f32
         })
+    }
+
+    /// Every instruction-set level (crate::simd, forced per plan) gives the baseline kernels'
+    /// result bit for bit, for u8 / u16 / f32 frames of odd sizes and every polarity.
+    #[test]
+    fn simd_levels_equal_the_baseline_bit_for_bit() {
+        use crate::simd::Level;
+        let levels = [Level::Baseline, Level::Avx2, Level::Avx512];
+        for (spec, h, w) in [
+            ("rect:5", 37, 53),
+            ("rect:3", 19, 131),
+            ("disk:2", 29, 67),
+            ("rect:7x3", 41, 9),
+        ] {
+            let se = StructuringElement::parse(spec).unwrap();
+            let img = lcg_image(h, w, (h * w) as u64);
+            let u8img: Vec<u8> = img.iter().map(|&v| v as u8).collect();
+            let u16img: Vec<u16> = img.iter().map(|&v| (v as u16) * 251 + 3).collect();
+            let f32img: Vec<f32> = img.iter().map(|&v| v * 0.37 - 11.0).collect();
+            for pol in [Polarity::Dark, Polarity::Bright, Polarity::Both] {
+                let run = |level: Level| -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+                    let plan = MorphPlan::new(h, w, se, pol)
+                        .unwrap()
+                        .with_level(Some(level));
+                    let mut s = plan.scratch(h);
+                    let mut outs = (
+                        vec![0.0f32; h * w],
+                        vec![0.0f32; h * w],
+                        vec![0.0f32; h * w],
+                    );
+                    assert!(plan.band(&u8img, 0, h, &mut s, &mut outs.0, None));
+                    assert!(plan.band(&u16img, 0, h, &mut s, &mut outs.1, None));
+                    assert!(plan.band(&f32img, 0, h, &mut s, &mut outs.2, None));
+                    outs
+                };
+                let base = run(Level::Baseline);
+                for &level in &levels[1..] {
+                    let got = run(level);
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&got.0), bits(&base.0), "u8 {spec} {pol:?} {level:?}");
+                    assert_eq!(bits(&got.1), bits(&base.1), "u16 {spec} {pol:?} {level:?}");
+                    assert_eq!(bits(&got.2), bits(&base.2), "f32 {spec} {pol:?} {level:?}");
+                }
+                // and the baseline is right (independent naive reference)
+                let want = naive(&img, se, pol);
+                let got: Vec<f32> = base.0.clone();
+                assert_eq!(
+                    got,
+                    want.iter().copied().collect::<Vec<_>>(),
+                    "{spec} {pol:?}"
+                );
+            }
+        }
     }
 
     #[test]

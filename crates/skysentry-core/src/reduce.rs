@@ -5,6 +5,7 @@
 pub(crate) const LANES: usize = 8;
 
 /// Maximum of a slice (lane-wise, vectorises); `-inf` if empty.
+#[inline(always)]
 pub fn row_max(x: &[f32]) -> f32 {
     let mut lanes = [f32::NEG_INFINITY; LANES];
     let chunks = x.chunks_exact(LANES);
@@ -22,6 +23,7 @@ pub fn row_max(x: &[f32]) -> f32 {
 }
 
 /// Maximum of `x` over the entries with `m > 0` (lane-wise, vectorises); `-inf` if there is none.
+#[inline(always)]
 pub fn row_max_masked(x: &[f32], m: &[f32]) -> f32 {
     let mut lanes = [f32::NEG_INFINITY; LANES];
     let n = x.len().min(m.len());
@@ -48,6 +50,7 @@ pub fn row_max_masked(x: &[f32], m: &[f32]) -> f32 {
 }
 
 /// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none).
+#[inline(always)]
 pub fn first_masked(x: &[f32], m: &[f32], v: f32) -> usize {
     x.iter()
         .zip(m)

@@ -146,6 +146,7 @@ pub fn declare(stats: &FrameStats, th: &Thresholds, out: &mut Vec<Declaration>) 
 ///
 /// `sky`: with a sky mask row (`> 0` = sky) the maximum of eq. (9) is taken over the sky columns
 /// only; ζ itself still uses every neighbour, masked or not (`None`: the whole row is sky).
+#[inline(always)]
 pub fn greedy2_row(
     above: Option<&[f32]>,
     row: &[f32],

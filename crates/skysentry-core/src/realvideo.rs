@@ -1,0 +1,549 @@
+//! Fused per-pixel kernels of the real-video profile's front end (the Python stages
+//! `skysentry.detect.evidence` and `skysentry.detect.clutter` call them; their numpy versions stay
+//! as the reference the tests compare against).
+//!
+//! * [`normalised_evidence`]: `z = y / max(box_mean(y), max(f·mean(y), y_min))`, the box mean with
+//!   reflected borders (OpenCV's `BORDER_REFLECT`, `fedcba|abcdef|fedcba`) as running sums in f64
+//!   (as `cv2.blur` does for float input), one pass per row band;
+//! * [`clutter_update`]: the whole-pixel shift of the background `B` (uncovered pixels take `z`),
+//!   its grey dilation `D_r` (max over the `(2r+1)²` window clipped to the image, which is
+//!   `cv2.dilate` with replicated borders), `e = max(z − g·ref, 0)` and `B ← (1 − α)·B + α·z`
+//!   (and, in the `relative` mode, `ref = max(D_r(B) − I, 0)`, `I ← (1 − α)·I + α·z`), fused in one
+//!   pass that writes the new background into a second buffer;
+//! * [`bounded_likelihood`]: `expm1(κ·clip(e, 0, cap))`.
+//!
+//! The element-wise arithmetic is in f32 in numpy's order (`bg·(1 − α) + α·z`, `z − g·ref`, …), so
+//! the clutter and likelihood kernels give numpy's result bit for bit (`expm1` up to the libm's last
+//! bit); the box mean differs from OpenCV's only by the rounding of its f64 sums (≤ 1e-6 relative).
+//! Rows are split into bands processed in parallel (rayon) and compiled for the best instruction
+//! set at run time ([`crate::simd`]).
+
+use crate::error::{CoreError, CoreResult};
+use rayon::prelude::*;
+
+/// Row bands per rayon thread (load balance on a shared machine vs the per-band start-up cost).
+const BANDS_PER_THREAD: usize = 2;
+
+fn band_rows(h: usize, min_rows: usize) -> usize {
+    let bands = rayon::current_num_threads().max(1) * BANDS_PER_THREAD;
+    h.div_ceil(bands).max(min_rows).max(1)
+}
+
+fn check_len(what: &str, got: usize, h: usize, w: usize) -> CoreResult<()> {
+    if got != h * w {
+        return Err(CoreError::shape(
+            what,
+            format!("has {got} pixels, expected {h}x{w}"),
+        ));
+    }
+    Ok(())
+}
+
+/// OpenCV's `BORDER_REFLECT` index (`fedcba|abcdefgh|hgfedcb`), repeated for windows wider than
+/// the image.
+#[inline(always)]
+fn reflect(p: isize, n: usize) -> usize {
+    let n = n as isize;
+    if n == 1 {
+        return 0;
+    }
+    let mut p = p;
+    while p < 0 || p >= n {
+        p = if p < 0 { -p - 1 } else { 2 * n - p - 1 };
+    }
+    p as usize
+}
+
+/// `out = y / max(box_mean(y), max(floor_fraction·mean(y), floor_min))` (f32), `box_size` odd ≥ 1.
+/// `y` is `h × w`, row-major, finite.
+pub fn normalised_evidence(
+    y: &[f32],
+    h: usize,
+    w: usize,
+    box_size: usize,
+    floor_fraction: f64,
+    floor_min: f64,
+    out: &mut [f32],
+) -> CoreResult<()> {
+    check_len("hat", y.len(), h, w)?;
+    check_len("out", out.len(), h, w)?;
+    if box_size == 0 || box_size % 2 == 0 {
+        return Err(CoreError::value("norm_box", "must be odd and ≥ 1"));
+    }
+    if !(floor_fraction.is_finite() && floor_fraction >= 0.0) {
+        return Err(CoreError::value("floor_fraction", "must be finite and ≥ 0"));
+    }
+    if !(floor_min.is_finite() && floor_min > 0.0) {
+        return Err(CoreError::value("floor_min", "must be finite and > 0"));
+    }
+    if h == 0 || w == 0 {
+        return Ok(());
+    }
+    let total: f64 = y
+        .par_chunks(w * 64)
+        .map(|c| c.iter().map(|&v| v as f64).sum::<f64>())
+        .sum();
+    let floor = (floor_fraction * (total / (h * w) as f64)).max(floor_min) as f32;
+    let rad = box_size / 2;
+    let inv_area = 1.0 / (box_size * box_size) as f64;
+    let level = crate::simd::active();
+    let rows = band_rows(h, 16);
+    out.par_chunks_mut(rows * w).enumerate().for_each_init(
+        || (vec![0.0f64; w], vec![0.0f64; w + 2 * rad]),
+        |(col, pad), (b, band)| {
+            crate::simd::dispatch_at(level, || {
+                box_band(y, h, w, rad, inv_area, floor, b * rows, band, col, pad)
+            })
+        },
+    );
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn box_band(
+    y: &[f32],
+    h: usize,
+    w: usize,
+    rad: usize,
+    inv_area: f64,
+    floor: f32,
+    r0: usize,
+    band: &mut [f32],
+    col: &mut [f64],
+    pad: &mut [f64],
+) {
+    let row = |r: isize| {
+        let q = reflect(r, h);
+        &y[q * w..(q + 1) * w]
+    };
+    // column sums of the window of row r0
+    col.fill(0.0);
+    for d in -(rad as isize)..=(rad as isize) {
+        for (s, &v) in col.iter_mut().zip(row(r0 as isize + d)) {
+            *s += v as f64;
+        }
+    }
+    let k = 2 * rad + 1;
+    let n_rows = band.len() / w;
+    for (i, orow) in band.chunks_exact_mut(w).enumerate() {
+        let r = r0 + i;
+        // horizontal window sums of the column sums, reflected at both ends
+        for (j, p) in pad.iter_mut().enumerate() {
+            *p = col[reflect(j as isize - rad as isize, w)];
+        }
+        let mut s: f64 = pad[..k].iter().sum();
+        let yrow = &y[r * w..(r + 1) * w];
+        for c in 0..w {
+            let lvl = ((s * inv_area) as f32).max(floor);
+            orow[c] = yrow[c] / lvl;
+            if c + 1 < w {
+                s += pad[c + k] - pad[c];
+            }
+        }
+        if i + 1 < n_rows {
+            let add = row(r as isize + rad as isize + 1);
+            let sub = row(r as isize - rad as isize);
+            for ((s, &a), &b) in col.iter_mut().zip(add).zip(sub) {
+                *s += a as f64 - b as f64;
+            }
+        }
+    }
+}
+
+/// Parameters of one [`clutter_update`] step.
+#[derive(Debug, Clone, Copy)]
+pub struct ClutterStep {
+    /// Whole-pixel scene shift of the background since the previous frame (rows down, cols right).
+    pub dy: i64,
+    pub dx: i64,
+    /// Learning rate α in (0, 1].
+    pub alpha: f32,
+    /// Gain g ≥ 0 of `e = max(z − g·ref, 0)`.
+    pub gain: f32,
+    /// Radius r of the dilation (0 = none).
+    pub radius: usize,
+}
+
+/// One update of the clutter background (see the module docs): reads `bg` (the previous `B`),
+/// writes the suppressed evidence into `e` and the new background into `bg_out`; with
+/// `bg_image = Some(I)` (the `relative` mode) also updates `I` in place.
+pub fn clutter_update(
+    z: &[f32],
+    h: usize,
+    w: usize,
+    bg: &[f32],
+    bg_image: Option<&mut [f32]>,
+    p: ClutterStep,
+    e: &mut [f32],
+    bg_out: &mut [f32],
+) -> CoreResult<()> {
+    check_len("evidence", z.len(), h, w)?;
+    check_len("background", bg.len(), h, w)?;
+    check_len("e", e.len(), h, w)?;
+    check_len("bg_out", bg_out.len(), h, w)?;
+    if let Some(i) = &bg_image {
+        check_len("image background", i.len(), h, w)?;
+    }
+    if !(p.alpha > 0.0 && p.alpha <= 1.0) {
+        return Err(CoreError::value("clutter_alpha", "must be in (0, 1]"));
+    }
+    if !(p.gain.is_finite() && p.gain >= 0.0) {
+        return Err(CoreError::value("clutter_gain", "must be finite and ≥ 0"));
+    }
+    if p.radius > 16 {
+        return Err(CoreError::value("clutter_radius", "must be in [0, 16]"));
+    }
+    if h == 0 || w == 0 {
+        return Ok(());
+    }
+    // a shift of the whole frame or more uncovers everything: B = z
+    let (dy, dx) = if p.dy.unsigned_abs() as usize >= h || p.dx.unsigned_abs() as usize >= w {
+        (h as isize, 0isize)
+    } else {
+        (p.dy as isize, p.dx as isize)
+    };
+    let rows = band_rows(h, 8);
+    let level = crate::simd::active();
+    let rad = p.radius;
+    let mut empty: Vec<f32> = Vec::new();
+    let (img, relative) = match bg_image {
+        Some(i) => (i, true),
+        None => (empty.as_mut_slice(), false),
+    };
+    let img_chunks: Vec<&mut [f32]> = if relative {
+        img.chunks_mut(rows * w).collect()
+    } else {
+        Vec::new()
+    };
+    let mut img_iter: Vec<Option<&mut [f32]>> = img_chunks.into_iter().map(Some).collect();
+    img_iter.resize_with(h.div_ceil(rows), || None);
+    e.par_chunks_mut(rows * w)
+        .zip(bg_out.par_chunks_mut(rows * w))
+        .zip(img_iter.into_par_iter())
+        .enumerate()
+        .for_each_init(
+            || (vec![0.0f32; (rows + 2 * rad) * w], vec![0.0f32; w]),
+            |(hmax, srow), (b, ((eb, bb), ib))| {
+                crate::simd::dispatch_at(level, || {
+                    let shift = Shift {
+                        bg,
+                        z,
+                        h,
+                        w,
+                        dy,
+                        dx,
+                    };
+                    clutter_band(&shift, p, b * rows, eb, bb, ib, hmax, srow)
+                })
+            },
+        );
+    Ok(())
+}
+
+/// The background moved by whole pixels: `B'(r, c) = B(r − dy, c − dx)` inside, `z(r, c)` where
+/// uncovered.
+struct Shift<'a> {
+    bg: &'a [f32],
+    z: &'a [f32],
+    h: usize,
+    w: usize,
+    dy: isize,
+    dx: isize,
+}
+
+impl Shift<'_> {
+    /// Row `r` of `B'` into `out`.
+    #[inline(always)]
+    fn row_into(&self, r: usize, out: &mut [f32]) {
+        let w = self.w;
+        let zr = &self.z[r * w..(r + 1) * w];
+        let sr = r as isize - self.dy;
+        if sr < 0 || sr >= self.h as isize {
+            out.copy_from_slice(zr);
+            return;
+        }
+        let br = &self.bg[sr as usize * w..(sr as usize + 1) * w];
+        if self.dx >= 0 {
+            let d = self.dx as usize;
+            out[..d].copy_from_slice(&zr[..d]);
+            out[d..].copy_from_slice(&br[..w - d]);
+        } else {
+            let d = (-self.dx) as usize;
+            out[..w - d].copy_from_slice(&br[d..]);
+            out[w - d..].copy_from_slice(&zr[w - d..]);
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn clutter_band(
+    s: &Shift<'_>,
+    p: ClutterStep,
+    r0: usize,
+    eb: &mut [f32],
+    bb: &mut [f32],
+    mut ib: Option<&mut [f32]>,
+    hmax: &mut [f32],
+    srow: &mut [f32],
+) {
+    let (h, w, rad) = (s.h, s.w, p.radius);
+    let n_rows = eb.len() / w;
+    let r1 = r0 + n_rows;
+    let (a, oma, g) = (p.alpha, 1.0f32 - p.alpha, p.gain);
+    // horizontal maxima of B' for rows q0..q1 (the band and its vertical window)
+    let q0 = r0.saturating_sub(rad);
+    let q1 = (r1 + rad).min(h);
+    for q in q0..q1 {
+        let out = &mut hmax[(q - q0) * w..(q - q0 + 1) * w];
+        s.row_into(q, out);
+        if rad > 0 {
+            srow.copy_from_slice(out);
+            for d in 1..=rad.min(w - 1) {
+                for (o, &v) in out[..w - d].iter_mut().zip(&srow[d..]) {
+                    *o = if v > *o { v } else { *o };
+                }
+                for (o, &v) in out[d..].iter_mut().zip(&srow[..w - d]) {
+                    *o = if v > *o { v } else { *o };
+                }
+            }
+        }
+    }
+    for (i, (erow, brow)) in eb
+        .chunks_exact_mut(w)
+        .zip(bb.chunks_exact_mut(w))
+        .enumerate()
+    {
+        let r = r0 + i;
+        let zr = &s.z[r * w..(r + 1) * w];
+        // the shifted background itself (its running average is the new B)
+        s.row_into(r, srow);
+        // ref = D_r(B') in erow (as scratch), rows clipped to the image
+        let lo = r.saturating_sub(rad);
+        let hi = (r + rad + 1).min(h);
+        erow.copy_from_slice(&hmax[(lo - q0) * w..(lo - q0 + 1) * w]);
+        for q in lo + 1..hi {
+            let src = &hmax[(q - q0) * w..(q - q0 + 1) * w];
+            for (o, &v) in erow.iter_mut().zip(src) {
+                *o = if v > *o { v } else { *o };
+            }
+        }
+        if let Some(ib) = ib.as_deref_mut() {
+            let irow = &mut ib[i * w..(i + 1) * w];
+            for ((o, iv), &zv) in erow.iter_mut().zip(irow.iter_mut()).zip(zr) {
+                let d = *o - *iv;
+                *o = if d > 0.0 { d } else { 0.0 };
+                *iv = *iv * oma + a * zv;
+            }
+        }
+        for (((o, bo), &sv), &zv) in erow
+            .iter_mut()
+            .zip(brow.iter_mut())
+            .zip(srow.iter())
+            .zip(zr)
+        {
+            let ev = zv - g * *o;
+            *o = if ev > 0.0 { ev } else { 0.0 };
+            *bo = sv * oma + a * zv;
+        }
+    }
+}
+
+/// `out = expm1(κ·min(max(e, 0), cap))` (f32) — the bounded likelihood `b − 1`.
+pub fn bounded_likelihood(e: &[f32], kappa: f32, cap: f32, out: &mut [f32]) -> CoreResult<()> {
+    if out.len() != e.len() {
+        return Err(CoreError::shape("out", "length differs from the evidence"));
+    }
+    if !(kappa.is_finite() && kappa > 0.0) {
+        return Err(CoreError::value("kappa", "must be finite and > 0"));
+    }
+    if !(cap.is_finite() && cap > 0.0) {
+        return Err(CoreError::value("cap", "must be finite and > 0"));
+    }
+    out.par_chunks_mut(1 << 15)
+        .zip(e.par_chunks(1 << 15))
+        .for_each(|(o, e)| {
+            for (o, &v) in o.iter_mut().zip(e) {
+                let c = v.max(0.0).min(cap);
+                *o = (c * kappa).exp_m1();
+            }
+        });
+    Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    fn lcg(s: &mut u64) -> f32 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*s >> 40) as f32) / (1u64 << 24) as f32
+    }
+
+    /// Naive reference of the box mean with reflected borders (f64 window sums).
+    fn naive_z(y: &[f32], h: usize, w: usize, k: usize, ff: f64, fm: f64) -> Vec<f32> {
+        let r = (k / 2) as isize;
+        let mean = y.iter().map(|&v| v as f64).sum::<f64>() / (h * w) as f64;
+        let floor = (ff * mean).max(fm) as f32;
+        let mut out = vec![0.0; h * w];
+        for i in 0..h {
+            for j in 0..w {
+                let mut s = 0.0f64;
+                for di in -r..=r {
+                    for dj in -r..=r {
+                        s +=
+                            y[reflect(i as isize + di, h) * w + reflect(j as isize + dj, w)] as f64;
+                    }
+                }
+                let lvl = ((s / (k * k) as f64) as f32).max(floor);
+                out[i * w + j] = y[i * w + j] / lvl;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn box_mean_matches_the_naive_reference() {
+        for (h, w, k) in [(37, 53, 7), (11, 5, 9), (64, 97, 47), (1, 13, 3), (9, 1, 5)] {
+            let mut seed = (h * w + k) as u64;
+            let y: Vec<f32> = (0..h * w)
+                .map(|_| (lcg(&mut seed) * 30.0).floor())
+                .collect();
+            let mut out = vec![0.0; h * w];
+            normalised_evidence(&y, h, w, k, 0.5, 1.0, &mut out).unwrap();
+            let want = naive_z(&y, h, w, k, 0.5, 1.0);
+            for (i, (&a, &b)) in out.iter().zip(&want).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-5 * b.abs().max(1.0),
+                    "{h}x{w} k={k} {i}: {a} vs {b}"
+                );
+            }
+        }
+    }
+
+    /// Naive reference of one clutter step (numpy's operations, one pixel at a time).
+    #[allow(clippy::too_many_arguments)]
+    fn naive_clutter(
+        z: &[f32],
+        h: usize,
+        w: usize,
+        bg: &[f32],
+        img: Option<&mut Vec<f32>>,
+        p: ClutterStep,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let shifted: Vec<f32> = (0..h * w)
+            .map(|i| {
+                let (r, c) = ((i / w) as i64, (i % w) as i64);
+                let (sr, sc) = (r - p.dy, c - p.dx);
+                if sr >= 0 && sr < h as i64 && sc >= 0 && sc < w as i64 {
+                    bg[sr as usize * w + sc as usize]
+                } else {
+                    z[i]
+                }
+            })
+            .collect();
+        let rad = p.radius as i64;
+        let mut rf: Vec<f32> = (0..h * w)
+            .map(|i| {
+                let (r, c) = ((i / w) as i64, (i % w) as i64);
+                let mut m = f32::NEG_INFINITY;
+                for rr in (r - rad).max(0)..=(r + rad).min(h as i64 - 1) {
+                    for cc in (c - rad).max(0)..=(c + rad).min(w as i64 - 1) {
+                        m = m.max(shifted[rr as usize * w + cc as usize]);
+                    }
+                }
+                m
+            })
+            .collect();
+        let (a, oma) = (p.alpha, 1.0 - p.alpha);
+        if let Some(img) = img {
+            for i in 0..h * w {
+                rf[i] = (rf[i] - img[i]).max(0.0);
+                img[i] = img[i] * oma + a * z[i];
+            }
+        }
+        let e = (0..h * w)
+            .map(|i| (z[i] - p.gain * rf[i]).max(0.0))
+            .collect();
+        let b = (0..h * w).map(|i| shifted[i] * oma + a * z[i]).collect();
+        (e, b)
+    }
+
+    #[test]
+    fn clutter_step_matches_the_naive_reference_exactly() {
+        for (h, w) in [(37usize, 53usize), (5, 3), (61, 17)] {
+            for (dy, dx) in [(0i64, 0i64), (2, -3), (-1, 4), (100, 0), (0, -100)] {
+                for radius in [0usize, 1, 2] {
+                    for relative in [false, true] {
+                        let mut seed = (h * 7 + w) as u64;
+                        let z: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 9.0).collect();
+                        let bg: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 9.0).collect();
+                        let img0: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 3.0).collect();
+                        let p = ClutterStep {
+                            dy,
+                            dx,
+                            alpha: 0.05,
+                            gain: 1.0,
+                            radius,
+                        };
+                        let mut img = img0.clone();
+                        let mut img_ref = img0.clone();
+                        let (mut e, mut b) = (vec![0.0; h * w], vec![0.0; h * w]);
+                        clutter_update(
+                            &z,
+                            h,
+                            w,
+                            &bg,
+                            relative.then_some(img.as_mut_slice()),
+                            p,
+                            &mut e,
+                            &mut b,
+                        )
+                        .unwrap();
+                        let (we, wb) =
+                            naive_clutter(&z, h, w, &bg, relative.then_some(&mut img_ref), p);
+                        let what = format!("{h}x{w} ({dy},{dx}) r={radius} rel={relative}");
+                        assert_eq!(e, we, "{what}");
+                        assert_eq!(b, wb, "{what}");
+                        assert_eq!(img, img_ref, "{what}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn likelihood_is_bounded_and_matches_expm1() {
+        let e = [-3.0f32, 0.0, 0.5, 7.9, 8.0, 1e30];
+        let mut out = [0.0f32; 6];
+        bounded_likelihood(&e, 0.5, 8.0, &mut out).unwrap();
+        for (&v, &o) in e.iter().zip(&out) {
+            assert_eq!(o, (v.clamp(0.0, 8.0) * 0.5).exp_m1());
+        }
+        assert_eq!(out[5], 4.0f32.exp_m1());
+        assert!(bounded_likelihood(&e, 0.0, 8.0, &mut out).is_err());
+        assert!(bounded_likelihood(&e, 0.5, f32::NAN, &mut out).is_err());
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let y = vec![0.0f32; 12];
+        let mut out = vec![0.0f32; 12];
+        assert!(normalised_evidence(&y, 3, 4, 4, 0.5, 1.0, &mut out).is_err());
+        assert!(normalised_evidence(&y, 3, 5, 3, 0.5, 1.0, &mut out).is_err());
+        assert!(normalised_evidence(&y, 3, 4, 3, 0.5, 0.0, &mut out).is_err());
+        let p = ClutterStep {
+            dy: 0,
+            dx: 0,
+            alpha: 0.0,
+            gain: 1.0,
+            radius: 1,
+        };
+        let mut b = vec![0.0f32; 12];
+        assert!(clutter_update(&y, 3, 4, &y, None, p, &mut out, &mut b).is_err());
+    }
+}
