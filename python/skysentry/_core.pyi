@@ -17,6 +17,25 @@ _Patch = tuple[list[tuple[int, int]], list[float]]
 
 def morphology(image: npt.NDArray[np.generic], *, se: str = "rect:5", polarity: str = "dark") -> npt.NDArray[np.float32]: ...
 def structuring_element(se: str) -> npt.NDArray[np.bool_]: ...
+def simd_level() -> str: ...
+def set_simd_level(level: str | None) -> None: ...
+def normalised_evidence(
+    hat: npt.NDArray[np.float32], *, box_size: int, floor_fraction: float, floor_min: float
+) -> npt.NDArray[np.float32]: ...
+def clutter_update(
+    z: npt.NDArray[np.float32],
+    bg: npt.NDArray[np.float32],
+    bg_image: npt.NDArray[np.float32] | None,
+    dy: int,
+    dx: int,
+    *,
+    alpha: float,
+    gain: float,
+    radius: int,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32] | None]: ...
+def bounded_likelihood(
+    evidence: npt.NDArray[np.float32], *, kappa: float, cap: float
+) -> npt.NDArray[np.float32]: ...
 
 @final
 class HmmFilter:

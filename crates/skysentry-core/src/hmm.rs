@@ -330,6 +330,59 @@ fn sum_f64(x: &[f32]) -> f64 {
     total
 }
 
+/// Sum of a slice in f64 over 8 lanes (vectorises; the serial sum is a chain of dependent adds).
+#[inline(always)]
+fn lane_sum_f64(x: &[f32]) -> f64 {
+    let mut lanes = [0.0f64; 8];
+    let chunks = x.chunks_exact(8);
+    let rest = chunks.remainder();
+    for ch in chunks {
+        for (l, &v) in lanes.iter_mut().zip(ch) {
+            *l += v as f64;
+        }
+    }
+    lanes.iter().sum::<f64>() + rest.iter().map(|&v| v as f64).sum::<f64>()
+}
+
+/// Row `r` of the bilinear shift (gather form of [`crate::motion::shift_bilinear`]): `out[c] =
+/// Σ_k w_k·src[r − iy − dr_k][c − ix − dc_k]`, terms in order, zero weights and sources outside the
+/// image skipped (they add exactly 0).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shift_row(
+    src: &[f32],
+    h: usize,
+    w: usize,
+    r: usize,
+    iy: i64,
+    ix: i64,
+    terms: &[(f32, i64, i64); 4],
+    out: &mut [f32],
+) {
+    out.fill(0.0);
+    for &(wk, dr, dc) in terms {
+        if wk == 0.0 {
+            continue;
+        }
+        let sr = r as i64 - iy - dr;
+        if sr < 0 || sr >= h as i64 {
+            continue;
+        }
+        let off = ix + dc; // out column c reads source column c − off
+        let c_lo = off.max(0);
+        let c_hi = (w as i64 + off).min(w as i64);
+        if c_lo >= c_hi {
+            continue;
+        }
+        let (c_lo, c_hi) = (c_lo as usize, c_hi as usize);
+        let s_lo = (c_lo as i64 - off) as usize;
+        let srow = &src[sr as usize * w + s_lo..sr as usize * w + s_lo + (c_hi - c_lo)];
+        for (o, &v) in out[c_lo..c_hi].iter_mut().zip(srow) {
+            *o += wk * v;
+        }
+    }
+}
+
 fn log_sum_exp(terms: &[f64]) -> f64 {
     let m = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if m == f64::NEG_INFINITY {
@@ -643,6 +696,59 @@ impl HmmBank {
     /// between two steps to compensate camera motion before the prediction of eq. (1). A zero shift
     /// changes nothing; on error (non-finite or absurd shift) the state is unchanged.
     pub fn shift(&mut self, dy: f64, dx: f64) -> CoreResult<()> {
+        let (h, w, nf) = (self.h, self.w, self.n_filters());
+        crate::motion::check_shift(dy, dx)?;
+        if dy == 0.0 && dx == 0.0 {
+            return Ok(());
+        }
+        // the gather form of crate::motion::shift_bilinear, row slice by row slice (same
+        // arithmetic in the same order: the same result bit for bit, tested), rows in parallel
+        let split = |d: f64| {
+            let i = d.floor();
+            (i as i64, (d - i) as f32)
+        };
+        let (iy, fy) = split(dy);
+        let (ix, fx) = split(dx);
+        let terms = [
+            ((1.0 - fy) * (1.0 - fx), 0i64, 0i64),
+            ((1.0 - fy) * fx, 0, 1),
+            (fy * (1.0 - fx), 1, 0),
+            (fy * fx, 1, 1),
+        ];
+        let level = self.level.unwrap_or_else(crate::simd::active);
+        let mut src = vec![0.0f32; h * w];
+        for f in 0..nf {
+            for r in 0..h {
+                let row = (r * nf + f) * w;
+                src[r * w..(r + 1) * w].copy_from_slice(&self.state[row..row + w]);
+            }
+            let before = lane_sum_f64(&src);
+            let src = &src;
+            let after: f64 = self
+                .state
+                .par_chunks_mut(nf * w)
+                .enumerate()
+                .map(|(r, block)| {
+                    let out = &mut block[f * w..(f + 1) * w];
+                    crate::simd::dispatch_at(level, || {
+                        shift_row(src, h, w, r, iy, ix, &terms, out);
+                        lane_sum_f64(out)
+                    })
+                })
+                .sum();
+            let lost = (before - after).max(0.0) * self.norm[f];
+            if lost > 0.0 {
+                let p_out = (self.log_out[f].exp() + lost).min(1.0);
+                self.log_out[f] = p_out.ln();
+            }
+        }
+        Ok(())
+    }
+
+    /// The shift as it was first written (per filter through [`crate::motion::shift_bilinear`]):
+    /// the reference of the tests of [`HmmBank::shift`].
+    #[cfg(test)]
+    fn shift_reference(&mut self, dy: f64, dx: f64) -> CoreResult<()> {
         let (h, w, nf) = (self.h, self.w, self.n_filters());
         crate::motion::check_shift(dy, dx)?;
         if dy == 0.0 && dx == 0.0 {
@@ -1425,6 +1531,50 @@ mod tests {
             let base = run(Level::Baseline);
             for level in [Level::Avx2, Level::Avx512] {
                 assert!(run(level) == base, "{h}x{w} masked={masked} {level:?}");
+            }
+        }
+    }
+
+    /// The row-sliced, parallel shift equals the first (per-pixel) implementation: the state bit
+    /// for bit, the out-of-image mass to 1e-12 (its sums are taken in another order).
+    #[test]
+    fn fast_shift_equals_the_reference() {
+        let params = HmmParams {
+            p_enter: 0.02,
+            p_exit: 0.01,
+            scale: 0.9,
+        };
+        for (h, w) in [(37usize, 61usize), (6, 5), (64, 3)] {
+            let n = h * w;
+            let mut seed = (h + 3 * w) as u64;
+            let mut a =
+                HmmBank::new(h, w, vec![Patch::paper(), Patch::full()], params, None).unwrap();
+            let mut b = a.clone();
+            for (k, (dy, dx)) in [
+                (0.3, -1.7),
+                (2.0, 0.0),
+                (-0.5, 0.25),
+                (0.0, 3.0),
+                (-40.0, 0.1),
+                (1e-3, 7.9),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let y: Vec<f32> = (0..n).map(|_| (lcg(&mut seed) * 9.0) as f32).collect();
+                a.step(&y).unwrap();
+                b.step(&y).unwrap();
+                a.shift(dy, dx).unwrap();
+                b.shift_reference(dy, dx).unwrap();
+                assert!(a.state == b.state, "{h}x{w} step {k} ({dy}, {dx})");
+                for f in 0..2 {
+                    let (la, lb) = (a.log_out(f), b.log_out(f));
+                    assert!(
+                        (la - lb).abs() <= 1e-12 * lb.abs().max(1e-300),
+                        "{la} vs {lb}"
+                    );
+                }
+                b.log_out = a.log_out.clone(); // keep the two in lock step
             }
         }
     }

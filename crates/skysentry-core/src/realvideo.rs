@@ -8,8 +8,8 @@
 //! * [`clutter_update`]: the whole-pixel shift of the background `B` (uncovered pixels take `z`),
 //!   its grey dilation `D_r` (max over the `(2r+1)²` window clipped to the image, which is
 //!   `cv2.dilate` with replicated borders), `e = max(z − g·ref, 0)` and `B ← (1 − α)·B + α·z`
-//!   (and, in the `relative` mode, `ref = max(D_r(B) − I, 0)`, `I ← (1 − α)·I + α·z`), fused in one
-//!   pass that writes the new background into a second buffer;
+//!   (and, in the `relative` mode, `ref = max(D_r(B) − D_r(I), 0)`, `I ← (1 − α)·I + α·z`), fused
+//!   in one pass that writes the new backgrounds into second buffers;
 //! * [`bounded_likelihood`]: `expm1(κ·clip(e, 0, cap))`.
 //!
 //! The element-wise arithmetic is in f32 in numpy's order (`bg·(1 − α) + α·z`, `z − g·ref`, …), so
@@ -89,7 +89,8 @@ pub fn normalised_evidence(
     let level = crate::simd::active();
     let rows = band_rows(h, 16);
     out.par_chunks_mut(rows * w).enumerate().for_each_init(
-        || (vec![0.0f64; w], vec![0.0f64; w + 2 * rad]),
+        // pad: the reflected column sums, +1 entry read (never used) after the last column
+        || (vec![0.0f64; w], vec![0.0f64; w + 2 * rad + 1]),
         |(col, pad), (b, band)| {
             crate::simd::dispatch_at(level, || {
                 box_band(y, h, w, rad, inv_area, floor, b * rows, band, col, pad)
@@ -129,17 +130,27 @@ fn box_band(
     for (i, orow) in band.chunks_exact_mut(w).enumerate() {
         let r = r0 + i;
         // horizontal window sums of the column sums, reflected at both ends
-        for (j, p) in pad.iter_mut().enumerate() {
-            *p = col[reflect(j as isize - rad as isize, w)];
+        if w > rad {
+            pad[rad..rad + w].copy_from_slice(col);
+            for j in 0..rad {
+                pad[rad - 1 - j] = col[reflect(-1 - j as isize, w)];
+                pad[rad + w + j] = col[reflect((w + j) as isize, w)];
+            }
+        } else {
+            for (j, p) in pad.iter_mut().enumerate() {
+                *p = col[reflect(j as isize - rad as isize, w)];
+            }
         }
         let mut s: f64 = pad[..k].iter().sum();
+        // the running sum (a serial chain) into `orow` as the level, then the divide (vectorises)
+        for (c, o) in orow.iter_mut().enumerate() {
+            *o = (s * inv_area) as f32;
+            s += pad[c + k] - pad[c];
+        }
         let yrow = &y[r * w..(r + 1) * w];
-        for c in 0..w {
-            let lvl = ((s * inv_area) as f32).max(floor);
-            orow[c] = yrow[c] / lvl;
-            if c + 1 < w {
-                s += pad[c + k] - pad[c];
-            }
+        for (o, &yv) in orow.iter_mut().zip(yrow) {
+            let lvl = if *o > floor { *o } else { floor };
+            *o = yv / lvl;
         }
         if i + 1 < n_rows {
             let add = row(r as isize + rad as isize + 1);
@@ -167,13 +178,14 @@ pub struct ClutterStep {
 
 /// One update of the clutter background (see the module docs): reads `bg` (the previous `B`),
 /// writes the suppressed evidence into `e` and the new background into `bg_out`; with
-/// `bg_image = Some(I)` (the `relative` mode) also updates `I` in place.
+/// `bg_image = Some((I, I_out))` (the `relative` mode) also the new image background into `I_out`.
+#[allow(clippy::too_many_arguments)]
 pub fn clutter_update(
     z: &[f32],
     h: usize,
     w: usize,
     bg: &[f32],
-    bg_image: Option<&mut [f32]>,
+    bg_image: Option<(&[f32], &mut [f32])>,
     p: ClutterStep,
     e: &mut [f32],
     bg_out: &mut [f32],
@@ -182,8 +194,9 @@ pub fn clutter_update(
     check_len("background", bg.len(), h, w)?;
     check_len("e", e.len(), h, w)?;
     check_len("bg_out", bg_out.len(), h, w)?;
-    if let Some(i) = &bg_image {
+    if let Some((i, io)) = &bg_image {
         check_len("image background", i.len(), h, w)?;
+        check_len("image background out", io.len(), h, w)?;
     }
     if !(p.alpha > 0.0 && p.alpha <= 1.0) {
         return Err(CoreError::value("clutter_alpha", "must be in (0, 1]"));
@@ -197,7 +210,7 @@ pub fn clutter_update(
     if h == 0 || w == 0 {
         return Ok(());
     }
-    // a shift of the whole frame or more uncovers everything: B = z
+    // a shift of the whole frame or more uncovers everything: B' = z
     let (dy, dx) = if p.dy.unsigned_abs() as usize >= h || p.dx.unsigned_abs() as usize >= w {
         (h as isize, 0isize)
     } else {
@@ -206,25 +219,23 @@ pub fn clutter_update(
     let rows = band_rows(h, 8);
     let level = crate::simd::active();
     let rad = p.radius;
-    let mut empty: Vec<f32> = Vec::new();
-    let (img, relative) = match bg_image {
-        Some(i) => (i, true),
-        None => (empty.as_mut_slice(), false),
+    let n_bands = h.div_ceil(rows);
+    let (img, mut img_out): (Option<&[f32]>, Vec<Option<&mut [f32]>>) = match bg_image {
+        Some((i, io)) => (Some(i), io.chunks_mut(rows * w).map(Some).collect()),
+        None => (None, Vec::new()),
     };
-    let img_chunks: Vec<&mut [f32]> = if relative {
-        img.chunks_mut(rows * w).collect()
-    } else {
-        Vec::new()
-    };
-    let mut img_iter: Vec<Option<&mut [f32]>> = img_chunks.into_iter().map(Some).collect();
-    img_iter.resize_with(h.div_ceil(rows), || None);
+    img_out.resize_with(n_bands, || None);
+    let cap = (rows + 2 * rad) * w;
     e.par_chunks_mut(rows * w)
         .zip(bg_out.par_chunks_mut(rows * w))
-        .zip(img_iter.into_par_iter())
+        .zip(img_out.into_par_iter())
         .enumerate()
         .for_each_init(
-            || (vec![0.0f32; (rows + 2 * rad) * w], vec![0.0f32; w]),
-            |(hmax, srow), (b, ((eb, bb), ib))| {
+            || {
+                let icap = if img.is_some() { cap } else { 0 };
+                (vec![0.0f32; cap], vec![0.0f32; icap], vec![0.0f32; w])
+            },
+            |(hmax, imax, srow), (b, ((eb, bb), ib))| {
                 crate::simd::dispatch_at(level, || {
                     let shift = Shift {
                         bg,
@@ -234,11 +245,39 @@ pub fn clutter_update(
                         dy,
                         dx,
                     };
-                    clutter_band(&shift, p, b * rows, eb, bb, ib, hmax, srow)
+                    let image = img.zip(ib);
+                    clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow)
                 })
             },
         );
     Ok(())
+}
+
+/// Horizontal running maximum over `±rad` of `row` into `out` (window clipped to the row).
+#[inline(always)]
+fn hmax_row(row: &[f32], rad: usize, out: &mut [f32]) {
+    let w = row.len();
+    out.copy_from_slice(row);
+    for d in 1..=rad.min(w.saturating_sub(1)) {
+        for (o, &v) in out[..w - d].iter_mut().zip(&row[d..]) {
+            *o = if v > *o { v } else { *o };
+        }
+        for (o, &v) in out[d..].iter_mut().zip(&row[..w - d]) {
+            *o = if v > *o { v } else { *o };
+        }
+    }
+}
+
+/// Vertical maximum of rows `lo..hi` of the horizontal maxima (`hmax` starts at row `q0`).
+#[inline(always)]
+fn vmax_rows(hmax: &[f32], q0: usize, lo: usize, hi: usize, out: &mut [f32]) {
+    let w = out.len();
+    out.copy_from_slice(&hmax[(lo - q0) * w..(lo - q0 + 1) * w]);
+    for q in lo + 1..hi {
+        for (o, &v) in out.iter_mut().zip(&hmax[(q - q0) * w..(q - q0 + 1) * w]) {
+            *o = if v > *o { v } else { *o };
+        }
+    }
 }
 
 /// The background moved by whole pixels: `B'(r, c) = B(r − dy, c − dx)` inside, `z(r, c)` where
@@ -284,30 +323,27 @@ fn clutter_band(
     r0: usize,
     eb: &mut [f32],
     bb: &mut [f32],
-    mut ib: Option<&mut [f32]>,
+    mut image: Option<(&[f32], &mut [f32])>,
     hmax: &mut [f32],
+    imax: &mut [f32],
     srow: &mut [f32],
 ) {
     let (h, w, rad) = (s.h, s.w, p.radius);
     let n_rows = eb.len() / w;
     let r1 = r0 + n_rows;
     let (a, oma, g) = (p.alpha, 1.0f32 - p.alpha, p.gain);
-    // horizontal maxima of B' for rows q0..q1 (the band and its vertical window)
+    // horizontal maxima of B' (and of I) for rows q0..q1: the band and its vertical window
     let q0 = r0.saturating_sub(rad);
     let q1 = (r1 + rad).min(h);
     for q in q0..q1 {
-        let out = &mut hmax[(q - q0) * w..(q - q0 + 1) * w];
-        s.row_into(q, out);
-        if rad > 0 {
-            srow.copy_from_slice(out);
-            for d in 1..=rad.min(w - 1) {
-                for (o, &v) in out[..w - d].iter_mut().zip(&srow[d..]) {
-                    *o = if v > *o { v } else { *o };
-                }
-                for (o, &v) in out[d..].iter_mut().zip(&srow[..w - d]) {
-                    *o = if v > *o { v } else { *o };
-                }
-            }
+        s.row_into(q, srow);
+        hmax_row(srow, rad, &mut hmax[(q - q0) * w..(q - q0 + 1) * w]);
+        if let Some((img, _)) = &image {
+            hmax_row(
+                &img[q * w..(q + 1) * w],
+                rad,
+                &mut imax[(q - q0) * w..(q - q0 + 1) * w],
+            );
         }
     }
     for (i, (erow, brow)) in eb
@@ -317,26 +353,23 @@ fn clutter_band(
     {
         let r = r0 + i;
         let zr = &s.z[r * w..(r + 1) * w];
+        let (lo, hi) = (r.saturating_sub(rad), (r + rad + 1).min(h));
+        // ref = D_r(B') in erow (as scratch), rows clipped to the image
+        vmax_rows(hmax, q0, lo, hi, erow);
+        if let Some((img, iout)) = image.as_mut() {
+            // relative mode: ref = max(D_r(B') − D_r(I), 0), then I ← (1 − α)·I + α·z
+            vmax_rows(imax, q0, lo, hi, srow);
+            for (o, &iv) in erow.iter_mut().zip(srow.iter()) {
+                let d = *o - iv;
+                *o = if d > 0.0 { d } else { 0.0 };
+            }
+            let irow = &img[r * w..(r + 1) * w];
+            for ((io, &iv), &zv) in iout[i * w..(i + 1) * w].iter_mut().zip(irow).zip(zr) {
+                *io = iv * oma + a * zv;
+            }
+        }
         // the shifted background itself (its running average is the new B)
         s.row_into(r, srow);
-        // ref = D_r(B') in erow (as scratch), rows clipped to the image
-        let lo = r.saturating_sub(rad);
-        let hi = (r + rad + 1).min(h);
-        erow.copy_from_slice(&hmax[(lo - q0) * w..(lo - q0 + 1) * w]);
-        for q in lo + 1..hi {
-            let src = &hmax[(q - q0) * w..(q - q0 + 1) * w];
-            for (o, &v) in erow.iter_mut().zip(src) {
-                *o = if v > *o { v } else { *o };
-            }
-        }
-        if let Some(ib) = ib.as_deref_mut() {
-            let irow = &mut ib[i * w..(i + 1) * w];
-            for ((o, iv), &zv) in erow.iter_mut().zip(irow.iter_mut()).zip(zr) {
-                let d = *o - *iv;
-                *o = if d > 0.0 { d } else { 0.0 };
-                *iv = *iv * oma + a * zv;
-            }
-        }
         for (((o, bo), &sv), &zv) in erow
             .iter_mut()
             .zip(brow.iter_mut())
@@ -361,15 +394,51 @@ pub fn bounded_likelihood(e: &[f32], kappa: f32, cap: f32, out: &mut [f32]) -> C
     if !(cap.is_finite() && cap > 0.0) {
         return Err(CoreError::value("cap", "must be finite and > 0"));
     }
+    if kappa * cap > 80.0 {
+        return Err(CoreError::value(
+            "cap",
+            "κ·cap must be ≤ 80 (float32 range)",
+        ));
+    }
+    let level = crate::simd::active();
     out.par_chunks_mut(1 << 15)
         .zip(e.par_chunks(1 << 15))
         .for_each(|(o, e)| {
-            for (o, &v) in o.iter_mut().zip(e) {
-                let c = v.max(0.0).min(cap);
-                *o = (c * kappa).exp_m1();
-            }
+            crate::simd::dispatch_at(level, || {
+                for (o, &v) in o.iter_mut().zip(e) {
+                    let c = if v > 0.0 { v } else { 0.0 };
+                    let c = if c < cap { c } else { cap };
+                    *o = expm1_pos(c * kappa);
+                }
+            })
         });
     Ok(())
+}
+
+/// `expm1(x)` for `0 ≤ x ≤ 88` in f32, branch-free so that it vectorises (libm's `expm1f` is a
+/// scalar call, 20× slower than the rest of the pass): `x = n·ln2 + r`, `|r| ≤ ln2/2`,
+/// `expm1(x) = 2ⁿ·expm1(r) + (2ⁿ − 1)` with `expm1(r)` by its Taylor series to degree 8
+/// (truncation < 3e-10 relative). Within 3e-7 relative of the exact value (tested against f64).
+#[inline(always)]
+pub fn expm1_pos(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75; // ln 2 split (Cody–Waite): hi has 16 significant bits
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // n = round(x·log2 e) by the 1.5·2²³ trick (plain float adds: vectorises, unlike `as i32`)
+    const MAGIC: f32 = 12_582_912.0;
+    let t = x * LOG2E + MAGIC;
+    let nf = t - MAGIC;
+    let n = t.to_bits().wrapping_sub(MAGIC.to_bits()) as i32;
+    let r = (x - nf * LN2_HI) - nf * LN2_LO;
+    let p = r
+        * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0
+                            + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0))))))));
+    let scale = f32::from_bits(((n + 127) as u32) << 23); // 2ⁿ, n ≤ 127
+    scale * p + (scale - 1.0)
 }
 
 #[cfg(test)]
@@ -447,22 +516,26 @@ mod tests {
             })
             .collect();
         let rad = p.radius as i64;
-        let mut rf: Vec<f32> = (0..h * w)
-            .map(|i| {
-                let (r, c) = ((i / w) as i64, (i % w) as i64);
-                let mut m = f32::NEG_INFINITY;
-                for rr in (r - rad).max(0)..=(r + rad).min(h as i64 - 1) {
-                    for cc in (c - rad).max(0)..=(c + rad).min(w as i64 - 1) {
-                        m = m.max(shifted[rr as usize * w + cc as usize]);
+        let dilate = |src: &[f32]| -> Vec<f32> {
+            (0..h * w)
+                .map(|i| {
+                    let (r, c) = ((i / w) as i64, (i % w) as i64);
+                    let mut m = f32::NEG_INFINITY;
+                    for rr in (r - rad).max(0)..=(r + rad).min(h as i64 - 1) {
+                        for cc in (c - rad).max(0)..=(c + rad).min(w as i64 - 1) {
+                            m = m.max(src[rr as usize * w + cc as usize]);
+                        }
                     }
-                }
-                m
-            })
-            .collect();
+                    m
+                })
+                .collect()
+        };
+        let mut rf = dilate(&shifted);
         let (a, oma) = (p.alpha, 1.0 - p.alpha);
         if let Some(img) = img {
+            let di = dilate(img);
             for i in 0..h * w {
-                rf[i] = (rf[i] - img[i]).max(0.0);
+                rf[i] = (rf[i] - di[i]).max(0.0);
                 img[i] = img[i] * oma + a * z[i];
             }
         }
@@ -490,7 +563,7 @@ mod tests {
                             gain: 1.0,
                             radius,
                         };
-                        let mut img = img0.clone();
+                        let mut img = vec![0.0f32; h * w];
                         let mut img_ref = img0.clone();
                         let (mut e, mut b) = (vec![0.0; h * w], vec![0.0; h * w]);
                         clutter_update(
@@ -498,7 +571,7 @@ mod tests {
                             h,
                             w,
                             &bg,
-                            relative.then_some(img.as_mut_slice()),
+                            relative.then_some((img0.as_slice(), img.as_mut_slice())),
                             p,
                             &mut e,
                             &mut b,
@@ -506,6 +579,9 @@ mod tests {
                         .unwrap();
                         let (we, wb) =
                             naive_clutter(&z, h, w, &bg, relative.then_some(&mut img_ref), p);
+                        if !relative {
+                            img_ref = img.clone();
+                        }
                         let what = format!("{h}x{w} ({dy},{dx}) r={radius} rel={relative}");
                         assert_eq!(e, we, "{what}");
                         assert_eq!(b, wb, "{what}");
@@ -517,14 +593,37 @@ mod tests {
     }
 
     #[test]
+    fn expm1_is_within_3e7_of_f64() {
+        let mut worst = 0.0f64;
+        for i in 0..=400_000 {
+            let x = i as f32 * 2e-4; // 0 … 80
+            let want = (x as f64).exp_m1();
+            let got = expm1_pos(x) as f64;
+            let rel = if want == 0.0 {
+                got.abs()
+            } else {
+                ((got - want) / want).abs()
+            };
+            worst = worst.max(rel);
+        }
+        for x in [1e-30f32, 1e-7, 1e-3, 0.3465, 0.3466, 0.5, 1.0, 88.0] {
+            let want = (x as f64).exp_m1();
+            assert!(((expm1_pos(x) as f64 - want) / want).abs() < 3e-7, "{x}");
+        }
+        assert_eq!(expm1_pos(0.0), 0.0);
+        assert!(worst < 3e-7, "{worst}");
+    }
+
+    #[test]
     fn likelihood_is_bounded_and_matches_expm1() {
         let e = [-3.0f32, 0.0, 0.5, 7.9, 8.0, 1e30];
         let mut out = [0.0f32; 6];
         bounded_likelihood(&e, 0.5, 8.0, &mut out).unwrap();
         for (&v, &o) in e.iter().zip(&out) {
-            assert_eq!(o, (v.clamp(0.0, 8.0) * 0.5).exp_m1());
+            let want = (v.clamp(0.0, 8.0) as f64 * 0.5).exp_m1();
+            assert!((o as f64 - want).abs() <= 3e-7 * want, "{v}: {o} vs {want}");
         }
-        assert_eq!(out[5], 4.0f32.exp_m1());
+        assert_eq!(out[0], 0.0);
         assert!(bounded_likelihood(&e, 0.0, 8.0, &mut out).is_err());
         assert!(bounded_likelihood(&e, 0.5, f32::NAN, &mut out).is_err());
     }

@@ -440,5 +440,178 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(structuring_element, m)?)?;
     m.add_class::<HmmFilter>()?;
     m.add_class::<Detector>()?;
+    m.add_function(wrap_pyfunction!(simd_level, m)?)?;
+    m.add_function(wrap_pyfunction!(set_simd_level, m)?)?;
+    m.add_function(wrap_pyfunction!(normalised_evidence, m)?)?;
+    m.add_function(wrap_pyfunction!(clutter_update, m)?)?;
+    m.add_function(wrap_pyfunction!(bounded_likelihood, m)?)?;
     Ok(())
+}
+
+// --- run-time SIMD level (skysentry_core::simd) ---
+
+/// The instruction-set level the kernels run at now: `'avx512'`, `'avx2'` or `'baseline'`.
+#[pyfunction]
+fn simd_level() -> &'static str {
+    skysentry_core::simd::active().name()
+}
+
+/// Force the kernels' level (`None`: the best the CPU has); a level the CPU lacks gives the best
+/// one below it. Every level gives the same results bit for bit (benchmarks and tests use this).
+#[pyfunction]
+#[pyo3(signature = (level))]
+fn set_simd_level(level: Option<&str>) -> PyResult<()> {
+    let lv = match level {
+        None => None,
+        Some(s) => Some(skysentry_core::simd::Level::parse(s).ok_or_else(|| {
+            crate::errors::to_pyerr(skysentry_core::CoreError::value(
+                "level",
+                format!("unknown SIMD level '{s}' (expected 'baseline', 'avx2' or 'avx512')"),
+            ))
+        })?),
+    };
+    skysentry_core::simd::force(lv);
+    Ok(())
+}
+
+// --- real-video per-pixel stages (skysentry_core::realvideo) ---
+
+fn f32_image<'a>(
+    what: &str,
+    a: &'a PyReadonlyArray2<'_, f32>,
+) -> PyResult<(&'a [f32], usize, usize)> {
+    let (h, w) = (a.shape()[0], a.shape()[1]);
+    let s = a
+        .as_slice()
+        .map_err(|_| dtype_error(format!("{what}: must be C-contiguous")))?;
+    Ok((s, h, w))
+}
+
+fn to_array2(
+    py: Python<'_>,
+    v: Vec<f32>,
+    h: usize,
+    w: usize,
+) -> PyResult<Bound<'_, PyArray2<f32>>> {
+    let a = ndarray::Array2::from_shape_vec((h, w), v)
+        .map_err(|e| skysentry_core::CoreError::shape("out", e.to_string()))
+        .py()?;
+    Ok(a.into_pyarray(py))
+}
+
+fn same_shape(what: &str, a: &[usize], h: usize, w: usize) -> PyResult<()> {
+    if a != [h, w] {
+        return Err(skysentry_core::CoreError::shape(
+            what,
+            format!("shape {a:?} differs from ({h}, {w})"),
+        ))
+        .py();
+    }
+    Ok(())
+}
+
+/// `hat / max(box_mean(hat), max(floor_fraction·mean(hat), floor_min))` (float32; box mean with
+/// reflected borders). The fused kernel behind `skysentry.detect.evidence.normalised_evidence`.
+#[pyfunction]
+#[pyo3(signature = (hat, *, box_size, floor_fraction, floor_min))]
+fn normalised_evidence<'py>(
+    py: Python<'py>,
+    hat: PyReadonlyArray2<'py, f32>,
+    box_size: usize,
+    floor_fraction: f64,
+    floor_min: f64,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let (y, h, w) = f32_image("hat", &hat)?;
+    let out = py
+        .detach(|| {
+            let mut out = vec![0.0f32; h * w];
+            skysentry_core::realvideo::normalised_evidence(
+                y,
+                h,
+                w,
+                box_size,
+                floor_fraction,
+                floor_min,
+                &mut out,
+            )
+            .map(|()| out)
+        })
+        .py()?;
+    to_array2(py, out, h, w)
+}
+
+/// One step of the clutter background: `(e, new_bg, new_bg_image)` from the evidence `z`, the
+/// previous background `bg`, its whole-pixel shift `(dy, dx)` and (the `relative` mode) the image
+/// background `bg_image` (`new_bg_image` is None without it). The fused kernel behind
+/// `skysentry.detect.clutter.ClutterBackground.update`.
+#[pyfunction]
+#[pyo3(signature = (z, bg, bg_image, dy, dx, *, alpha, gain, radius))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn clutter_update<'py>(
+    py: Python<'py>,
+    z: PyReadonlyArray2<'py, f32>,
+    bg: PyReadonlyArray2<'py, f32>,
+    bg_image: Option<PyReadonlyArray2<'py, f32>>,
+    dy: i64,
+    dx: i64,
+    alpha: f32,
+    gain: f32,
+    radius: usize,
+) -> PyResult<(
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Option<Bound<'py, PyArray2<f32>>>,
+)> {
+    let (zs, h, w) = f32_image("evidence", &z)?;
+    same_shape("background", bg.shape(), h, w)?;
+    let (bs, _, _) = f32_image("background", &bg)?;
+    let img: Option<&[f32]> = match bg_image.as_ref() {
+        Some(a) => {
+            same_shape("bg_image", a.shape(), h, w)?;
+            Some(f32_image("bg_image", a)?.0)
+        }
+        None => None,
+    };
+    let p = skysentry_core::realvideo::ClutterStep {
+        dy,
+        dx,
+        alpha,
+        gain,
+        radius,
+    };
+    let (e, b, io) = py
+        .detach(|| {
+            let mut e = vec![0.0f32; h * w];
+            let mut b = vec![0.0f32; h * w];
+            let mut io = img.map(|_| vec![0.0f32; h * w]);
+            let pair = img.zip(io.as_deref_mut());
+            skysentry_core::realvideo::clutter_update(zs, h, w, bs, pair, p, &mut e, &mut b)
+                .map(|()| (e, b, io))
+        })
+        .py()?;
+    let io = match io {
+        Some(v) => Some(to_array2(py, v, h, w)?),
+        None => None,
+    };
+    Ok((to_array2(py, e, h, w)?, to_array2(py, b, h, w)?, io))
+}
+
+/// `expm1(kappa·clip(e, 0, cap))` (float32): the bounded likelihood `b − 1`. The kernel behind
+/// `skysentry.detect.evidence.bounded_likelihood`.
+#[pyfunction]
+#[pyo3(signature = (evidence, *, kappa, cap))]
+fn bounded_likelihood<'py>(
+    py: Python<'py>,
+    evidence: PyReadonlyArray2<'py, f32>,
+    kappa: f32,
+    cap: f32,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let (e, h, w) = f32_image("evidence", &evidence)?;
+    let out = py
+        .detach(|| {
+            let mut out = vec![0.0f32; h * w];
+            skysentry_core::realvideo::bounded_likelihood(e, kappa, cap, &mut out).map(|()| out)
+        })
+        .py()?;
+    to_array2(py, out, h, w)
 }

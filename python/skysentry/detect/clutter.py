@@ -29,6 +29,7 @@ import math
 import cv2
 import numpy as np
 
+from .. import _core
 from ..errors import InvalidValueError, ShapeError
 
 __all__ = ["ClutterBackground", "shift_integer"]
@@ -68,10 +69,13 @@ class ClutterBackground:
     mode
         ``'scene'``: subtract the scene background ``B`` (everything static in the scene is
         clutter). ``'relative'``: subtract only what the scene background explains beyond a second
-        background ``I`` kept in image coordinates, ``max(D_r(B) − I, 0)`` — a feature is clutter
+        background ``I`` kept in image coordinates, ``max(D_r(B) − D_r(I), 0)`` — a feature is clutter
         only if it stayed put in the scene *while the camera moved*; with a still camera a hovering
         target and a static mast top are indistinguishable by motion and both keep their evidence
         (the sky mask and the other stages must tell them apart).
+    backend
+        ``'rust'`` (default): one fused, parallel kernel per frame (``skysentry._core.clutter_update``);
+        ``'numpy'``: the numpy + OpenCV reference. Both give the same result bit for bit.
     """
 
     def __init__(
@@ -82,7 +86,11 @@ class ClutterBackground:
         gain: float = 1.0,
         radius: int = 1,
         mode: str = "scene",
+        backend: str = "rust",
     ) -> None:
+        if backend not in ("rust", "numpy"):
+            raise InvalidValueError(f"clutter backend: unknown value '{backend}' (expected 'rust' or 'numpy')")
+        self.backend = backend
         if mode not in ("scene", "relative"):
             raise InvalidValueError(f"clutter_mode: unknown value '{mode}' (expected 'scene' or 'relative')")
         self.mode = mode
@@ -114,7 +122,7 @@ class ClutterBackground:
     def update(self, z: np.ndarray, dy: float = 0.0, dx: float = 0.0) -> np.ndarray:
         """Feed the evidence of the next frame and the scene motion since the previous one; return
         the clutter-suppressed evidence ``e`` (float32, ≥ 0)."""
-        z = np.asarray(z, dtype=np.float32)
+        z = np.ascontiguousarray(z, dtype=np.float32)
         if z.shape != self.shape:
             raise ShapeError(f"evidence: shape {z.shape} differs from the background's {self.shape}")
         if not (math.isfinite(dy) and math.isfinite(dx)):
@@ -131,12 +139,30 @@ class ClutterBackground:
         iy, ix = round(self._carry[0]), round(self._carry[1])
         self._carry[0] -= iy
         self._carry[1] -= ix
+        if self.backend == "rust":
+            e, self._bg, new_image = _core.clutter_update(
+                z,
+                self._bg,
+                self._bg_image if self.mode == "relative" else None,
+                iy,
+                ix,
+                alpha=self.alpha,
+                gain=self.gain,
+                radius=self.radius,
+            )
+            if new_image is not None:
+                self._bg_image = new_image
+            return e
         bg = self._bg if (iy == 0 and ix == 0) else shift_integer(self._bg, iy, ix, fill=z)
-        ref = bg if self._kernel is None else cv2.dilate(bg, self._kernel, borderType=cv2.BORDER_REPLICATE)
+        # (a copy without dilation: the relative mode subtracts in place, which must not touch B)
+        ref = bg.copy() if self._kernel is None else cv2.dilate(bg, self._kernel, borderType=cv2.BORDER_REPLICATE)
         if self.mode == "relative":
             assert self._bg_image is not None
             # what the scene explains beyond what the image explains: 0 where the camera is still
-            np.subtract(ref, self._bg_image, out=ref)
+            iref = self._bg_image
+            if self._kernel is not None:
+                iref = cv2.dilate(iref, self._kernel, borderType=cv2.BORDER_REPLICATE)
+            np.subtract(ref, iref, out=ref)
             np.maximum(ref, 0.0, out=ref)
             self._bg_image *= np.float32(1.0) - a
             self._bg_image += a * z

@@ -33,9 +33,15 @@ import math
 import cv2
 import numpy as np
 
+from .. import _core
 from ..errors import InvalidValueError
 
-__all__ = ["bounded_likelihood", "normalised_evidence"]
+__all__ = [
+    "bounded_likelihood",
+    "bounded_likelihood_reference",
+    "normalised_evidence",
+    "normalised_evidence_reference",
+]
 
 
 def normalised_evidence(
@@ -43,15 +49,23 @@ def normalised_evidence(
 ) -> np.ndarray:
     """``z = hat / max(box_mean(hat), floor_fraction·mean(hat), floor_min)`` (float32).
 
-    ``box`` odd, ≥ 3 (pixels); border pixels average over the part of the box inside the image
-    (``cv2.blur`` with reflected borders). See the module docstring for why this is CFAR-like.
+    ``box`` odd, ≥ 3 (pixels); the box mean has reflected borders (OpenCV's ``BORDER_REFLECT``).
+    See the module docstring for why this is CFAR-like. Computed by one fused, parallel Rust kernel
+    (``skysentry._core.normalised_evidence``: running f64 box sums); equal to
+    :func:`normalised_evidence_reference` (``cv2.blur``) within 1e-5 relative.
     """
-    if isinstance(box, bool) or not isinstance(box, int) or box < 3 or box % 2 == 0:
-        raise InvalidValueError(f"norm_box: must be an odd integer ≥ 3, got {box!r}")
-    if not (math.isfinite(floor_fraction) and floor_fraction >= 0):
-        raise InvalidValueError(f"floor_fraction: must be finite and ≥ 0, got {floor_fraction}")
-    if not (math.isfinite(floor_min) and floor_min > 0):
-        raise InvalidValueError(f"floor_min: must be finite and > 0, got {floor_min}")
+    _check_norm(box, floor_fraction, floor_min)
+    y = np.ascontiguousarray(hat, dtype=np.float32)
+    return _core.normalised_evidence(
+        y, box_size=box, floor_fraction=float(floor_fraction), floor_min=float(floor_min)
+    )
+
+
+def normalised_evidence_reference(
+    hat: np.ndarray, *, box: int = 47, floor_fraction: float = 0.5, floor_min: float = 1.0
+) -> np.ndarray:
+    """numpy + OpenCV version of :func:`normalised_evidence` (the reference of the tests)."""
+    _check_norm(box, floor_fraction, floor_min)
     y = np.asarray(hat, dtype=np.float32)
     level = cv2.blur(y, (box, box), borderType=cv2.BORDER_REFLECT)
     floor = max(floor_fraction * float(y.mean(dtype=np.float64)), floor_min)
@@ -59,16 +73,41 @@ def normalised_evidence(
     return np.divide(y, level, dtype=np.float32)
 
 
+def _check_norm(box: int, floor_fraction: float, floor_min: float) -> None:
+    if isinstance(box, bool) or not isinstance(box, int) or box < 3 or box % 2 == 0:
+        raise InvalidValueError(f"norm_box: must be an odd integer ≥ 3, got {box!r}")
+    if not (math.isfinite(floor_fraction) and floor_fraction >= 0):
+        raise InvalidValueError(f"floor_fraction: must be finite and ≥ 0, got {floor_fraction}")
+    if not (math.isfinite(floor_min) and floor_min > 0):
+        raise InvalidValueError(f"floor_min: must be finite and > 0, got {floor_min}")
+
+
 def bounded_likelihood(evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0) -> np.ndarray:
     """``b − 1 = exp(κ·min(e, cap)) − 1`` (float32, ≥ 0) for the HMM run with ``s = 1``.
 
     The largest per-frame likelihood ratio of one pixel is ``exp(κ·cap)`` (default ``e^4 ≈ 55``, the
     ratio of a pixel 8 local noise levels above its background). Negative evidence counts as 0.
+    Computed by a parallel Rust kernel (``skysentry._core.bounded_likelihood``, a vectorised
+    ``expm1`` within 3e-7 relative of the exact value), equal to :func:`bounded_likelihood_reference`
+    (numpy's ``expm1``) within 4e-7 relative.
     """
+    _check_likelihood(kappa, cap)
+    e = np.ascontiguousarray(evidence, dtype=np.float32)
+    if e.ndim != 2:
+        return bounded_likelihood_reference(e, kappa=kappa, cap=cap)
+    return _core.bounded_likelihood(e, kappa=float(kappa), cap=float(cap))
+
+
+def bounded_likelihood_reference(evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0) -> np.ndarray:
+    """numpy version of :func:`bounded_likelihood` (the reference of the tests)."""
+    _check_likelihood(kappa, cap)
+    e = np.clip(np.asarray(evidence, dtype=np.float32), 0.0, np.float32(cap))
+    np.multiply(e, np.float32(kappa), out=e)
+    return np.expm1(e, out=e)
+
+
+def _check_likelihood(kappa: float, cap: float) -> None:
     if not (math.isfinite(kappa) and kappa > 0):
         raise InvalidValueError(f"kappa: must be finite and > 0, got {kappa}")
     if not (math.isfinite(cap) and cap > 0) or kappa * cap > 80:
         raise InvalidValueError(f"cap: must be finite, > 0 and κ·cap ≤ 80 (float32 range), got {cap}")
-    e = np.clip(np.asarray(evidence, dtype=np.float32), 0.0, np.float32(cap))
-    np.multiply(e, np.float32(kappa), out=e)
-    return np.expm1(e, out=e)

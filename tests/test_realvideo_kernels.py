@@ -1,0 +1,120 @@
+"""The Rust kernels of the real-video front end and the run-time SIMD dispatch against their
+references: the numpy/OpenCV versions of the same stages, and the baseline (x86-64) kernels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skysentry import _core
+from skysentry.detect.clutter import ClutterBackground
+from skysentry.detect.evidence import (
+    bounded_likelihood,
+    bounded_likelihood_reference,
+    normalised_evidence,
+    normalised_evidence_reference,
+)
+from skysentry.errors import InvalidValueError
+
+SIZES = [(37, 53), (64, 97), (11, 7), (128, 161)]
+
+
+def _hat(h: int, w: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    y = rng.exponential(3.0, (h, w)).astype(np.float32).round()
+    y[rng.integers(0, h), rng.integers(0, w)] = 200.0  # a bright point
+    return y
+
+
+@pytest.mark.parametrize(("h", "w"), SIZES)
+@pytest.mark.parametrize("box", [3, 9, 47])
+def test_normalised_evidence_matches_opencv(h: int, w: int, box: int) -> None:
+    y = _hat(h, w, h * w + box)
+    got = normalised_evidence(y, box=box, floor_fraction=0.5)
+    want = normalised_evidence_reference(y, box=box, floor_fraction=0.5)
+    assert got.dtype == np.float32 and got.shape == (h, w)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+
+
+def test_normalised_evidence_floor_and_bad_values() -> None:
+    y = np.zeros((20, 30), np.float32)
+    y[10, 10] = 5.0
+    z = normalised_evidence(y, box=5, floor_fraction=0.0, floor_min=2.0)
+    assert z[10, 10] == pytest.approx(5.0 / 2.0)  # the box mean 0.2 is below the floor 2
+    for bad in ({"box": 4}, {"box": 1}, {"floor_fraction": -1.0}, {"floor_min": 0.0}):
+        with pytest.raises(InvalidValueError):
+            normalised_evidence(y, **bad)  # type: ignore[arg-type]
+
+
+def test_bounded_likelihood_matches_numpy() -> None:
+    rng = np.random.default_rng(3)
+    e = rng.normal(2.0, 4.0, (71, 43)).astype(np.float32)
+    got = bounded_likelihood(e, kappa=0.5, cap=8.0)
+    want = bounded_likelihood_reference(e, kappa=0.5, cap=8.0)
+    np.testing.assert_allclose(got, want, rtol=4e-7, atol=0)
+    assert got.max() <= np.expm1(4.0) * (1 + 1e-6) and got.min() == 0.0  # e^{κ·cap} − 1, to float32 rounding
+    with pytest.raises(InvalidValueError):
+        bounded_likelihood(e, kappa=0.0)
+
+
+@pytest.mark.parametrize("mode", ["scene", "relative"])
+@pytest.mark.parametrize("radius", [0, 1, 2])
+def test_clutter_rust_equals_numpy_bit_for_bit(mode: str, radius: int) -> None:
+    h, w = 45, 67
+    rng = np.random.default_rng(radius + 7)
+    rust = ClutterBackground((h, w), alpha=0.1, radius=radius, mode=mode)
+    ref = ClutterBackground((h, w), alpha=0.1, radius=radius, mode=mode, backend="numpy")
+    motions = [(0.0, 0.0), (1.4, -2.6), (0.3, 0.3), (-3.0, 5.2), (0.0, 0.0), (60.0, 0.0), (0.2, -80.0)]
+    for dy, dx in motions * 2:
+        z = rng.exponential(1.0, (h, w)).astype(np.float32)
+        e1 = rust.update(z, dy, dx)
+        e2 = ref.update(z, dy, dx)
+        np.testing.assert_array_equal(e1, e2)
+        np.testing.assert_array_equal(rust.background, ref.background)
+    assert (e1 >= 0).all()
+
+
+def test_clutter_backend_is_checked() -> None:
+    with pytest.raises(InvalidValueError, match="backend"):
+        ClutterBackground((8, 8), backend="fortran")
+
+
+LEVELS = ["baseline", "avx2", "avx512"]
+
+
+@pytest.fixture
+def restore_simd():
+    yield
+    _core.set_simd_level(None)
+
+
+def test_simd_level_names(restore_simd: None) -> None:
+    assert _core.simd_level() in LEVELS
+    _core.set_simd_level("baseline")
+    assert _core.simd_level() == "baseline"
+    with pytest.raises(InvalidValueError, match="level"):
+        _core.set_simd_level("sse9")
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+def test_simd_morphology_and_hmm_equal_the_baseline(dtype: type, restore_simd: None) -> None:
+    rng = np.random.default_rng(11)
+    h, w = 61, 113
+    frames = [(rng.random((h, w)) * 200).astype(dtype) for _ in range(6)]
+    patch = ([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], [1 / 9] * 9)
+    results = {}
+    for level in LEVELS:
+        _core.set_simd_level(level)
+        f = _core.HmmFilter(h, w, patches=[patch], p_enter=0.01, p_exit=0.01, scale=0.5)
+        hats, stats = [], []
+        for fr in frames:
+            hat = _core.morphology(fr, se="rect:5", polarity="both")
+            hats.append(hat)
+            stats.append(f.step(hat))
+        results[level] = (np.stack(hats), stats, f.posterior(0))
+    base = results["baseline"]
+    for level in LEVELS[1:]:
+        got = results[level]
+        np.testing.assert_array_equal(got[0].view(np.uint32), base[0].view(np.uint32))
+        assert got[1] == base[1]
+        np.testing.assert_array_equal(got[2].view(np.uint32), base[2].view(np.uint32))
