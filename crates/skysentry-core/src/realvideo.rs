@@ -67,7 +67,7 @@ pub fn normalised_evidence(
 ) -> CoreResult<()> {
     check_len("hat", y.len(), h, w)?;
     check_len("out", out.len(), h, w)?;
-    if box_size == 0 || box_size % 2 == 0 {
+    if box_size == 0 || box_size.is_multiple_of(2) {
         return Err(CoreError::value("norm_box", "must be odd and ≥ 1"));
     }
     if !(floor_fraction.is_finite() && floor_fraction >= 0.0) {

@@ -1,10 +1,16 @@
 """Benchmark of the detection front end (``skysentry bench detect``; also ``benchmarks/bench_detect.py``).
 
 Measures, at each frame size, the frames per second of each stage (morphology, HMM step + rules,
-whole front end) of skysentry and of a plain numpy + OpenCV implementation of the same pipeline
-written here the way a researcher would; the memory-bandwidth bound of the HMM step (bytes it must
-move per frame ÷ this machine's measured copy bandwidth); and the peak memory of a detector process
-at the largest size. Speed is never asserted: this prints (and optionally saves) a table.
+whole front end) of the **paper profile** and of a plain numpy + OpenCV implementation of the same
+pipeline written here the way a researcher would; the paper profile's front end again with the
+kernels forced to the baseline x86-64 code (``skysentry._core.set_simd_level('baseline')``: what the
+run-time AVX2/AVX-512 dispatch gains); the **real-video profile's** whole front end (the default
+``Detector``: morphology, noise normalisation, phase-correlation motion, clutter background, bounded
+likelihood, the scene/image filter bank with the posterior shift, rules, M-of-N confirmation) on a
+panning textured scene, so that the motion estimate and the shifts run every frame; the
+memory-bandwidth bound of the HMM step (bytes it must move per frame ÷ this machine's measured copy
+bandwidth); and the peak memory of a detector process at the largest size. Speed is never asserted:
+this prints (and optionally saves) a table.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import numpy as np
 __all__ = ["DEFAULT_SIZES", "NumpyFrontEnd", "register_bench", "run_bench"]
 
 #: (width, height) of the benchmark.
-DEFAULT_SIZES = ((1024, 768), (1920, 1080), (3840, 2160))
+DEFAULT_SIZES = ((640, 512), (1024, 768), (1920, 1080), (3840, 2160))
 
 _PAPER = [(0, 0), (0, -1), (0, 1), (-1, -1), (-1, 0), (-1, 1)]
 
@@ -81,6 +87,21 @@ def _frames(h: int, w: int, seed: int = 0) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     base = 120 + 30 * np.linspace(-1, 1, h, dtype=np.float32)[:, None] + np.zeros((1, w), np.float32)
     return [np.clip(base + rng.normal(0, 3, (h, w)), 0, 255).astype(np.uint8) for _ in range(2)]
+
+
+def _pan_frames(h: int, w: int, n: int = 8, seed: int = 0) -> list[np.ndarray]:
+    """A textured scene (smoothed noise, grey 60–180, plus sensor noise) panning by (1, 2) px per
+    frame: the real profile's motion estimate is accepted and its shifts run every frame."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    big = rng.normal(0, 1, (h + 2 * n, w + 2 * n)).astype(np.float32)
+    big = cv2.GaussianBlur(big, (0, 0), 4.0)
+    big = 120 + 60 * big / max(float(np.abs(big).max()), 1e-6)
+    return [
+        np.clip(big[k : k + h, 2 * k : 2 * k + w] + rng.normal(0, 2, (h, w)), 0, 255).astype(np.uint8)
+        for k in range(n)
+    ]
 
 
 def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200) -> tuple[float, float]:
@@ -149,15 +170,24 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
 
     load_start = os.getloadavg()[0]
     bw = copy_bandwidth()
+    simd = _core.simd_level()
     rows = []
     for w, h in sizes:
         frames = _frames(h, w)
-        det = Detector((h, w))
+        det = Detector((h, w), profile="paper")
         hf = HmmFilter((h, w))
         y = _core.morphology(frames[0])
         t_morph, _ = _time(lambda i: _core.morphology(frames[i % 2]), budget)  # noqa: B023
         t_hmm, _ = _time(lambda i: hf.step(y), budget)  # noqa: B023
         t_full, t_full_med = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
+        _core.set_simd_level("baseline")
+        try:
+            t_base, _ = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
+        finally:
+            _core.set_simd_level(None)
+        pan = _pan_frames(h, w)
+        real = Detector((h, w))
+        t_real, t_real_med = _time(lambda i: real.step(pan[i % len(pan)]), budget)  # noqa: B023
         ref = NumpyFrontEnd((h, w))
         t_np_morph, _ = _time(lambda i: ref.morphology(frames[i % 2]), numpy_budget)  # noqa: B023
         t_np_hmm, _ = _time(lambda i: ref.hmm(y), numpy_budget)  # noqa: B023
@@ -172,6 +202,9 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
                 "hmm_fps": 1 / t_hmm,
                 "full_fps": 1 / t_full,
                 "full_fps_median": 1 / t_full_med,
+                "full_baseline_simd_fps": 1 / t_base,
+                "real_fps": 1 / t_real,
+                "real_fps_median": 1 / t_real_med,
                 "np_morph_fps": 1 / t_np_morph,
                 "np_hmm_fps": 1 / t_np_hmm,
                 "np_rules_fps": 1 / t_np_rules,
@@ -187,6 +220,7 @@ def run_bench(sizes: tuple[tuple[int, int], ...] = DEFAULT_SIZES, budget: float 
     return {
         "load_average_1min": [load_start, os.getloadavg()[0]],
         "copy_bandwidth_gbs": bw / 1e9,
+        "simd_level": simd,
         "rayon_threads": os.environ.get("RAYON_NUM_THREADS", f"default ({os.cpu_count()} CPUs)"),
         "rows": rows,
         "memory": {"size": f"{w}x{h}", **mem},
@@ -198,16 +232,18 @@ def format_table(res: dict[str, Any]) -> str:
         f"copy bandwidth (numpy.copyto, read+write): {res['copy_bandwidth_gbs']:.1f} GB/s; RAYON_NUM_THREADS={res['rayon_threads']}; "
         f"1-min load average at start/end: {res['load_average_1min'][0]:.1f} / {res['load_average_1min'][1]:.1f}",
         "",
-        "fps = best repetition (median of the whole front end in brackets)",
+        f"kernels: {res.get('simd_level', '?')} (run-time dispatch; 'paper, baseline' = forced to x86-64 SSE2)",
+        "fps = best repetition (median of the whole front ends in brackets); speed-up = paper front end ÷ numpy whole",
         "",
-        "| size | morphology | HMM+rules | whole front end | numpy morph | numpy HMM | numpy rules | numpy whole | speed-up | HMM bound | HMM / bound |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| size | morphology | HMM+rules | paper front end | paper, baseline | numpy morph | numpy HMM | numpy rules | numpy whole | speed-up | real front end | HMM bound | HMM / bound |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in res["rows"]:
         lines.append(
-            f"| {r['size']} | {r['morph_fps']:.0f} | {r['hmm_fps']:.0f} | {r['full_fps']:.0f} ({r['full_fps_median']:.0f}) | {r['np_morph_fps']:.0f} | "
+            f"| {r['size']} | {r['morph_fps']:.0f} | {r['hmm_fps']:.0f} | {r['full_fps']:.0f} ({r['full_fps_median']:.0f}) | "
+            f"{r['full_baseline_simd_fps']:.0f} | {r['np_morph_fps']:.0f} | "
             f"{r['np_hmm_fps']:.1f} | {r['np_rules_fps']:.1f} | {r['np_full_fps']:.1f} | {r['speedup']:.1f}× | "
-            f"{r['hmm_bound_fps']:.0f} | {r['hmm_vs_bound']:.2f}× |"
+            f"{r['real_fps']:.0f} ({r['real_fps_median']:.0f}) | {r['hmm_bound_fps']:.0f} | {r['hmm_vs_bound']:.2f}× |"
         )
     m = res["memory"]
     lines += [
@@ -241,7 +277,9 @@ def _run(args: argparse.Namespace) -> int:
 def register_bench(sub: argparse._SubParsersAction) -> None:
     """Add ``detect`` to the sub-commands of ``skysentry bench``."""
     p = sub.add_parser("detect", help="frames per second of the detection front end vs numpy+OpenCV")
-    p.add_argument("--sizes", nargs="+", metavar="WxH", help="frame sizes (default 1024x768 1920x1080 3840x2160)")
+    p.add_argument(
+        "--sizes", nargs="+", metavar="WxH", help="frame sizes (default 640x512 1024x768 1920x1080 3840x2160)"
+    )
     p.add_argument("--budget", type=float, default=1.0, help="seconds per measurement (default 1)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.set_defaults(func=_run)

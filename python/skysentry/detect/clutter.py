@@ -89,7 +89,9 @@ class ClutterBackground:
         backend: str = "rust",
     ) -> None:
         if backend not in ("rust", "numpy"):
-            raise InvalidValueError(f"clutter backend: unknown value '{backend}' (expected 'rust' or 'numpy')")
+            raise InvalidValueError(
+                f"clutter backend: unknown value '{backend}' (expected 'rust' or 'numpy')"
+            )
         self.backend = backend
         if mode not in ("scene", "relative"):
             raise InvalidValueError(f"clutter_mode: unknown value '{mode}' (expected 'scene' or 'relative')")
@@ -155,7 +157,11 @@ class ClutterBackground:
             return e
         bg = self._bg if (iy == 0 and ix == 0) else shift_integer(self._bg, iy, ix, fill=z)
         # (a copy without dilation: the relative mode subtracts in place, which must not touch B)
-        ref = bg.copy() if self._kernel is None else cv2.dilate(bg, self._kernel, borderType=cv2.BORDER_REPLICATE)
+        ref = (
+            bg.copy()
+            if self._kernel is None
+            else cv2.dilate(bg, self._kernel, borderType=cv2.BORDER_REPLICATE)
+        )
         if self.mode == "relative":
             assert self._bg_image is not None
             # what the scene explains beyond what the image explains: 0 where the camera is still
