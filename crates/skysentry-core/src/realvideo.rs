@@ -81,7 +81,18 @@ pub fn normalised_evidence(
     }
     let total: f64 = y
         .par_chunks(w * 64)
-        .map(|c| c.iter().map(|&v| v as f64).sum::<f64>())
+        .map(|c| {
+            // 8 lanes: a plain f64 sum is one chain of dependent adds (4 cycles a pixel)
+            let mut lanes = [0.0f64; 8];
+            let chunks = c.chunks_exact(8);
+            let rest: f64 = chunks.remainder().iter().map(|&v| v as f64).sum();
+            for ch in chunks {
+                for (l, &v) in lanes.iter_mut().zip(ch) {
+                    *l += v as f64;
+                }
+            }
+            lanes.iter().sum::<f64>() + rest
+        })
         .sum();
     let floor = (floor_fraction * (total / (h * w) as f64)).max(floor_min) as f32;
     let rad = box_size / 2;
@@ -99,6 +110,9 @@ pub fn normalised_evidence(
     );
     Ok(())
 }
+
+/// Independent running sums per row of the box mean (see [`box_band`]).
+const SEGS: usize = 4;
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -141,11 +155,22 @@ fn box_band(
                 *p = col[reflect(j as isize - rad as isize, w)];
             }
         }
-        let mut s: f64 = pad[..k].iter().sum();
-        // the running sum (a serial chain) into `orow` as the level, then the divide (vectorises)
-        for (c, o) in orow.iter_mut().enumerate() {
-            *o = (s * inv_area) as f32;
-            s += pad[c + k] - pad[c];
+        // the running sum, a serial chain of adds, as SEGS independent chains over the row's
+        // segments (instruction-level parallelism), into `orow` as the level
+        let seg = w.div_ceil(SEGS);
+        let mut acc = [0.0f64; SEGS];
+        for (j, a) in acc.iter_mut().enumerate() {
+            let s0 = (j * seg).min(w);
+            *a = pad[s0..s0 + k].iter().sum();
+        }
+        for c in 0..seg {
+            for (j, a) in acc.iter_mut().enumerate() {
+                let cc = j * seg + c;
+                if cc < w {
+                    orow[cc] = (*a * inv_area) as f32;
+                    *a += pad[cc + k] - pad[cc];
+                }
+            }
         }
         let yrow = &y[r * w..(r + 1) * w];
         for (o, &yv) in orow.iter_mut().zip(yrow) {
