@@ -49,12 +49,17 @@ def test_normalised_evidence_floor_and_bad_values() -> None:
 def test_bounded_likelihood_matches_numpy() -> None:
     rng = np.random.default_rng(3)
     e = rng.normal(2.0, 4.0, (71, 43)).astype(np.float32)
-    got = bounded_likelihood(e, kappa=0.5, cap=8.0)
-    want = bounded_likelihood_reference(e, kappa=0.5, cap=8.0)
-    np.testing.assert_allclose(got, want, rtol=4e-7, atol=0)
-    assert got.max() <= np.expm1(4.0) * (1 + 1e-6) and got.min() == 0.0  # e^{κ·cap} − 1, to float32 rounding
+    for floor in (0.0, 1.5):
+        got = bounded_likelihood(e, kappa=0.5, cap=8.0, floor=floor)
+        want = bounded_likelihood_reference(e, kappa=0.5, cap=8.0, floor=floor)
+        np.testing.assert_allclose(got, want, rtol=4e-7, atol=0)
+        # at most e^{κ·cap} − 1 (to float32 rounding); evidence up to the floor gives b − 1 = 0
+        assert got.max() <= np.expm1(4.0) * (1 + 1e-6) and got.min() == 0.0
+        assert (got[e <= floor] == 0).all()
     with pytest.raises(InvalidValueError):
         bounded_likelihood(e, kappa=0.0)
+    with pytest.raises(InvalidValueError, match="evidence_floor"):
+        bounded_likelihood(e, floor=-1.0)
 
 
 @pytest.mark.parametrize("mode", ["scene", "relative"])

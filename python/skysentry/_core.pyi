@@ -34,7 +34,7 @@ def clutter_update(
     radius: int,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32] | None]: ...
 def bounded_likelihood(
-    evidence: npt.NDArray[np.float32], *, kappa: float, cap: float
+    evidence: npt.NDArray[np.float32], *, kappa: float, cap: float, floor: float = 0.0
 ) -> npt.NDArray[np.float32]: ...
 
 @final

@@ -10,7 +10,7 @@
 //!   `cv2.dilate` with replicated borders), `e = max(z − g·ref, 0)` and `B ← (1 − α)·B + α·z`
 //!   (and, in the `relative` mode, `ref = max(D_r(B) − D_r(I), 0)`, `I ← (1 − α)·I + α·z`), fused
 //!   in one pass that writes the new backgrounds into second buffers;
-//! * [`bounded_likelihood`]: `expm1(κ·clip(e, 0, cap))`.
+//! * [`bounded_likelihood`]: `expm1(κ·clip(e − floor, 0, cap))`.
 //!
 //! The element-wise arithmetic is in f32 in numpy's order (`bg·(1 − α) + α·z`, `z − g·ref`, …), so
 //! the clutter and likelihood kernels give numpy's result bit for bit (`expm1` up to the libm's last
@@ -408,8 +408,15 @@ fn clutter_band(
     }
 }
 
-/// `out = expm1(κ·min(max(e, 0), cap))` (f32) — the bounded likelihood `b − 1`.
-pub fn bounded_likelihood(e: &[f32], kappa: f32, cap: f32, out: &mut [f32]) -> CoreResult<()> {
+/// `out = expm1(κ·min(max(e − floor, 0), cap))` (f32) — the bounded likelihood `b − 1` with the
+/// evidence floor (dead zone) `floor ≥ 0`.
+pub fn bounded_likelihood(
+    e: &[f32],
+    kappa: f32,
+    cap: f32,
+    floor: f32,
+    out: &mut [f32],
+) -> CoreResult<()> {
     if out.len() != e.len() {
         return Err(CoreError::shape("out", "length differs from the evidence"));
     }
@@ -418,6 +425,9 @@ pub fn bounded_likelihood(e: &[f32], kappa: f32, cap: f32, out: &mut [f32]) -> C
     }
     if !(cap.is_finite() && cap > 0.0) {
         return Err(CoreError::value("cap", "must be finite and > 0"));
+    }
+    if !(floor.is_finite() && floor >= 0.0) {
+        return Err(CoreError::value("evidence_floor", "must be finite and ≥ 0"));
     }
     if kappa * cap > 80.0 {
         return Err(CoreError::value(
@@ -431,6 +441,7 @@ pub fn bounded_likelihood(e: &[f32], kappa: f32, cap: f32, out: &mut [f32]) -> C
         .for_each(|(o, e)| {
             crate::simd::dispatch_at(level, || {
                 for (o, &v) in o.iter_mut().zip(e) {
+                    let v = v - floor;
                     let c = if v > 0.0 { v } else { 0.0 };
                     let c = if c < cap { c } else { cap };
                     *o = expm1_pos(c * kappa);
@@ -643,14 +654,17 @@ mod tests {
     fn likelihood_is_bounded_and_matches_expm1() {
         let e = [-3.0f32, 0.0, 0.5, 7.9, 8.0, 1e30];
         let mut out = [0.0f32; 6];
-        bounded_likelihood(&e, 0.5, 8.0, &mut out).unwrap();
-        for (&v, &o) in e.iter().zip(&out) {
-            let want = (v.clamp(0.0, 8.0) as f64 * 0.5).exp_m1();
-            assert!((o as f64 - want).abs() <= 3e-7 * want, "{v}: {o} vs {want}");
+        for floor in [0.0f32, 0.7] {
+            bounded_likelihood(&e, 0.5, 8.0, floor, &mut out).unwrap();
+            for (&v, &o) in e.iter().zip(&out) {
+                let want = ((v - floor).clamp(0.0, 8.0) as f64 * 0.5).exp_m1();
+                assert!((o as f64 - want).abs() <= 3e-7 * want, "{v}: {o} vs {want}");
+            }
+            assert_eq!(out[0], 0.0);
         }
-        assert_eq!(out[0], 0.0);
-        assert!(bounded_likelihood(&e, 0.0, 8.0, &mut out).is_err());
-        assert!(bounded_likelihood(&e, 0.5, f32::NAN, &mut out).is_err());
+        assert!(bounded_likelihood(&e, 0.5, 8.0, -1.0, &mut out).is_err());
+        assert!(bounded_likelihood(&e, 0.0, 8.0, 0.0, &mut out).is_err());
+        assert!(bounded_likelihood(&e, 0.5, f32::NAN, 0.0, &mut out).is_err());
     }
 
     #[test]

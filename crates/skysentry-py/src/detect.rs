@@ -596,21 +596,23 @@ fn clutter_update<'py>(
     Ok((to_array2(py, e, h, w)?, to_array2(py, b, h, w)?, io))
 }
 
-/// `expm1(kappa·clip(e, 0, cap))` (float32): the bounded likelihood `b − 1`. The kernel behind
-/// `skysentry.detect.evidence.bounded_likelihood`.
+/// `expm1(kappa·clip(e − floor, 0, cap))` (float32): the bounded likelihood `b − 1`. The kernel
+/// behind `skysentry.detect.evidence.bounded_likelihood`.
 #[pyfunction]
-#[pyo3(signature = (evidence, *, kappa, cap))]
+#[pyo3(signature = (evidence, *, kappa, cap, floor = 0.0))]
 fn bounded_likelihood<'py>(
     py: Python<'py>,
     evidence: PyReadonlyArray2<'py, f32>,
     kappa: f32,
     cap: f32,
+    floor: f32,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let (e, h, w) = f32_image("evidence", &evidence)?;
     let out = py
         .detach(|| {
             let mut out = vec![0.0f32; h * w];
-            skysentry_core::realvideo::bounded_likelihood(e, kappa, cap, &mut out).map(|()| out)
+            skysentry_core::realvideo::bounded_likelihood(e, kappa, cap, floor, &mut out)
+                .map(|()| out)
         })
         .py()?;
     to_array2(py, out, h, w)

@@ -17,7 +17,7 @@ The real-video profile keeps the morphology and changes what it means:
    scene. The local mean is a cell-averaging CFAR (Finn & Johnson): textured clutter raises its own
    reference level. The floor keeps ``z`` finite on flat regions (a per-frame MAD is 0 on most
    visible frames, so it is not used as the level).
-2. **Bounded likelihood**: ``b = exp(κ·min(e, e_max))`` for the (clutter-suppressed) evidence ``e``
+2. **Bounded likelihood**: ``b = exp(κ·clip(e − e_0, 0, e_max))`` for the (clutter-suppressed) evidence ``e``
    — the likelihood ratio of a target of amplitude ``μ`` in unit-variance Gaussian noise is
    ``exp(μ·e − μ²/2)``, log-linear in ``e``; the cap ``e_max`` bounds one pixel's ratio per frame by
    ``exp(κ·e_max)``, so no single pixel and no single frame can outweigh a track.
@@ -56,6 +56,8 @@ def normalised_evidence(
     """
     _check_norm(box, floor_fraction, floor_min)
     y = np.ascontiguousarray(hat, dtype=np.float32)
+    if y.ndim != 2:
+        return normalised_evidence_reference(y, box=box, floor_fraction=floor_fraction, floor_min=floor_min)
     return _core.normalised_evidence(
         y, box_size=box, floor_fraction=float(floor_fraction), floor_min=float(floor_min)
     )
@@ -82,32 +84,44 @@ def _check_norm(box: int, floor_fraction: float, floor_min: float) -> None:
         raise InvalidValueError(f"floor_min: must be finite and > 0, got {floor_min}")
 
 
-def bounded_likelihood(evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0) -> np.ndarray:
-    """``b − 1 = exp(κ·min(e, cap)) − 1`` (float32, ≥ 0) for the HMM run with ``s = 1``.
+def bounded_likelihood(
+    evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0, floor: float = 0.0
+) -> np.ndarray:
+    """``b − 1 = exp(κ·clip(e − floor, 0, cap)) − 1`` (float32, ≥ 0) for the HMM run with ``s = 1``.
 
-    The largest per-frame likelihood ratio of one pixel is ``exp(κ·cap)`` (default ``e^4 ≈ 55``, the
-    ratio of a pixel 8 local noise levels above its background). Negative evidence counts as 0.
+    The largest per-frame likelihood ratio of one pixel is ``exp(κ·cap)`` (default ``e^4 ≈ 55``).
+    Evidence up to ``floor`` counts as none (``b = 1``): the Gaussian likelihood ratio
+    ``exp(μ·e − μ²/2)`` is below 1 for ``e < μ/2`` — such a pixel is evidence *against* a target of
+    amplitude μ — and the core's filter takes ``b ≥ 1``, so the dead zone is the closest bounded
+    form; without it the filter integrates the faint residue that a static scene leaves after
+    clutter suppression, frame after frame, until it looks like a track.
+
     Computed by a parallel Rust kernel (``skysentry._core.bounded_likelihood``, a vectorised
     ``expm1`` within 3e-7 relative of the exact value), equal to :func:`bounded_likelihood_reference`
     (numpy's ``expm1``) within 4e-7 relative.
     """
-    _check_likelihood(kappa, cap)
+    _check_likelihood(kappa, cap, floor)
     e = np.ascontiguousarray(evidence, dtype=np.float32)
     if e.ndim != 2:
-        return bounded_likelihood_reference(e, kappa=kappa, cap=cap)
-    return _core.bounded_likelihood(e, kappa=float(kappa), cap=float(cap))
+        return bounded_likelihood_reference(e, kappa=kappa, cap=cap, floor=floor)
+    return _core.bounded_likelihood(e, kappa=float(kappa), cap=float(cap), floor=float(floor))
 
 
-def bounded_likelihood_reference(evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0) -> np.ndarray:
+def bounded_likelihood_reference(
+    evidence: np.ndarray, *, kappa: float = 0.5, cap: float = 8.0, floor: float = 0.0
+) -> np.ndarray:
     """numpy version of :func:`bounded_likelihood` (the reference of the tests)."""
-    _check_likelihood(kappa, cap)
-    e = np.clip(np.asarray(evidence, dtype=np.float32), 0.0, np.float32(cap))
+    _check_likelihood(kappa, cap, floor)
+    e = np.asarray(evidence, dtype=np.float32) - np.float32(floor)
+    np.clip(e, 0.0, np.float32(cap), out=e)
     np.multiply(e, np.float32(kappa), out=e)
     return np.expm1(e, out=e)
 
 
-def _check_likelihood(kappa: float, cap: float) -> None:
+def _check_likelihood(kappa: float, cap: float, floor: float) -> None:
     if not (math.isfinite(kappa) and kappa > 0):
         raise InvalidValueError(f"kappa: must be finite and > 0, got {kappa}")
     if not (math.isfinite(cap) and cap > 0) or kappa * cap > 80:
         raise InvalidValueError(f"cap: must be finite, > 0 and κ·cap ≤ 80 (float32 range), got {cap}")
+    if not (math.isfinite(floor) and floor >= 0):
+        raise InvalidValueError(f"evidence_floor: must be finite and ≥ 0, got {floor}")
