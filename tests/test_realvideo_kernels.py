@@ -123,3 +123,29 @@ def test_simd_morphology_and_hmm_equal_the_baseline(dtype: type, restore_simd: N
         np.testing.assert_array_equal(got[0].view(np.uint32), base[0].view(np.uint32))
         assert got[1] == base[1]
         np.testing.assert_array_equal(got[2].view(np.uint32), base[2].view(np.uint32))
+
+
+def _pooled_max_cv2(post: np.ndarray, k: int, searched: np.ndarray | None) -> tuple[float, tuple[int, int]]:
+    """The lead's ``RealVideoFrontEnd._pooled_max`` (cv2.boxFilter + np.where + argmax)."""
+    import cv2
+
+    pooled = cv2.boxFilter(post, -1, (k, k), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    if searched is not None:
+        pooled = np.where(searched, pooled, -1.0)
+    i = int(np.argmax(pooled))
+    return float(pooled.flat[i]), divmod(i, post.shape[1])
+
+
+@pytest.mark.parametrize(("h", "w"), [(37, 53), (128, 161), (9, 6)])
+@pytest.mark.parametrize("pool", [0, 1, 3])
+def test_pooled_max_matches_opencv(h: int, w: int, pool: int) -> None:
+    rng = np.random.default_rng(h + pool)
+    post = rng.exponential(1.0, (h, w)).astype(np.float32)
+    post /= post.sum() * 1.01
+    post[h // 2, w // 3] += 0.2  # a peak
+    searched = rng.random((h, w)) > 0.3
+    for mask in (None, searched):
+        got_v, got_p = _core.pooled_max(post, pool, mask)
+        want_v, want_p = _pooled_max_cv2(post, 2 * pool + 1, mask)
+        assert got_v == pytest.approx(want_v, rel=1e-5)
+        assert got_p == want_p

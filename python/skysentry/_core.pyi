@@ -33,6 +33,9 @@ def clutter_update(
     gain: float,
     radius: int,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32] | None]: ...
+def pooled_max(
+    post: npt.NDArray[np.float32], pool: int, search_mask: npt.NDArray[np.bool_] | None = None
+) -> tuple[float, tuple[int, int]]: ...
 def bounded_likelihood(
     evidence: npt.NDArray[np.float32], *, kappa: float, cap: float, floor: float = 0.0
 ) -> npt.NDArray[np.float32]: ...

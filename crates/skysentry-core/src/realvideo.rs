@@ -477,6 +477,111 @@ pub fn expm1_pos(x: f32) -> f32 {
     scale * p + (scale - 1.0)
 }
 
+/// Greedy 1 on the pooled posterior: the maximum over the searched pixels of the `(2·rad+1)²` box
+/// sum of `post` (zero outside the image, as `cv2.boxFilter(normalize=False, BORDER_CONSTANT)`),
+/// and its first pixel in row-major order. Sums in f64, compared as f32 (the type OpenCV returns).
+/// `search` (`true` = searched) must select at least one pixel. Returns `(max, index)`.
+pub fn pooled_max(
+    post: &[f32],
+    h: usize,
+    w: usize,
+    rad: usize,
+    search: Option<&[bool]>,
+) -> CoreResult<(f32, usize)> {
+    check_len("posterior", post.len(), h, w)?;
+    if let Some(m) = search {
+        check_len("search_mask", m.len(), h, w)?;
+        if !m.iter().any(|&b| b) {
+            return Err(CoreError::value("search_mask", "selects no pixel"));
+        }
+    }
+    if h == 0 || w == 0 {
+        return Err(CoreError::shape("posterior", "must be non-empty"));
+    }
+    let rows = band_rows(h, 8);
+    let level = crate::simd::active();
+    let k = 2 * rad + 1;
+    let best = (0..h.div_ceil(rows))
+        .into_par_iter()
+        .map_init(
+            || {
+                (
+                    vec![0.0f64; w],
+                    vec![0.0f64; w + 2 * rad + 1],
+                    vec![0.0f32; w],
+                )
+            },
+            |(col, pad, sums), b| {
+                crate::simd::dispatch_at(level, || {
+                    let r0 = b * rows;
+                    let r1 = (r0 + rows).min(h);
+                    let row = |q: usize| &post[q * w..(q + 1) * w];
+                    col.fill(0.0);
+                    for q in r0.saturating_sub(rad)..(r0 + rad + 1).min(h) {
+                        for (s, &v) in col.iter_mut().zip(row(q)) {
+                            *s += v as f64;
+                        }
+                    }
+                    let mut best = (f32::NEG_INFINITY, usize::MAX);
+                    for r in r0..r1 {
+                        pad[rad..rad + w].copy_from_slice(col);
+                        // running sums as SEGS independent chains (instruction-level parallelism)
+                        let seg = w.div_ceil(SEGS);
+                        let mut acc = [0.0f64; SEGS];
+                        for (j, a) in acc.iter_mut().enumerate() {
+                            let s0 = (j * seg).min(w);
+                            *a = pad[s0..s0 + k].iter().sum();
+                        }
+                        for c in 0..seg {
+                            for (j, a) in acc.iter_mut().enumerate() {
+                                let cc = j * seg + c;
+                                if cc < w {
+                                    sums[cc] = *a as f32;
+                                    *a += pad[cc + k] - pad[cc];
+                                }
+                            }
+                        }
+                        if let Some(m) = search {
+                            for (v, &keep) in sums.iter_mut().zip(&m[r * w..(r + 1) * w]) {
+                                *v = if keep { *v } else { f32::NEG_INFINITY };
+                            }
+                        }
+                        // the row's maximum lane-wise, its first pixel only when it improves
+                        let mx = crate::reduce::row_max(sums);
+                        if mx > best.0 {
+                            let c = sums.iter().position(|&v| v == mx).unwrap_or(0);
+                            best = (mx, r * w + c);
+                        }
+                        if r + 1 < r1 {
+                            if r + rad + 1 < h {
+                                for (s, &v) in col.iter_mut().zip(row(r + rad + 1)) {
+                                    *s += v as f64;
+                                }
+                            }
+                            if r >= rad {
+                                for (s, &v) in col.iter_mut().zip(row(r - rad)) {
+                                    *s -= v as f64;
+                                }
+                            }
+                        }
+                    }
+                    best
+                })
+            },
+        )
+        .reduce(
+            || (f32::NEG_INFINITY, usize::MAX),
+            |a, b| {
+                if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                    b
+                } else {
+                    a
+                }
+            },
+        );
+    Ok((best.0, if best.1 == usize::MAX { 0 } else { best.1 }))
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -665,6 +770,45 @@ mod tests {
         assert!(bounded_likelihood(&e, 0.5, 8.0, -1.0, &mut out).is_err());
         assert!(bounded_likelihood(&e, 0.0, 8.0, 0.0, &mut out).is_err());
         assert!(bounded_likelihood(&e, 0.5, f32::NAN, 0.0, &mut out).is_err());
+    }
+
+    #[test]
+    fn pooled_max_matches_the_naive_box_sum() {
+        for (h, w, rad) in [
+            (37usize, 53usize, 3usize),
+            (9, 5, 2),
+            (64, 31, 0),
+            (4, 4, 6),
+        ] {
+            let mut seed = (h * w + rad) as u64;
+            let post: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 1e-3).collect();
+            let mask: Vec<bool> = (0..h * w).map(|_| lcg(&mut seed) > 0.3).collect();
+            for search in [None, Some(mask.as_slice())] {
+                let naive = (0..h * w)
+                    .filter(|&i| search.is_none_or(|m| m[i]))
+                    .map(|i| {
+                        let (r, c) = ((i / w) as isize, (i % w) as isize);
+                        let mut s = 0.0f64;
+                        for rr in (r - rad as isize).max(0)..=(r + rad as isize).min(h as isize - 1)
+                        {
+                            for cc in
+                                (c - rad as isize).max(0)..=(c + rad as isize).min(w as isize - 1)
+                            {
+                                s += post[rr as usize * w + cc as usize] as f64;
+                            }
+                        }
+                        (s as f32, i)
+                    })
+                    .fold((f32::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
+                let got = pooled_max(&post, h, w, rad, search).unwrap();
+                assert!(
+                    (got.0 - naive.0).abs() <= 1e-6 * naive.0,
+                    "{h}x{w} r={rad}: {got:?} {naive:?}"
+                );
+                assert_eq!(got.1, naive.1, "{h}x{w} r={rad}");
+            }
+        }
+        assert!(pooled_max(&[1.0; 4], 2, 2, 1, Some(&[false; 4])).is_err());
     }
 
     #[test]

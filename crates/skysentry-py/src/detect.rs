@@ -445,6 +445,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(normalised_evidence, m)?)?;
     m.add_function(wrap_pyfunction!(clutter_update, m)?)?;
     m.add_function(wrap_pyfunction!(bounded_likelihood, m)?)?;
+    m.add_function(wrap_pyfunction!(pooled_max, m)?)?;
     Ok(())
 }
 
@@ -616,4 +617,32 @@ fn bounded_likelihood<'py>(
         })
         .py()?;
     to_array2(py, out, h, w)
+}
+
+/// Greedy 1 on the pooled posterior: `(max, (row, col))` of the `(2·pool+1)²` box sum of `post`
+/// (zero border, as `cv2.boxFilter(normalize=False, borderType=BORDER_CONSTANT)`) over the pixels
+/// of `search_mask` (all if None), first maximum in row-major order (as `numpy.argmax`).
+#[pyfunction]
+#[pyo3(signature = (post, pool, search_mask = None))]
+fn pooled_max(
+    py: Python<'_>,
+    post: PyReadonlyArray2<'_, f32>,
+    pool: usize,
+    search_mask: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyResult<(f64, Peak)> {
+    let (p, h, w) = f32_image("post", &post)?;
+    let m: Option<&[bool]> = match search_mask.as_ref() {
+        Some(a) => {
+            same_shape("search_mask", a.shape(), h, w)?;
+            Some(
+                a.as_slice()
+                    .map_err(|_| dtype_error("search_mask: must be C-contiguous".into()))?,
+            )
+        }
+        None => None,
+    };
+    let (v, i) = py
+        .detach(|| skysentry_core::realvideo::pooled_max(p, h, w, pool, m))
+        .py()?;
+    Ok((v as f64, (i / w, i % w)))
 }
