@@ -241,7 +241,8 @@ pub fn clutter_update(
     } else {
         (p.dy as isize, p.dx as isize)
     };
-    let rows = band_rows(h, 8);
+    // bands of at most 32 rows: the band's dilated rows (`hmax`) stay in L1/L2 at any width
+    let rows = band_rows(h, 8).min(32);
     let level = crate::simd::active();
     let rad = p.radius;
     let n_bands = h.div_ceil(rows);
