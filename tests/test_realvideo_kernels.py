@@ -149,3 +149,38 @@ def test_pooled_max_matches_opencv(h: int, w: int, pool: int) -> None:
         want_v, want_p = _pooled_max_cv2(post, 2 * pool + 1, mask)
         assert got_v == pytest.approx(want_v, rel=1e-5)
         assert got_p == want_p
+
+
+def _pooled_rules_cv2(post: np.ndarray, k: int, searched: np.ndarray | None):
+    """The lead's ``RealVideoFrontEnd._pooled_rules`` (main at 16:28 UTC): cv2.boxFilter, the 3×3 ring
+    of windows by cv2.filter2D, masked argmaxes."""
+    import cv2
+
+    ring_k = np.zeros((2 * k + 1, 2 * k + 1), np.float32)
+    ring_k[::k, ::k] = 1.0
+    pooled = cv2.boxFilter(post, -1, (k, k), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    ring = cv2.filter2D(pooled, -1, ring_k, borderType=cv2.BORDER_CONSTANT)
+    zeta = 2.0 * pooled - ring
+    if searched is not None:
+        pooled = np.where(searched, pooled, -np.inf)
+        zeta = np.where(searched, zeta, -np.inf)
+    i1, i2 = int(np.argmax(pooled)), int(np.argmax(zeta))
+    w = post.shape[1]
+    return (float(pooled.flat[i1]), divmod(i1, w)), (float(zeta.flat[i2]), divmod(i2, w)), zeta
+
+
+@pytest.mark.parametrize(("h", "w"), [(37, 53), (128, 161), (9, 6)])
+@pytest.mark.parametrize("pool", [0, 1, 3])
+def test_pooled_rules_match_opencv(h: int, w: int, pool: int) -> None:
+    rng = np.random.default_rng(h * 3 + pool)
+    post = rng.exponential(1.0, (h, w)).astype(np.float32)
+    post /= post.sum() * 1.01
+    post[h // 2, w // 3] += 0.2
+    searched = rng.random((h, w)) > 0.3
+    for mask in (None, searched):
+        (g1, p1), (g2, p2) = _core.pooled_rules(post, pool, mask)
+        (w1, q1), (w2, q2), zeta = _pooled_rules_cv2(post, 2 * pool + 1, mask)
+        assert g1 == pytest.approx(w1, rel=1e-5) and p1 == q1
+        # filter2D may use a DFT for the large ring kernel: ζ agrees to float32 rounding of the sums
+        assert g2 == pytest.approx(w2, abs=1e-6)
+        assert zeta[p2] == pytest.approx(w2, abs=1e-6)  # the peak is a maximum of the reference too

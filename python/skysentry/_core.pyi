@@ -36,6 +36,9 @@ def clutter_update(
 def pooled_max(
     post: npt.NDArray[np.float32], pool: int, search_mask: npt.NDArray[np.bool_] | None = None
 ) -> tuple[float, tuple[int, int]]: ...
+def pooled_rules(
+    post: npt.NDArray[np.float32], pool: int, search_mask: npt.NDArray[np.bool_] | None = None
+) -> tuple[tuple[float, tuple[int, int]], tuple[float, tuple[int, int]]]: ...
 def bounded_likelihood(
     evidence: npt.NDArray[np.float32], *, kappa: float, cap: float, floor: float = 0.0
 ) -> npt.NDArray[np.float32]: ...

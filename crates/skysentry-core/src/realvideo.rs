@@ -583,6 +583,185 @@ pub fn pooled_max(
     Ok((best.0, if best.1 == usize::MAX { 0 } else { best.1 }))
 }
 
+/// The two rules of the lead's `RealVideoFrontEnd._pooled_rules` at the scale of the pooling
+/// window `W` (`k = 2·rad + 1`, zero outside the image): eq. (8) on the pooled posterior
+/// `P(i) = Σ_{j∈W(i)} X̂^j` and eq. (9) on the same blocks, `ζ(i) = 2·P(i) − Σ_{a,b∈{−k,0,k}} P(i + (a, b))`
+/// (`P(i)` minus its 8 neighbouring windows one window width away). Returns `((max P, index),
+/// (max ζ, index))` over the searched pixels, first maximum in row-major order. `P` in f32 from f64
+/// box sums; `ζ` from the f32 `P` in f64.
+pub fn pooled_rules(
+    post: &[f32],
+    h: usize,
+    w: usize,
+    rad: usize,
+    search: Option<&[bool]>,
+) -> CoreResult<((f32, usize), (f32, usize))> {
+    check_len("posterior", post.len(), h, w)?;
+    if let Some(m) = search {
+        check_len("search_mask", m.len(), h, w)?;
+        if !m.iter().any(|&b| b) {
+            return Err(CoreError::value("search_mask", "selects no pixel"));
+        }
+    }
+    if h == 0 || w == 0 {
+        return Err(CoreError::shape("posterior", "must be non-empty"));
+    }
+    let rows = band_rows(h, 8);
+    let level = crate::simd::active();
+    let k = 2 * rad + 1;
+    let mut pooled = vec![0.0f32; h * w];
+    let none = (f32::NEG_INFINITY, usize::MAX);
+    let first = |a: (f32, usize), b: (f32, usize)| {
+        if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+            b
+        } else {
+            a
+        }
+    };
+    // pass 1: P (box sums, as in `pooled_max`) and its maximum
+    let g1 = pooled
+        .par_chunks_mut(rows * w)
+        .enumerate()
+        .map_init(
+            || (vec![0.0f64; w], vec![0.0f64; w + 2 * rad + 1]),
+            |(col, pad), (b, band)| {
+                crate::simd::dispatch_at(level, || {
+                    box_sum_band(post, h, w, rad, b * rows, band, col, pad, search)
+                })
+            },
+        )
+        .reduce(|| none, first);
+    // pass 2: ζ from P and its maximum
+    let pooled = &pooled;
+    let g2 = (0..h.div_ceil(rows))
+        .into_par_iter()
+        .map_init(
+            || (vec![0.0f64; w], vec![0.0f32; w]),
+            |(vs, zeta), b| {
+                crate::simd::dispatch_at(level, || {
+                    let mut best = none;
+                    let (r0, r1) = (b * rows, (b * rows + rows).min(h));
+                    let prow = |r: usize| &pooled[r * w..(r + 1) * w];
+                    for r in r0..r1 {
+                        for (v, &x) in vs.iter_mut().zip(prow(r)) {
+                            *v = x as f64;
+                        }
+                        if r >= k {
+                            for (v, &x) in vs.iter_mut().zip(prow(r - k)) {
+                                *v += x as f64;
+                            }
+                        }
+                        if r + k < h {
+                            for (v, &x) in vs.iter_mut().zip(prow(r + k)) {
+                                *v += x as f64;
+                            }
+                        }
+                        let pr = prow(r);
+                        for (c, z) in zeta.iter_mut().enumerate() {
+                            let mut ring = vs[c];
+                            if c >= k {
+                                ring += vs[c - k];
+                            }
+                            if c + k < w {
+                                ring += vs[c + k];
+                            }
+                            *z = (2.0 * pr[c] as f64 - ring) as f32;
+                        }
+                        if let Some(m) = search {
+                            for (z, &keep) in zeta.iter_mut().zip(&m[r * w..(r + 1) * w]) {
+                                *z = if keep { *z } else { f32::NEG_INFINITY };
+                            }
+                        }
+                        let mx = crate::reduce::row_max(zeta);
+                        if mx > best.0 {
+                            let c = zeta.iter().position(|&v| v == mx).unwrap_or(0);
+                            best = (mx, r * w + c);
+                        }
+                    }
+                    best
+                })
+            },
+        )
+        .reduce(|| none, first);
+    let fix = |g: (f32, usize)| (g.0, if g.1 == usize::MAX { 0 } else { g.1 });
+    Ok((fix(g1), fix(g2)))
+}
+
+/// Rows `r0..` (as many as `band` holds) of the `(2·rad+1)²` box sum of `post` (zero border) into
+/// `band`; returns the band's maximum over the searched pixels and its first index.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn box_sum_band(
+    post: &[f32],
+    h: usize,
+    w: usize,
+    rad: usize,
+    r0: usize,
+    band: &mut [f32],
+    col: &mut [f64],
+    pad: &mut [f64],
+    search: Option<&[bool]>,
+) -> (f32, usize) {
+    let k = 2 * rad + 1;
+    let r1 = r0 + band.len() / w;
+    let row = |q: usize| &post[q * w..(q + 1) * w];
+    col.fill(0.0);
+    for q in r0.saturating_sub(rad)..(r0 + rad + 1).min(h) {
+        for (s, &v) in col.iter_mut().zip(row(q)) {
+            *s += v as f64;
+        }
+    }
+    let mut best = (f32::NEG_INFINITY, usize::MAX);
+    for (r, sums) in (r0..r1).zip(band.chunks_exact_mut(w)) {
+        pad[rad..rad + w].copy_from_slice(col);
+        // running sums as SEGS independent chains (instruction-level parallelism)
+        let seg = w.div_ceil(SEGS);
+        let mut acc = [0.0f64; SEGS];
+        for (j, a) in acc.iter_mut().enumerate() {
+            let s0 = (j * seg).min(w);
+            *a = pad[s0..s0 + k].iter().sum();
+        }
+        for c in 0..seg {
+            for (j, a) in acc.iter_mut().enumerate() {
+                let cc = j * seg + c;
+                if cc < w {
+                    sums[cc] = *a as f32;
+                    *a += pad[cc + k] - pad[cc];
+                }
+            }
+        }
+        // the row's maximum over the searched pixels, lane-wise; its first pixel when it improves
+        let mx =
+            match search {
+                None => crate::reduce::row_max(sums),
+                Some(m) => sums.iter().zip(&m[r * w..(r + 1) * w]).fold(
+                    f32::NEG_INFINITY,
+                    |a, (&v, &keep)| if keep && v > a { v } else { a },
+                ),
+            };
+        if mx > best.0 {
+            let c = match search {
+                None => sums.iter().position(|&v| v == mx),
+                Some(m) => (0..w).find(|&c| m[r * w + c] && sums[c] == mx),
+            };
+            best = (mx, r * w + c.unwrap_or(0));
+        }
+        if r + 1 < r1 {
+            if r + rad + 1 < h {
+                for (s, &v) in col.iter_mut().zip(row(r + rad + 1)) {
+                    *s += v as f64;
+                }
+            }
+            if r >= rad {
+                for (s, &v) in col.iter_mut().zip(row(r - rad)) {
+                    *s -= v as f64;
+                }
+            }
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -810,6 +989,67 @@ mod tests {
             }
         }
         assert!(pooled_max(&[1.0; 4], 2, 2, 1, Some(&[false; 4])).is_err());
+    }
+
+    #[test]
+    fn pooled_rules_match_the_naive_blocks() {
+        for (h, w, rad) in [
+            (41usize, 57usize, 3usize),
+            (9, 5, 1),
+            (30, 31, 0),
+            (6, 6, 4),
+        ] {
+            let mut seed = (h * w + rad) as u64 + 5;
+            let post: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 1e-3).collect();
+            let mask: Vec<bool> = (0..h * w).map(|_| lcg(&mut seed) > 0.3).collect();
+            let k = (2 * rad + 1) as isize;
+            let p_at = |r: isize, c: isize| -> f64 {
+                if r < 0 || c < 0 || r >= h as isize || c >= w as isize {
+                    return 0.0;
+                }
+                let mut s = 0.0f64;
+                for rr in (r - rad as isize).max(0)..=(r + rad as isize).min(h as isize - 1) {
+                    for cc in (c - rad as isize).max(0)..=(c + rad as isize).min(w as isize - 1) {
+                        s += post[rr as usize * w + cc as usize] as f64;
+                    }
+                }
+                s
+            };
+            for search in [None, Some(mask.as_slice())] {
+                let mut g1 = (f64::NEG_INFINITY, 0usize);
+                let mut g2 = (f64::NEG_INFINITY, 0usize);
+                for i in (0..h * w).filter(|&i| search.is_none_or(|m| m[i])) {
+                    let (r, c) = ((i / w) as isize, (i % w) as isize);
+                    let p = p_at(r, c);
+                    let mut ring = 0.0;
+                    for a in [-k, 0, k] {
+                        for b in [-k, 0, k] {
+                            ring += p_at(r + a, c + b);
+                        }
+                    }
+                    let z = 2.0 * p - ring;
+                    if p > g1.0 {
+                        g1 = (p, i);
+                    }
+                    if z > g2.0 {
+                        g2 = (z, i);
+                    }
+                }
+                let ((v1, i1), (v2, i2)) = pooled_rules(&post, h, w, rad, search).unwrap();
+                assert!(
+                    (v1 as f64 - g1.0).abs() <= 1e-6 * g1.0.abs(),
+                    "{h}x{w} r={rad}"
+                );
+                assert!(
+                    (v2 as f64 - g2.0).abs() <= 1e-6 * g1.0.abs(),
+                    "{h}x{w} r={rad}: {v2} {}",
+                    g2.0
+                );
+                assert_eq!((i1, i2), (g1.1, g2.1), "{h}x{w} r={rad}");
+                let (pv, pi) = pooled_max(&post, h, w, rad, search).unwrap();
+                assert_eq!((pv, pi), (v1, i1));
+            }
+        }
     }
 
     #[test]

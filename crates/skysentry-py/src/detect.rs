@@ -446,6 +446,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(clutter_update, m)?)?;
     m.add_function(wrap_pyfunction!(bounded_likelihood, m)?)?;
     m.add_function(wrap_pyfunction!(pooled_max, m)?)?;
+    m.add_function(wrap_pyfunction!(pooled_rules, m)?)?;
     Ok(())
 }
 
@@ -645,4 +646,33 @@ fn pooled_max(
         .detach(|| skysentry_core::realvideo::pooled_max(p, h, w, pool, m))
         .py()?;
     Ok((v as f64, (i / w, i % w)))
+}
+
+/// Greedy 1 and Greedy 2 at the scale of the `(2·pool+1)²` pooling window (the lead's
+/// `RealVideoFrontEnd._pooled_rules`): `((max P, peak), (max ζ, peak))` with `P` the box sum of
+/// `post` (zero border) and `ζ = 2P − Σ_{a,b ∈ {−k, 0, k}} P(· + (a, b))`, over the pixels of
+/// `search_mask` (all if None), first maximum in row-major order.
+#[pyfunction]
+#[pyo3(signature = (post, pool, search_mask = None))]
+fn pooled_rules(
+    py: Python<'_>,
+    post: PyReadonlyArray2<'_, f32>,
+    pool: usize,
+    search_mask: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyResult<((f64, Peak), (f64, Peak))> {
+    let (p, h, w) = f32_image("post", &post)?;
+    let m: Option<&[bool]> = match search_mask.as_ref() {
+        Some(a) => {
+            same_shape("search_mask", a.shape(), h, w)?;
+            Some(
+                a.as_slice()
+                    .map_err(|_| dtype_error("search_mask: must be C-contiguous".into()))?,
+            )
+        }
+        None => None,
+    };
+    let ((v1, i1), (v2, i2)) = py
+        .detach(|| skysentry_core::realvideo::pooled_rules(p, h, w, pool, m))
+        .py()?;
+    Ok(((v1 as f64, (i1 / w, i1 % w)), (v2 as f64, (i2 / w, i2 % w))))
 }
