@@ -623,10 +623,16 @@ pub fn pooled_rules(
         .par_chunks_mut(rows * w)
         .enumerate()
         .map_init(
-            || (vec![0.0f64; w], vec![0.0f64; w + 2 * rad + 1]),
-            |(col, pad), (b, band)| {
+            || {
+                (
+                    vec![0.0f64; w],
+                    vec![0.0f64; w + 2 * rad + 1],
+                    vec![0.0f32; w],
+                )
+            },
+            |(col, pad, masked), (b, band)| {
                 crate::simd::dispatch_at(level, || {
-                    box_sum_band(post, h, w, rad, b * rows, band, col, pad, search)
+                    box_sum_band(post, h, w, rad, b * rows, band, col, pad, masked, search)
                 })
             },
         )
@@ -700,6 +706,7 @@ fn box_sum_band(
     band: &mut [f32],
     col: &mut [f64],
     pad: &mut [f64],
+    masked: &mut [f32],
     search: Option<&[bool]>,
 ) -> (f32, usize) {
     let k = 2 * rad + 1;
@@ -731,20 +738,21 @@ fn box_sum_band(
             }
         }
         // the row's maximum over the searched pixels, lane-wise; its first pixel when it improves
-        let mx =
-            match search {
-                None => crate::reduce::row_max(sums),
-                Some(m) => sums.iter().zip(&m[r * w..(r + 1) * w]).fold(
-                    f32::NEG_INFINITY,
-                    |a, (&v, &keep)| if keep && v > a { v } else { a },
-                ),
-            };
+        let cand: &[f32] = match search {
+            None => sums,
+            Some(m) => {
+                // the searched sums, −∞ elsewhere (branch-free, vectorises); `sums` stays whole for ζ
+                let mr = &m[r * w..(r + 1) * w];
+                for ((o, &v), &keep) in masked.iter_mut().zip(sums.iter()).zip(mr) {
+                    *o = if keep { v } else { f32::NEG_INFINITY };
+                }
+                masked
+            }
+        };
+        let mx = crate::reduce::row_max(cand);
         if mx > best.0 {
-            let c = match search {
-                None => sums.iter().position(|&v| v == mx),
-                Some(m) => (0..w).find(|&c| m[r * w + c] && sums[c] == mx),
-            };
-            best = (mx, r * w + c.unwrap_or(0));
+            let c = cand.iter().position(|&v| v == mx).unwrap_or(0);
+            best = (mx, r * w + c);
         }
         if r + 1 < r1 {
             if r + rad + 1 < h {
