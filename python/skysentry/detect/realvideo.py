@@ -8,13 +8,15 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
 4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
    moves with the scene;
 5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·min(e, e_max))``;
-6. the HMM filter of eqs. (1)–(2) (Rust core, unchanged) as a **bank of two motion hypotheses**, each
-   with the full 3×3 patch: a *scene* filter whose posterior is moved with the camera motion before
-   each prediction (``HmmFilter.shift``; a target still in the world, e.g. on a collision course seen
-   by a camera that turns with its aircraft) and an *image* filter that is not (a target the camera
-   follows, as a pan/tilt tracker does, holds its image position while the scene slides). The rules
-   take the max over the bank, as seed 000's ref. [12] does over its velocity bank;
-7. the rules: Greedy 1 (eq. (8)), Greedy 2 (eq. (9)), ISD (−log10 X̂^{N+1}), unchanged, and the
+6. the HMM filter of eqs. (1)–(2) (Rust core, unchanged), full 3×3 patch, run for the motion
+   hypotheses of ``config.bank``: the *scene* filter (default) has its posterior moved with the camera
+   motion before each prediction (``HmmFilter.shift``), so a target still in the world — one on a
+   collision course seen by a camera that turns with its aircraft — stays on its pixel; the optional
+   *image* filter is not moved (a target the camera follows). With both, the rules take the max over
+   the bank, as seed 000's ref. [12] does over its velocity bank (measured on the dev set: the image
+   hypothesis also follows dust and overlays the camera carries, and costs detections);
+7. the rules: Greedy 1 (eq. (8)) and Greedy 2 (eq. (9)) at the scale of a ``(2·pool+1)²`` window of the
+   posterior (a real aircraft spreads over its extent), ISD (−log10 X̂^{N+1}) unchanged, and the
    single-frame baseline on the same evidence ``e`` (so it is a fair comparison: does the temporal
    filter add anything over the frame's own evidence?);
 8. M-of-N confirmation (:mod:`.confirm`) of each rule: the statistic reported and thresholded is the
@@ -78,7 +80,7 @@ class RealVideoFrontEnd:
             r: Confirmation(m, n, radius=cfg.confirm_radius, floor=STAT_FLOOR[r]) for r in STAT_RULES
         }
         searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
-        self._searched = searched
+        self._searched = None if searched is None else np.ascontiguousarray(searched, dtype=bool)
         self._pool_k = 2 * cfg.pool + 1 if cfg.pool else 0
         if self._pool_k:
             # the 3×3 block kernel of eq. (9) at the window's scale: ones at offsets 0, ±k
@@ -171,6 +173,13 @@ class RealVideoFrontEnd:
         target lies within the window around pixel i — and eq. (9) on the same blocks,
         ``ζ(i) = P(i) − Σ_{8 neighbouring windows} P`` (the neighbours one window width away), so a
         target of the window's size is as compact to eq. (9) as a one-pixel target is to the paper's."""
+        return _core.pooled_rules(post, self._pool_k // 2, self._searched)
+
+    def _pooled_rules_reference(
+        self, post: np.ndarray
+    ) -> tuple[tuple[float, tuple[int, int]], tuple[float, tuple[int, int]]]:
+        """OpenCV version of :meth:`_pooled_rules` (the Rust kernel ``_core.pooled_rules`` is tested
+        against it)."""
         k = self._pool_k
         pooled = cv2.boxFilter(post, -1, (k, k), normalize=False, borderType=cv2.BORDER_CONSTANT)
         ring = cv2.filter2D(pooled, -1, self._ring, borderType=cv2.BORDER_CONSTANT)
