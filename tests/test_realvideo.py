@@ -371,7 +371,12 @@ def test_pooled_greedy1_is_the_window_mass_of_the_posterior() -> None:
             [[pad[i : i + k, j : j + k].sum() for j in range(post.shape[1])] for i in range(post.shape[0])]
         )
         assert r.greedy1 == pytest.approx(win.max(), rel=1e-5)
-        assert win[r.greedy1_peak] == pytest.approx(win.max(), rel=1e-5)
+        # the peak: the largest posterior pixel inside the winning window (its first maximum)
+        wr, wc = np.unravel_index(int(np.argmax(win)), win.shape)
+        r0, c0 = max(wr - pool, 0), max(wc - pool, 0)
+        inner = post[r0 : wr + pool + 1, c0 : wc + pool + 1]
+        ir, ic = np.unravel_index(int(np.argmax(inner)), inner.shape)
+        assert r.greedy1_peak == (r0 + ir, c0 + ic)
 
 
 def test_pooled_greedy2_is_eq9_on_window_blocks() -> None:
@@ -396,4 +401,5 @@ def test_pooled_greedy2_is_eq9_on_window_blocks() -> None:
         ]
     )
     assert r.greedy2 == pytest.approx(zeta.max(), rel=1e-4, abs=1e-9)
-    assert zeta[r.greedy2_peak] == pytest.approx(zeta.max(), rel=1e-4, abs=1e-9)
+    zr, zc = np.unravel_index(int(np.argmax(zeta)), zeta.shape)
+    assert max(abs(r.greedy2_peak[0] - zr), abs(r.greedy2_peak[1] - zc)) <= 1  # inside the winning window

@@ -86,7 +86,7 @@ class RealVideoFrontEnd:
             # the 3×3 block kernel of eq. (9) at the window's scale: ones at offsets 0, ±k
             k = self._pool_k
             self._ring = np.zeros((2 * k + 1, 2 * k + 1), np.float32)
-            self._ring[:: k, :: k] = 1.0
+            self._ring[::k, ::k] = 1.0
         self._evmask = None if cfg.mask is None else cfg.mask.astype(np.float32)
         self.hat = np.zeros(shape, dtype=np.float32)
         self.evidence = np.zeros(shape, dtype=np.float32)
@@ -173,7 +173,21 @@ class RealVideoFrontEnd:
         target lies within the window around pixel i — and eq. (9) on the same blocks,
         ``ζ(i) = P(i) − Σ_{8 neighbouring windows} P`` (the neighbours one window width away), so a
         target of the window's size is as compact to eq. (9) as a one-pixel target is to the paper's."""
-        return _core.pooled_rules(post, self._pool_k // 2, self._searched)
+        (g1, p1), (g2, p2) = _core.pooled_rules(post, self._pool_k // 2, self._searched)
+        return (g1, self._refine(post, p1)), (g2, self._refine(post, p2))
+
+    def _refine(self, post: np.ndarray, peak: tuple[int, int]) -> tuple[int, int]:
+        """The pixel of largest posterior inside the winning window: the window sum is flat over the
+        positions whose window still holds the whole target, and its first maximum (row-major) would
+        sit up to ``pool`` px above-left of it."""
+        r, c = int(peak[0]), int(peak[1])
+        p = self._pool_k // 2
+        r0, c0 = max(r - p, 0), max(c - p, 0)
+        win = post[r0 : r + p + 1, c0 : c + p + 1]
+        if self._searched is not None:
+            win = np.where(self._searched[r0 : r + p + 1, c0 : c + p + 1], win, -1.0)
+        i = int(np.argmax(win))
+        return r0 + i // win.shape[1], c0 + i % win.shape[1]
 
     def _pooled_rules_reference(
         self, post: np.ndarray
@@ -190,7 +204,11 @@ class RealVideoFrontEnd:
         i1 = int(np.argmax(pooled))
         i2 = int(np.argmax(zeta))
         w = self.shape[1]
-        return (float(pooled.flat[i1]), divmod(i1, w)), (float(zeta.flat[i2]), divmod(i2, w))
+        p1, p2 = divmod(i1, w), divmod(i2, w)
+        return (float(pooled.flat[i1]), self._refine(post, p1)), (
+            float(zeta.flat[i2]),
+            self._refine(post, p2),
+        )
 
     def posterior(self, index: int) -> np.ndarray:
         """Filter ``index`` of the bank: motion hypotheses outer, patches inner."""
