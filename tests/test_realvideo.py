@@ -403,3 +403,21 @@ def test_pooled_greedy2_is_eq9_on_window_blocks() -> None:
     assert r.greedy2 == pytest.approx(zeta.max(), rel=1e-4, abs=1e-9)
     zr, zc = np.unravel_index(int(np.argmax(zeta)), zeta.shape)
     assert max(abs(r.greedy2_peak[0] - zr), abs(r.greedy2_peak[1] - zc)) <= 1  # inside the winning window
+
+
+def test_pooled_rules_kernel_equals_the_opencv_reference() -> None:
+    """The Rust kernel of the pooled rules (``_core.pooled_rules``) against the OpenCV version, with
+    and without a search region."""
+    from skysentry.detect.realvideo import RealVideoFrontEnd
+
+    rng = np.random.default_rng(21)
+    post = (rng.random((37, 53)) ** 8).astype(np.float32)
+    post /= post.sum()
+    search = np.zeros((37, 53), bool)
+    search[4:33, 4:49] = True
+    for mask in (None, search):
+        fe = RealVideoFrontEnd((37, 53), DetectorConfig(pool=2, search_mask=mask))
+        (g1, p1), (g2, p2) = fe._pooled_rules(post)
+        (r1, q1), (r2, q2) = fe._pooled_rules_reference(post)
+        assert g1 == pytest.approx(r1, rel=1e-5) and p1 == q1
+        assert g2 == pytest.approx(r2, rel=1e-4, abs=1e-7) and p2 == q2
