@@ -190,7 +190,7 @@ def test_float_tiff_extremes_run_without_warnings(tmp_path: Path) -> None:
         cv2.imwrite(str(d / f"{k:06d}.tif"), img)
     stats = tmp_path / "s.csv"
     r = subprocess.run(
-        _cmd("detect", str(d), "--scale", "1e-30", "--stats", str(stats)),
+        _cmd("detect", str(d), "--profile", "paper", "--scale", "1e-30", "--stats", str(stats)),
         capture_output=True,
         text=True,
         env=ENV,

@@ -66,11 +66,12 @@ def _inner(b):
     return m
 
 
+@pytest.mark.parametrize("profile", ["paper", "real"])
 @pytest.mark.parametrize(("border", "evidence_border"), [(2, 2), (4, 2)])
-def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, border, evidence_border):
+def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, border, evidence_border, profile):
     root, frames = dataset
     out = tmp_path / "out"
-    cfg = EvaluateConfig(border=border, evidence_border=evidence_border)
+    cfg = EvaluateConfig(border=border, evidence_border=evidence_border, detector={"profile": profile})
     ev = evaluate_dataset(root, cfg, out_dir=out)
     b = border
     for name, fr in frames.items():
@@ -78,7 +79,10 @@ def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, borde
         # evidence from evidence_border px in, rule maxima from border px in
         search = None if border == evidence_border else _inner(border)
         det = Detector(
-            (H, W), DetectorConfig(polarity="dark", mask=_inner(evidence_border), search_mask=search)
+            (H, W),
+            DetectorConfig(
+                profile=profile, polarity="dark", mask=_inner(evidence_border), search_mask=search
+            ),
         )
         se = cv2.getStructuringElement(cv2.MORPH_RECT, (5, 5))
         for k, f in enumerate(fr):
@@ -89,6 +93,10 @@ def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, borde
             )
             assert tab["greedy2"][k] == r.greedy2 and tab["isd_log10"][k] == r.isd_log10
             bh = cv2.morphologyEx(f, cv2.MORPH_CLOSE, se, borderType=cv2.BORDER_REPLICATE).astype(float) - f
+            if profile == "real":  # the single-frame baseline on the evidence the filter sees
+                assert tab["baseline"][k] == r.evidence_max
+                assert (tab["baseline_row"][k], tab["baseline_col"][k]) == r.evidence_peak
+                continue
             assert tab["baseline"][k] == pytest.approx(bh[b:-b, b:-b].max())
             if search is not None:
                 assert min(r.greedy1_peak) >= b and min(r.greedy2_peak) >= b

@@ -591,6 +591,8 @@ def test_detect_aot_results_follow_the_documented_schema(
             [
                 "detect",
                 str(video),
+                "--profile",  # the recorder/AOT mechanism on the paper profile: the real profile
+                "paper",  # treats this hovering synthetic target as static clutter (docs/detection.md §7)
                 "--threshold",
                 "greedy1=0.5",
                 "--aot",
@@ -627,8 +629,10 @@ def test_detect_record_draws_peak_box_and_caption(
 
     video, frames, _ = synthetic_video
     rec, stats = tmp_path / "rec.mkv", tmp_path / "stats.csv"
-    assert main(["detect", str(video), "--record", str(rec), "--stats", str(stats), "--threshold", "greedy1=0.5",
-                 "--sky", "off", "--no-progress"]) == 0  # fmt: skip
+    # the recorder on the paper profile: the real profile treats this hovering synthetic target as
+    # static clutter (docs/detection.md §7)
+    assert main(["detect", str(video), "--profile", "paper", "--record", str(rec), "--stats", str(stats),
+                 "--threshold", "greedy1=0.5", "--sky", "off", "--no-progress"]) == 0  # fmt: skip
     cap = cv2.VideoCapture(str(rec))
     out = []
     while True:
@@ -684,4 +688,8 @@ def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> Non
     rc = main(["watch", "no-such-camera.mkv", "--thresholds", str(shipped_thresholds_path())])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
-    assert len(err) == 1 and err[0].startswith("skysentry: error:") and "another detector configuration" in err[0]
+    assert (
+        len(err) == 1
+        and err[0].startswith("skysentry: error:")
+        and "another detector configuration" in err[0]
+    )

@@ -81,5 +81,5 @@ def test_bad_config_unknown_key_and_cli(tmp_path, capsys):
         SampleConfig.from_dict({"n": 3, "bogus": 1})
     assert main(["campaign", "sample", "--n", "0", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("skysentry: error: n:")
+    assert len(err) == 1 and err[0].startswith("skysentry: error: argument --n:")
     assert not (tmp_path / "x").exists()

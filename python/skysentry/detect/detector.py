@@ -197,6 +197,9 @@ class Detector:
         self._frame = 0
         self._real: RealVideoFrontEnd | None = None
         if cfg.profile == "real":
+            sh, sw = _core.structuring_element(cfg.se).shape
+            if h < sh or w < sw:  # as the paper profile's core refuses it, at construction
+                raise ShapeError(f"frame: {h}x{w} is smaller than the structuring element ({sh}x{sw})")
             self._real = RealVideoFrontEnd((h, w), cfg)
             return
         self._core = _core.Detector(
