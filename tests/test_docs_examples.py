@@ -31,7 +31,7 @@ def test_readme_python_example_runs(tmp_path, monkeypatch, capsys) -> None:
     assert lines and lines[-1] == ["frames", "120"]
     declared = lines[:-1]
     assert all(len(d) == 5 for d in declared)
-    for frame, rule, row, col, _stat in declared:
+    for frame, _rule, row, col, _stat in declared:
         k = int(frame) - 1  # frames are counted from 1 by the detector
         assert truth["present"][k]
         assert abs(int(row) - truth["row"][k]) <= 4 and abs(int(col) - truth["col"][k]) <= 4
