@@ -693,3 +693,28 @@ def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> Non
         and err[0].startswith("skysentry: error:")
         and "another detector configuration" in err[0]
     )
+
+
+def test_attitude_drives_the_real_profile_detectors_camera_motion() -> None:
+    """With a real-profile detector, the chain hands the detector the scene shift the attitude change
+    predicts (f·tan of the yaw step, to the left) instead of its image estimate; without attitude it
+    leaves the detector to its own estimate."""
+    import dataclasses
+
+    from skysentry.detect import DetectorConfig
+
+    cam = CameraMount(**CAM)  # type: ignore[arg-type]
+    vis = dataclasses.replace(VisionConfig(), detector=DetectorConfig(thresholds={"greedy1": 0.999}))
+    ch = Chain(cam, vis, decision_config_for(cam, vis, 0.1))
+    img = np.full((cam.height, cam.width), 120, np.uint8)
+    step = math.radians(0.5)
+    for k in range(3):
+        ch.step(Frame(index=k, t=0.1 * k, image=img), (0.0, 0.0, 0.3 + step * k))
+        if k:
+            dy, dx = ch.detector._real.last_motion  # type: ignore[union-attr]
+            assert dy == pytest.approx(0.0, abs=1e-6)
+            assert dx == pytest.approx(-cam.focal_px * math.tan(step), rel=1e-6)
+    ch.step(
+        Frame(index=3, t=0.3, image=img), None
+    )  # image-only: the detector's own (flat: rejected) estimate
+    assert ch.detector._real.last_motion == (0.0, 0.0)  # type: ignore[union-attr]

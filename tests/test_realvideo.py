@@ -421,3 +421,18 @@ def test_pooled_rules_kernel_equals_the_opencv_reference() -> None:
         (r1, q1), (r2, q2) = fe._pooled_rules_reference(post)
         assert g1 == pytest.approx(r1, rel=1e-5) and p1 == q1
         assert g2 == pytest.approx(r2, rel=1e-4, abs=1e-7) and p2 == q2
+
+
+def test_shift_from_rotation_matches_the_small_turn_formula() -> None:
+    from skysentry.detect.motion import shift_from_rotation
+
+    a = math.radians(2.0)
+    ry = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])  # turn right
+    dy, dx = shift_from_rotation(np.eye(3), ry, 500.0)
+    assert (dy, dx) == pytest.approx(shift_from_attitude(a, 0.0, 500.0), abs=1e-9)
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])  # pitch
+    dy, dx = shift_from_rotation(np.eye(3), rx, 500.0)
+    assert dx == pytest.approx(0.0, abs=1e-9) and abs(dy) == pytest.approx(500 * math.tan(a), rel=1e-9)
+    assert shift_from_rotation(np.eye(3), np.diag([1.0, -1.0, -1.0]), 500.0) is None  # turned around
+    with pytest.raises(InvalidValueError):
+        shift_from_rotation(np.eye(3), np.full((3, 3), np.nan), 500.0)

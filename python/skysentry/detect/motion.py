@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import InvalidValueError, ShapeError
 
-__all__ = ["PhaseCorrelationMotion", "phase_correlate", "shift_from_attitude"]
+__all__ = ["PhaseCorrelationMotion", "phase_correlate", "shift_from_attitude", "shift_from_rotation"]
 
 
 class PhaseCorrelationMotion:
@@ -90,6 +90,9 @@ class PhaseCorrelationMotion:
         prev, self._prev = self._prev, small
         self.frames += 1
         if prev is None or prev.shape != small.shape or min(small.shape) < 8:
+            return 0.0, 0.0, False
+        if float(small.std()) < 1e-3 or float(prev.std()) < 1e-3:  # no texture: nothing to correlate
+            self.failures += 1
             return 0.0, 0.0, False
         if self._window is None or self._window.shape != small.shape:
             self._window = cv2.createHanningWindow((small.shape[1], small.shape[0]), cv2.CV_32F)
@@ -151,3 +154,19 @@ def shift_from_attitude(d_yaw: float, d_pitch: float, focal_px: float) -> tuple[
     if focal_px <= 0:
         raise InvalidValueError(f"focal_px: must be positive, got {focal_px}")
     return focal_px * math.tan(d_pitch), -focal_px * math.tan(d_yaw)
+
+
+def shift_from_rotation(r_prev: np.ndarray, r_now: np.ndarray, focal_px: float) -> tuple[float, float] | None:
+    """Image shift ``(dy, dx)`` at the principal point of distant scene points when the camera's
+    orientation (camera → world rotation matrices, camera axes x right, y down, z forward) changes from
+    ``r_prev`` to ``r_now``: the world direction seen at the centre, ``r_prev·(0, 0, f)``, is seen at
+    ``f·(c_x, c_y)/c_z`` with ``c = r_nowᵀ·r_prev·(0, 0, f)``. None when it has gone behind the camera."""
+    if not (math.isfinite(focal_px) and focal_px > 0):
+        raise InvalidValueError(f"focal_px: must be finite and positive, got {focal_px}")
+    a, b = np.asarray(r_prev, dtype=float), np.asarray(r_now, dtype=float)
+    if a.shape != (3, 3) or b.shape != (3, 3) or not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise InvalidValueError("rotation: expected finite 3×3 matrices")
+    c = b.T @ (a @ np.array([0.0, 0.0, focal_px]))
+    if c[2] <= 1e-9 * focal_px:
+        return None
+    return float(focal_px * c[1] / c[2]), float(focal_px * c[0] / c[2])

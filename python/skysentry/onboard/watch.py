@@ -121,6 +121,7 @@ class Chain:
         self._decider: Any = None
         self._sizes: list[tuple[float, float]] = []
         self._ref_yaw = 0.0
+        self._prev_r: np.ndarray | None = None
         self._alert = False
         self._state: str | None = None
         self._mode: str | None = None
@@ -148,6 +149,20 @@ class Chain:
             az_n, el_n = _angles(d_n)
             out["bearing_ned_deg"], out["elevation_ned_deg"] = math.degrees(az_n) % 360.0, math.degrees(el_n)
         return out
+
+    def _attitude_motion(self, attitude: tuple[float, float, float] | None) -> tuple[float, float] | None:
+        """The scene's image shift since the previous frame from the autopilot's attitude, for a
+        detector that compensates camera motion (the real profile); None (the detector's own image
+        estimate, or none) without attitude or for the paper profile."""
+        if attitude is None or self.detector.config.profile != "real":
+            self._prev_r = None
+            return None
+        from ..detect.motion import shift_from_rotation
+        from ..imageparams import euler_to_rotation
+
+        r_now = euler_to_rotation(*attitude) @ self._r_bc
+        r_prev, self._prev_r = self._prev_r, r_now
+        return None if r_prev is None else shift_from_rotation(r_prev, r_now, self._f)
 
     def _end_track(self) -> int | None:
         lost = self.track_id
@@ -178,7 +193,7 @@ class Chain:
         else:
             was_alert = self._alert
         self._mode = mode
-        res = self.detector.step(img)
+        res = self.detector.step(img, motion=self._attitude_motion(attitude))
         declared = None
         for d in res.declarations:
             if d.rule == self.vision.rule:
