@@ -25,7 +25,7 @@ import numpy as np
 
 from .dataset import Truth
 from .events import DEFAULT_GAP_S, count_events, gap_frames, off_target_statistics
-from .zfa import RuleTrack, correct_frames
+from .zfa import DetectionCounts, RuleTrack, correct_frames
 
 __all__ = ["FixedResult", "FixedSequenceScore", "score_fixed", "score_thresholds"]
 
@@ -63,25 +63,13 @@ def _nan_if_empty(a: np.ndarray, fn: str) -> float:
 
 
 @dataclass(frozen=True)
-class FixedResult:
+class FixedResult(DetectionCounts):
     """One rule over a data set at a fixed threshold."""
 
     rule: str
     threshold: float
     sequences: tuple[FixedSequenceScore, ...]
     gap_s: float = DEFAULT_GAP_S
-
-    @property
-    def n_targets(self) -> int:
-        return sum(s.has_target for s in self.sequences)
-
-    @property
-    def n_detected(self) -> int:
-        return sum(s.detected for s in self.sequences)
-
-    @property
-    def detection_rate(self) -> float:
-        return self.n_detected / self.n_targets if self.n_targets else math.nan
 
     def latencies(self) -> np.ndarray:
         return np.array([s.latency_s for s in self.sequences if s.detected and s.latency_s is not None])

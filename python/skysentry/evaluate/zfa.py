@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -84,20 +85,11 @@ class SequenceScore:
         return asdict(self)
 
 
-@dataclass(frozen=True)
-class ZfaResult:
-    """One rule in one view over a data set.
+class DetectionCounts:
+    """Detection counts of a result over its ``sequences`` (each with ``has_target`` and ``detected``);
+    shared by :class:`ZfaResult` and the fixed-threshold ``FixedResult``."""
 
-    ``on_target`` is threshold-free: the fraction of the frames with the target present in which the
-    rule's peak pixel is on the target (inside the grown box).
-    """
-
-    rule: str
-    view: str
-    threshold: float
-    sequences: tuple[SequenceScore, ...]
-    on_target: float = math.nan
-    limiting: LimitingFalseAlarm | None = None
+    sequences: tuple[Any, ...]
 
     @property
     def n_targets(self) -> int:
@@ -110,6 +102,22 @@ class ZfaResult:
     @property
     def detection_rate(self) -> float:
         return self.n_detected / self.n_targets if self.n_targets else math.nan
+
+
+@dataclass(frozen=True)
+class ZfaResult(DetectionCounts):
+    """One rule in one view over a data set.
+
+    ``on_target`` is threshold-free: the fraction of the frames with the target present in which the
+    rule's peak pixel is on the target (inside the grown box).
+    """
+
+    rule: str
+    view: str
+    threshold: float
+    sequences: tuple[SequenceScore, ...]
+    on_target: float = math.nan
+    limiting: LimitingFalseAlarm | None = None
 
     def ranges(self) -> np.ndarray:
         return np.array(
