@@ -7,7 +7,7 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
 3. camera motion (:mod:`.motion`): the scene's shift ``(dy, dx)`` since the previous frame;
 4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
    moves with the scene;
-5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·min(e, e_max))``;
+5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·clip(e − e₀, 0, e_max))``;
 6. the HMM filter of eqs. (1)–(2) (Rust core, unchanged), full 3×3 patch, run for the motion
    hypotheses of ``config.bank``: the *scene* filter (default) has its posterior moved with the camera
    motion before each prediction (``HmmFilter.shift``), so a target still in the world — one on a
