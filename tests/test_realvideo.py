@@ -112,7 +112,10 @@ def test_compensated_filter_locks_on_a_panning_scene_and_uncompensated_does_not(
     frames, truth = _panning_sequence(30, (0.0, 3.0))
     hits = {}
     for bank in ("scene", "image"):
-        det = Detector(frames[0].shape, DetectorConfig(bank=bank, clutter_alpha=None, confirm=(1, 1), pool=0))
+        # the likelihood's cap pinned at 8 (e^4 per frame): with a higher cap both filters approach the
+        # ceiling of the posterior and the contrast this test measures shrinks (16: 0.23 vs 0.09)
+        cfg = DetectorConfig(bank=bank, clutter_alpha=None, confirm=(1, 1), pool=0, evidence_cap=8.0)
+        det = Detector(frames[0].shape, cfg)
         on = 0
         for k, f in enumerate(frames):
             r = det.step(f)

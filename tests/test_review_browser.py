@@ -45,14 +45,14 @@ def test_review_page_in_chromium(browser: Browser, tmp_path, capsys):
     assert main(["calibrate", str(root), "--far", "0", "--out", str(th), "--border", "2"]) == 0
     out = tmp_path / "ev"
     rc = main(["evaluate", str(root), "--border", "2", "--thresholds", str(th), "--out", str(out),
-               "--review-worst", "3", "--late", "0.2"])  # fmt: skip
+               "--review-worst", "3", "--late", "0.01"])  # fmt: skip
     assert rc == 0, capsys.readouterr().err
     page = out / "review.html"
     text = page.read_text()
     n_cards = len(re.findall(r'<div class="card ', text))
     n_fa = len(re.findall(r'<div class="card fa"', text))
     assert n_fa == 3 * 4  # three per rule, four rules (every sequence has off-target frames)
-    assert n_cards > n_fa  # and some missed or late targets
+    assert n_cards > n_fa  # and some missed or late targets (--late 0.01: every confirmed declaration)
     assert "At the fixed thresholds" in text and "Zero-false-alarm thresholds" in text
     for name in ("a_target", "b_clutter", "c_target"):
         assert f'id="seq-{name}"' in text

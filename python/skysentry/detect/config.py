@@ -280,9 +280,14 @@ class DetectorConfig:
         Real profile: the background is dilated by this many pixels before it is subtracted, so a
         sharp static feature is cancelled despite a motion estimate off by up to that (default 1).
     kappa, evidence_cap, evidence_floor
-        Real profile: the bounded likelihood ``b = exp(κ·clip(e − floor, 0, cap))``; defaults 0.5, 8
-        (at most ``e^4`` ≈ 55 per pixel and frame) and 3 (evidence within three local noise levels counts
-        as none: see :func:`skysentry.detect.evidence.bounded_likelihood`).
+        Real profile: the bounded likelihood ``b = exp(κ·clip(e − floor, 0, cap))``; defaults 0.5, 16
+        (at most ``e^8`` ≈ 3000 per pixel and frame) and 3 (evidence within three local noise levels
+        counts as none: see :func:`skysentry.detect.evidence.bounded_likelihood`). The cap sets the
+        filter's ceiling: a track whose evidence reaches it every frame holds a window mass of about
+        ``1 − p_exit·e^(−κ·cap)``, so every persistent target and every persistent clutter point end
+        at the same value and the threshold is decided below that. Measured on the dev + real set
+        (docs/evaluation.md): cap 8 → Greedy 1 40 %, 16 → 44 %, 32 → 33 % (the window mass then
+        rounds to 1 in float32; 33 % is for its exact log-odds) — 16 is the default.
     pool
         Real profile: Greedy 1 on the pooled posterior ``max_i Σ_{j∈W(i)} X̂^j`` over a
         ``(2p+1)×(2p+1)`` window (the probability that the target lies within it), because a real
@@ -315,7 +320,7 @@ class DetectorConfig:
     clutter_radius: int = 1
     clutter_mode: str = "scene"
     kappa: float = 0.5
-    evidence_cap: float = 8.0
+    evidence_cap: float = 16.0
     evidence_floor: float = 3.0
     pool: int = 3
     confirm: tuple[int, int] = (2, 3)

@@ -89,7 +89,8 @@ def bounded_likelihood(
 ) -> np.ndarray:
     """``b − 1 = exp(κ·clip(e − floor, 0, cap)) − 1`` (float32, ≥ 0) for the HMM run with ``s = 1``.
 
-    The largest per-frame likelihood ratio of one pixel is ``exp(κ·cap)`` (default ``e^4 ≈ 55``).
+    The largest per-frame likelihood ratio of one pixel is ``exp(κ·cap)`` (``e^4 ≈ 55`` with this
+    function's defaults; the real profile's ``DetectorConfig.evidence_cap`` = 16 gives ``e^8 ≈ 3000``).
     Evidence up to ``floor`` counts as none (``b = 1``): the Gaussian likelihood ratio
     ``exp(μ·e − μ²/2)`` is below 1 for ``e < μ/2`` — such a pixel is evidence *against* a target of
     amplitude μ — and the core's filter takes ``b ≥ 1``, so the dead zone is the closest bounded
