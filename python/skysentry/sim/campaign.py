@@ -277,6 +277,8 @@ def _schema() -> Any:
             ("n_visible", i64), ("sample_phase", f64), ("duration", f64), ("avoidance_declined", b),
             ("predicted_rel_miss_paper", f64), ("predicted_rel_miss_mirror", f64),
             ("predicted_rel_miss_straight", f64), ("cpa_se_x_at_decision", f64), ("cpa_se_y_at_decision", f64),
+            ("bearing_at_decision_deg", f64), ("turn_reversed", b), ("reversal_time", f64), ("check_size_m", f64),
+            ("check_range_m", f64), ("check_sep_keep_m", f64), ("check_sep_reverse_m", f64),
             ("intruder_decision", s), ("intruder_decision_time", f64), ("intruder_avoidance_time", f64),
             ("intruder_turn_direction", i64),
         ]  # fmt: skip

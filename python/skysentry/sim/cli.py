@@ -56,7 +56,7 @@ def register(subparsers: Any) -> None:
         help="encounters per batch (table1 50, sample 200)",
     )
     p.add_argument(
-        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"],
+        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"],
         help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
         "chosen by the predicted miss of each option) or bearing_rate (turn away from the side the bearing "
         "drifts to); docs/simulator.md",
@@ -92,7 +92,7 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--no-avoidance", action="store_true")
-    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"], help="avoidance profile (default paper)")
+    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile (default paper)")
     s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
     s.set_defaults(func=_simulate)
 

@@ -36,7 +36,7 @@ _SHAPES = ("aircraft", "rectangle")
 _MISS = ("image", "perpendicular")
 _TURB = ("none", "light", "moderate")
 #: Avoidance profiles (:class:`AvoidanceConfig`).
-AVOIDANCE_PROFILES = ("paper", "checked", "bearing_rate")
+AVOIDANCE_PROFILES = ("paper", "checked", "bearing_rate", "safe")
 
 
 def _finite(name: str, v: Any, *, positive: bool = False, nonneg: bool = False) -> float:

@@ -20,7 +20,9 @@
 //! same ±80° tracking and return to path) but first checks the turn direction against what the
 //! image parameters predict ([`super::predict`]): it turns the other way when the mirror turn is
 //! predicted to keep the intruder farther away, and does not turn when flying straight on is
-//! predicted to be safer than either turn.
+//! predicted to be safer than either turn. `safe` flies the paper's turn and reverses it once,
+//! when a check during the turn predicts that the reversal keeps the intruder farther away
+//! ([`super::selfcheck`], [`Avoidance::reverse`]).
 
 use super::autopilot::{heading_towards_path, wrap_pi};
 use crate::error::{CoreError, CoreResult};
@@ -38,6 +40,10 @@ pub enum Profile {
     /// of the compensated image rate ẋ; on a collision course the paper's side rule, right head-on):
     /// [`crate::sim::equipped::turn_direction`].
     BearingRate,
+    /// The paper's turn, checked 2 s and 3 s after the decision against its mirror once the turn's
+    /// own-motion parallax has made the range observable, and reversed when the reversal is
+    /// predicted to keep the intruder farther away ([`crate::sim::selfcheck`]).
+    Safe,
 }
 
 /// Avoidance options.
@@ -46,7 +52,7 @@ pub enum Profile {
 pub struct AvoidanceConfig {
     /// Execute the manoeuvre on a C decision.
     pub enabled: bool,
-    /// Manoeuvre profile ("paper" or "checked").
+    /// Manoeuvre profile ("paper", "checked", "bearing_rate" or "safe").
     pub profile: Profile,
     /// Bearing at which the intruder is held [deg] (80, Section V).
     pub hold_bearing_deg: f64,
@@ -166,6 +172,18 @@ impl Avoidance {
         self.course_cmd = wrap_pi(los + self.direction * self.cfg.hold_bearing_deg.to_radians());
         self.mode = Mode::Turn;
         self.started_at = Some(t);
+    }
+
+    /// Reverse the turn direction of an active avoidance (the `safe` profile's correction): the turn
+    /// restarts towards the other side, with the same ±hold tracking and return to path.
+    pub fn reverse(&mut self, los: f64) {
+        if !self.active() {
+            return;
+        }
+        self.direction = -self.direction;
+        self.course_cmd = wrap_pi(los + self.direction * self.cfg.hold_bearing_deg.to_radians());
+        self.mode = Mode::Turn;
+        self.hold_at = None;
     }
 
     /// Update at a camera sample: `los` (None when not visible), own heading `psi`, course `chi`,

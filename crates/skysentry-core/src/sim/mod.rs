@@ -9,6 +9,7 @@
 //!   compensation of the centroid (optionally of the sizes), optional finite field of view;
 //! * [`avoidance`]: the Section V turn towards the intruder to ±80°, hold, return to path;
 //! * [`predict`]: the self-checking avoidance's predicted miss of each turn option;
+//! * [`selfcheck`]: the `safe` profile's check of the turn once the turn's parallax gives the range;
 //! * [`equipped`]: both aircraft equipped (the intruder decides and avoids too; right-of-way rule);
 //! * [`metrics`]: minimum separation, NMAC and loss of well clear;
 //! * [`wind`]: optional Dryden gusts (B&M Section 4.4) and the seeded generator;
@@ -24,6 +25,7 @@ pub mod intruder;
 pub mod metrics;
 pub mod predict;
 pub mod run;
+pub mod selfcheck;
 pub mod wind;
 
 pub use run::{

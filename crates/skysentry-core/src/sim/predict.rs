@@ -97,6 +97,12 @@ pub struct OwnKinematics {
     pub tau_chi: f64,
     /// The paper's hold bearing [rad] (80°).
     pub hold: f64,
+    /// Course rate at the start of the prediction [rad/s] (0 in level straight flight).
+    pub rate0: f64,
+    /// Time constant of the course rate's first-order response [s] (the roll dynamics: reversing
+    /// a turn from full bank takes about this long); 0: the rate follows its command at once (the
+    /// `checked` profile's model at the decision, from straight flight).
+    pub tau_rate: f64,
 }
 
 /// A manoeuvre option: turn with direction d (+1 right, −1 left), or none.
@@ -117,8 +123,35 @@ pub fn horizon(g: &LosGeometry) -> f64 {
     (2.0 * tt + 5.0).clamp(10.0, 120.0)
 }
 
+/// NMAC volume: 500 ft horizontal, 100 ft vertical [m].
+pub const NMAC_H: f64 = 152.4;
+pub const NMAC_V: f64 = 30.48;
+
+/// Predicted closest approach of one option for one size hypothesis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Predicted {
+    /// Minimum 3-D separation [m].
+    pub min_sep: f64,
+    /// Minimum horizontal separation [m] while the vertical separation is below 100 ft.
+    pub min_hsep_nmac_layer: f64,
+}
+
+impl Predicted {
+    /// Near mid-air collision predicted (500 ft horizontal and 100 ft vertical at the same time).
+    pub fn nmac(&self) -> bool {
+        self.min_hsep_nmac_layer < NMAC_H
+    }
+}
+
 /// Predicted minimum 3-D separation [m] of `option` for the size hypothesis `w` [m].
 pub fn predicted_min_sep(g: &LosGeometry, w: f64, own: &OwnKinematics, option: Option3) -> f64 {
+    predict(g, w, own, option).min_sep
+}
+
+/// Predicted closest approach of `option` for the size hypothesis `w` [m] (module documentation:
+/// the own craft flown kinematically against the straight intruder; every 0.05 s step refined by
+/// the closest point of the linearly interpolated relative motion).
+pub fn predict(g: &LosGeometry, w: f64, own: &OwnKinematics, option: Option3) -> Predicted {
     let p0: [f64; 3] = std::array::from_fn(|i| w * g.rho * g.u[i]);
     let vrel: [f64; 3] = std::array::from_fn(|i| w * (g.rho_dot * g.u[i] + g.rho * g.u_dot[i]));
     let vi: [f64; 3] = std::array::from_fn(|i| vrel[i] + own.vel[i]);
@@ -129,17 +162,36 @@ pub fn predicted_min_sep(g: &LosGeometry, w: f64, own: &OwnKinematics, option: O
     let dt = 0.05;
     let t_end = horizon(g);
     let steps = (t_end / dt).ceil() as usize;
-    let mut best = norm(&p0);
+    let layer = |r: &[f64; 3]| {
+        if r[2].abs() < NMAC_V {
+            r[0].hypot(r[1])
+        } else {
+            f64::INFINITY
+        }
+    };
+    let mut out = Predicted {
+        min_sep: norm(&p0),
+        min_hsep_nmac_layer: layer(&p0),
+    };
     let mut last = p0;
+    let mut rate = own.rate0;
     for k in 1..=steps {
         let t = k as f64 * dt;
         let rel_prev = last;
-        if let Option3::Turn(d) = option {
-            let lam = rel_prev[1].atan2(rel_prev[0]);
-            let cmd = wrap_pi(lam + d * own.hold);
-            let rate = (wrap_pi(cmd - chi) / own.tau_chi).clamp(-omega, omega);
-            chi = wrap_pi(chi + rate * dt);
-        }
+        let want = match option {
+            Option3::Turn(d) => {
+                let lam = rel_prev[1].atan2(rel_prev[0]);
+                let cmd = wrap_pi(lam + d * own.hold);
+                (wrap_pi(cmd - chi) / own.tau_chi).clamp(-omega, omega)
+            }
+            Option3::Straight => 0.0,
+        };
+        rate = if own.tau_rate > 0.0 {
+            rate + (want - rate) * (dt / own.tau_rate).min(1.0)
+        } else {
+            want
+        };
+        chi = wrap_pi(chi + rate * dt);
         qn += vh * chi.cos() * dt;
         qe += vh * chi.sin() * dt;
         let qd = qd_rate * t;
@@ -151,16 +203,37 @@ pub fn predicted_min_sep(g: &LosGeometry, w: f64, own: &OwnKinematics, option: O
         // closest point of the linearly interpolated relative motion over the step
         let w3: [f64; 3] = std::array::from_fn(|i| (rel[i] - rel_prev[i]) / dt);
         let ww = w3[0] * w3[0] + w3[1] * w3[1] + w3[2] * w3[2];
+        let mut probe = |r: &[f64; 3]| {
+            out.min_sep = out.min_sep.min(norm(r));
+            out.min_hsep_nmac_layer = out.min_hsep_nmac_layer.min(layer(r));
+        };
         if ww > 0.0 {
             let s = (-(rel_prev[0] * w3[0] + rel_prev[1] * w3[1] + rel_prev[2] * w3[2]) / ww)
                 .clamp(0.0, dt);
             let r: [f64; 3] = std::array::from_fn(|i| rel_prev[i] + w3[i] * s);
-            best = best.min(norm(&r));
+            probe(&r);
         }
-        best = best.min(norm(&rel));
+        probe(&rel);
         last = rel;
     }
-    best
+    out
+}
+
+/// The line-of-sight geometry of a known relative state (relative position `p` [m] and velocity
+/// `v` [m/s], NED) as a unit-size hypothesis: [`predict`] with `w = 1` then works in metres.
+/// `None` for a zero or non-finite state.
+pub fn geometry_from_state(p: &[f64; 3], v: &[f64; 3]) -> Option<LosGeometry> {
+    let n = norm(p);
+    if !(n.is_finite() && n > 0.0 && v.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    let pv = p[0] * v[0] + p[1] * v[1] + p[2] * v[2];
+    Some(LosGeometry {
+        u: std::array::from_fn(|i| p[i] / n),
+        u_dot: std::array::from_fn(|i| v[i] / n - p[i] * pv / (n * n * n)),
+        rho: n,
+        rho_dot: pv / n,
+    })
 }
 
 /// The outcome of the check.
@@ -311,6 +384,8 @@ mod tests {
             phi_max: 45f64.to_radians(),
             tau_chi: 1.0,
             hold: 80f64.to_radians(),
+            rate0: 0.0,
+            tau_rate: 0.0,
         };
         // W = 10: p = (500, 0, 0), v_rel = (-40, 5, 0): CPA = |p x v| / |v| = 500*5 / sqrt(1625)
         let d = predicted_min_sep(&g, 10.0, &own, Option3::Straight);

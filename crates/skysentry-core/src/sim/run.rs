@@ -21,6 +21,9 @@ use super::equipped::{EquippedIntruder, turn_direction};
 use super::intruder::{Intruder, IntruderShape, R0};
 use super::metrics::SeparationTracker;
 use super::predict::{Choice, OwnKinematics, choose, los_geometry};
+use super::selfcheck::{
+    self, BearingSample, CHECK_DELAYS_S, CHECK_MIN_SEP_M, CheckOutcome, ROLL_TAU_S, Snapshot,
+};
 use super::wind::{Dryden, SplitMix64, Turbulence};
 use crate::decide::{Decider, DecisionConfig, DecisionState, DecisionStep, SizeRule, XLimRule};
 use crate::error::{CoreError, CoreResult};
@@ -304,6 +307,18 @@ pub struct EncounterResult {
     pub predicted_rel_miss_paper: Option<f64>,
     pub predicted_rel_miss_mirror: Option<f64>,
     pub predicted_rel_miss_straight: Option<f64>,
+    /// The intruder's bearing from the own heading at the C decision [deg] (compensated line of
+    /// sight; every profile).
+    pub bearing_at_decision_deg: Option<f64>,
+    /// `safe` profile ([`crate::sim::selfcheck`]): the check reversed the turn, and when; the last
+    /// check's fitted intruder size and range [m] and the predicted separations of continuing and of
+    /// reversing the turn [m].
+    pub turn_reversed: bool,
+    pub reversal_time: Option<f64>,
+    pub check_size_m: Option<f64>,
+    pub check_range_m: Option<f64>,
+    pub check_sep_keep_m: Option<f64>,
+    pub check_sep_reverse_m: Option<f64>,
     /// With `both_equipped`: the intruder's first decision ("C", "NC", "undecided", or "" when not
     /// equipped), its time and the start of its avoidance.
     pub intruder_decision: String,
@@ -370,6 +385,14 @@ pub struct Simulation {
     last: Option<DecisionStep>,
     first: Option<DecisionStep>,
     choice: Option<Choice>,
+    bearing_at_decision: Option<f64>,
+    /// `safe` profile: the decision's snapshot while checks are pending, the line-of-sight samples
+    /// since the decision, the checks done, the last outcome and the reversal time.
+    snapshot: Option<Snapshot>,
+    bearings: Vec<BearingSample>,
+    checks_done: usize,
+    check: Option<CheckOutcome>,
+    reversal_time: Option<f64>,
     equipped: Option<EquippedIntruder>,
     n_samples: usize,
     n_visible: usize,
@@ -498,6 +521,12 @@ impl Simulation {
             last: None,
             first: None,
             choice: None,
+            bearing_at_decision: None,
+            snapshot: None,
+            bearings: Vec::new(),
+            checks_done: 0,
+            check: None,
+            reversal_time: None,
             equipped,
             n_samples: 0,
             n_visible: 0,
@@ -691,6 +720,11 @@ impl Simulation {
             // line of sight azimuth from the compensated ray (reference camera -> NED)
             let ray = mat_t_vec(&self.camera.reference, &[x, y, self.camera.cfg.focal_px]);
             los = Some(ray[1].atan2(ray[0]));
+            if self.snapshot.is_some() {
+                let n = norm3(&ray);
+                self.bearings
+                    .push((t, std::array::from_fn(|i| ray[i] / n), sample.own_pos));
+            }
             if self.first.is_none() && ds.first_decision.is_some() {
                 self.first = Some(ds);
                 if ds.state == DecisionState::Collision
@@ -701,6 +735,11 @@ impl Simulation {
             }
             self.last = Some(ds);
             step = Some(ds);
+        }
+        if let (Some(snap), Some(l)) = (self.snapshot, los)
+            && t >= snap.t + CHECK_DELAYS_S[self.checks_done] - 1e-9
+        {
+            self.check_turn(t, l, snap);
         }
         let s = self.own.state;
         let chi_q = self.path.course();
@@ -735,8 +774,25 @@ impl Simulation {
             return;
         }
         let psi = self.own.state.psi;
+        self.bearing_at_decision = Some(wrap_pi(los - psi));
         let mut direction = Avoidance::paper_direction(los, psi);
-        if self.cfg.both_equipped || self.cfg.avoidance.profile == Profile::BearingRate {
+        if self.cfg.avoidance.profile == Profile::Safe
+            && !self.cfg.both_equipped
+            && let Some([dx, dy, dsx, _]) = rates
+        {
+            // the paper's turn now; checked against its mirror once the turn's parallax gives the range
+            let reference = self.camera.reference;
+            let to_ned = |v: &[f64; 3]| mat_t_vec(&reference, v);
+            if let Some(g) = los_geometry(&to_ned, self.camera.cfg.focal_px, meas, [dx, dy, dsx]) {
+                self.snapshot = Some(Snapshot {
+                    t,
+                    g,
+                    own_pos: self.own.state.position(),
+                    own_vel: self.own.state.velocity_ned(),
+                    focal_px: self.camera.cfg.focal_px,
+                });
+            }
+        } else if self.cfg.both_equipped || self.cfg.avoidance.profile == Profile::BearingRate {
             // right-of-way rule: turn away from the side the other drifts to (head-on: right)
             if let Some(r) = rates {
                 direction = turn_direction(r[0], los - psi);
@@ -752,6 +808,8 @@ impl Simulation {
                     phi_max: self.cfg.autopilot.phi_max_deg.to_radians(),
                     tau_chi: 1.0,
                     hold: self.cfg.avoidance.hold_bearing_deg.to_radians(),
+                    rate0: 0.0,
+                    tau_rate: 0.0,
                 };
                 let c = choose(&g, &own, direction);
                 self.choice = Some(c);
@@ -768,6 +826,47 @@ impl Simulation {
             controls: self.controls.unwrap_or_default(),
         });
         self.avoid.start_with_direction(t, los, direction);
+    }
+
+    /// `safe` profile: the check at index `checks_done` ([`crate::sim::selfcheck`]); `los` is the
+    /// current line-of-sight azimuth.
+    fn check_turn(&mut self, t: f64, los: f64, snap: Snapshot) {
+        let k = self.checks_done;
+        self.checks_done += 1;
+        if self.checks_done >= CHECK_DELAYS_S.len() || !self.avoid.active() {
+            self.snapshot = None;
+        }
+        if !self.avoid.active() {
+            return;
+        }
+        let s = self.own.state;
+        let vel = s.velocity_ned();
+        let own = OwnKinematics {
+            vel,
+            phi_max: self.cfg.autopilot.phi_max_deg.to_radians(),
+            tau_chi: 1.0,
+            hold: self.cfg.avoidance.hold_bearing_deg.to_radians(),
+            rate0: 9.81 * s.phi.tan() / vel[0].hypot(vel[1]).max(1.0),
+            tau_rate: ROLL_TAU_S,
+        };
+        let d = self.avoid.direction;
+        let Some(c) = selfcheck::check(
+            &snap,
+            &self.bearings,
+            t,
+            &s.position(),
+            &own,
+            d,
+            CHECK_MIN_SEP_M[k],
+        ) else {
+            return;
+        };
+        self.check = Some(c);
+        if c.reverse {
+            self.avoid.reverse(los);
+            self.reversal_time = Some(t);
+            self.snapshot = None;
+        }
     }
 
     /// Run to the end with the ideal measurement and return the result.
@@ -829,6 +928,13 @@ impl Simulation {
             predicted_rel_miss_paper: self.choice.map(|c| c.score_paper),
             predicted_rel_miss_mirror: self.choice.map(|c| c.score_mirror),
             predicted_rel_miss_straight: self.choice.map(|c| c.score_straight),
+            bearing_at_decision_deg: self.bearing_at_decision.map(f64::to_degrees),
+            turn_reversed: self.reversal_time.is_some(),
+            reversal_time: self.reversal_time,
+            check_size_m: self.check.map(|c| c.size_m),
+            check_range_m: self.check.map(|c| c.range_m),
+            check_sep_keep_m: self.check.map(|c| c.sep_keep_m),
+            check_sep_reverse_m: self.check.map(|c| c.sep_reverse_m),
             intruder_decision: match self.equipped.as_ref() {
                 None => String::new(),
                 Some(e) => match e.first.map(|f| f.1) {

@@ -1,0 +1,266 @@
+//! The `safe` avoidance profile: fly the paper's turn, then check it against its mirror once the
+//! turn itself has made the intruder's range observable.
+//!
+//! Why not decide at the C decision: one image gives the geometry only per unit intruder size W
+//! ([`super::predict`]: a small slow intruder close by and a large fast one far away give the same
+//! image). On Table I the option each hypothesis prefers changes with W — the induced NMACs of the
+//! paper's turn are large fast intruders for which the mirror turn is right, while for the small
+//! slow ones that look the same the paper's turn is right (measured, docs/campaign-table1.md: a
+//! choice at the decision from the true W gives 0 induced and 0 new NMACs; from the size–speed prior
+//! alone at best 14 induced, or 4 new NMACs). The own craft's turn is a manoeuvre of known
+//! acceleration (≈ 1 g at 45° bank), and its parallax on the line of sight depends on the range:
+//! the classic observability of bearings-only target motion analysis. So:
+//!
+//! 1. at the C decision, start the paper's turn and keep the decision's geometry per unit size
+//!    ([`Snapshot`]: line of sight, its rate, range per unit size and its rate, own position and
+//!    velocity);
+//! 2. at each check time ([`CHECK_DELAYS_S`] after the decision), fit the size: for every plausible
+//!    size hypothesis W ([`super::predict::plausible_sizes`]) the intruder is a straight line from
+//!    the decision's state, W ρ u at W (ρ̇ u + ρ u̇) + v_own; its line of sight seen from the own
+//!    craft's *flown* positions since the decision is compared with the measured one (mean squared
+//!    error in pixels, [`los_residual`]); the best-fitting W wins ([`fit_size`]);
+//! 3. with that W, predict from the current state the closest approach of continuing the turn and
+//!    of reversing it (same ±80° tracking to the other side, the course rate starting from the
+//!    current bank with a first-order roll response of [`ROLL_TAU_S`]);
+//! 4. reverse when the reversal is predicted to avoid an NMAC that continuing does not, or both
+//!    predict the same NMAC outcome and the reversal keeps more separation — and in either case the
+//!    reversal's predicted separation is at least [`CHECK_MIN_SEP_M`] of that check (at the first
+//!    check, 1.5 NMAC radii: against close slow intruders an early reversal from full bank costs
+//!    more than the model says). At most one reversal; the paper's return to path follows as usual.
+
+use super::predict::{
+    LosGeometry, NMAC_H, Option3, OwnKinematics, geometry_from_state, plausible_sizes, predict,
+};
+
+/// Check times after the C decision [s].
+pub const CHECK_DELAYS_S: [f64; 2] = [2.0, 3.0];
+/// Smallest predicted separation of the reversal that the check at the same index accepts [m].
+pub const CHECK_MIN_SEP_M: [f64; 2] = [1.5 * NMAC_H, 0.0];
+/// Time constant of the course rate's response in the prediction (roll dynamics) [s].
+pub const ROLL_TAU_S: f64 = 0.5;
+
+/// A line-of-sight sample: time [s], unit vector of the compensated ray (NED), own position [m].
+pub type BearingSample = (f64, [f64; 3], [f64; 3]);
+
+/// The decision's state kept for the checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Snapshot {
+    /// Decision time [s].
+    pub t: f64,
+    /// Geometry per unit size from the image parameters at the decision.
+    pub g: LosGeometry,
+    /// Own position and ground velocity (NED) at the decision.
+    pub own_pos: [f64; 3],
+    pub own_vel: [f64; 3],
+    /// Focal length of the camera [px] (scales the line-of-sight residual to pixels).
+    pub focal_px: f64,
+}
+
+impl Snapshot {
+    /// Intruder position and velocity at time `t` under the size hypothesis `w` (straight line).
+    pub fn intruder(&self, w: f64, t: f64) -> ([f64; 3], [f64; 3]) {
+        let g = &self.g;
+        let vi: [f64; 3] = std::array::from_fn(|i| {
+            w * (g.rho_dot * g.u[i] + g.rho * g.u_dot[i]) + self.own_vel[i]
+        });
+        let q: [f64; 3] =
+            std::array::from_fn(|i| self.own_pos[i] + w * g.rho * g.u[i] + vi[i] * (t - self.t));
+        (q, vi)
+    }
+}
+
+/// Mean squared line-of-sight error [px²] of the size hypothesis `w` over `samples`: |f (û − u)|²
+/// averaged, û the predicted unit line of sight, f the snapshot's focal length.
+pub fn los_residual(snap: &Snapshot, w: f64, samples: &[BearingSample]) -> f64 {
+    let f = snap.focal_px;
+    if samples.is_empty() {
+        return f64::INFINITY;
+    }
+    let sum: f64 = samples
+        .iter()
+        .map(|&(t, u, o)| {
+            let (q, _) = snap.intruder(w, t);
+            let d: [f64; 3] = std::array::from_fn(|i| q[i] - o[i]);
+            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if !(n.is_finite() && n > 0.0) {
+                return f64::INFINITY;
+            }
+            (0..3).map(|i| (f * (d[i] / n - u[i])).powi(2)).sum::<f64>()
+        })
+        .sum();
+    sum / samples.len() as f64
+}
+
+/// The plausible size hypothesis [m] whose line of sight fits `samples` best, with its residual
+/// [px²]; `None` without samples or a finite residual.
+pub fn fit_size(snap: &Snapshot, samples: &[BearingSample]) -> Option<(f64, f64)> {
+    plausible_sizes(&snap.g, &snap.own_vel)
+        .into_iter()
+        .map(|w| (w, los_residual(snap, w, samples)))
+        .filter(|(_, c)| c.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// The outcome of one check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckOutcome {
+    /// Reverse the turn.
+    pub reverse: bool,
+    /// Fitted intruder size [m] and the range it implies at the check [m].
+    pub size_m: f64,
+    pub range_m: f64,
+    /// Predicted minimum separation of continuing and of reversing [m].
+    pub sep_keep_m: f64,
+    pub sep_reverse_m: f64,
+}
+
+/// Check the turn in direction `d` (+1 right, −1 left) at time `t`: `samples` are the line-of-sight
+/// samples since the decision, `own_pos`/`own` the current own state, `min_sep` the check's
+/// [`CHECK_MIN_SEP_M`]. `None` when the size cannot be fitted.
+pub fn check(
+    snap: &Snapshot,
+    samples: &[BearingSample],
+    t: f64,
+    own_pos: &[f64; 3],
+    own: &OwnKinematics,
+    d: f64,
+    min_sep: f64,
+) -> Option<CheckOutcome> {
+    let (w, _) = fit_size(snap, samples)?;
+    let (q, vi) = snap.intruder(w, t);
+    let p: [f64; 3] = std::array::from_fn(|i| q[i] - own_pos[i]);
+    let v: [f64; 3] = std::array::from_fn(|i| vi[i] - own.vel[i]);
+    let g = geometry_from_state(&p, &v)?;
+    let keep = predict(&g, 1.0, own, Option3::Turn(d));
+    let flip = predict(&g, 1.0, own, Option3::Turn(-d));
+    let better = (!flip.nmac() && keep.nmac())
+        || (flip.nmac() == keep.nmac() && flip.min_sep > keep.min_sep);
+    Some(CheckOutcome {
+        reverse: better && flip.min_sep >= min_sep,
+        size_m: w,
+        range_m: g.rho,
+        sep_keep_m: keep.min_sep,
+        sep_reverse_m: flip.min_sep,
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::super::predict::{N_W, W_MAX, W_MIN};
+    use super::*;
+
+    const F: f64 = 600.0;
+    const OMEGA: f64 = 9.81 / 20.0; // 45° bank at 20 m/s
+
+    /// Size hypothesis `k` of the grid of [`plausible_sizes`].
+    fn grid(k: usize) -> f64 {
+        W_MIN * (W_MAX / W_MIN).powf(k as f64 / (N_W - 1) as f64)
+    }
+
+    /// The decision's geometry per unit size for a true relative state and size.
+    fn snapshot(p_rel: [f64; 3], v_rel: [f64; 3], w: f64) -> Snapshot {
+        let g1 = geometry_from_state(&p_rel, &v_rel).unwrap();
+        Snapshot {
+            t: 0.0,
+            g: LosGeometry {
+                rho: g1.rho / w,
+                rho_dot: g1.rho_dot / w,
+                ..g1
+            },
+            own_pos: [0.0; 3],
+            own_vel: [20.0, 0.0, 0.0],
+            focal_px: F,
+        }
+    }
+
+    /// Own craft in a constant-rate right turn from the origin (north at 20 m/s): position at t.
+    fn own_at(t: f64) -> [f64; 3] {
+        [
+            20.0 / OMEGA * (OMEGA * t).sin(),
+            20.0 / OMEGA * (1.0 - (OMEGA * t).cos()),
+            0.0,
+        ]
+    }
+
+    /// Exact lines of sight to the straight intruder `p_rel + v_i t` from the turning own craft.
+    fn samples(p_rel: [f64; 3], v_i: [f64; 3], n: usize) -> Vec<BearingSample> {
+        (1..=n)
+            .map(|k| {
+                let t = k as f64 * 0.07;
+                let o = own_at(t);
+                let d: [f64; 3] = std::array::from_fn(|i| p_rel[i] + v_i[i] * t - o[i]);
+                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                (t, std::array::from_fn(|i| d[i] / r), o)
+            })
+            .collect()
+    }
+
+    /// A 19 m intruder 2 km north closing head-on (130 m/s) seen from an own craft that starts a
+    /// 1 g turn at the decision: the turn's parallax singles out the true size among hypotheses
+    /// that the single image cannot tell apart.
+    #[test]
+    fn parallax_of_the_turn_recovers_the_size() {
+        let w_true = grid(25);
+        let (p_rel, v_i) = ([2000.0, 30.0, 0.0], [-130.0, 0.0, 0.0]);
+        let snap = snapshot(p_rel, [-150.0, 0.0, 0.0], w_true);
+        let s = samples(p_rel, v_i, 28);
+        let (w, c) = fit_size(&snap, &s).unwrap();
+        assert!(
+            (w - w_true).abs() < 1e-9,
+            "fitted {w} m, true {w_true} m (residual {c})"
+        );
+        assert!(c < 1e-9);
+        // a 1 m intruder about 100 m away gives the same image at the decision but not during the turn
+        assert!(los_residual(&snap, grid(5), &s) > 1.0);
+        // without the turn (straight flight) every hypothesis fits: the image alone is ambiguous
+        let straight: Vec<BearingSample> = (1..=28)
+            .map(|k| {
+                let t = k as f64 * 0.07;
+                let o = [20.0 * t, 0.0, 0.0];
+                let d: [f64; 3] = std::array::from_fn(|i| p_rel[i] + v_i[i] * t - o[i]);
+                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                (t, std::array::from_fn(|i| d[i] / r), o)
+            })
+            .collect();
+        assert!(los_residual(&snap, grid(5), &straight) < 1e-9);
+        assert!(fit_size(&snap, &[]).is_none());
+    }
+
+    /// A fast intruder passing 150 m to the right, head-on: the paper's turn towards it (right)
+    /// crosses its track; after 2 s of that turn the check predicts that reversing keeps it farther
+    /// away and reverses, unless the reversal's separation is below the check's floor.
+    #[test]
+    fn check_reverses_a_turn_into_the_intruders_track() {
+        let w_true = grid(25);
+        let (p_rel, v_i) = ([3000.0, 150.0, 0.0], [-180.0, 0.0, 0.0]);
+        let snap = snapshot(p_rel, [-200.0, 0.0, 0.0], w_true);
+        let s = samples(p_rel, v_i, 28);
+        let t = s.last().unwrap().0;
+        let own = OwnKinematics {
+            vel: [20.0 * (OMEGA * t).cos(), 20.0 * (OMEGA * t).sin(), 0.0],
+            phi_max: 45f64.to_radians(),
+            tau_chi: 1.0,
+            hold: 80f64.to_radians(),
+            rate0: OMEGA,
+            tau_rate: ROLL_TAU_S,
+        };
+        let c = check(&snap, &s, t, &own_at(t), &own, 1.0, 0.0).unwrap();
+        assert!((c.size_m - w_true).abs() < 1e-9, "{c:?}");
+        // the range at the check, from the fitted size, against the true one
+        let o = own_at(t);
+        let r_true = (0..3)
+            .map(|i| (p_rel[i] + v_i[i] * t - o[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            (c.range_m - r_true).abs() < 1e-6 * r_true,
+            "{} vs {r_true}",
+            c.range_m
+        );
+        assert!(c.sep_reverse_m > c.sep_keep_m, "{c:?}");
+        assert!(c.reverse);
+        let floor = check(&snap, &s, t, &own_at(t), &own, 1.0, 1e6).unwrap();
+        assert!(!floor.reverse);
+    }
+}
