@@ -1,0 +1,116 @@
+"""The `safe` avoidance profile (issue 13: an avoidance that checks itself) on encounters of the Table I
+grid, generated from the grid's own parameters: the paper's turn, checked 2 s and 3 s into the turn
+against its mirror with the range that the turn's own-motion parallax makes observable
+(`skysentry_core::sim::selfcheck`, docs/simulator.md "Profile safe")."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import pytest
+
+from skysentry.errors import InvalidValueError
+from skysentry.sim.campaign import CampaignConfig, build_grid
+from skysentry.sim.core import AvoidanceConfig, EncounterConfig, simulate_encounter
+
+_GRID: list | None = None
+
+
+def _encounter(r, vi, cpa, beta, alpha, tau):
+    """The Table I grid point (paper variant, seed 0) with these parameters."""
+    global _GRID
+    if _GRID is None:
+        _GRID = build_grid(CampaignConfig())
+    for p in _GRID:
+        key = (p["R_m"], p["V_i_mps"], p["cpa"], p["beta_h_deg"], p["alpha_v_deg"])
+        if key == (r, vi, cpa, beta, alpha) and (tau is None or p["tau_deg"] == tau):
+            return EncounterConfig.from_dict(json.loads(p["config_json"]))
+    raise AssertionError("not a grid point")
+
+
+def _fly(cfg, profile):
+    return simulate_encounter(dataclasses.replace(cfg, avoidance=AvoidanceConfig(profile=profile)))
+
+
+# Grid points where the paper's turn towards the intruder induces an NMAC (paper variant, seed 0;
+# separations: without avoidance / with the paper's turn), (R, V_i, CPA, beta, alpha, tau):
+REVERSED = [
+    (10.0, 64.0, 20.0, 0.0, 0.0, 0.0),  # 200 m / 71 m: head-on, passing 200 m to the side
+    (20.0, 145.0, 10.0, 0.0, 0.0, 180.0),  # 200 m / 38 m
+    (40.0, 133.0, 10.0, 0.0, 0.0, 0.0),  # 400 m / 28 m
+    (20.0, 52.0, 20.0, 0.0, 0.0, 180.0),  # 400 m / 68 m
+    (40.0, 133.0, 20.0, -25.0, 0.0, 180.0),  # 743 m / 120 m
+    (60.0, 257.0, 10.0, -25.0, 0.0, 180.0),  # 551 m / 57 m
+]
+
+
+@pytest.mark.parametrize("geom", REVERSED)
+def test_safe_reverses_the_turn_where_the_paper_induces_an_nmac(geom):
+    cfg = _encounter(*geom)
+    paper = _fly(cfg, "paper")
+    assert paper.decision == "C" and paper.nmac_avoid and not paper.nmac_no_avoid  # the paper's failure
+    safe = _fly(cfg, "safe")
+    assert safe.decision == "C" and safe.decision_time == paper.decision_time  # same decision
+    assert safe.min_sep_no_avoid_m == pytest.approx(paper.min_sep_no_avoid_m)
+    # separation with avoidance at least that without, outside the NMAC cylinder
+    assert safe.min_sep_avoid_m >= safe.min_sep_no_avoid_m
+    assert not safe.nmac_avoid
+    # the first check (2 s into the paper's turn) reversed it; what it predicted is reported
+    assert safe.turn_reversed
+    assert safe.turn_direction == -paper.turn_direction
+    assert 2.0 <= safe.reversal_time - safe.decision_time < 2.0 + 0.071  # first camera sample after 2 s
+    assert safe.check_sep_reverse_m > max(safe.check_sep_keep_m, 1.5 * 152.4)
+    assert safe.check_size_m > 0 and safe.check_range_m > 0
+
+
+def test_safe_on_the_issues_example():
+    """R = 60 m, 257 m/s, CPA 20, beta = 50 deg: 822 m without avoidance, 14 m with the paper's turn."""
+    cfg = _encounter(60.0, 257.0, 20.0, 50.0, 0.0, 0.0)
+    paper, safe = _fly(cfg, "paper"), _fly(cfg, "safe")
+    assert paper.min_sep_avoid_m < 20.0 < 800.0 < paper.min_sep_no_avoid_m
+    assert safe.turn_reversed and not safe.nmac_avoid and not safe.lowc_avoid
+    # not a dominance here: the reversal 2 s late keeps 97 % of the separation without avoidance
+    assert safe.min_sep_avoid_m > 0.95 * safe.min_sep_no_avoid_m
+
+
+# Crossings where the paper's pass-behind turn is right and the bearing-rate rule (turn away from the
+# drift) makes an NMAC of it (paper / bearing_rate: 341 / 72 m and 596 / 103 m): the check keeps
+# the paper's turn.
+KEPT = [
+    (5.0, 25.0, 10.0, -75.0, 15.0, 180.0),
+    (10.0, 64.0, 10.0, 75.0, 0.0, 0.0),
+]
+
+
+@pytest.mark.parametrize("geom", KEPT)
+def test_safe_keeps_the_paper_turn_where_it_passes_behind(geom):
+    cfg = _encounter(*geom)
+    paper, safe = _fly(cfg, "paper"), _fly(cfg, "safe")
+    assert paper.decision == "C" and not paper.nmac_avoid
+    assert not safe.turn_reversed and safe.turn_direction == paper.turn_direction
+    assert safe.min_sep_avoid_m == pytest.approx(paper.min_sep_avoid_m)
+    # the checks ran and found the reversal worse
+    assert safe.check_sep_keep_m is not None and not safe.check_sep_reverse_m > safe.check_sep_keep_m
+
+
+def test_safe_on_a_true_head_on_collision():
+    """CPA 0 head-on (Fig. 7's case): the paper's turn is kept and clears the NMAC cylinder."""
+    cfg = _encounter(5.0, 25.0, 0.0, 0.0, 0.0, None)
+    paper, safe = _fly(cfg, "paper"), _fly(cfg, "safe")
+    assert safe.turn_direction == paper.turn_direction != 0
+    assert safe.min_sep_no_avoid_m < 5.0 < 152.4 < safe.min_sep_avoid_m
+
+
+def test_other_profiles_report_no_check():
+    r = _fly(_encounter(10.0, 64.0, 20.0, 0.0, 0.0, 0.0), "paper")
+    assert r.turn_reversed is False and r.reversal_time is None and r.check_range_m is None
+    assert math.isfinite(r.bearing_at_decision_deg)
+
+
+def test_bad_profile_names_the_option():
+    with pytest.raises(InvalidValueError, match="avoidance.profile.*'safe'"):
+        AvoidanceConfig(profile="safest")
+    with pytest.raises(InvalidValueError, match="avoidance: unknown profile.*'safe'"):
+        CampaignConfig(avoidance="SAFE")
