@@ -114,3 +114,17 @@ def test_bad_profile_names_the_option():
         AvoidanceConfig(profile="safest")
     with pytest.raises(InvalidValueError, match="avoidance: unknown profile.*'safe'"):
         CampaignConfig(avoidance="SAFE")
+
+
+def test_cli_bad_profile_is_one_line(tmp_path, capsys):
+    from skysentry.cli import main
+
+    for argv in (
+        ["campaign", "table1", "--out", str(tmp_path / "a"), "--avoidance", "safest"],
+        ["simulate", "--avoidance", "Safe"],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("skysentry: error: argument --avoidance")
+        assert "'safe'" in err[0]
+    assert not (tmp_path / "a").exists()  # no partial output

@@ -58,8 +58,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"],
         help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
-        "chosen by the predicted miss of each option) or bearing_rate (turn away from the side the bearing "
-        "drifts to); docs/simulator.md",
+        "chosen by the predicted miss of each option), bearing_rate (turn away from the side the bearing "
+        "drifts to) or safe (the paper's turn, reversed once when a check 2 s / 3 s into it, with the range "
+        "from the turn's parallax, predicts the reversal safer); docs/simulator.md",
     )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
@@ -92,7 +93,7 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--no-avoidance", action="store_true")
-    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile (default paper)")
+    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile: paper (default), checked, bearing_rate or safe (docs/simulator.md)")
     s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
     s.set_defaults(func=_simulate)
 
