@@ -31,7 +31,7 @@ from typing import Any
 
 from .._io import atomic_open, atomic_path, progress
 from ..errors import InputError, InvalidValueError
-from .core import AVOIDANCE_PROFILES, AvoidanceConfig, CameraConfig, EncounterConfig, EncounterResult
+from .core import AVOIDANCE_PROFILES, SIZE_MEASURES, AvoidanceConfig, CameraConfig, EncounterConfig, EncounterResult
 
 __all__ = [
     "TABLE1_SPEEDS",
@@ -95,9 +95,13 @@ class CampaignConfig:
     decision: dict[str, Any] = field(default_factory=dict)
     avoidance: str = "paper"
     both_equipped: bool = False
+    size_measure: str = "bounding_box"
 
     def __post_init__(self) -> None:
         _check_avoidance(self.avoidance)
+        if self.size_measure not in SIZE_MEASURES:
+            opts = ", ".join(f"'{v}'" for v in SIZE_MEASURES)
+            raise InvalidValueError(f"size_measure: unknown value {self.size_measure!r} (expected {opts})")
         if not isinstance(self.both_equipped, bool):
             raise InvalidValueError(f"both_equipped: must be true or false, got {self.both_equipped!r}")
         if self.variant not in VARIANTS:
@@ -132,6 +136,7 @@ class CampaignConfig:
             pixelization=self.pixelization,
             compensate_size=self.variant == "size-compensated",
             fixed_attitude=self.variant in ("fixed-attitude", "rectangle"),
+            size_measure=self.size_measure,
         )
         return EncounterConfig(
             own_speed=self.own_speed,

@@ -50,6 +50,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
     p.add_argument(
+        "--size-measure", default="bounding_box", choices=["bounding_box", "feret"],
+        help="table1: image size of the intruder: bounding_box (the paper's S_x, S_y, default) or feret (the "
+        "projected vertex set's largest extent, as both sizes; docs/simulator.md)",
+    )  # fmt: skip
+    p.add_argument(
         "--batch-size",
         type=positive_int(100_000),
         default=None,
@@ -131,7 +136,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
         cfg = CampaignConfig(
             variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
             batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance,
-            both_equipped=args.both_equipped,
+            both_equipped=args.both_equipped, size_measure=args.size_measure,
         )  # fmt: skip
         d = out / v if len(variants) > 1 else out
         info = run_campaign(

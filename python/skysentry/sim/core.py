@@ -37,6 +37,8 @@ _MISS = ("image", "perpendicular")
 _TURB = ("none", "light", "moderate")
 #: Avoidance profiles (:class:`AvoidanceConfig`).
 AVOIDANCE_PROFILES = ("paper", "checked", "bearing_rate", "safe")
+#: Image size measures of the simulated camera (docs/simulator.md, "Camera").
+SIZE_MEASURES = ("bounding_box", "feret")
 
 
 def _finite(name: str, v: Any, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -66,7 +68,8 @@ class CameraConfig:
 
     ``compensate_size`` is the paper's proposed fix (Section VI); ``fixed_attitude`` its diagnostic
     (own orientation fixed); ``fov_h_deg``/``fov_v_deg`` a finite field of view (None = unlimited,
-    as the paper).
+    as the paper); ``size_measure``: ``"bounding_box"`` (the paper's S_x, S_y) or ``"feret"`` (the
+    projected vertex set's largest extent as both sizes; ``crates/skysentry-core/src/sim/sizemeasure.rs``).
     """
 
     focal_px: float = 600.0
@@ -76,9 +79,11 @@ class CameraConfig:
     fixed_attitude: bool = False
     fov_h_deg: float | None = None
     fov_v_deg: float | None = None
+    size_measure: str = "bounding_box"
 
     def __post_init__(self) -> None:
         _choice("camera.pixelization", self.pixelization, ("none", "centroid", "full"))
+        _choice("camera.size_measure", self.size_measure, SIZE_MEASURES)
         _finite("camera.focal_px", self.focal_px, positive=True)
         _finite("camera.dt", self.dt, positive=True)
         for n in ("fov_h_deg", "fov_v_deg"):
@@ -91,9 +96,12 @@ class CameraConfig:
 class AvoidanceConfig:
     """Section V avoidance: turn towards the intruder until it is at ±``hold_bearing_deg``.
 
-    ``profile``: ``"paper"`` (Section V as printed) or ``"checked"`` (the same manoeuvre, its direction —
+    ``profile``: ``"paper"`` (Section V as printed), ``"checked"`` (the same manoeuvre, its direction —
     or not turning at all — chosen by the miss each option is predicted to give from the image
-    parameters; ``crates/skysentry-core/src/sim/predict.rs``, docs/simulator.md).
+    parameters; ``crates/skysentry-core/src/sim/predict.rs``), ``"bearing_rate"`` (turn away from the
+    side the bearing drifts to) or ``"safe"`` (the paper's turn, reversed once when a check during the
+    turn, with the range from the turn's parallax, predicts the reversal safer;
+    ``crates/skysentry-core/src/sim/selfcheck.rs``); docs/simulator.md.
     """
 
     enabled: bool = True

@@ -24,6 +24,7 @@
 //!   (full angles, the centroid must lie inside). A point behind the camera (Z ≤ 0) is never seen.
 
 use super::aircraft::{Mat3, mat_t_vec, mat_vec, rot_body_to_ned};
+use super::sizemeasure::{SizeMeasure, max_feret_diameter};
 use crate::error::{CoreError, CoreResult};
 
 /// What is rounded to whole pixels.
@@ -56,6 +57,8 @@ pub struct CameraConfig {
     pub fov_h_deg: Option<f64>,
     /// Full vertical field of view [deg]; `None` = unlimited.
     pub fov_v_deg: Option<f64>,
+    /// Image size measure ([`SizeMeasure`]: the paper's bounding box, or the largest extent).
+    pub size_measure: SizeMeasure,
 }
 
 impl Default for CameraConfig {
@@ -68,6 +71,7 @@ impl Default for CameraConfig {
             fixed_attitude: false,
             fov_h_deg: None,
             fov_v_deg: None,
+            size_measure: SizeMeasure::BoundingBox,
         }
     }
 }
@@ -222,6 +226,8 @@ impl Camera {
         let (raw_x, raw_y) = (self.quantize(cx), self.quantize(cy));
         let (x, y) = self.compensate(&r, raw_x, raw_y)?;
         let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        let feret = self.cfg.size_measure == SizeMeasure::Feret;
+        let mut pts: Vec<(f64, f64)> = Vec::with_capacity(if feret { vertices.len() } else { 0 });
         for v in vertices {
             let p: [f64; 3] = std::array::from_fn(|i| centre[i] + v[i] - own_pos[i]);
             let q = mat_vec(&r, &p);
@@ -235,10 +241,17 @@ impl Camera {
                 px = ax;
                 py = ay;
             }
+            if feret {
+                pts.push((px, py));
+            }
             xmin = xmin.min(px);
             xmax = xmax.max(px);
             ymin = ymin.min(py);
             ymax = ymax.max(py);
+        }
+        if feret {
+            let d = max_feret_diameter(&pts);
+            (xmin, xmax, ymin, ymax) = (0.0, d, 0.0, d);
         }
         let (sx, sy) = if self.cfg.pixelization == Pixelization::Full {
             // pixelized extent: whole pixels, a visible target covers at least one

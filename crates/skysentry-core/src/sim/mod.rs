@@ -9,6 +9,7 @@
 //!   compensation of the centroid (optionally of the sizes), optional finite field of view;
 //! * [`avoidance`]: the Section V turn towards the intruder to ±80°, hold, return to path;
 //! * [`predict`]: the self-checking avoidance's predicted miss of each turn option;
+//! * [`sizemeasure`]: the image size measures (the paper's bounding box, the largest extent);
 //! * [`selfcheck`]: the `safe` profile's check of the turn once the turn's parallax gives the range;
 //! * [`equipped`]: both aircraft equipped (the intruder decides and avoids too; right-of-way rule);
 //! * [`metrics`]: minimum separation, NMAC and loss of well clear;
@@ -26,6 +27,7 @@ pub mod metrics;
 pub mod predict;
 pub mod run;
 pub mod selfcheck;
+pub mod sizemeasure;
 pub mod wind;
 
 pub use run::{
