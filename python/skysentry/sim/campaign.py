@@ -31,7 +31,14 @@ from typing import Any
 
 from .._io import atomic_open, atomic_path, progress
 from ..errors import InputError, InvalidValueError
-from .core import AVOIDANCE_PROFILES, SIZE_MEASURES, AvoidanceConfig, CameraConfig, EncounterConfig, EncounterResult
+from .core import (
+    AVOIDANCE_PROFILES,
+    SIZE_MEASURES,
+    AvoidanceConfig,
+    CameraConfig,
+    EncounterConfig,
+    EncounterResult,
+)
 
 __all__ = [
     "TABLE1_SPEEDS",
