@@ -50,16 +50,22 @@ def register(subparsers: Any) -> None:
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
     p.add_argument(
+        "--size-measure", default="bounding_box", choices=["bounding_box", "feret"],
+        help="table1: image size of the intruder: bounding_box (the paper's S_x, S_y, default) or feret (the "
+        "projected vertex set's largest extent, as both sizes; docs/simulator.md)",
+    )  # fmt: skip
+    p.add_argument(
         "--batch-size",
         type=positive_int(100_000),
         default=None,
         help="encounters per batch (table1 50, sample 200)",
     )
     p.add_argument(
-        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"],
+        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"],
         help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
-        "chosen by the predicted miss of each option) or bearing_rate (turn away from the side the bearing "
-        "drifts to); docs/simulator.md",
+        "chosen by the predicted miss of each option), bearing_rate (turn away from the side the bearing "
+        "drifts to) or safe (the paper's turn, reversed once when a check 2 s / 3 s into it, with the range "
+        "from the turn's parallax, predicts the reversal safer); docs/simulator.md",
     )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
@@ -92,7 +98,7 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--no-avoidance", action="store_true")
-    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate"], help="avoidance profile (default paper)")
+    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile: paper (default), checked, bearing_rate or safe (docs/simulator.md)")
     s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
     s.set_defaults(func=_simulate)
 
@@ -130,7 +136,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
         cfg = CampaignConfig(
             variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
             batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance,
-            both_equipped=args.both_equipped,
+            both_equipped=args.both_equipped, size_measure=args.size_measure,
         )  # fmt: skip
         d = out / v if len(variants) > 1 else out
         info = run_campaign(
