@@ -116,6 +116,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     w.add_argument(
         "--rule", choices=("greedy1", "greedy2", "isd", "isd_log10"), help="seeding rule (default greedy1)"
     )
+    w.add_argument("--intruder-size", metavar="M", default=None, help="assumed intruder size R [m] for the "
+                   "COLLISION miss distances, CPA x R (default 1, seed 001's small-UAV intruder: a lower bound "
+                   "for any larger intruder; docs/onboard.md §2)")  # fmt: skip
     w.add_argument("--mavlink", metavar="URL", help="udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or a serial "
                    "device[,BAUD]; MAVLink 2, common dialect")  # fmt: skip
     w.add_argument(
@@ -200,6 +203,13 @@ def _watch(args: argparse.Namespace) -> int:
     speed = check_speed(_float(args.speed, "--speed", minimum=0.0))
     frame_timeout = _float(args.frame_timeout, "--frame-timeout", minimum=0.01)
     los_hz = _float(args.los_rate, "--los-rate", minimum=0.01)
+    from .miss import DEFAULT_INTRUDER_SIZE_M, check_intruder_size
+
+    intruder_size = (
+        DEFAULT_INTRUDER_SIZE_M
+        if args.intruder_size is None
+        else check_intruder_size(_float(args.intruder_size, "--intruder-size"))
+    )
     if args.max_frames is not None and args.max_frames < 1:
         raise InvalidValueError(f"--max-frames: must be >= 1, got {args.max_frames}")
     camera = load_camera(args.camera) if args.camera else None
@@ -269,7 +279,12 @@ def _watch(args: argparse.Namespace) -> int:
                 if not args.source.startswith("sim:"):
                     print(f"watch: no --camera: assuming {w}x{h}, f = {cam.focal_px:g} px, looking along the nose",
                           file=sys.stderr)  # fmt: skip
-            return Chain(cam, vision, decision_config_for(cam, vision, 1.0 / fps, decision))
+            return Chain(
+                cam,
+                vision,
+                decision_config_for(cam, vision, 1.0 / fps, decision),
+                intruder_size=intruder_size,
+            )
 
         watch = Watch(
             source,
@@ -282,7 +297,12 @@ def _watch(args: argparse.Namespace) -> int:
         )
         if events is not None:
             events.write(
-                "start", source=args.source, speed=speed, mavlink=args.mavlink, vision=vision.to_dict()
+                "start",
+                source=args.source,
+                speed=speed,
+                mavlink=args.mavlink,
+                intruder_size_m=intruder_size,
+                vision=vision.to_dict(),
             )
         summary = watch.run()
         if events is not None:

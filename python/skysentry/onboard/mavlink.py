@@ -8,7 +8,8 @@
   no value for a camera; 0 is what ArduPilot's AP_Avoidance and ground stations act on), ``id`` = the
   track id (stable for the track), ``action`` = ``MAV_COLLISION_ACTION_REPORT``, ``threat_level`` =
   ``HIGH`` (2), ``time_to_minimum_delta`` = the decision's t_TC = S/(dS/dt) [s],
-  ``altitude_minimum_delta`` and ``horizontal_minimum_delta`` NaN (a bearing-only sensor has no range);
+  ``altitude_minimum_delta`` and ``horizontal_minimum_delta`` [m] = the decision's CPA (eq. 3) × an assumed
+  intruder size, split by the camera's geometry (:mod:`skysentry.onboard.miss`), NaN without an estimate;
   sent at once on the change to C and then at 1 Hz; when the decision returns to NC or the track is lost
   one ``COLLISION`` with ``threat_level`` = ``NONE`` (0) clears it;
 * ``DEBUG_VECT`` (250) — the line of sight, since no common-dialect message carries a bearing-only track
@@ -336,10 +337,21 @@ class MavlinkLink:
         typ, ap = self._heartbeat or (mu.MAV_TYPE_ONBOARD_CONTROLLER, mu.MAV_AUTOPILOT_INVALID)
         return self._send("HEARTBEAT", lambda m: m.heartbeat_send(typ, ap, 0, 0, mu.MAV_STATE_ACTIVE))
 
-    def send_collision(self, track_id: int, *, threat_level: int, t_tc: float | None) -> bool:
-        """``COLLISION`` (247) for ``track_id`` (module docstring)."""
+    def send_collision(
+        self,
+        track_id: int,
+        *,
+        threat_level: int,
+        t_tc: float | None,
+        horizontal: float | None = None,
+        vertical: float | None = None,
+    ) -> bool:
+        """``COLLISION`` (247) for ``track_id`` (module docstring); a value that is None or not finite
+        goes out as NaN, the common dialect's unknown float (:mod:`skysentry.onboard.miss`)."""
         mu = self.mavutil.mavlink
-        ttm = float(t_tc) if t_tc is not None and math.isfinite(t_tc) else math.nan
+        ttm, hor, ver = (
+            float(v) if v is not None and math.isfinite(v) else math.nan for v in (t_tc, horizontal, vertical)
+        )
         return self._send(
             "COLLISION",
             lambda m: m.collision_send(
@@ -348,8 +360,8 @@ class MavlinkLink:
                 mu.MAV_COLLISION_ACTION_REPORT,
                 int(threat_level),
                 ttm,
-                math.nan,
-                math.nan,
+                ver,
+                hor,
             ),
         )
 

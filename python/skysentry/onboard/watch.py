@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidValueError, ShapeError
 from .camera import CameraMount
+from .miss import DEFAULT_INTRUDER_SIZE_M, check_intruder_size, miss_distance
 from .source import Frame, FrameSource, LatestFrame
 
 __all__ = ["Chain", "ChainStep", "Watch", "WatchOptions", "decision_config_for"]
@@ -87,6 +88,8 @@ class ChainStep:
     track_started: bool
     track_lost: int | None
     los: dict[str, float] | None
+    #: miss distance of this step's CPA (:mod:`skysentry.onboard.miss`), None without an estimate
+    miss: Any = None
 
 
 class Chain:
@@ -100,15 +103,26 @@ class Chain:
         Detector, seeding rule, tracker, fit horizon and size median (the closed loop's defaults).
     decision : DecisionConfig
         Decision parameters (:func:`decision_config_for`).
+    intruder_size : float
+        Assumed intruder size R [m] that turns the decision's CPA into miss distances
+        (:mod:`skysentry.onboard.miss`; default :data:`~skysentry.onboard.miss.DEFAULT_INTRUDER_SIZE_M`).
     """
 
-    def __init__(self, camera: CameraMount, vision: Any, decision: Any) -> None:
+    def __init__(
+        self,
+        camera: CameraMount,
+        vision: Any,
+        decision: Any,
+        *,
+        intruder_size: float = DEFAULT_INTRUDER_SIZE_M,
+    ) -> None:
         from ..decide import Decider
         from ..detect import Detector
         from ..sim.vision import image_params_tracker
 
         self.camera = camera
         self.vision = vision
+        self.intruder_size = check_intruder_size(intruder_size)
         self.decision_config = decision
         self._decider_cls = Decider
         self.detector = Detector((camera.height, camera.width), vision.detector)
@@ -163,6 +177,15 @@ class Chain:
         r_now = euler_to_rotation(*attitude) @ self._r_bc
         r_prev, self._prev_r = self._prev_r, r_now
         return None if r_prev is None else shift_from_rotation(r_prev, r_now, self._f)
+
+    def level_rotation(self, attitude: tuple[float, float, float] | None) -> NDArray[np.float64]:
+        """R_ND: the decision's camera frame → local level NED (:mod:`skysentry.onboard.miss`): the
+        reference camera Rz(ψ_ref)·R_BC with attitude, the camera R_BC (craft assumed level) without."""
+        if attitude is None:
+            return self._r_bc
+        from ..imageparams import euler_to_rotation
+
+        return euler_to_rotation(0.0, 0.0, self._ref_yaw) @ self._r_bc
 
     def _end_track(self) -> int | None:
         lost = self.track_id
@@ -222,6 +245,7 @@ class Chain:
         fed = None
         ds = None
         los = None
+        miss = None
         if m is not None and self.track_id is not None:
             c = m.compensated
             vals = (c.x, c.y, c.sx, c.sy)
@@ -239,6 +263,13 @@ class Chain:
                     self._alert = True
                 elif ds.state == "non-collision":
                     self._alert = False
+                if ds.cpa is not None:
+                    miss = miss_distance(
+                        ds.cpa,
+                        (fed[2], fed[3]),
+                        intruder_size=self.intruder_size,
+                        rotation=self.level_rotation(attitude),
+                    )
             los = self.line_of_sight(m.measured.x, m.measured.y, attitude)
             los["size_rad"] = max(m.measured.sx, m.measured.sy) / self._f
         if not self.tracker.active and self.track_id is not None:
@@ -260,6 +291,7 @@ class Chain:
             track_started=started,
             track_lost=lost,
             los=los,
+            miss=miss,
         )
 
 
@@ -361,13 +393,17 @@ class Watch:
         if tid is not None and st.alert:
             last = self._last_collision.get(tid)
             if st.alert_changed or last is None or now - last >= 1.0 / self.opt.collision_hz:
-                if link.send_collision(tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_HIGH, t_tc=t_tc):
+                if link.send_collision(
+                    tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_HIGH, t_tc=t_tc, **_miss_fields(st.miss)
+                ):
                     self.collision_sent += 1
                     if st.alert_changed:
                         self.latency_collision.append(time.monotonic() - frame.arrival)
                 self._last_collision[tid] = now
         elif tid is not None and st.alert_changed:
-            if link.send_collision(tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_NONE, t_tc=t_tc):
+            if link.send_collision(
+                tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_NONE, t_tc=t_tc, **_miss_fields(st.miss)
+            ):
                 self.clear_sent += 1
             self._last_collision.pop(tid, None)
         if st.los is not None and st.track_id is not None and st.track_lost is None:
@@ -421,6 +457,7 @@ class Watch:
                 cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
                 t_tc=d.t_tc if d is not None else None,
                 state=d.state if d is not None else "undecided",
+                miss=st.miss.to_dict() if st.miss is not None else None,
                 own_position=self._own_position(),
                 **(st.los or {}),
             )
@@ -436,6 +473,7 @@ class Watch:
                 reason=("decision" if st.track_lost is None else "track lost"),
                 t_tc=d.t_tc if d is not None else None,
                 cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
+                miss=st.miss.to_dict() if st.miss is not None else None,
                 rates=list(d.rates) if d is not None and d.rates is not None else None,
             )
         if st.track_lost is not None:
@@ -591,6 +629,13 @@ class Watch:
         if self.link is not None:
             summary["mavlink"] = self.link.counters()
         return summary
+
+
+def _miss_fields(miss: Any) -> dict[str, float | None]:
+    """``horizontal``/``vertical`` keyword arguments of :meth:`MavlinkLink.send_collision` (None: NaN)."""
+    if miss is None:
+        return {"horizontal": None, "vertical": None}
+    return {"horizontal": miss.horizontal, "vertical": miss.vertical}
 
 
 def _stats(v: list[float]) -> dict[str, float | int | None]:
