@@ -680,12 +680,14 @@ def test_sim_vehicle_without_watch_or_with_bad_inputs_is_one_error_line(
     _one_error_line(capsys, "--speed")
 
 
-def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> None:
-    """watch --thresholds: the shipped real-profile file does not fit watch's closed-loop detector."""
+def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys, tmp_path: Path) -> None:
+    """watch --thresholds: the shipped real-profile file does not fit the closed loop's paper-profile
+    detector, which sim: sources use."""
     from skysentry.cli import main
     from skysentry.detect.thresholds_file import shipped_thresholds_path
 
-    rc = main(["watch", "no-such-camera.mkv", "--thresholds", str(shipped_thresholds_path())])
+    daa = _write_daa(tmp_path / "e.daa")
+    rc = main(["watch", f"sim:{daa}", "--thresholds", str(shipped_thresholds_path())])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
     assert (
@@ -693,6 +695,48 @@ def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> Non
         and err[0].startswith("skysentry: error:")
         and "another detector configuration" in err[0]
     )
+
+
+def _write_daa(path: Path) -> Path:
+    from skysentry.sim import ExplicitStates
+    from skysentry.sim.daa import DaaScenario, write_daa
+
+    st = ExplicitStates(own_pos=(0.0, 0.0, -300.0), own_vel=(20.0, 0.0, 0.0),
+                        intruder_pos=(2000.0, 0.0, -300.0), intruder_vel=(-64.0, 0.0, 0.0))  # fmt: skip
+    write_daa(path, DaaScenario("Ownship", "Intruder", st, 0.0))
+    return path
+
+
+def test_watch_on_a_video_uses_the_real_profile_with_the_shipped_thresholds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path
+) -> None:
+    """A video file runs the detector's default real profile with the thresholds of the shipped file
+    (read here from the JSON itself); sim: says it runs the closed loop's paper profile, and why."""
+    from skysentry.detect.thresholds_file import shipped_thresholds_path
+    from skysentry.video import write_video
+
+    shipped = json.loads(shipped_thresholds_path().read_text())
+    video = tmp_path / "v.mkv"
+    rng = np.random.default_rng(0)
+    write_video(video, [_blob_frame(rng, 20, 30) for _ in range(4)], fps=10.0)
+    ev = tmp_path / "e.jsonl"
+    assert main(["watch", str(video), "--camera", str(camera_file), "--events", str(ev)]) == 0
+    err = capsys.readouterr().err
+    assert "watch: detector: real profile" in err and "thresholds_real.json" in err
+    start = json.loads(ev.read_text().splitlines()[0])
+    det = start["vision"]["detector"]
+    assert det["profile"] == "real" and det["polarity"] in shipped["polarities"]
+    want = {"greedy1": shipped["thresholds"]["greedy1"], "greedy2": shipped["thresholds"]["greedy2"],
+            "isd_log10": shipped["thresholds"]["isd"]}  # fmt: skip
+    assert det["thresholds"] == pytest.approx(want)
+    for k, v in shipped["detector"].items():  # the configuration the file was calibrated for
+        assert det[k] == v, k
+    daa = _write_daa(tmp_path / "e.daa")
+    ev2 = tmp_path / "e2.jsonl"
+    assert main(["watch", f"sim:{daa}", "--speed", "0", "--max-frames", "2", "--events", str(ev2)]) == 0
+    err = capsys.readouterr().err
+    assert "watch: detector: paper profile" in err and "skysentry.sim.vision pins" in err
+    assert json.loads(ev2.read_text().splitlines()[0])["vision"]["detector"]["profile"] == "paper"
 
 
 def test_attitude_drives_the_real_profile_detectors_camera_motion() -> None:

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["load_vision_config", "register"]
+__all__ = ["default_vision", "load_vision", "load_vision_config", "register", "simulated_source"]
 
 
 class _StderrHandler(logging.Handler):
@@ -53,17 +53,78 @@ def _float(text: str, option: str, *, minimum: float | None = None) -> float:
     return v
 
 
-def load_vision_config(path: str | None, camera: Any = None, rule: str | None = None) -> Any:
-    """The chain's :class:`~skysentry.sim.vision.VisionConfig`: the closed loop's defaults, with
-    ``--config FILE`` — a DetectorConfig file (``skysentry detect --save-config``), a VisionConfig, or a
-    run's ``config.json`` holding one under ``"vision"`` — and the camera file's size and focal length."""
+def simulated_source(source: str | None) -> bool:
+    """Whether SOURCE plays the simulator's renders: ``sim:FILE.daa`` or ``tcp:HOST:PORT`` (the camera
+    stream of ``skysentry sim-vehicle``); None (``sim-vehicle`` itself) counts as simulated."""
+    return source is None or source.startswith(("sim:", "tcp:"))
+
+
+def default_vision(source: str | None) -> tuple[Any, str]:
+    """The chain's default :class:`~skysentry.sim.vision.VisionConfig` for SOURCE and the reason, for
+    the startup log (docs/onboard.md §5).
+
+    * the simulator's renders (``sim:``, ``tcp:``): the closed loop's configuration, whose detector is
+      the **paper** profile (:mod:`skysentry.sim.vision` pins it: the loop renders a clear sky from a
+      still camera model and was measured with seed 000's measurement model, docs/closed-loop.md §5);
+    * anything else (a camera, a video file, a URL): the closed loop's tracker and decision with the
+      detector's default **real** profile (:class:`~skysentry.detect.DetectorConfig`) and the shipped
+      thresholds (:func:`skysentry.detect.thresholds_file.load_shipped_thresholds`), checked against the
+      configuration they were calibrated for, at the file's first calibrated polarity (``both``: a
+      target darker or brighter than the sky).
+    """
+    import dataclasses
+
+    from ..detect import DetectorConfig
+    from ..detect.thresholds_file import load_shipped_thresholds, shipped_thresholds_path
+    from ..errors import InputError
+    from ..sim.vision import VisionConfig
+
+    vis = VisionConfig()
+    if simulated_source(source):
+        return vis, (
+            "detector: paper profile, the closed loop's (the simulator renders a clear sky from a still "
+            "camera model, which skysentry.sim.vision pins to the paper profile: docs/closed-loop.md §5)"
+        )
+    shipped = load_shipped_thresholds()
+    if shipped is None or not shipped.polarities:
+        raise InputError(
+            f"SOURCE: the shipped real-video thresholds ({shipped_thresholds_path()}) are missing: "
+            "pass --thresholds FILE.json or --config FILE.json"
+        )
+    polarity = shipped.polarities[0]
+    det = DetectorConfig(polarity=polarity)
+    shipped.check(det, polarity=polarity)
+    det = dataclasses.replace(det, thresholds=shipped.detector_thresholds())
+    return dataclasses.replace(vis, detector=det), (
+        f"detector: real profile, polarity {polarity}, shipped thresholds {shipped.path.name} "
+        "(a camera or video, not the simulator's renders)"
+    )
+
+
+def load_vision_config(
+    path: str | None, camera: Any = None, rule: str | None = None, *, source: str | None = None
+) -> Any:
+    """The chain's :class:`~skysentry.sim.vision.VisionConfig`: the default for SOURCE
+    (:func:`default_vision`), with ``--config FILE`` — a DetectorConfig file (``skysentry detect
+    --save-config``), a VisionConfig, or a run's ``config.json`` holding one under ``"vision"`` — and
+    the camera file's size and focal length."""
+    return load_vision(path, camera, rule, source=source)[0]
+
+
+def load_vision(
+    path: str | None, camera: Any = None, rule: str | None = None, *, source: str | None = None
+) -> tuple[Any, str]:
+    """:func:`load_vision_config` and the startup log line that says which detector profile and why."""
     import dataclasses
 
     from ..detect import DetectorConfig
     from ..errors import InputError, InvalidValueError
     from ..sim.vision import VisionConfig
 
-    vis = VisionConfig()
+    if path is None:
+        vis, why = default_vision(source)
+    else:
+        vis, why = VisionConfig(), ""
     if path is not None:
         p = Path(path)
         try:
@@ -81,12 +142,13 @@ def load_vision_config(path: str | None, camera: Any = None, rule: str | None = 
                 vis = dataclasses.replace(vis, detector=DetectorConfig.from_dict(data))
         except (InvalidValueError, TypeError) as exc:
             raise InputError(f"--config: {p}: {exc}") from None
+        why = f"detector: {vis.detector.profile} profile (--config {p.name})"
     kw: dict[str, Any] = {}
     if camera is not None:
         kw.update(width=camera.width, height=camera.height, focal_px=float(camera.focal_px))
     if rule is not None:
         kw["rule"] = rule
-    return dataclasses.replace(vis, **kw) if kw else vis
+    return (dataclasses.replace(vis, **kw) if kw else vis), why
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -110,7 +172,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     w.add_argument("--camera", metavar="FILE.json", help="camera file: width, height, focal_px or hfov_deg, "
                    "mount_roll_deg, mount_pitch_deg, mount_yaw_deg (docs/onboard.md §4)")  # fmt: skip
     w.add_argument("--config", metavar="FILE.json", help="a DetectorConfig (skysentry detect --save-config) or a "
-                   "vision configuration (the closed loop's; default: its defaults)")  # fmt: skip
+                   "vision configuration (the closed loop's; default: the closed loop's tracker and decision with "
+                   "the real-profile detector for a camera or video, the paper profile for sim: and tcp:)")  # fmt: skip
     w.add_argument("--decision", metavar="FILE.json", help="a DecisionConfig JSON (default: the closed loop's, "
                    "thresholds derived for the camera's focal length)")  # fmt: skip
     w.add_argument(
@@ -147,8 +210,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--los-rate", default="15", help="DEBUG_VECT line-of-sight messages per second per track (max)"
     )
     w.add_argument("--max-frames", type=int, default=None, help="stop after this many processed frames")
-    w.add_argument("--thresholds", metavar="FILE.json", help="calibrated detector thresholds (skysentry evaluate "
-                   "calibrate); not available in this build")  # fmt: skip
+    w.add_argument("--thresholds", metavar="FILE.json", help="calibrated detector thresholds (skysentry "
+                   "calibrate), refused when calibrated for another detector configuration (default: a camera "
+                   "or video uses the real profile with the shipped thresholds_real.json; sim: and tcp: the "
+                   "closed loop's paper profile)")  # fmt: skip
     w.set_defaults(func=_watch)
 
     v = subparsers.add_parser(
@@ -213,7 +278,7 @@ def _watch(args: argparse.Namespace) -> int:
     if args.max_frames is not None and args.max_frames < 1:
         raise InvalidValueError(f"--max-frames: must be >= 1, got {args.max_frames}")
     camera = load_camera(args.camera) if args.camera else None
-    vision = load_vision_config(args.config, camera, args.rule)
+    vision, why = load_vision(args.config, camera, args.rule, source=args.source)
     if args.thresholds is not None:
         import dataclasses
 
@@ -224,6 +289,7 @@ def _watch(args: argparse.Namespace) -> int:
         th.check(vision.detector, polarity=vision.detector.polarity, force=False)
         det = dataclasses.replace(vision.detector, thresholds=th.detector_thresholds())
         vision = dataclasses.replace(vision, detector=det)
+        why = f"detector: {det.profile} profile, thresholds {Path(args.thresholds).name} (--thresholds)"
     decision = None
     if args.decision:
         from ..decide import DecisionConfig
@@ -246,6 +312,7 @@ def _watch(args: argparse.Namespace) -> int:
             f"--record: unsupported suffix {Path(args.record).suffix!r} (.mkv, .avi or .webm)"
         )
     source = open_source(args.source, vision=vision, speed=speed, realtime=args.realtime)
+    print(f"watch: {why}", file=sys.stderr, flush=True)
     outputs: list[Any] = []
     link = None
     try:
@@ -302,6 +369,7 @@ def _watch(args: argparse.Namespace) -> int:
                 speed=speed,
                 mavlink=args.mavlink,
                 intruder_size_m=intruder_size,
+                detector_profile=why,
                 vision=vision.to_dict(),
             )
         summary = watch.run()
