@@ -210,7 +210,8 @@ def test_ctrl_c_ends_cleanly_and_flushes_outputs(scenarios: dict[str, Path], tmp
     from skysentry.onboard.aot import check_aot
 
     check_aot(json.loads(aot.read_text()))
-    # the annotated video holds every processed frame (lossless FFV1, closed cleanly)
+    # the annotated video holds every processed frame the output thread did not have to drop (lossless
+    # FFV1, closed cleanly): the queued frames are written before the run returns
     import cv2
 
     cap = cv2.VideoCapture(str(rec))
@@ -218,5 +219,7 @@ def test_ctrl_c_ends_cleanly_and_flushes_outputs(scenarios: dict[str, Path], tmp
     while cap.read()[0]:
         n += 1
     cap.release()
-    assert n == lines[-1]["frames_processed"]
+    stop = lines[-1]
+    assert stop["outputs"]["dropped"] == stop["record_frames_dropped"]
+    assert n == stop["frames_processed"] - stop["record_frames_dropped"] and n > 5
     assert not list(tmp_path.glob(".*tmp*"))  # no temporary files left

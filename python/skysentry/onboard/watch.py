@@ -29,8 +29,10 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -39,6 +41,7 @@ from numpy.typing import NDArray
 from ..errors import InvalidValueError, ShapeError
 from .camera import CameraMount
 from .miss import DEFAULT_INTRUDER_SIZE_M, check_intruder_size, miss_distance
+from .outputs import OutputWorker
 from .source import Frame, FrameSource, LatestFrame
 
 __all__ = ["Chain", "ChainStep", "Watch", "WatchOptions", "decision_config_for"]
@@ -133,7 +136,7 @@ class Chain:
         self.track_id: int | None = None
         self.n_tracks = 0
         self._decider: Any = None
-        self._sizes: list[tuple[float, float]] = []
+        self._sizes: deque[tuple[float, float]] = deque(maxlen=max(int(vision.size_median), 1))
         self._ref_yaw = 0.0
         self._prev_r: np.ndarray | None = None
         self._alert = False
@@ -229,13 +232,19 @@ class Chain:
             rotation = camera_to_reference_rotation(
                 *attitude, reference_yaw=self._ref_yaw, camera_to_body=self._r_bc
             )
-        m = self.tracker.update(
-            self.detector.morphology_output(),
-            t=float(frame.t),
-            rotation=rotation,
-            declared=declared,
-            raw=img.astype(np.float32, copy=False),
-        )
+        if declared is None and not self.tracker.active:
+            # nothing to seed from: the tracker only advances its clock and does not read the images,
+            # so skip the copy of the morphology output (8 MB at 1920 x 1080)
+            m = self.tracker.update(img, t=float(frame.t), rotation=rotation, declared=None)
+        else:
+            # the raw frame as it is: the segmentation converts only its analysis window
+            m = self.tracker.update(
+                self.detector.morphology_output(),
+                t=float(frame.t),
+                rotation=rotation,
+                declared=declared,
+                raw=img,
+            )
         started = False
         if self.tracker.active and self.track_id is None:
             self.n_tracks += 1
@@ -254,7 +263,7 @@ class Chain:
                 self._sizes.append((meas[2], meas[3]))
                 n = int(self.vision.size_median)
                 if n > 1:
-                    recent = np.asarray(self._sizes[-n:])
+                    recent = np.asarray(self._sizes)
                     meas[2], meas[3] = (float(v) for v in np.median(recent, axis=0))
                 fed = (meas[0], meas[1], meas[2], meas[3])
                 ds = self._decider.step(float(frame.t), *fed)
@@ -305,6 +314,8 @@ class WatchOptions:
     attitude_wait: float = 0.05
     img_pattern: str = "frame{index:06d}.png"
     max_frames: int | None = None
+    #: bound of the output thread's queue (items; :mod:`skysentry.onboard.outputs`)
+    output_queue: int = 32
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -347,6 +358,9 @@ class Watch:
         self._last_collision: dict[int, float] = {}
         self._last_los: dict[int, float] = {}
         self._stop = threading.Event()
+        self._worker: OutputWorker | None = None
+        self._video_worker: OutputWorker | None = None
+        self._worker_counters: dict[str, Any] | None = None
 
     # -- attitude -----------------------------------------------------------------------------------
     def _attitude_for(self, frame: Frame) -> tuple[tuple[float, float, float] | None, str]:
@@ -424,7 +438,8 @@ class Watch:
             else:
                 self._say(f"track {tid} cleared", severity=mu.MAV_SEVERITY_NOTICE)
 
-    def _events(self, frame: Frame, st: ChainStep, attitude: Any) -> None:
+    def _events(self, frame: Frame, st: ChainStep, attitude: Any, own_position: Any = None) -> None:
+        """Write the frame's events (runs on the output thread: :mod:`skysentry.onboard.outputs`)."""
         ev = self.events
         if ev is None:
             return
@@ -458,7 +473,7 @@ class Watch:
                 t_tc=d.t_tc if d is not None else None,
                 state=d.state if d is not None else "undecided",
                 miss=st.miss.to_dict() if st.miss is not None else None,
-                own_position=self._own_position(),
+                own_position=own_position,
                 **(st.los or {}),
             )
         if (st.alert_changed or st.state_changed) and st.track_id is not None:
@@ -486,7 +501,8 @@ class Watch:
             return None
         return [p.lat / 1e7, p.lon / 1e7, p.alt / 1000.0]
 
-    def _record(self, frame: Frame, st: ChainStep) -> None:
+    def _record(self, frame: Frame, st: ChainStep, *, video: bool = True, aot: bool = True) -> None:
+        """Annotated video frame and AOT entry (runs on the output thread)."""
         m = st.measurement
         box = None
         if m is not None and all(
@@ -502,9 +518,9 @@ class Watch:
             ("ALERT C" if st.alert else (d.state if d is not None else "no track"))
             + (f"  t_TC {d.t_tc:.1f} s" if d is not None and d.t_tc is not None else ""),
         ]
-        if self.recorder is not None:
+        if video and self.recorder is not None:
             self.recorder.write(frame.image, box=box, crosshair=peak, text=lines)
-        if self.aot is not None:
+        if aot and self.aot is not None:
             from .aot import aot_score, detection_entry
 
             dets = []
@@ -516,6 +532,28 @@ class Watch:
                     )
                 )  # type: ignore[union-attr]
             self.aot.add(self.opt.img_pattern.format(index=frame.index), dets)
+
+    def _emit(self, event: str, **fields: Any) -> None:
+        """An event, in order with the frames' events (on the output thread when there is one)."""
+        if self.events is None:
+            return
+        if self._worker is not None:
+            self._worker.submit(partial(self.events.write, event, **fields))
+        else:
+            self.events.write(event, **fields)
+
+    def _outputs(self, frame: Frame, st: ChainStep, attitude: Any) -> None:
+        """Hand the frame's outputs to the output thread (events and AOT in order; a video frame is
+        dropped, counted, when the writer is behind by the queue's length)."""
+        w = self._worker
+        if w is None:
+            return
+        if self.events is not None:
+            w.submit(self._events, frame, st, attitude, self._own_position())
+        if self.aot is not None:
+            w.submit(partial(self._record, frame, st, video=False))
+        if self.recorder is not None and self._video_worker is not None:
+            self._video_worker.submit(partial(self._record, frame, st, aot=False), droppable=True)
 
     # -- the loop -------------------------------------------------------------------------------------
     def stop(self) -> None:
@@ -542,6 +580,13 @@ class Watch:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old[sig] = signal.signal(sig, on_signal)
+        if self.events is not None or self.recorder is not None or self.aot is not None:
+            # events and AOT entries (small, never dropped) on one thread; the video (slow, its frames
+            # dropped when the writer is behind) on another, so that it never holds up the events
+            self._worker = OutputWorker(self.opt.output_queue)
+            if self.recorder is not None:
+                self._video_worker = OutputWorker(self.opt.output_queue)
+        completed = False
         try:
             while not self._stop.is_set():
                 frame = pacer.get(self._stop) if pacer is not None else self.source.read()
@@ -557,7 +602,7 @@ class Watch:
                     self.chain = self.chain_factory(frame)
                     if self.events is not None:
                         cam = self.chain.camera
-                        self.events.write(
+                        self._emit(
                             "camera",
                             frame=frame.index,
                             t=frame.t,
@@ -571,16 +616,13 @@ class Watch:
                         self._say("no attitude: image-only (ego motion not compensated)")
                     else:
                         self._say(f"attitude from the {mode}: ego motion compensated")
-                    if self.events is not None:
-                        self.events.write("attitude", frame=frame.index, t=frame.t, source=mode)
+                    self._emit("attitude", frame=frame.index, t=frame.t, source=mode)
                     self.attitude_mode = mode
                 st = self.chain.step(frame, attitude)
                 if st.alert_changed and st.alert:
                     self.alerts += 1
                 self._mavlink(frame, st)
-                self._events(frame, st, attitude)
-                if self.recorder is not None or self.aot is not None:
-                    self._record(frame, st)
+                self._outputs(frame, st, attitude)
                 self.latency_frame.append(time.monotonic() - frame.arrival)
                 processed += 1
                 if self.on_step is not None:
@@ -589,13 +631,29 @@ class Watch:
                     frame.ack()
                 if self.opt.max_frames is not None and processed >= self.opt.max_frames:
                     break
+            completed = True
         except KeyboardInterrupt:
-            interrupted = True
+            interrupted = completed = True
         finally:
             if pacer is not None:
                 pacer.stop()
             for sig, handler in old.items():
                 signal.signal(sig, handler)
+            workers = [w for w in (self._worker, self._video_worker) if w is not None]
+            self._worker = self._video_worker = None
+            output_error: BaseException | None = None
+            for worker in workers:
+                # every queued output is written before the run returns (also after Ctrl-C)
+                try:
+                    worker.close()
+                except BaseException as exc:  # noqa: BLE001 - raised below, once all are closed
+                    output_error = output_error or exc
+            if workers:
+                c = [w.counters() for w in workers]
+                self._worker_counters = {k: sum(x[k] for x in c) for k in c[0]}
+            # after an error of the loop its own exception is the one that propagates
+            if output_error is not None and completed:
+                raise output_error
         interrupted = interrupted or bool(stopped_by_signal)
         if (
             self.chain is not None
@@ -626,6 +684,9 @@ class Watch:
             "latency_frame_s": _stats(self.latency_frame),
             "latency_collision_s": _stats(self.latency_collision),
         }
+        if self._worker_counters is not None:
+            summary["outputs"] = self._worker_counters
+            summary["record_frames_dropped"] = self._worker_counters["dropped"]
         if self.link is not None:
             summary["mavlink"] = self.link.counters()
         return summary
