@@ -1,6 +1,7 @@
 """Benchmark: latency of ``skysentry watch`` from frame arrival to the MAVLink send (issue 14).
 
-Run: ``python benchmarks/bench_onboard.py [--sizes 640x512 1920x1080] [--frames 240] [--fps 30]``.
+Run: ``python benchmarks/bench_onboard.py [--sizes 640x512 1920x1080] [--frames 240] [--fps 30]
+[--profiles paper real]``.
 
 For each size the head-on CPA 0 encounter (R = 10 m at 64 m/s, own craft 20 m/s) is rendered by the
 closed loop's renderer (f = 600 px per 640 px of width, the same field of view), the last ``--frames``
@@ -13,7 +14,13 @@ COLLISION / DEBUG_VECT over MAVLink 2 to a listener on 127.0.0.1 (UDP). Reported
   max over all frames and over the frames with an active track (the frames on which COLLISION can be
   sent: the chain does its full work there);
 * the frame → COLLISION send latency of the run's alert (one per run, ``--runs`` runs);
-* frames dropped.
+* frames dropped;
+* where the time goes: per-frame ``time.perf_counter`` spans of the detector step, the copy of its
+  morphology output, the image-parameter tracker, the decision and the MAVLink stage (median / p99).
+
+``--profiles``: the detector of the closed loop (``paper``, what ``watch sim:``/``tcp:`` runs) and the
+default real-video profile with the shipped thresholds (``real``, what ``watch`` runs on a camera or a
+video: :func:`skysentry.onboard.cli.default_vision`); the tracker and decision are the same.
 Target (issue 14): ≤ 1 frame period (33.3 ms at 30 fps).
 """
 
@@ -111,15 +118,64 @@ def _stats(v: list[float]) -> dict[str, float | int]:
             "max_ms": float(a.max())}  # fmt: skip
 
 
-def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str, Any]:
+class _Spans:
+    """perf_counter spans of named methods of the chain's stages."""
+
+    def __init__(self) -> None:
+        self.t: dict[str, list[float]] = {}
+
+    def wrap(self, obj: Any, name: str, key: str) -> None:
+        fn = getattr(obj, name)
+
+        def timed(*a: Any, **k: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.t.setdefault(key, []).append(time.perf_counter() - t0)
+
+        setattr(obj, name, timed)
+
+    def stats(self) -> dict[str, Any]:
+        return {k: _stats(v) for k, v in self.t.items()}
+
+
+def run_size(
+    width: int, height: int, n: int, fps: float, runs: int, profile: str = "paper", frames: Any = None
+) -> dict[str, Any]:
+    import dataclasses
+
     from skysentry.onboard.camera import CameraMount
+    from skysentry.onboard.cli import default_vision
     from skysentry.onboard.mavlink import MavlinkLink
     from skysentry.onboard.watch import Chain, Watch, decision_config_for
     from skysentry.sim.vision import VisionConfig
 
-    frames, render_s = _frames(width, height, n, seed=1)
+    if frames is None:
+        frames, render_s = _frames(width, height, n, seed=1)
+    else:
+        frames, render_s = frames
     cam = CameraMount(width=width, height=height, focal_px=600.0 * width / 640.0)
     vis = VisionConfig(width=width, height=height, focal_px=cam.focal_px)
+    if profile == "real":
+        vis = dataclasses.replace(vis, detector=default_vision("camera")[0].detector)
+    spans = _Spans()
+
+    def chain_factory(f: Any) -> Any:
+        ch = Chain(cam, vis, decision_config_for(cam, vis, 1.0 / 14.2857))
+        spans.wrap(ch.detector, "step", "detector_step")
+        spans.wrap(ch.detector, "morphology_output", "morphology_copy")
+        spans.wrap(ch.tracker, "update", "tracker_update")
+        make = ch._decider_cls
+
+        def decider(cfg: Any) -> Any:
+            d = make(cfg)
+            spans.wrap(d, "step", "decision_step")
+            return d
+
+        ch._decider_cls = decider
+        return ch
+
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -138,12 +194,8 @@ def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str
                     (time.monotonic() - f.arrival, st.track_id is not None and st.measurement is not None)
                 )
 
-            w = Watch(
-                _Replay(frames, fps).source,
-                lambda f: Chain(cam, vis, decision_config_for(cam, vis, 1.0 / 14.2857)),
-                link=link,
-                on_step=on_step,
-            )
+            w = Watch(_Replay(frames, fps).source, chain_factory, link=link, on_step=on_step)
+            spans.wrap(w, "_mavlink", "mavlink_stage")
             summary = w.run()
             link.close()
             all_lat += [a for a, _ in steps[1:]]
@@ -156,6 +208,8 @@ def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str
         sink.close()
     return {
         "size": f"{width}x{height}",
+        "profile": profile,
+        "spans": spans.stats(),
         "frames_per_run": len(frames),
         "runs": runs,
         "replay_fps": fps,
@@ -176,14 +230,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=240)
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument("--profiles", nargs="+", choices=("paper", "real"), default=["paper", "real"])
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     res = []
     for s in a.sizes:
         w, h = (int(v) for v in s.lower().split("x"))
-        r = run_size(w, h, a.frames, a.fps, a.runs)
-        res.append(r)
-        print(json.dumps(r, indent=2), flush=True)
+        frames = _frames(w, h, a.frames, seed=1)
+        for prof in a.profiles:
+            r = run_size(w, h, a.frames, a.fps, a.runs, prof, frames)
+            res.append(r)
+            print(json.dumps(r, indent=2), flush=True)
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
     return 0 if all(math.isfinite(r["frame_period_ms"]) for r in res) else 1

@@ -94,6 +94,8 @@ def test_camera_file_hfov_and_mount(tmp_path: Path) -> None:
         ({k: v for k, v in CAM.items() if k != "focal_px"}, "focal_px (or hfov_deg)"),
         ({**CAM, "zoom": 2}, "zoom"),
         ({**CAM, "width": "wide"}, "width"),
+        ({}, "missing key(s) width, height, mount_roll_deg"),
+        ([640, 480], "expected a JSON object"),
     ],
 )
 def test_camera_file_bad_keys_one_error_line(
@@ -455,14 +457,75 @@ def test_camera_that_stops_delivering_is_an_error_not_a_hang(
     assert not (tmp_path / "e.jsonl").exists()
 
 
-def test_camera_that_changes_size_is_an_error(camera_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_camera_that_changes_size_is_an_error(
+    camera_file: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("frames", (2, (60, 80))), ("end", None)])
+    outs = [tmp_path / "e.jsonl", tmp_path / "a.json", tmp_path / "r.mkv", tmp_path / "s.json"]
     try:
-        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}", "--camera", str(camera_file)])
+        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}", "--camera", str(camera_file), "--events", str(outs[0]),
+                   "--aot", str(outs[1]), "--record", str(outs[2]), "--summary", str(outs[3])])  # fmt: skip
     finally:
         srv.close()
     assert rc == 2
     _one_error_line(capsys, "80x60", "64x48", "changed size")
+    # no partial output: the frames before the change were written to temporary files, all removed
+    assert not any(p.exists() for p in outs) and not list(tmp_path.glob(".*tmp*"))
+
+
+def test_camera_that_changes_size_without_a_camera_file_is_an_error(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # without --camera the first frame fixes the size; a later frame of another size is the same error
+    srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("frames", (2, (60, 80))), ("end", None)])
+    try:
+        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}"])
+    finally:
+        srv.close()
+    assert rc == 2
+    _one_error_line(capsys, "80x60", "64x48", "changed size")
+
+
+def test_watch_counts_and_skips_malformed_mavlink_and_keeps_the_attitude(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path
+) -> None:
+    """Garbage and corrupted packets on the autopilot link during a run: counted, logged once, skipped;
+    the valid ATTITUDE between them still drives the compensation; the run ends normally."""
+    from skysentry.video import write_video
+
+    video = tmp_path / "v.mkv"
+    rng = np.random.default_rng(0)
+    write_video(video, [_blob_frame(rng, 20, 30) for _ in range(15)], fps=10.0)
+    port = _free_port(socket.SOCK_DGRAM)
+    enc = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    stop = threading.Event()
+
+    def autopilot() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            k = 0
+            while not stop.wait(0.02):
+                good = enc.attitude_encode(20 * k, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0).pack(enc)
+                bad = bytearray(good)
+                bad[12] ^= 0xFF  # the CRC no longer matches
+                for pkt in (b"\xfd\x09\x00\x00garbage-bytes", bytes(bad), good):
+                    s.sendto(pkt, ("127.0.0.1", port))
+                k += 1
+
+    th = threading.Thread(target=autopilot, daemon=True)
+    th.start()
+    try:
+        rc = main(["watch", str(video), "--realtime", "--camera", str(camera_file), "--mavlink",
+                   f"udpin:127.0.0.1:{port}", "--summary", str(tmp_path / "s.json")])  # fmt: skip
+    finally:
+        stop.set()
+        th.join(timeout=5)
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "Traceback" not in err and "undecodable message(s) skipped" in err
+    summ = json.loads((tmp_path / "s.json").read_text())
+    assert summ["mavlink"]["malformed"] >= 1
+    assert summ["mavlink"]["attitude_messages"] >= 1
+    assert summ["frames_processed"] >= 1 and "attitude from the autopilot" in err
 
 
 def test_stream_that_breaks_is_reconnected_and_counted() -> None:

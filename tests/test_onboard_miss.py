@@ -187,3 +187,30 @@ def test_collision_on_the_wire_carries_the_miss_distances() -> None:
     assert math.isnan(blind.horizontal_minimum_delta) and math.isnan(blind.altitude_minimum_delta)
     assert math.isnan(blind.time_to_minimum_delta)
     assert clear.horizontal_minimum_delta == pytest.approx(30.0, rel=1e-5)
+
+
+def test_stopping_with_a_standing_alert_clears_it_over_mavlink() -> None:
+    """Ctrl-C (Watch.stop) while a track is in C: one COLLISION with threat level NONE before the run ends."""
+    ds, sizes = _decide(_track(30.0, 10.0, CAMERA_TO_BODY, (1.0, 0.0)))
+    miss = miss_distance(ds.cpa, sizes, intruder_size=R_X, rotation=CAMERA_TO_BODY)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    rx = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common")
+    link = MavlinkLink(f"udpout:127.0.0.1:{port}", heartbeat_hz=0)
+    try:
+        chain = _ScriptedChain(ds, miss)
+        w = Watch(_Frames(3), lambda f: chain, link=link, on_step=lambda f, st: w.stop())
+        summary = w.run()
+        got = []
+        deadline = time.monotonic() + 5
+        while len(got) < 2 and time.monotonic() < deadline:
+            msg = rx.recv_match(type="COLLISION", blocking=True, timeout=0.2)
+            if msg is not None:
+                got.append(msg)
+    finally:
+        link.close()
+        rx.close()
+    assert summary["frames_processed"] == 1
+    assert [m.threat_level for m in got] == [2, 0] and got[1].id == 1
+    assert summary["collision_messages"] == 1 and summary["clear_messages"] == 1
