@@ -17,10 +17,15 @@ never holds up the events.
   that cannot be written is an error of the run, never a silent loss).
 * :meth:`OutputWorker.close` (also on Ctrl-C) runs everything still queued, so every output is complete
   when the run returns.
+* The writer thread lowers its own scheduling priority by ``nice`` (Linux: a thread is a task with its
+  own nice value, inherited by the threads it starts, e.g. the video encoder's), so that on a machine
+  with few cores the frame path gets the CPU first and the writer the time left over.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import queue
 import threading
 import time
@@ -37,9 +42,11 @@ class OutputWorker:
     ----------
     maxsize : int
         Queue bound (items).
+    nice : int
+        Added to the writer thread's nice value (0: unchanged; ignored where the platform has none).
     """
 
-    def __init__(self, maxsize: int = 32) -> None:
+    def __init__(self, maxsize: int = 32, *, nice: int = 10) -> None:
         if maxsize < 1:
             raise ValueError(f"maxsize: must be >= 1, got {maxsize}")
         self._q: queue.Queue[tuple[Callable[..., Any], tuple[Any, ...]] | None] = queue.Queue(maxsize)
@@ -50,10 +57,15 @@ class OutputWorker:
         self.wait_s = 0.0
         self.done = 0
         self._closed = False
+        self._nice = int(nice)
         self._thread = threading.Thread(target=self._run, name="watch-outputs", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
+        if self._nice and hasattr(os, "setpriority"):
+            with contextlib.suppress(OSError):
+                tid = threading.get_native_id()
+                os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + self._nice)
         while True:
             item = self._q.get()
             if item is None:
