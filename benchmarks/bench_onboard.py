@@ -8,13 +8,15 @@ closed loop's renderer (f = 600 px per 640 px of width, the same field of view),
 samples before the crossing are kept in memory, and the frames are then played to the onboard loop as a
 live source at ``--fps`` (a thread stamps each frame's arrival, the pacing drops frames when the
 pipeline is slower). The loop runs the whole chain — detector, image parameters, decision — and sends
-COLLISION / DEBUG_VECT over MAVLink 2 to a listener on 127.0.0.1 (UDP). Reported:
+COLLISION / DEBUG_VECT over MAVLink 2 to a listener on 127.0.0.1 (UDP); ``--outputs`` also writes the
+JSON Lines events, the AOT results and the annotated FFV1 video (on the output threads,
+:mod:`skysentry.onboard.outputs`). Reported:
 
 * per frame: arrival → end of the MAVLink stage (where COLLISION is sent on an alert), median / p99 /
   max over all frames and over the frames with an active track (the frames on which COLLISION can be
   sent: the chain does its full work there);
 * the frame → COLLISION send latency of the run's alert (one per run, ``--runs`` runs);
-* frames dropped;
+* frames dropped (and, with ``--outputs``, the annotated video's frames the writer thread dropped);
 * where the time goes: per-frame ``time.perf_counter`` spans of the detector step, the copy of its
   morphology output, the image-parameter tracker, the decision and the MAVLink stage (median / p99).
 
@@ -141,7 +143,14 @@ class _Spans:
 
 
 def run_size(
-    width: int, height: int, n: int, fps: float, runs: int, profile: str = "paper", frames: Any = None
+    width: int,
+    height: int,
+    n: int,
+    fps: float,
+    runs: int,
+    profile: str = "paper",
+    frames: Any = None,
+    outputs: bool = False,
 ) -> dict[str, Any]:
     import dataclasses
 
@@ -183,7 +192,8 @@ def run_size(
     all_lat: list[float] = []
     tracked: list[float] = []
     collision: list[float] = []
-    dropped = processed = 0
+    dropped = processed = record_dropped = 0
+    tmp = tempfile.TemporaryDirectory()
     try:
         for _ in range(runs):
             link = MavlinkLink(f"udpout:127.0.0.1:{port}")
@@ -194,10 +204,24 @@ def run_size(
                     (time.monotonic() - f.arrival, st.track_id is not None and st.measurement is not None)
                 )
 
-            w = Watch(_Replay(frames, fps).source, chain_factory, link=link, on_step=on_step)
+            outs: dict[str, Any] = {}
+            if outputs:
+                from skysentry.onboard.aot import AotWriter
+                from skysentry.onboard.events import EventWriter
+                from skysentry.report.video import OverlayVideoWriter
+
+                outs = {
+                    "events": EventWriter(Path(tmp.name) / "events.jsonl"),
+                    "aot": AotWriter(Path(tmp.name) / "aot.json"),
+                    "recorder": OverlayVideoWriter(Path(tmp.name) / "watch.mkv", fps=fps),
+                }
+            w = Watch(_Replay(frames, fps).source, chain_factory, link=link, on_step=on_step, **outs)
             spans.wrap(w, "_mavlink", "mavlink_stage")
             summary = w.run()
             link.close()
+            for o in outs.values():
+                o.close()
+            record_dropped += int(summary.get("record_frames_dropped") or 0)
             all_lat += [a for a, _ in steps[1:]]
             tracked += [a for a, t in steps[1:] if t]
             collision += w.latency_collision
@@ -206,9 +230,12 @@ def run_size(
     finally:
         n_rx = len(sink.drain())
         sink.close()
+        tmp.cleanup()
     return {
         "size": f"{width}x{height}",
         "profile": profile,
+        "outputs": "events + AOT + FFV1 video" if outputs else "MAVLink only",
+        "record_frames_dropped": record_dropped,
         "spans": spans.stats(),
         "frames_per_run": len(frames),
         "runs": runs,
@@ -232,13 +259,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=2)
     ap.add_argument("--profiles", nargs="+", choices=("paper", "real"), default=["paper", "real"])
     ap.add_argument("--json", default=None)
+    ap.add_argument(
+        "--outputs", action="store_true", help="also write events, AOT results and the annotated FFV1 video"
+    )
     a = ap.parse_args(argv)
     res = []
     for s in a.sizes:
         w, h = (int(v) for v in s.lower().split("x"))
         frames = _frames(w, h, a.frames, seed=1)
         for prof in a.profiles:
-            r = run_size(w, h, a.frames, a.fps, a.runs, prof, frames)
+            r = run_size(w, h, a.frames, a.fps, a.runs, prof, frames, a.outputs)
             res.append(r)
             print(json.dumps(r, indent=2), flush=True)
     if a.json:
