@@ -91,7 +91,12 @@ def _env() -> dict[str, str]:
 
 
 def _fly(
-    daa: Path, camera: Path, out: Path, speed: str = SPEED, extra: tuple[str, ...] = ()
+    daa: Path,
+    camera: Path,
+    out: Path,
+    speed: str = SPEED,
+    extra: tuple[str, ...] = (),
+    watch_extra: tuple[str, ...] = (),
 ) -> tuple[dict, dict, list[dict], str]:
     udp = _free_port(socket.SOCK_DGRAM)
     tcp = _free_port(socket.SOCK_STREAM)
@@ -103,7 +108,7 @@ def _fly(
     try:
         w = subprocess.run(
             _cmd("watch", f"tcp:127.0.0.1:{tcp}", "--mavlink", f"udpout:127.0.0.1:{udp}", "--camera", str(camera),
-                 "--events", str(out / "events.jsonl"), "--summary", str(out / "watch.json")),
+                 "--events", str(out / "events.jsonl"), "--summary", str(out / "watch.json"), *watch_extra),
             capture_output=True, env=_env(), text=True, timeout=90,
         )  # fmt: skip
         _, verr = veh.communicate(timeout=60)
@@ -125,7 +130,11 @@ def test_head_on_collision_arrives_in_time_vehicle_turns_nmac_cleared(
     # lock-step (no frame dropped) keeps the outcome independent of the load on a shared test machine;
     # the pacing that drops frames is tested on its own (test_onboard.py) and by the Ctrl-C test below
     vehicle, watch, events, err = _fly(
-        scenarios["cpa0"], scenarios["camera"], tmp_path, extra=("--lockstep",)
+        scenarios["cpa0"],
+        scenarios["camera"],
+        tmp_path,
+        extra=("--lockstep",),
+        watch_extra=("--intruder-size", "10"),
     )
     # the straight lines collide: the no-avoidance shadow has an NMAC (independent of the chain)
     assert vehicle["nmac_no_avoid"] is True
@@ -140,6 +149,14 @@ def test_head_on_collision_arrives_in_time_vehicle_turns_nmac_cleared(
         e["track_id"] for e in events if e["event"] == "decision" and e["alert"]
     )
     assert watch["alerts"] >= 1 and watch["collision_messages"] >= 1
+    # the miss distance of the COLLISION (CPA x the intruder's size, given as the simulated R = 10 m): on
+    # this collision course (true miss 0 m) it lies inside the NMAC cylinder, 500 ft / 100 ft
+    h, v = vehicle["collision_horizontal_minimum_delta"], vehicle["collision_altitude_minimum_delta"]
+    assert h is not None and v is not None and 0.0 <= h < NMAC_H_M and 0.0 <= v < 100 * 0.3048
+    alert = next(e for e in events if e["event"] == "decision" and e["alert"])
+    # the same estimate (the alert's step) in the event log; float32 on the wire
+    assert alert["miss"]["horizontal_m"] == pytest.approx(h, rel=1e-5, abs=1e-4)
+    assert alert["miss"]["vertical_m"] == pytest.approx(v, rel=1e-5, abs=1e-4)
     # the vehicle turned (Section V: until the intruder is at 80°) and the NMAC is cleared
     assert vehicle["avoidance_started"] is True
     assert vehicle["avoidance_time"] >= vehicle["collision_rx_t"]

@@ -219,7 +219,9 @@ def _fly(setup: Any, sim: Any, server: Any, link: Any, *, speed: float, f: float
                                         f"{msg.threat_level}, t_TC est {msg.time_to_minimum_delta:.1f} s, "
                                         f"true {res_tc - t:.1f} s)")  # fmt: skip
                         collision_rx.append({"t": t, "id": int(msg.id), "threat_level": int(msg.threat_level),
-                                             "time_to_minimum_delta": float(msg.time_to_minimum_delta)})  # fmt: skip
+                                             "time_to_minimum_delta": float(msg.time_to_minimum_delta),
+                                             "horizontal_minimum_delta": float(msg.horizontal_minimum_delta),
+                                             "altitude_minimum_delta": float(msg.altitude_minimum_delta)})  # fmt: skip
                     else:
                         clears.append(t)
                 elif mtype == "DEBUG_VECT" and msg.name.startswith("SKYLOS"):
@@ -267,6 +269,8 @@ def _fly(setup: Any, sim: Any, server: Any, link: Any, *, speed: float, f: float
         "collision_track_id": first["id"] if first else None,
         "collision_threat_level": first["threat_level"] if first else None,
         "collision_time_to_minimum_delta": first["time_to_minimum_delta"] if first else None,
+        "collision_horizontal_minimum_delta": first["horizontal_minimum_delta"] if first else None,
+        "collision_altitude_minimum_delta": first["altitude_minimum_delta"] if first else None,
         "t_tc_true_at_rx": (r.t_c - first["t"]) if first else None,
         "collision_messages": len(collision_rx),
         "clear_messages": len(clears),
