@@ -18,7 +18,13 @@ Without attitude the chain runs image-only (rotation = identity) and says so; wh
 stops) arriving the track is restarted, since its coordinates change meaning.
 
 **Alerts.** A track's alert is raised on the first decision step in state C and cleared by a step in
-state NC or by the loss of the track (an undecided step keeps it).
+state NC or by the loss of the track (an undecided step keeps it). Each step with a CPA estimate (eq. 3)
+also gives the miss distances ``COLLISION`` carries: CPA × an assumed intruder size, split into
+horizontal and vertical by the decision frame's geometry (:mod:`skysentry.onboard.miss`).
+
+**Frame path.** Only the chain and the MAVLink send run per frame on the loop's thread; the events, AOT
+entries and the annotated video are written by output threads behind bounded queues
+(:mod:`skysentry.onboard.outputs`), all of it written out before :meth:`Watch.run` returns.
 """
 
 from __future__ import annotations
