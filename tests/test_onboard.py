@@ -405,6 +405,17 @@ class _Server:
         self.thread.start()
 
     def run(self) -> None:
+        self.conn: socket.socket | None = None
+        try:
+            self._play()
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # watch hung up first (e.g. after an error): the script ends here
+        self.done.wait(10)
+        if self.conn is not None:
+            self.conn.close()
+        self.sock.close()
+
+    def _play(self) -> None:
         conn = None
         k = 0
         rng = np.random.default_rng(0)
@@ -413,6 +424,7 @@ class _Server:
                 if conn is not None:
                     conn.close()
                 conn, _ = self.sock.accept()
+                self.conn = conn
             elif action == "frames":
                 n, shape = arg
                 for _ in range(n):
@@ -431,10 +443,6 @@ class _Server:
                 conn.close()
             elif action == "stall":
                 self.done.wait(arg)
-        self.done.wait(10)
-        if conn is not None:
-            conn.close()
-        self.sock.close()
 
     def close(self) -> None:
         self.done.set()
@@ -477,7 +485,9 @@ def test_camera_that_changes_size_without_a_camera_file_is_an_error(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     # without --camera the first frame fixes the size; a later frame of another size is the same error
-    srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("frames", (2, (60, 80))), ("end", None)])
+    # (the pause lets watch take a first-size frame: the stream is live and drops what it cannot take)
+    srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("stall", 2.0), ("frames", (2, (60, 80))),
+                   ("end", None)])  # fmt: skip
     try:
         rc = main(["watch", f"tcp:127.0.0.1:{srv.port}"])
     finally:
