@@ -113,3 +113,23 @@ def test_a_slow_video_writer_costs_recorded_frames_not_latency(tmp_path: Path) -
     lines = [json.loads(x) for x in (tmp_path / "e.jsonl").read_text().splitlines()]
     frames = [x["frame"] for x in lines]
     assert frames == sorted(frames) and lines[0]["event"] == "camera"
+
+
+def test_a_file_played_frame_by_frame_records_every_frame() -> None:
+    """No deadline (a video file without --realtime): the loop waits for the encoder, nothing dropped."""
+    cam = CameraMount(width=64, height=48, focal_px=600.0)
+    vis = VisionConfig()
+    chain = Chain(cam, vis, decision_config_for(cam, vis, 0.1))
+    src = _Live(30, 0.001)
+    src.live = False
+    rec = _SlowRecorder()
+    rec_sleep = 0.01
+
+    def write(image: Any, **kw: Any) -> None:
+        time.sleep(rec_sleep)
+        rec.frames += 1
+
+    rec.write = write  # type: ignore[method-assign]
+    s = Watch(src, lambda f: chain, recorder=rec, options=WatchOptions(output_queue=2)).run()
+    assert s["frames_processed"] == 30 and s["record_frames_dropped"] == 0 and rec.frames == 30
+    assert s["outputs"]["waits"] > 0  # the loop did wait for the slow encoder

@@ -549,8 +549,8 @@ class Watch:
             self.events.write(event, **fields)
 
     def _outputs(self, frame: Frame, st: ChainStep, attitude: Any) -> None:
-        """Hand the frame's outputs to the output thread (events and AOT in order; a video frame is
-        dropped, counted, when the writer is behind by the queue's length)."""
+        """Hand the frame's outputs to the output threads (events and AOT in order; from a live source
+        a video frame is dropped, counted, when the writer is behind by the queue's length)."""
         w = self._worker
         if w is None:
             return
@@ -559,7 +559,11 @@ class Watch:
         if self.aot is not None:
             w.submit(partial(self._record, frame, st, video=False))
         if self.recorder is not None and self._video_worker is not None:
-            self._video_worker.submit(partial(self._record, frame, st, aot=False), droppable=True)
+            # a live source has a deadline: drop a video frame rather than wait; a file played frame
+            # by frame has none, and its recording keeps every frame
+            self._video_worker.submit(
+                partial(self._record, frame, st, aot=False), droppable=bool(self.source.live)
+            )
 
     # -- the loop -------------------------------------------------------------------------------------
     def stop(self) -> None:
