@@ -1,19 +1,28 @@
 """Benchmark: latency of ``skysentry watch`` from frame arrival to the MAVLink send (issue 14).
 
-Run: ``python benchmarks/bench_onboard.py [--sizes 640x512 1920x1080] [--frames 240] [--fps 30]``.
+Run: ``python benchmarks/bench_onboard.py [--sizes 640x512 1920x1080] [--frames 240] [--fps 30]
+[--profiles paper real]``.
 
 For each size the head-on CPA 0 encounter (R = 10 m at 64 m/s, own craft 20 m/s) is rendered by the
 closed loop's renderer (f = 600 px per 640 px of width, the same field of view), the last ``--frames``
 samples before the crossing are kept in memory, and the frames are then played to the onboard loop as a
 live source at ``--fps`` (a thread stamps each frame's arrival, the pacing drops frames when the
 pipeline is slower). The loop runs the whole chain — detector, image parameters, decision — and sends
-COLLISION / DEBUG_VECT over MAVLink 2 to a listener on 127.0.0.1 (UDP). Reported:
+COLLISION / DEBUG_VECT over MAVLink 2 to a listener on 127.0.0.1 (UDP); ``--outputs`` also writes the
+JSON Lines events, the AOT results and the annotated FFV1 video (on the output threads,
+:mod:`skysentry.onboard.outputs`). Reported:
 
 * per frame: arrival → end of the MAVLink stage (where COLLISION is sent on an alert), median / p99 /
   max over all frames and over the frames with an active track (the frames on which COLLISION can be
   sent: the chain does its full work there);
 * the frame → COLLISION send latency of the run's alert (one per run, ``--runs`` runs);
-* frames dropped.
+* frames dropped (and, with ``--outputs``, the annotated video's frames the writer thread dropped);
+* where the time goes: per-frame ``time.perf_counter`` spans of the detector step, the copy of its
+  morphology output, the image-parameter tracker, the decision and the MAVLink stage (median / p99).
+
+``--profiles``: the detector of the closed loop (``paper``, what ``watch sim:``/``tcp:`` runs) and the
+default real-video profile with the shipped thresholds (``real``, what ``watch`` runs on a camera or a
+video: :func:`skysentry.onboard.cli.default_vision`); the tracker and decision are the same.
 Target (issue 14): ≤ 1 frame period (33.3 ms at 30 fps).
 """
 
@@ -111,15 +120,71 @@ def _stats(v: list[float]) -> dict[str, float | int]:
             "max_ms": float(a.max())}  # fmt: skip
 
 
-def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str, Any]:
+class _Spans:
+    """perf_counter spans of named methods of the chain's stages."""
+
+    def __init__(self) -> None:
+        self.t: dict[str, list[float]] = {}
+
+    def wrap(self, obj: Any, name: str, key: str) -> None:
+        fn = getattr(obj, name)
+
+        def timed(*a: Any, **k: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.t.setdefault(key, []).append(time.perf_counter() - t0)
+
+        setattr(obj, name, timed)
+
+    def stats(self) -> dict[str, Any]:
+        return {k: _stats(v) for k, v in self.t.items()}
+
+
+def run_size(
+    width: int,
+    height: int,
+    n: int,
+    fps: float,
+    runs: int,
+    profile: str = "paper",
+    frames: Any = None,
+    outputs: bool = False,
+) -> dict[str, Any]:
+    import dataclasses
+
     from skysentry.onboard.camera import CameraMount
+    from skysentry.onboard.cli import default_vision
     from skysentry.onboard.mavlink import MavlinkLink
     from skysentry.onboard.watch import Chain, Watch, decision_config_for
     from skysentry.sim.vision import VisionConfig
 
-    frames, render_s = _frames(width, height, n, seed=1)
+    if frames is None:
+        frames, render_s = _frames(width, height, n, seed=1)
+    else:
+        frames, render_s = frames
     cam = CameraMount(width=width, height=height, focal_px=600.0 * width / 640.0)
     vis = VisionConfig(width=width, height=height, focal_px=cam.focal_px)
+    if profile == "real":
+        vis = dataclasses.replace(vis, detector=default_vision("camera")[0].detector)
+    spans = _Spans()
+
+    def chain_factory(f: Any) -> Any:
+        ch = Chain(cam, vis, decision_config_for(cam, vis, 1.0 / 14.2857))
+        spans.wrap(ch.detector, "step", "detector_step")
+        spans.wrap(ch.detector, "morphology_output", "morphology_copy")
+        spans.wrap(ch.tracker, "update", "tracker_update")
+        make = ch._decider_cls
+
+        def decider(cfg: Any) -> Any:
+            d = make(cfg)
+            spans.wrap(d, "step", "decision_step")
+            return d
+
+        ch._decider_cls = decider
+        return ch
+
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -127,7 +192,8 @@ def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str
     all_lat: list[float] = []
     tracked: list[float] = []
     collision: list[float] = []
-    dropped = processed = 0
+    dropped = processed = record_dropped = 0
+    tmp = tempfile.TemporaryDirectory()
     try:
         for _ in range(runs):
             link = MavlinkLink(f"udpout:127.0.0.1:{port}")
@@ -138,14 +204,24 @@ def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str
                     (time.monotonic() - f.arrival, st.track_id is not None and st.measurement is not None)
                 )
 
-            w = Watch(
-                _Replay(frames, fps).source,
-                lambda f: Chain(cam, vis, decision_config_for(cam, vis, 1.0 / 14.2857)),
-                link=link,
-                on_step=on_step,
-            )
+            outs: dict[str, Any] = {}
+            if outputs:
+                from skysentry.onboard.aot import AotWriter
+                from skysentry.onboard.events import EventWriter
+                from skysentry.report.video import OverlayVideoWriter
+
+                outs = {
+                    "events": EventWriter(Path(tmp.name) / "events.jsonl"),
+                    "aot": AotWriter(Path(tmp.name) / "aot.json"),
+                    "recorder": OverlayVideoWriter(Path(tmp.name) / "watch.mkv", fps=fps),
+                }
+            w = Watch(_Replay(frames, fps).source, chain_factory, link=link, on_step=on_step, **outs)
+            spans.wrap(w, "_mavlink", "mavlink_stage")
             summary = w.run()
             link.close()
+            for o in outs.values():
+                o.close()
+            record_dropped += int(summary.get("record_frames_dropped") or 0)
             all_lat += [a for a, _ in steps[1:]]
             tracked += [a for a, t in steps[1:] if t]
             collision += w.latency_collision
@@ -154,8 +230,13 @@ def run_size(width: int, height: int, n: int, fps: float, runs: int) -> dict[str
     finally:
         n_rx = len(sink.drain())
         sink.close()
+        tmp.cleanup()
     return {
         "size": f"{width}x{height}",
+        "profile": profile,
+        "outputs": "events + AOT + FFV1 video" if outputs else "MAVLink only",
+        "record_frames_dropped": record_dropped,
+        "spans": spans.stats(),
         "frames_per_run": len(frames),
         "runs": runs,
         "replay_fps": fps,
@@ -176,14 +257,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=240)
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument("--profiles", nargs="+", choices=("paper", "real"), default=["paper", "real"])
     ap.add_argument("--json", default=None)
+    ap.add_argument(
+        "--outputs", action="store_true", help="also write events, AOT results and the annotated FFV1 video"
+    )
     a = ap.parse_args(argv)
     res = []
     for s in a.sizes:
         w, h = (int(v) for v in s.lower().split("x"))
-        r = run_size(w, h, a.frames, a.fps, a.runs)
-        res.append(r)
-        print(json.dumps(r, indent=2), flush=True)
+        frames = _frames(w, h, a.frames, seed=1)
+        for prof in a.profiles:
+            r = run_size(w, h, a.frames, a.fps, a.runs, prof, frames, a.outputs)
+            res.append(r)
+            print(json.dumps(r, indent=2), flush=True)
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
     return 0 if all(math.isfinite(r["frame_period_ms"]) for r in res) else 1

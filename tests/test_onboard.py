@@ -94,6 +94,8 @@ def test_camera_file_hfov_and_mount(tmp_path: Path) -> None:
         ({k: v for k, v in CAM.items() if k != "focal_px"}, "focal_px (or hfov_deg)"),
         ({**CAM, "zoom": 2}, "zoom"),
         ({**CAM, "width": "wide"}, "width"),
+        ({}, "missing key(s) width, height, mount_roll_deg"),
+        ([640, 480], "expected a JSON object"),
     ],
 )
 def test_camera_file_bad_keys_one_error_line(
@@ -403,6 +405,17 @@ class _Server:
         self.thread.start()
 
     def run(self) -> None:
+        self.conn: socket.socket | None = None
+        try:
+            self._play()
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # watch hung up first (e.g. after an error): the script ends here
+        self.done.wait(10)
+        if self.conn is not None:
+            self.conn.close()
+        self.sock.close()
+
+    def _play(self) -> None:
         conn = None
         k = 0
         rng = np.random.default_rng(0)
@@ -411,6 +424,7 @@ class _Server:
                 if conn is not None:
                     conn.close()
                 conn, _ = self.sock.accept()
+                self.conn = conn
             elif action == "frames":
                 n, shape = arg
                 for _ in range(n):
@@ -429,10 +443,6 @@ class _Server:
                 conn.close()
             elif action == "stall":
                 self.done.wait(arg)
-        self.done.wait(10)
-        if conn is not None:
-            conn.close()
-        self.sock.close()
 
     def close(self) -> None:
         self.done.set()
@@ -455,14 +465,77 @@ def test_camera_that_stops_delivering_is_an_error_not_a_hang(
     assert not (tmp_path / "e.jsonl").exists()
 
 
-def test_camera_that_changes_size_is_an_error(camera_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_camera_that_changes_size_is_an_error(
+    camera_file: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("frames", (2, (60, 80))), ("end", None)])
+    outs = [tmp_path / "e.jsonl", tmp_path / "a.json", tmp_path / "r.mkv", tmp_path / "s.json"]
     try:
-        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}", "--camera", str(camera_file)])
+        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}", "--camera", str(camera_file), "--events", str(outs[0]),
+                   "--aot", str(outs[1]), "--record", str(outs[2]), "--summary", str(outs[3])])  # fmt: skip
     finally:
         srv.close()
     assert rc == 2
     _one_error_line(capsys, "80x60", "64x48", "changed size")
+    # no partial output: the frames before the change were written to temporary files, all removed
+    assert not any(p.exists() for p in outs) and not list(tmp_path.glob(".*tmp*"))
+
+
+def test_camera_that_changes_size_without_a_camera_file_is_an_error(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # without --camera the first frame fixes the size; a later frame of another size is the same error
+    # (the pause lets watch take a first-size frame: the stream is live and drops what it cannot take)
+    srv = _Server([("accept", None), ("frames", (3, (48, 64))), ("stall", 2.0), ("frames", (2, (60, 80))),
+                   ("end", None)])  # fmt: skip
+    try:
+        rc = main(["watch", f"tcp:127.0.0.1:{srv.port}"])
+    finally:
+        srv.close()
+    assert rc == 2
+    _one_error_line(capsys, "80x60", "64x48", "changed size")
+
+
+def test_watch_counts_and_skips_malformed_mavlink_and_keeps_the_attitude(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path
+) -> None:
+    """Garbage and corrupted packets on the autopilot link during a run: counted, logged once, skipped;
+    the valid ATTITUDE between them still drives the compensation; the run ends normally."""
+    from skysentry.video import write_video
+
+    video = tmp_path / "v.mkv"
+    rng = np.random.default_rng(0)
+    write_video(video, [_blob_frame(rng, 20, 30) for _ in range(15)], fps=10.0)
+    port = _free_port(socket.SOCK_DGRAM)
+    enc = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    stop = threading.Event()
+
+    def autopilot() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            k = 0
+            while not stop.wait(0.02):
+                good = enc.attitude_encode(20 * k, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0).pack(enc)
+                bad = bytearray(good)
+                bad[12] ^= 0xFF  # the CRC no longer matches
+                for pkt in (b"\xfd\x09\x00\x00garbage-bytes", bytes(bad), good):
+                    s.sendto(pkt, ("127.0.0.1", port))
+                k += 1
+
+    th = threading.Thread(target=autopilot, daemon=True)
+    th.start()
+    try:
+        rc = main(["watch", str(video), "--realtime", "--camera", str(camera_file), "--mavlink",
+                   f"udpin:127.0.0.1:{port}", "--summary", str(tmp_path / "s.json")])  # fmt: skip
+    finally:
+        stop.set()
+        th.join(timeout=5)
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "Traceback" not in err and "undecodable message(s) skipped" in err
+    summ = json.loads((tmp_path / "s.json").read_text())
+    assert summ["mavlink"]["malformed"] >= 1
+    assert summ["mavlink"]["attitude_messages"] >= 1
+    assert summ["frames_processed"] >= 1 and "attitude from the autopilot" in err
 
 
 def test_stream_that_breaks_is_reconnected_and_counted() -> None:
@@ -680,12 +753,14 @@ def test_sim_vehicle_without_watch_or_with_bad_inputs_is_one_error_line(
     _one_error_line(capsys, "--speed")
 
 
-def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> None:
-    """watch --thresholds: the shipped real-profile file does not fit watch's closed-loop detector."""
+def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys, tmp_path: Path) -> None:
+    """watch --thresholds: the shipped real-profile file does not fit the closed loop's paper-profile
+    detector, which sim: sources use."""
     from skysentry.cli import main
     from skysentry.detect.thresholds_file import shipped_thresholds_path
 
-    rc = main(["watch", "no-such-camera.mkv", "--thresholds", str(shipped_thresholds_path())])
+    daa = _write_daa(tmp_path / "e.daa")
+    rc = main(["watch", f"sim:{daa}", "--thresholds", str(shipped_thresholds_path())])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
     assert (
@@ -693,6 +768,48 @@ def test_watch_refuses_thresholds_calibrated_for_another_detector(capsys) -> Non
         and err[0].startswith("skysentry: error:")
         and "another detector configuration" in err[0]
     )
+
+
+def _write_daa(path: Path) -> Path:
+    from skysentry.sim import ExplicitStates
+    from skysentry.sim.daa import DaaScenario, write_daa
+
+    st = ExplicitStates(own_pos=(0.0, 0.0, -300.0), own_vel=(20.0, 0.0, 0.0),
+                        intruder_pos=(2000.0, 0.0, -300.0), intruder_vel=(-64.0, 0.0, 0.0))  # fmt: skip
+    write_daa(path, DaaScenario("Ownship", "Intruder", st, 0.0))
+    return path
+
+
+def test_watch_on_a_video_uses_the_real_profile_with_the_shipped_thresholds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path
+) -> None:
+    """A video file runs the detector's default real profile with the thresholds of the shipped file
+    (read here from the JSON itself); sim: says it runs the closed loop's paper profile, and why."""
+    from skysentry.detect.thresholds_file import shipped_thresholds_path
+    from skysentry.video import write_video
+
+    shipped = json.loads(shipped_thresholds_path().read_text())
+    video = tmp_path / "v.mkv"
+    rng = np.random.default_rng(0)
+    write_video(video, [_blob_frame(rng, 20, 30) for _ in range(4)], fps=10.0)
+    ev = tmp_path / "e.jsonl"
+    assert main(["watch", str(video), "--camera", str(camera_file), "--events", str(ev)]) == 0
+    err = capsys.readouterr().err
+    assert "watch: detector: real profile" in err and "thresholds_real.json" in err
+    start = json.loads(ev.read_text().splitlines()[0])
+    det = start["vision"]["detector"]
+    assert det["profile"] == "real" and det["polarity"] in shipped["polarities"]
+    want = {"greedy1": shipped["thresholds"]["greedy1"], "greedy2": shipped["thresholds"]["greedy2"],
+            "isd_log10": shipped["thresholds"]["isd"]}  # fmt: skip
+    assert det["thresholds"] == pytest.approx(want)
+    for k, v in shipped["detector"].items():  # the configuration the file was calibrated for
+        assert det[k] == v, k
+    daa = _write_daa(tmp_path / "e.daa")
+    ev2 = tmp_path / "e2.jsonl"
+    assert main(["watch", f"sim:{daa}", "--speed", "0", "--max-frames", "2", "--events", str(ev2)]) == 0
+    err = capsys.readouterr().err
+    assert "watch: detector: paper profile" in err and "skysentry.sim.vision pins" in err
+    assert json.loads(ev2.read_text().splitlines()[0])["vision"]["detector"]["profile"] == "paper"
 
 
 def test_attitude_drives_the_real_profile_detectors_camera_motion() -> None:

@@ -18,7 +18,13 @@ Without attitude the chain runs image-only (rotation = identity) and says so; wh
 stops) arriving the track is restarted, since its coordinates change meaning.
 
 **Alerts.** A track's alert is raised on the first decision step in state C and cleared by a step in
-state NC or by the loss of the track (an undecided step keeps it).
+state NC or by the loss of the track (an undecided step keeps it). Each step with a CPA estimate (eq. 3)
+also gives the miss distances ``COLLISION`` carries: CPA × an assumed intruder size, split into
+horizontal and vertical by the decision frame's geometry (:mod:`skysentry.onboard.miss`).
+
+**Frame path.** Only the chain and the MAVLink send run per frame on the loop's thread; the events, AOT
+entries and the annotated video are written by output threads behind bounded queues
+(:mod:`skysentry.onboard.outputs`), all of it written out before :meth:`Watch.run` returns.
 """
 
 from __future__ import annotations
@@ -29,8 +35,10 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -38,6 +46,8 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidValueError, ShapeError
 from .camera import CameraMount
+from .miss import DEFAULT_INTRUDER_SIZE_M, check_intruder_size, miss_distance
+from .outputs import OutputWorker
 from .source import Frame, FrameSource, LatestFrame
 
 __all__ = ["Chain", "ChainStep", "Watch", "WatchOptions", "decision_config_for"]
@@ -87,6 +97,8 @@ class ChainStep:
     track_started: bool
     track_lost: int | None
     los: dict[str, float] | None
+    #: miss distance of this step's CPA (:mod:`skysentry.onboard.miss`), None without an estimate
+    miss: Any = None
 
 
 class Chain:
@@ -100,15 +112,26 @@ class Chain:
         Detector, seeding rule, tracker, fit horizon and size median (the closed loop's defaults).
     decision : DecisionConfig
         Decision parameters (:func:`decision_config_for`).
+    intruder_size : float
+        Assumed intruder size R [m] that turns the decision's CPA into miss distances
+        (:mod:`skysentry.onboard.miss`; default :data:`~skysentry.onboard.miss.DEFAULT_INTRUDER_SIZE_M`).
     """
 
-    def __init__(self, camera: CameraMount, vision: Any, decision: Any) -> None:
+    def __init__(
+        self,
+        camera: CameraMount,
+        vision: Any,
+        decision: Any,
+        *,
+        intruder_size: float = DEFAULT_INTRUDER_SIZE_M,
+    ) -> None:
         from ..decide import Decider
         from ..detect import Detector
         from ..sim.vision import image_params_tracker
 
         self.camera = camera
         self.vision = vision
+        self.intruder_size = check_intruder_size(intruder_size)
         self.decision_config = decision
         self._decider_cls = Decider
         self.detector = Detector((camera.height, camera.width), vision.detector)
@@ -119,7 +142,7 @@ class Chain:
         self.track_id: int | None = None
         self.n_tracks = 0
         self._decider: Any = None
-        self._sizes: list[tuple[float, float]] = []
+        self._sizes: deque[tuple[float, float]] = deque(maxlen=max(int(vision.size_median), 1))
         self._ref_yaw = 0.0
         self._prev_r: np.ndarray | None = None
         self._alert = False
@@ -164,6 +187,15 @@ class Chain:
         r_prev, self._prev_r = self._prev_r, r_now
         return None if r_prev is None else shift_from_rotation(r_prev, r_now, self._f)
 
+    def level_rotation(self, attitude: tuple[float, float, float] | None) -> NDArray[np.float64]:
+        """R_ND: the decision's camera frame → local level NED (:mod:`skysentry.onboard.miss`): the
+        reference camera Rz(ψ_ref)·R_BC with attitude, the camera R_BC (craft assumed level) without."""
+        if attitude is None:
+            return self._r_bc
+        from ..imageparams import euler_to_rotation
+
+        return euler_to_rotation(0.0, 0.0, self._ref_yaw) @ self._r_bc
+
     def _end_track(self) -> int | None:
         lost = self.track_id
         self.track_id = None
@@ -206,13 +238,19 @@ class Chain:
             rotation = camera_to_reference_rotation(
                 *attitude, reference_yaw=self._ref_yaw, camera_to_body=self._r_bc
             )
-        m = self.tracker.update(
-            self.detector.morphology_output(),
-            t=float(frame.t),
-            rotation=rotation,
-            declared=declared,
-            raw=img.astype(np.float32, copy=False),
-        )
+        if declared is None and not self.tracker.active:
+            # nothing to seed from: the tracker only advances its clock and does not read the images,
+            # so skip the copy of the morphology output (8 MB at 1920 x 1080)
+            m = self.tracker.update(img, t=float(frame.t), rotation=rotation, declared=None)
+        else:
+            # the raw frame as it is: the segmentation converts only its analysis window
+            m = self.tracker.update(
+                self.detector.morphology_output(),
+                t=float(frame.t),
+                rotation=rotation,
+                declared=declared,
+                raw=img,
+            )
         started = False
         if self.tracker.active and self.track_id is None:
             self.n_tracks += 1
@@ -222,6 +260,7 @@ class Chain:
         fed = None
         ds = None
         los = None
+        miss = None
         if m is not None and self.track_id is not None:
             c = m.compensated
             vals = (c.x, c.y, c.sx, c.sy)
@@ -230,7 +269,7 @@ class Chain:
                 self._sizes.append((meas[2], meas[3]))
                 n = int(self.vision.size_median)
                 if n > 1:
-                    recent = np.asarray(self._sizes[-n:])
+                    recent = np.asarray(self._sizes)
                     meas[2], meas[3] = (float(v) for v in np.median(recent, axis=0))
                 fed = (meas[0], meas[1], meas[2], meas[3])
                 ds = self._decider.step(float(frame.t), *fed)
@@ -239,6 +278,13 @@ class Chain:
                     self._alert = True
                 elif ds.state == "non-collision":
                     self._alert = False
+                if ds.cpa is not None:
+                    miss = miss_distance(
+                        ds.cpa,
+                        (fed[2], fed[3]),
+                        intruder_size=self.intruder_size,
+                        rotation=self.level_rotation(attitude),
+                    )
             los = self.line_of_sight(m.measured.x, m.measured.y, attitude)
             los["size_rad"] = max(m.measured.sx, m.measured.sy) / self._f
         if not self.tracker.active and self.track_id is not None:
@@ -260,6 +306,7 @@ class Chain:
             track_started=started,
             track_lost=lost,
             los=los,
+            miss=miss,
         )
 
 
@@ -273,6 +320,8 @@ class WatchOptions:
     attitude_wait: float = 0.05
     img_pattern: str = "frame{index:06d}.png"
     max_frames: int | None = None
+    #: bound of the output thread's queue (items; :mod:`skysentry.onboard.outputs`)
+    output_queue: int = 32
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -315,6 +364,9 @@ class Watch:
         self._last_collision: dict[int, float] = {}
         self._last_los: dict[int, float] = {}
         self._stop = threading.Event()
+        self._worker: OutputWorker | None = None
+        self._video_worker: OutputWorker | None = None
+        self._worker_counters: dict[str, Any] | None = None
 
     # -- attitude -----------------------------------------------------------------------------------
     def _attitude_for(self, frame: Frame) -> tuple[tuple[float, float, float] | None, str]:
@@ -361,13 +413,17 @@ class Watch:
         if tid is not None and st.alert:
             last = self._last_collision.get(tid)
             if st.alert_changed or last is None or now - last >= 1.0 / self.opt.collision_hz:
-                if link.send_collision(tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_HIGH, t_tc=t_tc):
+                if link.send_collision(
+                    tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_HIGH, t_tc=t_tc, **_miss_fields(st.miss)
+                ):
                     self.collision_sent += 1
                     if st.alert_changed:
                         self.latency_collision.append(time.monotonic() - frame.arrival)
                 self._last_collision[tid] = now
         elif tid is not None and st.alert_changed:
-            if link.send_collision(tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_NONE, t_tc=t_tc):
+            if link.send_collision(
+                tid, threat_level=mu.MAV_COLLISION_THREAT_LEVEL_NONE, t_tc=t_tc, **_miss_fields(st.miss)
+            ):
                 self.clear_sent += 1
             self._last_collision.pop(tid, None)
         if st.los is not None and st.track_id is not None and st.track_lost is None:
@@ -388,7 +444,8 @@ class Watch:
             else:
                 self._say(f"track {tid} cleared", severity=mu.MAV_SEVERITY_NOTICE)
 
-    def _events(self, frame: Frame, st: ChainStep, attitude: Any) -> None:
+    def _events(self, frame: Frame, st: ChainStep, attitude: Any, own_position: Any = None) -> None:
+        """Write the frame's events (runs on the output thread: :mod:`skysentry.onboard.outputs`)."""
         ev = self.events
         if ev is None:
             return
@@ -421,7 +478,8 @@ class Watch:
                 cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
                 t_tc=d.t_tc if d is not None else None,
                 state=d.state if d is not None else "undecided",
-                own_position=self._own_position(),
+                miss=st.miss.to_dict() if st.miss is not None else None,
+                own_position=own_position,
                 **(st.los or {}),
             )
         if (st.alert_changed or st.state_changed) and st.track_id is not None:
@@ -436,6 +494,7 @@ class Watch:
                 reason=("decision" if st.track_lost is None else "track lost"),
                 t_tc=d.t_tc if d is not None else None,
                 cpa=list(d.cpa) if d is not None and d.cpa is not None else None,
+                miss=st.miss.to_dict() if st.miss is not None else None,
                 rates=list(d.rates) if d is not None and d.rates is not None else None,
             )
         if st.track_lost is not None:
@@ -448,7 +507,8 @@ class Watch:
             return None
         return [p.lat / 1e7, p.lon / 1e7, p.alt / 1000.0]
 
-    def _record(self, frame: Frame, st: ChainStep) -> None:
+    def _record(self, frame: Frame, st: ChainStep, *, video: bool = True, aot: bool = True) -> None:
+        """Annotated video frame and AOT entry (runs on the output thread)."""
         m = st.measurement
         box = None
         if m is not None and all(
@@ -464,9 +524,9 @@ class Watch:
             ("ALERT C" if st.alert else (d.state if d is not None else "no track"))
             + (f"  t_TC {d.t_tc:.1f} s" if d is not None and d.t_tc is not None else ""),
         ]
-        if self.recorder is not None:
+        if video and self.recorder is not None:
             self.recorder.write(frame.image, box=box, crosshair=peak, text=lines)
-        if self.aot is not None:
+        if aot and self.aot is not None:
             from .aot import aot_score, detection_entry
 
             dets = []
@@ -478,6 +538,32 @@ class Watch:
                     )
                 )  # type: ignore[union-attr]
             self.aot.add(self.opt.img_pattern.format(index=frame.index), dets)
+
+    def _emit(self, event: str, **fields: Any) -> None:
+        """An event, in order with the frames' events (on the output thread when there is one)."""
+        if self.events is None:
+            return
+        if self._worker is not None:
+            self._worker.submit(partial(self.events.write, event, **fields))
+        else:
+            self.events.write(event, **fields)
+
+    def _outputs(self, frame: Frame, st: ChainStep, attitude: Any) -> None:
+        """Hand the frame's outputs to the output threads (events and AOT in order; from a live source
+        a video frame is dropped, counted, when the writer is behind by the queue's length)."""
+        w = self._worker
+        if w is None:
+            return
+        if self.events is not None:
+            w.submit(self._events, frame, st, attitude, self._own_position())
+        if self.aot is not None:
+            w.submit(partial(self._record, frame, st, video=False))
+        if self.recorder is not None and self._video_worker is not None:
+            # a live source has a deadline: drop a video frame rather than wait; a file played frame
+            # by frame has none, and its recording keeps every frame
+            self._video_worker.submit(
+                partial(self._record, frame, st, aot=False), droppable=bool(self.source.live)
+            )
 
     # -- the loop -------------------------------------------------------------------------------------
     def stop(self) -> None:
@@ -504,6 +590,13 @@ class Watch:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old[sig] = signal.signal(sig, on_signal)
+        if self.events is not None or self.recorder is not None or self.aot is not None:
+            # events and AOT entries (small, never dropped) on one thread; the video (slow, its frames
+            # dropped when the writer is behind) on another, so that it never holds up the events
+            self._worker = OutputWorker(self.opt.output_queue)
+            if self.recorder is not None:
+                self._video_worker = OutputWorker(self.opt.output_queue)
+        completed = False
         try:
             while not self._stop.is_set():
                 frame = pacer.get(self._stop) if pacer is not None else self.source.read()
@@ -519,7 +612,7 @@ class Watch:
                     self.chain = self.chain_factory(frame)
                     if self.events is not None:
                         cam = self.chain.camera
-                        self.events.write(
+                        self._emit(
                             "camera",
                             frame=frame.index,
                             t=frame.t,
@@ -533,16 +626,13 @@ class Watch:
                         self._say("no attitude: image-only (ego motion not compensated)")
                     else:
                         self._say(f"attitude from the {mode}: ego motion compensated")
-                    if self.events is not None:
-                        self.events.write("attitude", frame=frame.index, t=frame.t, source=mode)
+                    self._emit("attitude", frame=frame.index, t=frame.t, source=mode)
                     self.attitude_mode = mode
                 st = self.chain.step(frame, attitude)
                 if st.alert_changed and st.alert:
                     self.alerts += 1
                 self._mavlink(frame, st)
-                self._events(frame, st, attitude)
-                if self.recorder is not None or self.aot is not None:
-                    self._record(frame, st)
+                self._outputs(frame, st, attitude)
                 self.latency_frame.append(time.monotonic() - frame.arrival)
                 processed += 1
                 if self.on_step is not None:
@@ -551,13 +641,29 @@ class Watch:
                     frame.ack()
                 if self.opt.max_frames is not None and processed >= self.opt.max_frames:
                     break
+            completed = True
         except KeyboardInterrupt:
-            interrupted = True
+            interrupted = completed = True
         finally:
             if pacer is not None:
                 pacer.stop()
             for sig, handler in old.items():
                 signal.signal(sig, handler)
+            workers = [w for w in (self._worker, self._video_worker) if w is not None]
+            self._worker = self._video_worker = None
+            output_error: BaseException | None = None
+            for worker in workers:
+                # every queued output is written before the run returns (also after Ctrl-C)
+                try:
+                    worker.close()
+                except BaseException as exc:  # noqa: BLE001 - raised below, once all are closed
+                    output_error = output_error or exc
+            if workers:
+                c = [w.counters() for w in workers]
+                self._worker_counters = {k: sum(x[k] for x in c) for k in c[0]}
+            # after an error of the loop its own exception is the one that propagates
+            if output_error is not None and completed:
+                raise output_error
         interrupted = interrupted or bool(stopped_by_signal)
         if (
             self.chain is not None
@@ -588,9 +694,19 @@ class Watch:
             "latency_frame_s": _stats(self.latency_frame),
             "latency_collision_s": _stats(self.latency_collision),
         }
+        if self._worker_counters is not None:
+            summary["outputs"] = self._worker_counters
+            summary["record_frames_dropped"] = self._worker_counters["dropped"]
         if self.link is not None:
             summary["mavlink"] = self.link.counters()
         return summary
+
+
+def _miss_fields(miss: Any) -> dict[str, float | None]:
+    """``horizontal``/``vertical`` keyword arguments of :meth:`MavlinkLink.send_collision` (None: NaN)."""
+    if miss is None:
+        return {"horizontal": None, "vertical": None}
+    return {"horizontal": miss.horizontal, "vertical": miss.vertical}
 
 
 def _stats(v: list[float]) -> dict[str, float | int | None]:
