@@ -136,10 +136,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="paper profile: s in b = s·y + 1 (default 1, the paper; s·y must stay within float32)",
     )
     p.add_argument(
-        "--motion", choices=("phase", "off"), help="real profile: camera-motion estimate (default phase)"
+        "--motion",
+        choices=("ground", "phase", "off"),
+        help="real profile: camera-motion estimate: phase correlation on the ground band of the mask "
+        "where there is one (ground, the default), on the whole frame (phase), or none (off)",
     )
     p.add_argument(
-        "--bank", choices=("both", "scene", "image"), help="real profile: motion hypotheses (default both)"
+        "--bank", choices=("both", "scene", "image"), help="real profile: motion hypotheses (default scene)"
     )
     p.add_argument(
         "--clutter-alpha",

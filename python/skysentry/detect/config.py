@@ -35,7 +35,7 @@ __all__ = [
 #: ``'paper'`` (seed 000 exactly: b = s·y + 1 on the raw morphology, a still camera).
 PROFILES = ("real", "paper")
 #: Camera-motion estimation of the real-video profile.
-MOTIONS = ("phase", "off")
+MOTIONS = ("ground", "phase", "off")
 #: Motion hypotheses of the real-video filter bank.
 BANKS = ("both", "scene", "image")
 #: Valid polarities of the morphological pre-processing.
@@ -261,8 +261,12 @@ class DetectorConfig:
         region's edge from looking compact to eq. (9) — :func:`skysentry.evaluate` uses it for the
         border band (evidence from 2 px in, search from ``border`` px in).
     motion
-        Real profile: ``'phase'`` (default) estimates the scene's shift between frames by phase
-        correlation (:mod:`skysentry.detect.motion`); ``'off'`` assumes a still camera.
+        Real profile: the scene's shift between frames by phase correlation
+        (:mod:`skysentry.detect.motion`) — ``'ground'`` (default) on the ground band of ``mask`` where
+        the mask shows one (rows at the bottom mostly outside it: :func:`skysentry.detect.motion.ground_band`),
+        else on the whole frame; ``'phase'`` always on the whole frame; ``'off'`` assumes a still
+        camera. The ground band follows the rigid scene where the whole frame may follow drifting
+        clouds (measured on the dev + real set: docs/evaluation.md).
     bank
         Real profile: motion hypotheses of the filter bank — ``'scene'`` (default: the filter's
         posterior is moved with the camera), ``'image'`` (not moved: a target the camera follows) or
@@ -286,8 +290,9 @@ class DetectorConfig:
         filter's ceiling: a track whose evidence reaches it every frame holds a window mass of about
         ``1 − p_exit·e^(−κ·cap)``, so every persistent target and every persistent clutter point end
         at the same value and the threshold is decided below that. Measured on the dev + real set
-        (docs/evaluation.md): cap 8 → Greedy 1 40 %, 16 → 44 %, 32 → 33 % (the window mass then
-        rounds to 1 in float32; 33 % is for its exact log-odds) — 16 is the default.
+        (docs/evaluation.md, motion on the whole frame): cap 8 → Greedy 1 40 %, 16 → 44 %, 32 → 33 %
+        (the window mass then rounds to 1 in float32; 33 % is for its exact log-odds) — 16 is the
+        default.
     pool
         Real profile: Greedy 1 on the pooled posterior ``max_i Σ_{j∈W(i)} X̂^j`` over a
         ``(2p+1)×(2p+1)`` window (the probability that the target lies within it), because a real
@@ -312,7 +317,7 @@ class DetectorConfig:
     thresholds: Mapping[str, float] | None = None
     mask: np.ndarray | None = None
     search_mask: np.ndarray | None = None
-    motion: str = "phase"
+    motion: str = "ground"
     bank: str = "scene"
     norm_box: int = 47
     norm_floor: float = 0.5
@@ -408,7 +413,9 @@ class DetectorConfig:
 
     def _check_real_video(self) -> None:
         if self.motion not in MOTIONS:
-            raise InvalidValueError(f"motion: unknown value '{self.motion}' (expected 'phase' or 'off')")
+            raise InvalidValueError(
+                f"motion: unknown value '{self.motion}' (expected 'ground', 'phase' or 'off')"
+            )
         if self.bank not in BANKS:
             raise InvalidValueError(
                 f"bank: unknown value '{self.bank}' (expected 'both', 'scene' or 'image')"

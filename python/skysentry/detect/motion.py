@@ -19,6 +19,14 @@ when the correlation peak is weak (``response < min_response``: a featureless sk
 or the shift is implausibly large (more than ``max_fraction`` of the reduced frame): a wrong shift
 would corrupt the posterior, a missed one only leaves it behind for a frame.
 
+**Ground band** (``DetectorConfig(motion="ground")``): in a sky-dominated frame the correlation peak
+follows whatever texture fills the frame — drifting clouds — rather than the rigid scene, and the
+estimate of one visible clip (V_HELICOPTER_003) drifts 0.15 px/frame from the motion of a lamp post on
+the ground: 5 px in 35 frames, so a clutter background moved with it no longer cancels static structure.
+Where the search mask shows ground — a band of rows at the bottom of the frame mostly outside the mask
+(:func:`ground_band`) — the correlation is computed on that band alone: a rectangle, so no mask edge
+(which would not move) enters the correlation window; otherwise on the whole frame.
+
 Where the camera attitude is known (``skysentry watch`` with an autopilot), the shift comes from the
 attitude change instead (:func:`shift_from_attitude`), as ``imageparams/egomotion`` does for the
 closed loop.
@@ -33,7 +41,13 @@ import numpy as np
 
 from ..errors import InvalidValueError, ShapeError
 
-__all__ = ["PhaseCorrelationMotion", "phase_correlate", "shift_from_attitude", "shift_from_rotation"]
+__all__ = [
+    "PhaseCorrelationMotion",
+    "ground_band",
+    "phase_correlate",
+    "shift_from_attitude",
+    "shift_from_rotation",
+]
 
 
 class PhaseCorrelationMotion:
@@ -50,9 +64,26 @@ class PhaseCorrelationMotion:
         Default 0.05: noise alone gives peaks of a few 1/√(pixels) ≈ 0.02 at 160×128.
     max_fraction
         Largest accepted shift as a fraction of the reduced frame's size (default 0.25).
+    first_row
+        Correlate only rows ``first_row:`` of each frame (the ground band of :func:`ground_band`);
+        None = the whole frame.
     """
 
-    def __init__(self, *, reduce: int = 4, min_response: float = 0.05, max_fraction: float = 0.25) -> None:
+    def __init__(
+        self,
+        *,
+        reduce: int = 4,
+        min_response: float = 0.05,
+        max_fraction: float = 0.25,
+        first_row: int | None = None,
+    ) -> None:
+        if first_row is not None and (
+            isinstance(first_row, bool) or not isinstance(first_row, int) or first_row < 0
+        ):
+            raise InvalidValueError(
+                f"motion first_row: must be a non-negative integer or None, got {first_row!r}"
+            )
+        self.first_row = first_row
         if isinstance(reduce, bool) or not isinstance(reduce, int) or not 1 <= reduce <= 64:
             raise InvalidValueError(f"motion reduce: must be an integer in [1, 64], got {reduce!r}")
         if not (isinstance(min_response, int | float) and 0.0 <= float(min_response) <= 1.0):
@@ -74,6 +105,8 @@ class PhaseCorrelationMotion:
 
     def _small(self, frame: np.ndarray) -> np.ndarray:
         f = np.asarray(frame, dtype=np.float32)
+        if self.first_row is not None and self.first_row < f.shape[0]:
+            f = f[self.first_row :]
         if self.reduce == 1:
             return np.ascontiguousarray(f)
         h, w = f.shape
@@ -109,6 +142,32 @@ class PhaseCorrelationMotion:
             self.failures += 1
             return 0.0, 0.0, False
         return float(sy) * self.reduce, float(sx) * self.reduce, True
+
+
+def ground_band(
+    mask: np.ndarray | None, *, min_rows: int = 32, fraction: float = 0.5, border: int = 8
+) -> int | None:
+    """First row of the ground band of a search mask (True = searched sky), or None.
+
+    The band is the run of rows, ending at the bottom of the frame (the last ``border`` rows, which a
+    border margin removes from any mask, are skipped when the run is sought), in which more than
+    ``fraction`` of the pixels — ``border`` columns at each side left out — are outside the mask. It
+    must hold at least ``min_rows`` rows (32: enough texture for a phase correlation at the default
+    reduction ×4, 8 rows there); a frame without one (all sky, or ground only at the top) gives None,
+    and the motion is then measured on the whole frame."""
+    if mask is None:
+        return None
+    m = np.asarray(mask, dtype=bool)
+    if m.ndim != 2:
+        raise ShapeError(f"mask: expected a 2-D array, got {m.ndim}-D")
+    h, w = m.shape
+    inner = m[:, border : w - border] if w > 4 * border else m
+    ground = (~inner).mean(axis=1) > fraction
+    r = h - 1 - border if h > 4 * border else h - 1
+    while r >= 0 and ground[r]:
+        r -= 1
+    top = r + 1
+    return top if h - top >= min_rows else None
 
 
 def _subpixel(c_minus: float, c0: float, c_plus: float) -> float:

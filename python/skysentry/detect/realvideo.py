@@ -4,7 +4,8 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
 
 1. morphology of seed 000 Section II-A (Rust core, unchanged): ``y`` = bottom-/top-hat;
 2. noise normalisation (:mod:`.evidence`): ``z = y / local level`` — CFAR-like, scene-independent;
-3. camera motion (:mod:`.motion`): the scene's shift ``(dy, dx)`` since the previous frame;
+3. camera motion (:mod:`.motion`): the scene's shift ``(dy, dx)`` since the previous frame, measured on
+   the ground band of the mask where there is one (``motion='ground'``);
 4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
    moves with the scene;
 5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·clip(e − e₀, 0, e_max))``;
@@ -35,7 +36,7 @@ from .. import _core
 from .clutter import ClutterBackground
 from .confirm import Confirmation
 from .evidence import bounded_likelihood, normalised_evidence
-from .motion import PhaseCorrelationMotion
+from .motion import PhaseCorrelationMotion, ground_band
 
 if TYPE_CHECKING:
     from .config import DetectorConfig
@@ -67,7 +68,11 @@ class RealVideoFrontEnd:
             hyps = ("image",)  # without a motion estimate the two hypotheses coincide
         self.hypotheses = hyps
         self.filters = [_core.HmmFilter(h, w, **kw) for _ in hyps]
-        self.motion = PhaseCorrelationMotion() if cfg.motion == "phase" else None
+        self.motion = (
+            PhaseCorrelationMotion(first_row=ground_band(cfg.mask) if cfg.motion == "ground" else None)
+            if cfg.motion in ("ground", "phase")
+            else None
+        )
         self.clutter = (
             ClutterBackground(
                 shape, alpha=cfg.clutter_alpha, radius=cfg.clutter_radius, mode=cfg.clutter_mode

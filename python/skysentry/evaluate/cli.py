@@ -79,7 +79,11 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         "0.5 paper profile)",
     )
     p.add_argument(
-        "--motion", choices=("phase", "off"), default=None, help="real profile: camera-motion estimate"
+        "--motion",
+        choices=("ground", "phase", "off"),
+        default=None,
+        help="real profile: camera-motion estimate (ground: the mask's ground band, the default; "
+        "phase: the whole frame; off)",
     )
     p.add_argument(
         "--bank", choices=("both", "scene", "image"), default=None, help="real profile: motion hypotheses"
