@@ -153,7 +153,10 @@ class _ScriptedChain:
         )  # fmt: skip
 
 
-def test_collision_on_the_wire_carries_the_miss_distances() -> None:
+def _watch_on_loopback(n: int, *, stop_after_first: bool = False) -> tuple[list[Any], dict[str, Any]]:
+    """Run a Watch over three frames of the scripted chain (a decided C track at 30 m / 10 m), its MAVLink
+    out to a loopback port (``stop_after_first``: Watch.stop() after the first step, as Ctrl-C does), and
+    return the first ``n`` COLLISION messages received there and the run's summary (plus the t_TC)."""
     ds, sizes = _decide(_track(30.0, 10.0, CAMERA_TO_BODY, (1.0, 0.0)))
     miss = miss_distance(ds.cpa, sizes, intruder_size=R_X, rotation=CAMERA_TO_BODY)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -164,25 +167,32 @@ def test_collision_on_the_wire_carries_the_miss_distances() -> None:
     try:
         chain = _ScriptedChain(ds, miss)
         w = Watch(_Frames(3), lambda f: chain, link=link)
+        if stop_after_first:
+            w.on_step = lambda f, st: w.stop()
         # every step of the script sends one COLLISION: 1 Hz repeat limit → make the repeats due at once
         w.opt.collision_hz = 1e6
-        w.run()
-        got = []
+        summary = w.run()
+        got: list[Any] = []
         deadline = time.monotonic() + 5
-        while len(got) < 3 and time.monotonic() < deadline:
+        while len(got) < n and time.monotonic() < deadline:
             msg = rx.recv_match(type="COLLISION", blocking=True, timeout=0.2)
             if msg is not None:
                 got.append(msg)
     finally:
         link.close()
         rx.close()
+    return got, {**summary, "t_tc": ds.t_tc}
+
+
+def test_collision_on_the_wire_carries_the_miss_distances() -> None:
+    got, summary = _watch_on_loopback(3)
     assert [m.threat_level for m in got] == [2, 2, 0]
     first, blind, clear = got
     assert first.id == 1 and first.action == mavutil.mavlink.MAV_COLLISION_ACTION_REPORT
     # float32 on the wire: 30 m horizontal, 10 m vertical, t_TC of the decision step
     assert first.horizontal_minimum_delta == pytest.approx(30.0, rel=1e-5)
     assert first.altitude_minimum_delta == pytest.approx(10.0, rel=1e-5)
-    assert first.time_to_minimum_delta == pytest.approx(ds.t_tc, rel=1e-5)
+    assert first.time_to_minimum_delta == pytest.approx(summary["t_tc"], rel=1e-5)
     # a step without an estimate: the common dialect's unknown float, NaN
     assert math.isnan(blind.horizontal_minimum_delta) and math.isnan(blind.altitude_minimum_delta)
     assert math.isnan(blind.time_to_minimum_delta)
@@ -191,26 +201,7 @@ def test_collision_on_the_wire_carries_the_miss_distances() -> None:
 
 def test_stopping_with_a_standing_alert_clears_it_over_mavlink() -> None:
     """Ctrl-C (Watch.stop) while a track is in C: one COLLISION with threat level NONE before the run ends."""
-    ds, sizes = _decide(_track(30.0, 10.0, CAMERA_TO_BODY, (1.0, 0.0)))
-    miss = miss_distance(ds.cpa, sizes, intruder_size=R_X, rotation=CAMERA_TO_BODY)
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    rx = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common")
-    link = MavlinkLink(f"udpout:127.0.0.1:{port}", heartbeat_hz=0)
-    try:
-        chain = _ScriptedChain(ds, miss)
-        w = Watch(_Frames(3), lambda f: chain, link=link, on_step=lambda f, st: w.stop())
-        summary = w.run()
-        got = []
-        deadline = time.monotonic() + 5
-        while len(got) < 2 and time.monotonic() < deadline:
-            msg = rx.recv_match(type="COLLISION", blocking=True, timeout=0.2)
-            if msg is not None:
-                got.append(msg)
-    finally:
-        link.close()
-        rx.close()
+    got, summary = _watch_on_loopback(2, stop_after_first=True)
     assert summary["frames_processed"] == 1
     assert [m.threat_level for m in got] == [2, 0] and got[1].id == 1
     assert summary["collision_messages"] == 1 and summary["clear_messages"] == 1
