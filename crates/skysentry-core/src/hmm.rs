@@ -303,6 +303,8 @@ pub struct HmmBank {
     rules: bool,
     /// Instruction-set level of the kernels (None: [`crate::simd::active`] at each step).
     level: Option<crate::simd::Level>,
+    /// One filter's state before [`HmmBank::shift`] (kept between calls: no allocation per shift).
+    shift_src: Vec<f32>,
 }
 
 /// Sum of a slice in f64, computed as f32 lanes over blocks of 64 (error ~8 ulp per block).
@@ -344,11 +346,62 @@ fn lane_sum_f64(x: &[f32]) -> f64 {
     lanes.iter().sum::<f64>() + rest.iter().map(|&v| v as f64).sum::<f64>()
 }
 
-/// Row `r` of the bilinear shift (gather form of [`crate::motion::shift_bilinear`]): `out[c] =
-/// Σ_k w_k·src[r − iy − dr_k][c − ix − dc_k]`, terms in order, zero weights and sources outside the
-/// image skipped (they add exactly 0).
+/// Row `r` of the bilinear shift in one pass: the result of [`shift_row`] bit for bit. The two
+/// source rows `r − iy` and `r − iy − 1`, moved by `ix` with zeros outside the image, are laid out
+/// in `pad` (`2·(w + 1)` entries: `A[c + 1] = src[r − iy][c − ix]` for `c ∈ −1..w`, then `B` the same
+/// for row `r − iy − 1`), and `out[c] = ((w₀·A[c+1] + w₁·A[c]) + w₂·B[c+1]) + w₃·B[c]`: the terms of
+/// [`shift_row`] in its order, where a term it skips (zero weight, source outside the image) is an
+/// exact `+ 0` (the state is finite and ≥ 0), and its first `0 + w₀·v` is `w₀·v`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
+fn shift_row_fused(
+    src: &[f32],
+    h: usize,
+    w: usize,
+    r: usize,
+    iy: i64,
+    ix: i64,
+    terms: &[(f32, i64, i64); 4],
+    pad: &mut [f32],
+    out: &mut [f32],
+) {
+    let (pa, pb) = pad.split_at_mut(w + 1);
+    for (p, dr) in [(&mut *pa, 0i64), (&mut *pb, 1)] {
+        // p[j] = src[sr][j − 1 − ix] for j in 0..=w (c = j − 1), zero outside
+        p.fill(0.0);
+        let sr = r as i64 - iy - dr;
+        if sr < 0 || sr >= h as i64 {
+            continue;
+        }
+        let off = ix + 1; // p[j] reads source column j − off
+        let j_lo = off.max(0);
+        let j_hi = (w as i64 + off).min(w as i64 + 1);
+        if j_lo >= j_hi {
+            continue;
+        }
+        let (j_lo, j_hi) = (j_lo as usize, j_hi as usize);
+        let s_lo = (j_lo as i64 - off) as usize;
+        let srow = &src[sr as usize * w..(sr as usize + 1) * w];
+        p[j_lo..j_hi].copy_from_slice(&srow[s_lo..s_lo + (j_hi - j_lo)]);
+    }
+    let (w0, w1, w2, w3) = (terms[0].0, terms[1].0, terms[2].0, terms[3].0);
+    for ((((o, &a1), &a0), &b1), &b0) in out
+        .iter_mut()
+        .zip(&pa[1..])
+        .zip(&pa[..w])
+        .zip(&pb[1..])
+        .zip(&pb[..w])
+    {
+        *o = ((w0 * a1 + w1 * a0) + w2 * b1) + w3 * b0;
+    }
+}
+
+/// Row `r` of the bilinear shift (gather form of [`crate::motion::shift_bilinear`]): `out[c] =
+/// Σ_k w_k·src[r − iy − dr_k][c − ix − dc_k]`, terms in order, zero weights and sources outside the
+/// image skipped (they add exactly 0). The reference of [`shift_row_fused`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+#[cfg_attr(not(test), allow(dead_code))]
 fn shift_row(
     src: &[f32],
     h: usize,
@@ -554,6 +607,7 @@ impl HmmBank {
             ],
             rules: true,
             level: None,
+            shift_src: Vec::new(),
         };
         bank.reset();
         Ok(bank)
@@ -716,7 +770,8 @@ impl HmmBank {
             (fy * fx, 1, 1),
         ];
         let level = self.level.unwrap_or_else(crate::simd::active);
-        let mut src = vec![0.0f32; h * w];
+        let mut src = std::mem::take(&mut self.shift_src);
+        src.resize(h * w, 0.0);
         for f in 0..nf {
             for r in 0..h {
                 let row = (r * nf + f) * w;
@@ -728,13 +783,16 @@ impl HmmBank {
                 .state
                 .par_chunks_mut(nf * w)
                 .enumerate()
-                .map(|(r, block)| {
-                    let out = &mut block[f * w..(f + 1) * w];
-                    crate::simd::dispatch_at(level, || {
-                        shift_row(src, h, w, r, iy, ix, &terms, out);
-                        lane_sum_f64(out)
-                    })
-                })
+                .map_init(
+                    || vec![0.0f32; 2 * (w + 1)],
+                    |pad, (r, block)| {
+                        let out = &mut block[f * w..(f + 1) * w];
+                        crate::simd::dispatch_at(level, || {
+                            shift_row_fused(src, h, w, r, iy, ix, &terms, pad, out);
+                            lane_sum_f64(out)
+                        })
+                    },
+                )
                 .sum();
             let lost = (before - after).max(0.0) * self.norm[f];
             if lost > 0.0 {
@@ -742,6 +800,7 @@ impl HmmBank {
                 self.log_out[f] = p_out.ln();
             }
         }
+        self.shift_src = src;
         Ok(())
     }
 

@@ -114,6 +114,50 @@ pub fn normalised_evidence(
 /// Independent running sums per row of the box mean (see [`box_band`]).
 const SEGS: usize = 4;
 
+/// The `k`-wide running sums of `pad` (`out.len() + k` entries read) into `out` through `val`:
+/// `out[c] = val(Σ pad[c..c + k])`, the serial chain of adds (`a += pad[c + k] − pad[c]`) split
+/// into [`SEGS`] independent chains over the row's segments, each started by a direct sum
+/// (instruction-level parallelism). The columns where every chain is inside the row run without a
+/// test; the arithmetic of each chain is the same whatever the split of the loop.
+#[inline(always)]
+fn running_sums(pad: &[f64], k: usize, val: impl Fn(f64) -> f32, out: &mut [f32]) {
+    let w = out.len();
+    let seg = w.div_ceil(SEGS);
+    let mut acc = [0.0f64; SEGS];
+    for (j, a) in acc.iter_mut().enumerate() {
+        let s0 = (j * seg).min(w);
+        *a = pad[s0..s0 + k].iter().sum();
+    }
+    // the last chain is the shortest: w − (SEGS − 1)·seg columns (0 for a tiny row)
+    let full = w.saturating_sub((SEGS - 1) * seg).min(seg);
+    if full > 0 {
+        let (o0, rest) = out.split_at_mut(seg);
+        let (o1, rest) = rest.split_at_mut(seg);
+        let (o2, o3) = rest.split_at_mut(seg);
+        let [a0, a1, a2, a3] = &mut acc;
+        let (p0, p1, p2, p3) = (&pad[..], &pad[seg..], &pad[2 * seg..], &pad[3 * seg..]);
+        for c in 0..full {
+            o0[c] = val(*a0);
+            *a0 += p0[c + k] - p0[c];
+            o1[c] = val(*a1);
+            *a1 += p1[c + k] - p1[c];
+            o2[c] = val(*a2);
+            *a2 += p2[c + k] - p2[c];
+            o3[c] = val(*a3);
+            *a3 += p3[c + k] - p3[c];
+        }
+    }
+    for c in full..seg {
+        for (j, a) in acc.iter_mut().enumerate() {
+            let cc = j * seg + c;
+            if cc < w {
+                out[cc] = val(*a);
+                *a += pad[cc + k] - pad[cc];
+            }
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn box_band(
@@ -157,21 +201,7 @@ fn box_band(
         }
         // the running sum, a serial chain of adds, as SEGS independent chains over the row's
         // segments (instruction-level parallelism), into `orow` as the level
-        let seg = w.div_ceil(SEGS);
-        let mut acc = [0.0f64; SEGS];
-        for (j, a) in acc.iter_mut().enumerate() {
-            let s0 = (j * seg).min(w);
-            *a = pad[s0..s0 + k].iter().sum();
-        }
-        for c in 0..seg {
-            for (j, a) in acc.iter_mut().enumerate() {
-                let cc = j * seg + c;
-                if cc < w {
-                    orow[cc] = (*a * inv_area) as f32;
-                    *a += pad[cc + k] - pad[cc];
-                }
-            }
-        }
+        running_sums(pad, k, |a| (a * inv_area) as f32, orow);
         let yrow = &y[r * w..(r + 1) * w];
         for (o, &yv) in orow.iter_mut().zip(yrow) {
             let lvl = if *o > floor { *o } else { floor };
@@ -215,6 +245,186 @@ pub fn clutter_update(
     e: &mut [f32],
     bg_out: &mut [f32],
 ) -> CoreResult<()> {
+    clutter_pass(z, h, w, bg, bg_image, p, e, bg_out, None).map(|_| ())
+}
+
+/// The stages after the clutter background, fused into [`clutter_evidence`].
+#[derive(Debug, Clone, Copy)]
+pub struct EvidenceStep<'a> {
+    /// The evidence mask (`true` = evidence kept; `e` is 0 elsewhere), None = everywhere.
+    pub mask: Option<&'a [bool]>,
+    /// The searched pixels of the baseline's maximum, None = every pixel.
+    pub search: Option<&'a [bool]>,
+    /// κ, cap and floor of [`bounded_likelihood`].
+    pub kappa: f32,
+    pub cap: f32,
+    pub floor: f32,
+}
+
+/// The real-video profile's per-pixel stages after the normalisation, in one pass over row bands:
+/// the clutter update of [`clutter_update`] (`e = max(z − g·D_r(B'), 0)`, the new backgrounds), the
+/// evidence mask (`e·mask`, as the Python front end multiplied by the mask's 0/1 image), the bounded
+/// likelihood of [`bounded_likelihood`] into `y`, and the single-frame baseline: the maximum of `e`
+/// over the searched pixels and its first index (row-major, as `numpy.argmax`). Every value is the
+/// one the separate kernels give, bit for bit (same operations in the same order). Returns
+/// `(max e, index)`.
+#[allow(clippy::too_many_arguments)]
+pub fn clutter_evidence(
+    z: &[f32],
+    h: usize,
+    w: usize,
+    bg: &[f32],
+    bg_image: Option<(&[f32], &mut [f32])>,
+    p: ClutterStep,
+    q: EvidenceStep<'_>,
+    e: &mut [f32],
+    y: &mut [f32],
+    bg_out: &mut [f32],
+) -> CoreResult<(f32, usize)> {
+    check_len("y", y.len(), h, w)?;
+    check_likelihood(q.kappa, q.cap, q.floor)?;
+    if let Some(m) = q.mask {
+        check_len("mask", m.len(), h, w)?;
+    }
+    if let Some(m) = q.search {
+        check_len("search_mask", m.len(), h, w)?;
+        if !m.iter().any(|&b| b) {
+            return Err(CoreError::value("search_mask", "selects no pixel"));
+        }
+    }
+    if h == 0 || w == 0 {
+        return Err(CoreError::shape("evidence", "must be non-empty"));
+    }
+    let best = clutter_pass(z, h, w, bg, bg_image, p, e, bg_out, Some((q, y)))?;
+    Ok((best.0, if best.1 == usize::MAX { 0 } else { best.1 }))
+}
+
+/// Rows `r0..` of the stages after the clutter update (see [`clutter_evidence`]) on the band `eb`
+/// of `e` (updated in place by the mask), `yb` of `y`; the band's baseline maximum.
+#[inline(always)]
+fn evidence_band(q: &EvidenceStep<'_>, w: usize, r0: usize, eb: &mut [f32], yb: &mut [f32]) -> (f32, usize) {
+    let mut best = (f32::NEG_INFINITY, usize::MAX);
+    for (i, (erow, yrow)) in eb.chunks_exact_mut(w).zip(yb.chunks_exact_mut(w)).enumerate() {
+        let r = r0 + i;
+        if let Some(m) = q.mask {
+            for (v, &keep) in erow.iter_mut().zip(&m[r * w..(r + 1) * w]) {
+                // e·1 = e and e·0 = 0 for the finite e ≥ 0 of the clutter step
+                *v = if keep { *v } else { 0.0 };
+            }
+        }
+        likelihood_row(erow, q.kappa, q.cap, q.floor, yrow);
+        let mx = match q.search {
+            None => crate::reduce::row_max(erow),
+            Some(m) => row_max_bool(erow, &m[r * w..(r + 1) * w]),
+        };
+        if mx > best.0 {
+            let c = match q.search {
+                None => erow.iter().position(|&v| v == mx),
+                Some(m) => erow
+                    .iter()
+                    .zip(&m[r * w..(r + 1) * w])
+                    .position(|(&v, &keep)| keep && v == mx),
+            };
+            best = (mx, r * w + c.unwrap_or(0));
+        }
+    }
+    best
+}
+
+/// Maximum of `x` over the entries with `m` true (lane-wise, vectorises); `-inf` if none.
+#[inline(always)]
+fn row_max_bool(x: &[f32], m: &[bool]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; crate::reduce::LANES];
+    let xc = x.chunks_exact(crate::reduce::LANES);
+    let mc = m.chunks_exact(crate::reduce::LANES);
+    let (xr, mr) = (xc.remainder(), mc.remainder());
+    for (ch, mch) in xc.zip(mc) {
+        for ((l, &v), &keep) in lanes.iter_mut().zip(ch).zip(mch) {
+            let v = if keep { v } else { f32::NEG_INFINITY };
+            *l = if v > *l { v } else { *l };
+        }
+    }
+    let mut best = lanes
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, |a, v| if v > a { v } else { a });
+    for (&v, &keep) in xr.iter().zip(mr) {
+        if keep && v > best {
+            best = v;
+        }
+    }
+    best
+}
+
+/// The first maximum (row-major, as `numpy.argmax`) of `x` (`h × w`, no NaN) over the pixels of
+/// `search` (every pixel if None): `(max, index)`. Rows in parallel.
+pub fn argmax_masked(
+    x: &[f32],
+    h: usize,
+    w: usize,
+    search: Option<&[bool]>,
+) -> CoreResult<(f32, usize)> {
+    check_len("x", x.len(), h, w)?;
+    if let Some(m) = search {
+        check_len("search_mask", m.len(), h, w)?;
+        if !m.iter().any(|&b| b) {
+            return Err(CoreError::value("search_mask", "selects no pixel"));
+        }
+    }
+    if h == 0 || w == 0 {
+        return Err(CoreError::shape("x", "must be non-empty"));
+    }
+    let level = crate::simd::active();
+    let rows = band_rows(h, 8);
+    let best = x
+        .par_chunks(rows * w)
+        .enumerate()
+        .map(|(b, band)| {
+            crate::simd::dispatch_at(level, || {
+                let mut best = (f32::NEG_INFINITY, usize::MAX);
+                for (i, row) in band.chunks_exact(w).enumerate() {
+                    let r = b * rows + i;
+                    let mr = search.map(|m| &m[r * w..(r + 1) * w]);
+                    let mx = match mr {
+                        None => crate::reduce::row_max(row),
+                        Some(m) => row_max_bool(row, m),
+                    };
+                    if mx > best.0 {
+                        let c = match mr {
+                            None => row.iter().position(|&v| v == mx),
+                            Some(m) => row.iter().zip(m).position(|(&v, &keep)| keep && v == mx),
+                        };
+                        best = (mx, r * w + c.unwrap_or(0));
+                    }
+                }
+                best
+            })
+        })
+        .reduce(|| (f32::NEG_INFINITY, usize::MAX), first_max);
+    Ok((best.0, if best.1 == usize::MAX { 0 } else { best.1 }))
+}
+
+/// The larger of two `(value, index)` maxima, the first index on a tie.
+fn first_max(a: (f32, usize), b: (f32, usize)) -> (f32, usize) {
+    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+        b
+    } else {
+        a
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn clutter_pass(
+    z: &[f32],
+    h: usize,
+    w: usize,
+    bg: &[f32],
+    bg_image: Option<(&[f32], &mut [f32])>,
+    p: ClutterStep,
+    e: &mut [f32],
+    bg_out: &mut [f32],
+    fused: Option<(EvidenceStep<'_>, &mut [f32])>,
+) -> CoreResult<(f32, usize)> {
     check_len("evidence", z.len(), h, w)?;
     check_len("background", bg.len(), h, w)?;
     check_len("e", e.len(), h, w)?;
@@ -232,8 +442,9 @@ pub fn clutter_update(
     if p.radius > 16 {
         return Err(CoreError::value("clutter_radius", "must be in [0, 16]"));
     }
+    let none = (f32::NEG_INFINITY, usize::MAX);
     if h == 0 || w == 0 {
-        return Ok(());
+        return Ok(none);
     }
     // a shift of the whole frame or more uncovers everything: B' = z
     let (dy, dx) = if p.dy.unsigned_abs() as usize >= h || p.dx.unsigned_abs() as usize >= w {
@@ -251,17 +462,24 @@ pub fn clutter_update(
         None => (None, Vec::new()),
     };
     img_out.resize_with(n_bands, || None);
+    let (q, mut y_out): (Option<EvidenceStep<'_>>, Vec<Option<&mut [f32]>>) = match fused {
+        Some((q, y)) => (Some(q), y.chunks_mut(rows * w).map(Some).collect()),
+        None => (None, Vec::new()),
+    };
+    y_out.resize_with(n_bands, || None);
     let cap = (rows + 2 * rad) * w;
-    e.par_chunks_mut(rows * w)
+    let best = e
+        .par_chunks_mut(rows * w)
         .zip(bg_out.par_chunks_mut(rows * w))
         .zip(img_out.into_par_iter())
+        .zip(y_out.into_par_iter())
         .enumerate()
-        .for_each_init(
+        .map_init(
             || {
                 let icap = if img.is_some() { cap } else { 0 };
                 (vec![0.0f32; cap], vec![0.0f32; icap], vec![0.0f32; w])
             },
-            |(hmax, imax, srow), (b, ((eb, bb), ib))| {
+            |(hmax, imax, srow), (b, (((eb, bb), ib), yb))| {
                 crate::simd::dispatch_at(level, || {
                     let shift = Shift {
                         bg,
@@ -272,11 +490,16 @@ pub fn clutter_update(
                         dx,
                     };
                     let image = img.zip(ib);
-                    clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow)
+                    clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow);
+                    match (q.as_ref(), yb) {
+                        (Some(q), Some(yb)) => evidence_band(q, w, b * rows, eb, yb),
+                        _ => none,
+                    }
                 })
             },
-        );
-    Ok(())
+        )
+        .reduce(|| none, first_max);
+    Ok(best)
 }
 
 /// Horizontal running maximum over `±rad` of `row` into `out` (window clipped to the row).
@@ -421,6 +644,28 @@ pub fn bounded_likelihood(
     if out.len() != e.len() {
         return Err(CoreError::shape("out", "length differs from the evidence"));
     }
+    check_likelihood(kappa, cap, floor)?;
+    let level = crate::simd::active();
+    out.par_chunks_mut(1 << 15)
+        .zip(e.par_chunks(1 << 15))
+        .for_each(|(o, e)| {
+            crate::simd::dispatch_at(level, || likelihood_row(e, kappa, cap, floor, o))
+        });
+    Ok(())
+}
+
+/// `out = expm1(κ·min(max(e − floor, 0), cap))` element-wise (the loop of [`bounded_likelihood`]).
+#[inline(always)]
+fn likelihood_row(e: &[f32], kappa: f32, cap: f32, floor: f32, out: &mut [f32]) {
+    for (o, &v) in out.iter_mut().zip(e) {
+        let v = v - floor;
+        let c = if v > 0.0 { v } else { 0.0 };
+        let c = if c < cap { c } else { cap };
+        *o = expm1_pos(c * kappa);
+    }
+}
+
+fn check_likelihood(kappa: f32, cap: f32, floor: f32) -> CoreResult<()> {
     if !(kappa.is_finite() && kappa > 0.0) {
         return Err(CoreError::value("kappa", "must be finite and > 0"));
     }
@@ -436,19 +681,6 @@ pub fn bounded_likelihood(
             "κ·cap must be ≤ 80 (float32 range)",
         ));
     }
-    let level = crate::simd::active();
-    out.par_chunks_mut(1 << 15)
-        .zip(e.par_chunks(1 << 15))
-        .for_each(|(o, e)| {
-            crate::simd::dispatch_at(level, || {
-                for (o, &v) in o.iter_mut().zip(e) {
-                    let v = v - floor;
-                    let c = if v > 0.0 { v } else { 0.0 };
-                    let c = if c < cap { c } else { cap };
-                    *o = expm1_pos(c * kappa);
-                }
-            })
-        });
     Ok(())
 }
 
@@ -527,21 +759,7 @@ pub fn pooled_max(
                     for r in r0..r1 {
                         pad[rad..rad + w].copy_from_slice(col);
                         // running sums as SEGS independent chains (instruction-level parallelism)
-                        let seg = w.div_ceil(SEGS);
-                        let mut acc = [0.0f64; SEGS];
-                        for (j, a) in acc.iter_mut().enumerate() {
-                            let s0 = (j * seg).min(w);
-                            *a = pad[s0..s0 + k].iter().sum();
-                        }
-                        for c in 0..seg {
-                            for (j, a) in acc.iter_mut().enumerate() {
-                                let cc = j * seg + c;
-                                if cc < w {
-                                    sums[cc] = *a as f32;
-                                    *a += pad[cc + k] - pad[cc];
-                                }
-                            }
-                        }
+                        running_sums(pad, k, |a| a as f32, sums);
                         if let Some(m) = search {
                             for (v, &keep) in sums.iter_mut().zip(&m[r * w..(r + 1) * w]) {
                                 *v = if keep { *v } else { f32::NEG_INFINITY };
@@ -663,16 +881,7 @@ pub fn pooled_rules(
                             }
                         }
                         let pr = prow(r);
-                        for (c, z) in zeta.iter_mut().enumerate() {
-                            let mut ring = vs[c];
-                            if c >= k {
-                                ring += vs[c - k];
-                            }
-                            if c + k < w {
-                                ring += vs[c + k];
-                            }
-                            *z = (2.0 * pr[c] as f64 - ring) as f32;
-                        }
+                        zeta_row(vs, pr, k, zeta);
                         if let Some(m) = search {
                             for (z, &keep) in zeta.iter_mut().zip(&m[r * w..(r + 1) * w]) {
                                 *z = if keep { *z } else { f32::NEG_INFINITY };
@@ -691,6 +900,45 @@ pub fn pooled_rules(
         .reduce(|| none, first);
     let fix = |g: (f32, usize)| (g.0, if g.1 == usize::MAX { 0 } else { g.1 });
     Ok((fix(g1), fix(g2)))
+}
+
+/// One row of `ζ = 2·P − ring` from the row's vertical sums `vs` (f64) of the three window rows and
+/// the row `pr` of `P`: `ring(c) = vs[c] (+ vs[c − k]) (+ vs[c + k])`, the terms outside the row
+/// left out, added in that order; the interior columns (both neighbours inside) in one loop without
+/// tests, which vectorises.
+#[inline(always)]
+fn zeta_row(vs: &[f64], pr: &[f32], k: usize, zeta: &mut [f32]) {
+    let w = zeta.len();
+    let edge = |c: usize| {
+        let mut ring = vs[c];
+        if c >= k {
+            ring += vs[c - k];
+        }
+        if c + k < w {
+            ring += vs[c + k];
+        }
+        (2.0 * pr[c] as f64 - ring) as f32
+    };
+    if w <= 2 * k {
+        for (c, z) in zeta.iter_mut().enumerate() {
+            *z = edge(c);
+        }
+        return;
+    }
+    for c in (0..k).chain(w - k..w) {
+        zeta[c] = edge(c);
+    }
+    let n = w - 2 * k;
+    let (mid, lo, hi) = (&vs[k..k + n], &vs[..n], &vs[2 * k..2 * k + n]);
+    for ((((z, &m), &l), &u), &p) in zeta[k..k + n]
+        .iter_mut()
+        .zip(mid)
+        .zip(lo)
+        .zip(hi)
+        .zip(&pr[k..k + n])
+    {
+        *z = (2.0 * p as f64 - ((m + l) + u)) as f32;
+    }
 }
 
 /// Rows `r0..` (as many as `band` holds) of the `(2·rad+1)²` box sum of `post` (zero border) into
@@ -722,21 +970,7 @@ fn box_sum_band(
     for (r, sums) in (r0..r1).zip(band.chunks_exact_mut(w)) {
         pad[rad..rad + w].copy_from_slice(col);
         // running sums as SEGS independent chains (instruction-level parallelism)
-        let seg = w.div_ceil(SEGS);
-        let mut acc = [0.0f64; SEGS];
-        for (j, a) in acc.iter_mut().enumerate() {
-            let s0 = (j * seg).min(w);
-            *a = pad[s0..s0 + k].iter().sum();
-        }
-        for c in 0..seg {
-            for (j, a) in acc.iter_mut().enumerate() {
-                let cc = j * seg + c;
-                if cc < w {
-                    sums[cc] = *a as f32;
-                    *a += pad[cc + k] - pad[cc];
-                }
-            }
-        }
+        running_sums(pad, k, |a| a as f32, sums);
         // the row's maximum over the searched pixels, lane-wise; its first pixel when it improves
         let cand: &[f32] = match search {
             None => sums,

@@ -447,6 +447,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bounded_likelihood, m)?)?;
     m.add_function(wrap_pyfunction!(pooled_max, m)?)?;
     m.add_function(wrap_pyfunction!(pooled_rules, m)?)?;
+    m.add_function(wrap_pyfunction!(clutter_evidence, m)?)?;
+    m.add_function(wrap_pyfunction!(argmax_masked, m)?)?;
     Ok(())
 }
 
@@ -675,4 +677,123 @@ fn pooled_rules(
         .detach(|| skysentry_core::realvideo::pooled_rules(p, h, w, pool, m))
         .py()?;
     Ok(((v1 as f64, (i1 / w, i1 % w)), (v2 as f64, (i2 / w, i2 % w))))
+}
+
+fn bool_image<'a>(
+    what: &str,
+    a: Option<&'a PyReadonlyArray2<'_, bool>>,
+    h: usize,
+    w: usize,
+) -> PyResult<Option<&'a [bool]>> {
+    match a {
+        Some(a) => {
+            same_shape(what, a.shape(), h, w)?;
+            Ok(Some(a.as_slice().map_err(|_| {
+                dtype_error(format!("{what}: must be C-contiguous"))
+            })?))
+        }
+        None => Ok(None),
+    }
+}
+
+type ClutterEvidence<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Option<Bound<'py, PyArray2<f32>>>,
+    (f64, Peak),
+);
+
+/// The real-video per-pixel stages after the normalisation in one pass: the clutter step of
+/// `clutter_update`, the evidence mask (`e = 0` outside `mask`), the bounded likelihood
+/// `y = expm1(kappa·clip(e − floor, 0, cap))` and the baseline `(max e, (row, col))` over
+/// `search_mask` (first maximum). Returns `(e, y, new_bg, new_bg_image, baseline)`, each value the
+/// one the separate kernels give, bit for bit.
+#[pyfunction]
+#[pyo3(signature = (z, bg, bg_image, dy, dx, *, alpha, gain, radius, kappa, cap, floor, mask = None, search_mask = None))]
+#[allow(clippy::too_many_arguments)]
+fn clutter_evidence<'py>(
+    py: Python<'py>,
+    z: PyReadonlyArray2<'py, f32>,
+    bg: PyReadonlyArray2<'py, f32>,
+    bg_image: Option<PyReadonlyArray2<'py, f32>>,
+    dy: i64,
+    dx: i64,
+    alpha: f32,
+    gain: f32,
+    radius: usize,
+    kappa: f32,
+    cap: f32,
+    floor: f32,
+    mask: Option<PyReadonlyArray2<'py, bool>>,
+    search_mask: Option<PyReadonlyArray2<'py, bool>>,
+) -> PyResult<ClutterEvidence<'py>> {
+    let (zs, h, w) = f32_image("evidence", &z)?;
+    same_shape("background", bg.shape(), h, w)?;
+    let (bs, _, _) = f32_image("background", &bg)?;
+    let img: Option<&[f32]> = match bg_image.as_ref() {
+        Some(a) => {
+            same_shape("bg_image", a.shape(), h, w)?;
+            Some(f32_image("bg_image", a)?.0)
+        }
+        None => None,
+    };
+    let m = bool_image("mask", mask.as_ref(), h, w)?;
+    let sm = bool_image("search_mask", search_mask.as_ref(), h, w)?;
+    let p = skysentry_core::realvideo::ClutterStep {
+        dy,
+        dx,
+        alpha,
+        gain,
+        radius,
+    };
+    let q = skysentry_core::realvideo::EvidenceStep {
+        mask: m,
+        search: sm,
+        kappa,
+        cap,
+        floor,
+    };
+    let (e, y, b, io, best) = py
+        .detach(|| {
+            let mut e = vec![0.0f32; h * w];
+            let mut y = vec![0.0f32; h * w];
+            let mut b = vec![0.0f32; h * w];
+            let mut io = img.map(|_| vec![0.0f32; h * w]);
+            let pair = img.zip(io.as_deref_mut());
+            skysentry_core::realvideo::clutter_evidence(
+                zs, h, w, bs, pair, p, q, &mut e, &mut y, &mut b,
+            )
+            .map(|best| (e, y, b, io, best))
+        })
+        .py()?;
+    let io = match io {
+        Some(v) => Some(to_array2(py, v, h, w)?),
+        None => None,
+    };
+    let (v, i) = best;
+    Ok((
+        to_array2(py, e, h, w)?,
+        to_array2(py, y, h, w)?,
+        to_array2(py, b, h, w)?,
+        io,
+        (v as f64, (i / w, i % w)),
+    ))
+}
+
+/// `(max, (row, col))` of `x` over the pixels of `search_mask` (all if None), the first maximum in
+/// row-major order: `numpy.argmax` of `numpy.where(search_mask, x, -inf)` without the copy.
+#[pyfunction]
+#[pyo3(signature = (x, search_mask = None))]
+fn argmax_masked(
+    py: Python<'_>,
+    x: PyReadonlyArray2<'_, f32>,
+    search_mask: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyResult<(f64, Peak)> {
+    let (xs, h, w) = f32_image("x", &x)?;
+    let m = bool_image("search_mask", search_mask.as_ref(), h, w)?;
+    let (v, i) = py
+        .detach(|| skysentry_core::realvideo::argmax_masked(xs, h, w, m))
+        .py()?;
+    Ok((v as f64, (i / w, i % w)))
 }

@@ -121,6 +121,62 @@ class ClutterBackground:
         """A copy of the current background ``B`` (None before the first frame)."""
         return None if self._bg is None else self._bg.copy()
 
+    def update_evidence(
+        self,
+        z: np.ndarray,
+        dy: float,
+        dx: float,
+        *,
+        kappa: float,
+        cap: float,
+        floor: float,
+        mask: np.ndarray | None = None,
+        search_mask: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, tuple[float, tuple[int, int]]]:
+        """:meth:`update` and the real front end's next stages in one Rust pass
+        (``skysentry._core.clutter_evidence``): returns ``(e, y, (max, peak))`` with ``e`` the
+        suppressed evidence zeroed outside ``mask``, ``y`` its bounded likelihood
+        (:func:`skysentry.detect.evidence.bounded_likelihood`) and the first maximum of ``e`` over
+        ``search_mask`` (boolean, C-contiguous; None = everywhere) — the values of the separate
+        stages, bit for bit (tests/test_realvideo_speed.py). The numpy backend and the first frame
+        run the separate stages."""
+        from .evidence import bounded_likelihood  # (evidence imports nothing from here)
+
+        z = np.ascontiguousarray(z, dtype=np.float32)
+        if self.backend != "rust" or self._bg is None:
+            e = self.update(z, dy, dx)
+            if mask is not None:
+                e = e * mask.astype(np.float32)
+            y = bounded_likelihood(e, kappa=kappa, cap=cap, floor=floor)
+            return e, y, _core.argmax_masked(e, search_mask)
+        if z.shape != self.shape:
+            raise ShapeError(f"evidence: shape {z.shape} differs from the background's {self.shape}")
+        if not (math.isfinite(dy) and math.isfinite(dx)):
+            raise InvalidValueError(f"motion: must be finite, got ({dy}, {dx})")
+        self._carry[0] += dy
+        self._carry[1] += dx
+        iy, ix = round(self._carry[0]), round(self._carry[1])
+        self._carry[0] -= iy
+        self._carry[1] -= ix
+        e, y, self._bg, new_image, base = _core.clutter_evidence(
+            z,
+            self._bg,
+            self._bg_image if self.mode == "relative" else None,
+            iy,
+            ix,
+            alpha=self.alpha,
+            gain=self.gain,
+            radius=self.radius,
+            kappa=float(kappa),
+            cap=float(cap),
+            floor=float(floor),
+            mask=mask,
+            search_mask=search_mask,
+        )
+        if new_image is not None:
+            self._bg_image = new_image
+        return e, y, base
+
     def update(self, z: np.ndarray, dy: float = 0.0, dx: float = 0.0) -> np.ndarray:
         """Feed the evidence of the next frame and the scene motion since the previous one; return
         the clutter-suppressed evidence ``e`` (float32, ≥ 0)."""

@@ -67,6 +67,10 @@ class PhaseCorrelationMotion:
     first_row
         Correlate only rows ``first_row:`` of each frame (the ground band of :func:`ground_band`);
         None = the whole frame.
+    reuse_spectrum
+        Keep each frame's windowed FFT as the next frame's reference (default True: one forward
+        FFT a frame instead of two, the same numbers bit for bit); False recomputes both, as
+        :func:`phase_correlate` does (the reference of the tests).
     """
 
     def __init__(
@@ -76,6 +80,7 @@ class PhaseCorrelationMotion:
         min_response: float = 0.05,
         max_fraction: float = 0.25,
         first_row: int | None = None,
+        reuse_spectrum: bool = True,
     ) -> None:
         if first_row is not None and (
             isinstance(first_row, bool) or not isinstance(first_row, int) or first_row < 0
@@ -84,6 +89,7 @@ class PhaseCorrelationMotion:
                 f"motion first_row: must be a non-negative integer or None, got {first_row!r}"
             )
         self.first_row = first_row
+        self.reuse_spectrum = bool(reuse_spectrum)
         if isinstance(reduce, bool) or not isinstance(reduce, int) or not 1 <= reduce <= 64:
             raise InvalidValueError(f"motion reduce: must be an integer in [1, 64], got {reduce!r}")
         if not (isinstance(min_response, int | float) and 0.0 <= float(min_response) <= 1.0):
@@ -94,19 +100,23 @@ class PhaseCorrelationMotion:
         self.min_response = float(min_response)
         self.max_fraction = float(max_fraction)
         self._prev: np.ndarray | None = None
+        # the windowed spectrum of ``_prev`` (None until computed): each frame's transform is reused
+        # as the next frame's reference, so one forward FFT a frame instead of two
+        self._prev_spec: np.ndarray | None = None
         self._window: np.ndarray | None = None
         self.failures = 0
         self.frames = 0
 
     def reset(self) -> None:
         self._prev = None
+        self._prev_spec = None
         self.failures = 0
         self.frames = 0
 
     def _small(self, frame: np.ndarray) -> np.ndarray:
+        if self.first_row is not None and self.first_row < frame.shape[0]:
+            frame = frame[self.first_row :]  # the band only is converted (rows: still contiguous)
         f = np.asarray(frame, dtype=np.float32)
-        if self.first_row is not None and self.first_row < f.shape[0]:
-            f = f[self.first_row :]
         if self.reduce == 1:
             return np.ascontiguousarray(f)
         h, w = f.shape
@@ -121,6 +131,7 @@ class PhaseCorrelationMotion:
             raise ShapeError(f"frame: expected a 2-D array, got {frame.ndim}-D")
         small = self._small(frame)
         prev, self._prev = self._prev, small
+        prev_spec, self._prev_spec = self._prev_spec, None
         self.frames += 1
         if prev is None or prev.shape != small.shape or min(small.shape) < 8:
             return 0.0, 0.0, False
@@ -129,7 +140,11 @@ class PhaseCorrelationMotion:
             return 0.0, 0.0, False
         if self._window is None or self._window.shape != small.shape:
             self._window = cv2.createHanningWindow((small.shape[1], small.shape[0]), cv2.CV_32F)
-        sy, sx, response = phase_correlate(prev, small, self._window)
+            prev_spec = None  # computed with another window
+        fa = prev_spec if prev_spec is not None else _spectrum(prev, self._window)
+        fb = _spectrum(small, self._window)
+        self._prev_spec = fb if self.reuse_spectrum else None
+        sy, sx, response = _correlate_spectra(fa, fb, small.shape)
         h, w = small.shape
         ok = (
             math.isfinite(sx)
@@ -184,14 +199,20 @@ def phase_correlate(
     height of the phase-correlation peak (0–1), with the sub-pixel refinement of Foroosh et al."""
     if a.shape != b.shape or a.ndim != 2:
         raise ShapeError(f"phase_correlate: shapes {a.shape} and {b.shape} differ or are not 2-D")
-    if window is not None:
-        a, b = a * window, b * window
-    fa = np.fft.rfft2(a)
-    fb = np.fft.rfft2(b)
+    return _correlate_spectra(_spectrum(a, window), _spectrum(b, window), a.shape)
+
+
+def _spectrum(a: np.ndarray, window: np.ndarray | None) -> np.ndarray:
+    """The real 2-D FFT of the (windowed) image: the half-spectrum :func:`_correlate_spectra` takes."""
+    return np.fft.rfft2(a if window is None else a * window)
+
+
+def _correlate_spectra(fa: np.ndarray, fb: np.ndarray, shape: tuple[int, int]) -> tuple[float, float, float]:
+    """:func:`phase_correlate` from the two half-spectra of images of ``shape``."""
     cross = fb * np.conj(fa)
     cross /= np.maximum(np.abs(cross), 1e-12)
-    corr = np.fft.irfft2(cross, s=a.shape)
-    h, w = a.shape
+    corr = np.fft.irfft2(cross, s=shape)
+    h, w = shape
     i = int(np.argmax(corr))
     r0, c0 = divmod(i, w)
     peak = float(corr[r0, c0])

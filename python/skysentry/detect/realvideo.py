@@ -53,8 +53,12 @@ STAT_FLOOR = {"greedy1": 0.0, "greedy2": -1.0, "isd_log10": 0.0, "baseline": 0.0
 class RealVideoFrontEnd:
     """Stateful per-frame pipeline of the real-video profile over ``(H, W)`` frames."""
 
-    def __init__(self, shape: tuple[int, int], cfg: DetectorConfig) -> None:
+    def __init__(self, shape: tuple[int, int], cfg: DetectorConfig, *, reference: bool = False) -> None:
+        """``reference=True`` runs the stages one by one as they were first written (separate
+        clutter, mask, likelihood and argmax passes, two FFTs a frame): the reference the fused
+        path of :meth:`step` is tested against, bit for bit (tests/test_realvideo_speed.py)."""
         h, w = shape
+        self.reference = bool(reference)
         self.shape = (h, w)
         self.cfg = cfg
         patches = cfg.patches()
@@ -69,7 +73,10 @@ class RealVideoFrontEnd:
         self.hypotheses = hyps
         self.filters = [_core.HmmFilter(h, w, **kw) for _ in hyps]
         self.motion = (
-            PhaseCorrelationMotion(first_row=ground_band(cfg.mask) if cfg.motion == "ground" else None)
+            PhaseCorrelationMotion(
+                first_row=ground_band(cfg.mask) if cfg.motion == "ground" else None,
+                reuse_spectrum=not self.reference,
+            )
             if cfg.motion in ("ground", "phase")
             else None
         )
@@ -93,6 +100,7 @@ class RealVideoFrontEnd:
             self._ring = np.zeros((2 * k + 1, 2 * k + 1), np.float32)
             self._ring[::k, ::k] = 1.0
         self._evmask = None if cfg.mask is None else cfg.mask.astype(np.float32)
+        self._mask = None if cfg.mask is None else np.ascontiguousarray(cfg.mask, dtype=bool)
         self.hat = np.zeros(shape, dtype=np.float32)
         self.evidence = np.zeros(shape, dtype=np.float32)
         self.last_motion = (0.0, 0.0)
@@ -113,7 +121,85 @@ class RealVideoFrontEnd:
     def step(self, frame: np.ndarray, motion: tuple[float, float] | None = None) -> dict[str, Any]:
         """Process one validated frame. ``motion`` = an externally known scene shift ``(dy, dx)``
         (e.g. from the autopilot's attitude) instead of the image estimate. Returns the raw and
-        confirmed statistics and peaks."""
+        confirmed statistics and peaks.
+
+        The clutter update, evidence mask, bounded likelihood and the baseline's maximum run as one
+        Rust pass (``_core.clutter_evidence``), the masked maxima without ``np.where`` copies
+        (``_core.argmax_masked``), and a posterior already copied for the pooled rules is reused
+        for the ISD peak: the numbers of the stage-by-stage reference, bit for bit."""
+        if self.reference:
+            return self._step_reference(frame, motion)
+        cfg = self.cfg
+        hat = _core.morphology(frame, se=cfg.se, polarity=cfg.polarity)
+        z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor)
+        dy, dx = self._motion(frame, motion)
+        lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
+        if self.clutter is not None:
+            e, y, base_raw = self.clutter.update_evidence(
+                z, dy, dx, mask=self._mask, search_mask=self._searched, **lik
+            )
+        else:
+            e = z if self._evmask is None else z * self._evmask
+            y = bounded_likelihood(e, **lik)
+            base_raw = _core.argmax_masked(e, self._searched)
+        best1, best2, best_out, post = self._filters(y, dy, dx)
+        _v, isd_peak = _core.argmax_masked(post, self._searched)
+        raw = {
+            "greedy1": (float(best1[0]), tuple(best1[1])),
+            "greedy2": (float(best2[0]), tuple(best2[1])),
+            "isd_log10": (float(best_out[0]), (int(isd_peak[0]), int(isd_peak[1]))),
+            "baseline": (float(base_raw[0]), (int(base_raw[1][0]), int(base_raw[1][1]))),
+        }
+        confirmed = {r: (self.confirm[r].update(s, pk, dy, dx), pk) for r, (s, pk) in raw.items()}
+        self.hat = hat
+        self.evidence = e
+        self.last_motion = (dy, dx)
+        return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+
+    def _motion(self, frame: np.ndarray, motion: tuple[float, float] | None) -> tuple[float, float]:
+        if motion is not None:
+            if self.motion is not None:
+                self.motion.update(frame)  # keep its reference frame current
+            return float(motion[0]), float(motion[1])
+        if self.motion is not None:
+            dy, dx, _ok = self.motion.update(frame)
+            return dy, dx
+        return 0.0, 0.0
+
+    def _filters(
+        self, y: np.ndarray, dy: float, dx: float
+    ) -> tuple[tuple[float, Any], tuple[float, Any], tuple[float, tuple[int, int]], np.ndarray]:
+        """Shift, step and rules of every filter of the bank: the best Greedy 1, Greedy 2 and ISD
+        and the posterior of the ISD's filter."""
+        best1: tuple[float, Any] = (-math.inf, (0, 0))
+        best2: tuple[float, Any] = (-math.inf, (0, 0))
+        best_out = (0.0, (0, 0))
+        best_post: np.ndarray | None = None  # the posterior of the ISD's filter, if copied already
+        for i, (hyp, flt) in enumerate(zip(self.hypotheses, self.filters, strict=True)):
+            if hyp == "scene" and (dy != 0.0 or dx != 0.0):
+                flt.shift(dy, dx)
+            for j, (g1, p1, g2, p2, ln_out) in enumerate(flt.step(y)):
+                post_ij = None
+                if self._pool_k:
+                    post_ij = flt.posterior(j)
+                    (g1, p1), (g2, p2) = self._pooled_rules(post_ij)
+                if g1 > best1[0]:
+                    best1 = (g1, p1)
+                if g2 > best2[0]:
+                    best2 = (g2, p2)
+                isd = -ln_out / math.log(10.0)
+                if (i, j) == (0, 0) or isd > best_out[0]:
+                    best_out = (isd, (i, j))
+                    best_post = post_ij
+        post = (
+            best_post
+            if best_post is not None
+            else self.filters[best_out[1][0]].posterior(best_out[1][1])
+        )
+        return best1, best2, best_out, post
+
+    def _step_reference(self, frame: np.ndarray, motion: tuple[float, float] | None) -> dict[str, Any]:
+        """:meth:`step` stage by stage, as first written (``reference=True``)."""
         cfg = self.cfg
         hat = _core.morphology(frame, se=cfg.se, polarity=cfg.polarity)
         z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor)
