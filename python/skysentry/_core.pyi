@@ -42,6 +42,31 @@ def pooled_rules(
 def bounded_likelihood(
     evidence: npt.NDArray[np.float32], *, kappa: float, cap: float, floor: float = 0.0
 ) -> npt.NDArray[np.float32]: ...
+def clutter_evidence(
+    z: npt.NDArray[np.float32],
+    bg: npt.NDArray[np.float32],
+    bg_image: npt.NDArray[np.float32] | None,
+    dy: int,
+    dx: int,
+    *,
+    alpha: float,
+    gain: float,
+    radius: int,
+    kappa: float,
+    cap: float,
+    floor: float,
+    mask: npt.NDArray[np.bool_] | None = None,
+    search_mask: npt.NDArray[np.bool_] | None = None,
+) -> tuple[
+    npt.NDArray[np.float32],
+    npt.NDArray[np.float32],
+    npt.NDArray[np.float32],
+    npt.NDArray[np.float32] | None,
+    tuple[float, tuple[int, int]],
+]: ...
+def argmax_masked(
+    x: npt.NDArray[np.float32], search_mask: npt.NDArray[np.bool_] | None = None
+) -> tuple[float, tuple[int, int]]: ...
 
 @final
 class HmmFilter:

@@ -400,8 +400,7 @@ fn shift_row_fused(
 /// Σ_k w_k·src[r − iy − dr_k][c − ix − dc_k]`, terms in order, zero weights and sources outside the
 /// image skipped (they add exactly 0). The reference of [`shift_row_fused`].
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
-#[cfg_attr(not(test), allow(dead_code))]
+#[cfg(test)]
 fn shift_row(
     src: &[f32],
     h: usize,
@@ -779,21 +778,28 @@ impl HmmBank {
             }
             let before = lane_sum_f64(&src);
             let src = &src;
-            let after: f64 = self
-                .state
+            // the rows' sums in row order, added in that order: a parallel `sum()` would add
+            // them in the order the work happened to be split, which differs from run to run
+            let mut row_sums: Vec<f64> = Vec::with_capacity(h);
+            self.state
                 .par_chunks_mut(nf * w)
                 .enumerate()
                 .map_init(
                     || vec![0.0f32; 2 * (w + 1)],
                     |pad, (r, block)| {
                         let out = &mut block[f * w..(f + 1) * w];
-                        crate::simd::dispatch_at(level, || {
-                            shift_row_fused(src, h, w, r, iy, ix, &terms, pad, out);
-                            lane_sum_f64(out)
-                        })
+                        crate::simd::dispatch_at(
+                            level,
+                            #[inline(always)]
+                            || {
+                                shift_row_fused(src, h, w, r, iy, ix, &terms, pad, out);
+                                lane_sum_f64(out)
+                            },
+                        )
                     },
                 )
-                .sum();
+                .collect_into_vec(&mut row_sums);
+            let after: f64 = row_sums.iter().sum();
             let lost = (before - after).max(0.0) * self.norm[f];
             if lost > 0.0 {
                 let p_out = (self.log_out[f].exp() + lost).min(1.0);
@@ -1305,9 +1311,11 @@ fn band_pass(
     gs: &mut GroupScratch,
 ) {
     // the same source compiled for AVX-512 / AVX2 / baseline (crate::simd), same result bit for bit
-    crate::simd::dispatch_at(ctx.level, || {
-        band_pass_impl(ctx, next, y, y0, g, g0, g1, b0, b1, gs)
-    })
+    crate::simd::dispatch_at(
+        ctx.level,
+        #[inline(always)]
+        || band_pass_impl(ctx, next, y, y0, g, g0, g1, b0, b1, gs),
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1596,6 +1604,39 @@ mod tests {
 
     /// The row-sliced, parallel shift equals the first (per-pixel) implementation: the state bit
     /// for bit, the out-of-image mass to 1e-12 (its sums are taken in another order).
+    #[test]
+    fn fused_shift_row_equals_the_term_by_term_row_bit_for_bit() {
+        let (h, w) = (9usize, 13usize);
+        let mut seed = 17u64;
+        let src: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) as f32).collect();
+        for (dy, dx) in [
+            (0.3, -1.7),
+            (2.0, 0.0),
+            (-0.5, 0.25),
+            (0.0, 12.5),
+            (-8.6, -12.9),
+            (1e-3, 7.9),
+            (20.0, 1.0),
+        ] {
+            let (iy, ix) = (f64::floor(dy) as i64, f64::floor(dx) as i64);
+            let (fy, fx) = ((dy - dy.floor()) as f32, (dx - dx.floor()) as f32);
+            let terms = [
+                ((1.0 - fy) * (1.0 - fx), 0i64, 0i64),
+                ((1.0 - fy) * fx, 0, 1),
+                (fy * (1.0 - fx), 1, 0),
+                (fy * fx, 1, 1),
+            ];
+            let mut pad = vec![0.0f32; 2 * (w + 1)];
+            for r in 0..h {
+                let (mut a, mut b) = (vec![0.0f32; w], vec![0.0f32; w]);
+                shift_row_fused(&src, h, w, r, iy, ix, &terms, &mut pad, &mut a);
+                shift_row(&src, h, w, r, iy, ix, &terms, &mut b);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "({dy}, {dx}) row {r}");
+            }
+        }
+    }
+
     #[test]
     fn fast_shift_equals_the_reference() {
         let params = HmmParams {

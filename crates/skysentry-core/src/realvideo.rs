@@ -103,9 +103,11 @@ pub fn normalised_evidence(
         // pad: the reflected column sums, +1 entry read (never used) after the last column
         || (vec![0.0f64; w], vec![0.0f64; w + 2 * rad + 1]),
         |(col, pad), (b, band)| {
-            crate::simd::dispatch_at(level, || {
-                box_band(y, h, w, rad, inv_area, floor, b * rows, band, col, pad)
-            })
+            crate::simd::dispatch_at(
+                level,
+                #[inline(always)]
+                || box_band(y, h, w, rad, inv_area, floor, b * rows, band, col, pad),
+            )
         },
     );
     Ok(())
@@ -135,7 +137,7 @@ fn running_sums(pad: &[f64], k: usize, val: impl Fn(f64) -> f32, out: &mut [f32]
         let (o1, rest) = rest.split_at_mut(seg);
         let (o2, o3) = rest.split_at_mut(seg);
         let [a0, a1, a2, a3] = &mut acc;
-        let (p0, p1, p2, p3) = (&pad[..], &pad[seg..], &pad[2 * seg..], &pad[3 * seg..]);
+        let (p0, p1, p2, p3) = (pad, &pad[seg..], &pad[2 * seg..], &pad[3 * seg..]);
         for c in 0..full {
             o0[c] = val(*a0);
             *a0 += p0[c + k] - p0[c];
@@ -302,9 +304,19 @@ pub fn clutter_evidence(
 /// Rows `r0..` of the stages after the clutter update (see [`clutter_evidence`]) on the band `eb`
 /// of `e` (updated in place by the mask), `yb` of `y`; the band's baseline maximum.
 #[inline(always)]
-fn evidence_band(q: &EvidenceStep<'_>, w: usize, r0: usize, eb: &mut [f32], yb: &mut [f32]) -> (f32, usize) {
+fn evidence_band(
+    q: &EvidenceStep<'_>,
+    w: usize,
+    r0: usize,
+    eb: &mut [f32],
+    yb: &mut [f32],
+) -> (f32, usize) {
     let mut best = (f32::NEG_INFINITY, usize::MAX);
-    for (i, (erow, yrow)) in eb.chunks_exact_mut(w).zip(yb.chunks_exact_mut(w)).enumerate() {
+    for (i, (erow, yrow)) in eb
+        .chunks_exact_mut(w)
+        .zip(yb.chunks_exact_mut(w))
+        .enumerate()
+    {
         let r = r0 + i;
         if let Some(m) = q.mask {
             for (v, &keep) in erow.iter_mut().zip(&m[r * w..(r + 1) * w]) {
@@ -380,25 +392,31 @@ pub fn argmax_masked(
         .par_chunks(rows * w)
         .enumerate()
         .map(|(b, band)| {
-            crate::simd::dispatch_at(level, || {
-                let mut best = (f32::NEG_INFINITY, usize::MAX);
-                for (i, row) in band.chunks_exact(w).enumerate() {
-                    let r = b * rows + i;
-                    let mr = search.map(|m| &m[r * w..(r + 1) * w]);
-                    let mx = match mr {
-                        None => crate::reduce::row_max(row),
-                        Some(m) => row_max_bool(row, m),
-                    };
-                    if mx > best.0 {
-                        let c = match mr {
-                            None => row.iter().position(|&v| v == mx),
-                            Some(m) => row.iter().zip(m).position(|(&v, &keep)| keep && v == mx),
+            crate::simd::dispatch_at(
+                level,
+                #[inline(always)]
+                || {
+                    let mut best = (f32::NEG_INFINITY, usize::MAX);
+                    for (i, row) in band.chunks_exact(w).enumerate() {
+                        let r = b * rows + i;
+                        let mr = search.map(|m| &m[r * w..(r + 1) * w]);
+                        let mx = match mr {
+                            None => crate::reduce::row_max(row),
+                            Some(m) => row_max_bool(row, m),
                         };
-                        best = (mx, r * w + c.unwrap_or(0));
+                        if mx > best.0 {
+                            let c = match mr {
+                                None => row.iter().position(|&v| v == mx),
+                                Some(m) => {
+                                    row.iter().zip(m).position(|(&v, &keep)| keep && v == mx)
+                                }
+                            };
+                            best = (mx, r * w + c.unwrap_or(0));
+                        }
                     }
-                }
-                best
-            })
+                    best
+                },
+            )
         })
         .reduce(|| (f32::NEG_INFINITY, usize::MAX), first_max);
     Ok((best.0, if best.1 == usize::MAX { 0 } else { best.1 }))
@@ -480,22 +498,26 @@ fn clutter_pass(
                 (vec![0.0f32; cap], vec![0.0f32; icap], vec![0.0f32; w])
             },
             |(hmax, imax, srow), (b, (((eb, bb), ib), yb))| {
-                crate::simd::dispatch_at(level, || {
-                    let shift = Shift {
-                        bg,
-                        z,
-                        h,
-                        w,
-                        dy,
-                        dx,
-                    };
-                    let image = img.zip(ib);
-                    clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow);
-                    match (q.as_ref(), yb) {
-                        (Some(q), Some(yb)) => evidence_band(q, w, b * rows, eb, yb),
-                        _ => none,
-                    }
-                })
+                crate::simd::dispatch_at(
+                    level,
+                    #[inline(always)]
+                    || {
+                        let shift = Shift {
+                            bg,
+                            z,
+                            h,
+                            w,
+                            dy,
+                            dx,
+                        };
+                        let image = img.zip(ib);
+                        clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow);
+                        match (q.as_ref(), yb) {
+                            (Some(q), Some(yb)) => evidence_band(q, w, b * rows, eb, yb),
+                            _ => none,
+                        }
+                    },
+                )
             },
         )
         .reduce(|| none, first_max);
@@ -649,7 +671,11 @@ pub fn bounded_likelihood(
     out.par_chunks_mut(1 << 15)
         .zip(e.par_chunks(1 << 15))
         .for_each(|(o, e)| {
-            crate::simd::dispatch_at(level, || likelihood_row(e, kappa, cap, floor, o))
+            crate::simd::dispatch_at(
+                level,
+                #[inline(always)]
+                || likelihood_row(e, kappa, cap, floor, o),
+            )
         });
     Ok(())
 }
@@ -745,47 +771,51 @@ pub fn pooled_max(
                 )
             },
             |(col, pad, sums), b| {
-                crate::simd::dispatch_at(level, || {
-                    let r0 = b * rows;
-                    let r1 = (r0 + rows).min(h);
-                    let row = |q: usize| &post[q * w..(q + 1) * w];
-                    col.fill(0.0);
-                    for q in r0.saturating_sub(rad)..(r0 + rad + 1).min(h) {
-                        for (s, &v) in col.iter_mut().zip(row(q)) {
-                            *s += v as f64;
-                        }
-                    }
-                    let mut best = (f32::NEG_INFINITY, usize::MAX);
-                    for r in r0..r1 {
-                        pad[rad..rad + w].copy_from_slice(col);
-                        // running sums as SEGS independent chains (instruction-level parallelism)
-                        running_sums(pad, k, |a| a as f32, sums);
-                        if let Some(m) = search {
-                            for (v, &keep) in sums.iter_mut().zip(&m[r * w..(r + 1) * w]) {
-                                *v = if keep { *v } else { f32::NEG_INFINITY };
+                crate::simd::dispatch_at(
+                    level,
+                    #[inline(always)]
+                    || {
+                        let r0 = b * rows;
+                        let r1 = (r0 + rows).min(h);
+                        let row = |q: usize| &post[q * w..(q + 1) * w];
+                        col.fill(0.0);
+                        for q in r0.saturating_sub(rad)..(r0 + rad + 1).min(h) {
+                            for (s, &v) in col.iter_mut().zip(row(q)) {
+                                *s += v as f64;
                             }
                         }
-                        // the row's maximum lane-wise, its first pixel only when it improves
-                        let mx = crate::reduce::row_max(sums);
-                        if mx > best.0 {
-                            let c = sums.iter().position(|&v| v == mx).unwrap_or(0);
-                            best = (mx, r * w + c);
-                        }
-                        if r + 1 < r1 {
-                            if r + rad + 1 < h {
-                                for (s, &v) in col.iter_mut().zip(row(r + rad + 1)) {
-                                    *s += v as f64;
+                        let mut best = (f32::NEG_INFINITY, usize::MAX);
+                        for r in r0..r1 {
+                            pad[rad..rad + w].copy_from_slice(col);
+                            // running sums as SEGS independent chains (instruction-level parallelism)
+                            running_sums(pad, k, |a| a as f32, sums);
+                            if let Some(m) = search {
+                                for (v, &keep) in sums.iter_mut().zip(&m[r * w..(r + 1) * w]) {
+                                    *v = if keep { *v } else { f32::NEG_INFINITY };
                                 }
                             }
-                            if r >= rad {
-                                for (s, &v) in col.iter_mut().zip(row(r - rad)) {
-                                    *s -= v as f64;
+                            // the row's maximum lane-wise, its first pixel only when it improves
+                            let mx = crate::reduce::row_max(sums);
+                            if mx > best.0 {
+                                let c = sums.iter().position(|&v| v == mx).unwrap_or(0);
+                                best = (mx, r * w + c);
+                            }
+                            if r + 1 < r1 {
+                                if r + rad + 1 < h {
+                                    for (s, &v) in col.iter_mut().zip(row(r + rad + 1)) {
+                                        *s += v as f64;
+                                    }
+                                }
+                                if r >= rad {
+                                    for (s, &v) in col.iter_mut().zip(row(r - rad)) {
+                                        *s -= v as f64;
+                                    }
                                 }
                             }
                         }
-                    }
-                    best
-                })
+                        best
+                    },
+                )
             },
         )
         .reduce(
@@ -849,9 +879,11 @@ pub fn pooled_rules(
                 )
             },
             |(col, pad, masked), (b, band)| {
-                crate::simd::dispatch_at(level, || {
-                    box_sum_band(post, h, w, rad, b * rows, band, col, pad, masked, search)
-                })
+                crate::simd::dispatch_at(
+                    level,
+                    #[inline(always)]
+                    || box_sum_band(post, h, w, rad, b * rows, band, col, pad, masked, search),
+                )
             },
         )
         .reduce(|| none, first);
@@ -862,39 +894,43 @@ pub fn pooled_rules(
         .map_init(
             || (vec![0.0f64; w], vec![0.0f32; w]),
             |(vs, zeta), b| {
-                crate::simd::dispatch_at(level, || {
-                    let mut best = none;
-                    let (r0, r1) = (b * rows, (b * rows + rows).min(h));
-                    let prow = |r: usize| &pooled[r * w..(r + 1) * w];
-                    for r in r0..r1 {
-                        for (v, &x) in vs.iter_mut().zip(prow(r)) {
-                            *v = x as f64;
-                        }
-                        if r >= k {
-                            for (v, &x) in vs.iter_mut().zip(prow(r - k)) {
-                                *v += x as f64;
+                crate::simd::dispatch_at(
+                    level,
+                    #[inline(always)]
+                    || {
+                        let mut best = none;
+                        let (r0, r1) = (b * rows, (b * rows + rows).min(h));
+                        let prow = |r: usize| &pooled[r * w..(r + 1) * w];
+                        for r in r0..r1 {
+                            for (v, &x) in vs.iter_mut().zip(prow(r)) {
+                                *v = x as f64;
+                            }
+                            if r >= k {
+                                for (v, &x) in vs.iter_mut().zip(prow(r - k)) {
+                                    *v += x as f64;
+                                }
+                            }
+                            if r + k < h {
+                                for (v, &x) in vs.iter_mut().zip(prow(r + k)) {
+                                    *v += x as f64;
+                                }
+                            }
+                            let pr = prow(r);
+                            zeta_row(vs, pr, k, zeta);
+                            if let Some(m) = search {
+                                for (z, &keep) in zeta.iter_mut().zip(&m[r * w..(r + 1) * w]) {
+                                    *z = if keep { *z } else { f32::NEG_INFINITY };
+                                }
+                            }
+                            let mx = crate::reduce::row_max(zeta);
+                            if mx > best.0 {
+                                let c = zeta.iter().position(|&v| v == mx).unwrap_or(0);
+                                best = (mx, r * w + c);
                             }
                         }
-                        if r + k < h {
-                            for (v, &x) in vs.iter_mut().zip(prow(r + k)) {
-                                *v += x as f64;
-                            }
-                        }
-                        let pr = prow(r);
-                        zeta_row(vs, pr, k, zeta);
-                        if let Some(m) = search {
-                            for (z, &keep) in zeta.iter_mut().zip(&m[r * w..(r + 1) * w]) {
-                                *z = if keep { *z } else { f32::NEG_INFINITY };
-                            }
-                        }
-                        let mx = crate::reduce::row_max(zeta);
-                        if mx > best.0 {
-                            let c = zeta.iter().position(|&v| v == mx).unwrap_or(0);
-                            best = (mx, r * w + c);
-                        }
-                    }
-                    best
-                })
+                        best
+                    },
+                )
             },
         )
         .reduce(|| none, first);
@@ -1036,6 +1072,125 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The running sums as first written (one loop, a test per column): the reference of
+    /// [`running_sums`], which must give the same bits.
+    fn running_sums_reference(pad: &[f64], k: usize, out: &mut [f32]) {
+        let w = out.len();
+        let seg = w.div_ceil(SEGS);
+        let mut acc = [0.0f64; SEGS];
+        for (j, a) in acc.iter_mut().enumerate() {
+            let s0 = (j * seg).min(w);
+            *a = pad[s0..s0 + k].iter().sum();
+        }
+        for c in 0..seg {
+            for (j, a) in acc.iter_mut().enumerate() {
+                let cc = j * seg + c;
+                if cc < w {
+                    out[cc] = *a as f32;
+                    *a += pad[cc + k] - pad[cc];
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn running_sums_equal_the_first_loop_bit_for_bit() {
+        for w in [1usize, 2, 3, 4, 5, 7, 8, 9, 13, 64, 97, 1920] {
+            for k in [1usize, 3, 7, 47] {
+                let mut seed = (w * 31 + k) as u64;
+                let pad: Vec<f64> = (0..w + k).map(|_| lcg(&mut seed) as f64 * 1e-3).collect();
+                let (mut a, mut b) = (vec![0.0f32; w], vec![0.0f32; w]);
+                running_sums(&pad, k, |v| v as f32, &mut a);
+                running_sums_reference(&pad, k, &mut b);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "w {w} k {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn zeta_row_equals_the_tested_edge_form_bit_for_bit() {
+        for w in [1usize, 5, 14, 15, 16, 100, 333] {
+            for k in [1usize, 7, 15] {
+                let mut seed = (w + 7 * k) as u64;
+                let vs: Vec<f64> = (0..w).map(|_| lcg(&mut seed) as f64).collect();
+                let pr: Vec<f32> = (0..w).map(|_| lcg(&mut seed)).collect();
+                let mut z = vec![0.0f32; w];
+                zeta_row(&vs, &pr, k, &mut z);
+                for c in 0..w {
+                    let mut ring = vs[c];
+                    if c >= k {
+                        ring += vs[c - k];
+                    }
+                    if c + k < w {
+                        ring += vs[c + k];
+                    }
+                    let want = (2.0 * pr[c] as f64 - ring) as f32;
+                    assert_eq!(z[c].to_bits(), want.to_bits(), "w {w} k {k} c {c}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn clutter_evidence_equals_the_separate_kernels_bit_for_bit() {
+        let (h, w) = (41, 67);
+        let mut seed = 5u64;
+        let z: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 6.0).collect();
+        let bg: Vec<f32> = (0..h * w).map(|_| lcg(&mut seed) * 6.0).collect();
+        let mask: Vec<bool> = (0..h * w).map(|i| (i / w) < 30 && (i % w) > 3).collect();
+        let search: Vec<bool> = (0..h * w).map(|i| (i / w) < 25 && (i % w) > 6).collect();
+        let p = ClutterStep {
+            dy: 2,
+            dx: -3,
+            alpha: 0.05,
+            gain: 1.0,
+            radius: 1,
+        };
+        for (m, sm) in [(None, None), (Some(&mask[..]), Some(&search[..]))] {
+            let q = EvidenceStep {
+                mask: m,
+                search: sm,
+                kappa: 0.5,
+                cap: 16.0,
+                floor: 1.0,
+            };
+            let (mut e1, mut y1, mut b1) = (vec![0.0; h * w], vec![0.0; h * w], vec![0.0; h * w]);
+            let best =
+                clutter_evidence(&z, h, w, &bg, None, p, q, &mut e1, &mut y1, &mut b1).unwrap();
+            let (mut e2, mut b2, mut y2) = (vec![0.0; h * w], vec![0.0; h * w], vec![0.0; h * w]);
+            clutter_update(&z, h, w, &bg, None, p, &mut e2, &mut b2).unwrap();
+            if let Some(m) = m {
+                for (v, &keep) in e2.iter_mut().zip(m) {
+                    *v *= if keep { 1.0 } else { 0.0 };
+                }
+            }
+            bounded_likelihood(&e2, 0.5, 16.0, 1.0, &mut y2).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&e1), bits(&e2));
+            assert_eq!(bits(&y1), bits(&y2));
+            assert_eq!(bits(&b1), bits(&b2));
+            let mut want = (f32::NEG_INFINITY, 0usize);
+            for (i, &v) in e2.iter().enumerate() {
+                if sm.is_none_or(|s| s[i]) && v > want.0 {
+                    want = (v, i);
+                }
+            }
+            assert_eq!(best, want);
+            assert_eq!(argmax_masked(&e2, h, w, sm).unwrap(), want);
+        }
+        let q = EvidenceStep {
+            mask: None,
+            search: Some(&[false; 41 * 67]),
+            kappa: 0.5,
+            cap: 16.0,
+            floor: 1.0,
+        };
+        let (mut e, mut y, mut b) = (vec![0.0; h * w], vec![0.0; h * w], vec![0.0; h * w]);
+        assert!(clutter_evidence(&z, h, w, &bg, None, p, q, &mut e, &mut y, &mut b).is_err());
+        assert!(argmax_masked(&z, h, w + 1, None).is_err());
     }
 
     #[test]

@@ -485,6 +485,10 @@ fn f32_image<'a>(
     a: &'a PyReadonlyArray2<'_, f32>,
 ) -> PyResult<(&'a [f32], usize, usize)> {
     let (h, w) = (a.shape()[0], a.shape()[1]);
+    // (`as_slice` also accepts a Fortran-ordered array, whose pixels it would read transposed)
+    if !a.is_c_contiguous() {
+        return Err(dtype_error(format!("{what}: must be C-contiguous")));
+    }
     let s = a
         .as_slice()
         .map_err(|_| dtype_error(format!("{what}: must be C-contiguous")))?;
@@ -634,16 +638,7 @@ fn pooled_max(
     search_mask: Option<PyReadonlyArray2<'_, bool>>,
 ) -> PyResult<(f64, Peak)> {
     let (p, h, w) = f32_image("post", &post)?;
-    let m: Option<&[bool]> = match search_mask.as_ref() {
-        Some(a) => {
-            same_shape("search_mask", a.shape(), h, w)?;
-            Some(
-                a.as_slice()
-                    .map_err(|_| dtype_error("search_mask: must be C-contiguous".into()))?,
-            )
-        }
-        None => None,
-    };
+    let m = bool_image("search_mask", search_mask.as_ref(), h, w)?;
     let (v, i) = py
         .detach(|| skysentry_core::realvideo::pooled_max(p, h, w, pool, m))
         .py()?;
@@ -663,16 +658,7 @@ fn pooled_rules(
     search_mask: Option<PyReadonlyArray2<'_, bool>>,
 ) -> PyResult<((f64, Peak), (f64, Peak))> {
     let (p, h, w) = f32_image("post", &post)?;
-    let m: Option<&[bool]> = match search_mask.as_ref() {
-        Some(a) => {
-            same_shape("search_mask", a.shape(), h, w)?;
-            Some(
-                a.as_slice()
-                    .map_err(|_| dtype_error("search_mask: must be C-contiguous".into()))?,
-            )
-        }
-        None => None,
-    };
+    let m = bool_image("search_mask", search_mask.as_ref(), h, w)?;
     let ((v1, i1), (v2, i2)) = py
         .detach(|| skysentry_core::realvideo::pooled_rules(p, h, w, pool, m))
         .py()?;
@@ -688,6 +674,9 @@ fn bool_image<'a>(
     match a {
         Some(a) => {
             same_shape(what, a.shape(), h, w)?;
+            if !a.is_c_contiguous() {
+                return Err(dtype_error(format!("{what}: must be C-contiguous")));
+            }
             Ok(Some(a.as_slice().map_err(|_| {
                 dtype_error(format!("{what}: must be C-contiguous"))
             })?))

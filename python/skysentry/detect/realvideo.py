@@ -191,11 +191,7 @@ class RealVideoFrontEnd:
                 if (i, j) == (0, 0) or isd > best_out[0]:
                     best_out = (isd, (i, j))
                     best_post = post_ij
-        post = (
-            best_post
-            if best_post is not None
-            else self.filters[best_out[1][0]].posterior(best_out[1][1])
-        )
+        post = best_post if best_post is not None else self.filters[best_out[1][0]].posterior(best_out[1][1])
         return best1, best2, best_out, post
 
     def _step_reference(self, frame: np.ndarray, motion: tuple[float, float] | None) -> dict[str, Any]:
