@@ -215,3 +215,65 @@ def test_posterior_shift_is_deterministic_across_threads() -> None:
             outs.append(f.log_out(0))
         assert outs[0] == outs[1]
     np.testing.assert_array_equal(banks[0].posterior(0), banks[1].posterior(0))
+
+
+def test_output_buffers_give_the_same_arrays_and_reject_bad_buffers() -> None:
+    h, w = 33, 47
+    rng = np.random.default_rng(21)
+    hat = rng.exponential(3.0, (h, w)).astype(np.float32)
+    kw = dict(box_size=9, floor_fraction=0.5, floor_min=1.0)
+    buf = np.full((h, w), np.nan, np.float32)
+    got = _core.normalised_evidence(hat, out=buf, **kw)
+    assert got is buf
+    np.testing.assert_array_equal(buf, _core.normalised_evidence(hat, **kw))
+    z = rng.exponential(1.0, (h, w)).astype(np.float32)
+    bg = rng.exponential(1.0, (h, w)).astype(np.float32)
+    ckw = dict(alpha=0.1, gain=1.0, radius=1, kappa=0.5, cap=16.0, floor=0.5)
+    y_buf, b_buf = np.full((h, w), np.nan, np.float32), np.full((h, w), np.nan, np.float32)
+    a = _core.clutter_evidence(z, bg, None, 1, -2, y_out=y_buf, bg_out=b_buf, **ckw)
+    b = _core.clutter_evidence(z, bg, None, 1, -2, **ckw)
+    assert a[1] is y_buf and a[2] is b_buf
+    for u, v in zip(a[:3], b[:3], strict=True):
+        np.testing.assert_array_equal(u, v)
+    assert a[4] == b[4]
+    f = _core.HmmFilter(h, w, patches=[([(0, 0), (0, 1)], [0.5, 0.5])], p_enter=0.01, p_exit=0.01)
+    f.step(z)
+    p_buf = np.empty((h, w), np.float32)
+    assert f.posterior(0, out=p_buf) is p_buf
+    np.testing.assert_array_equal(p_buf, f.posterior(0))
+    # bad buffers: shape, order, dtype, an input passed as the output, read-only
+    with pytest.raises(ShapeError, match="out"):
+        _core.normalised_evidence(hat, out=np.empty((h, w + 1), np.float32), **kw)
+    with pytest.raises(DtypeError, match="C-contiguous"):
+        _core.normalised_evidence(hat, out=np.empty((w, h), np.float32).T, **kw)
+    with pytest.raises(TypeError):
+        _core.normalised_evidence(hat, out=np.empty((h, w), np.float64), **kw)
+    with pytest.raises(InvalidValueError, match="out"):
+        _core.normalised_evidence(hat, out=hat, **kw)
+    with pytest.raises(InvalidValueError, match="bg_out"):
+        _core.clutter_evidence(z, bg, None, 0, 0, bg_out=bg, **ckw)
+    ro = np.empty((h, w), np.float32)
+    ro.flags.writeable = False
+    with pytest.raises(InvalidValueError, match="y_out"):
+        _core.clutter_evidence(z, bg, None, 0, 0, y_out=ro, **ckw)
+    with pytest.raises(ShapeError, match="out"):
+        f.posterior(0, out=np.empty((h - 1, w), np.float32))
+    with pytest.raises(InvalidValueError, match="index"):
+        f.posterior(3, out=p_buf)
+    with pytest.raises(DtypeError, match="C-contiguous"):
+        _core.pooled_rules(p_buf, 3, np.asfortranarray(np.ones((h, w), bool)))
+
+
+def test_returned_evidence_is_not_overwritten_by_later_frames() -> None:
+    """The fast path reuses its scratch buffers from frame to frame; what it hands out (the evidence,
+    the morphology output) must stay as it was."""
+    h, w = 64, 80
+    frames = _target_sequence(h, w, 6, seed=1)
+    fe = RealVideoFrontEnd((h, w), DetectorConfig())
+    kept = []
+    for f in frames:
+        fe.step(f)
+        kept.append((fe.evidence, fe.evidence.copy(), fe.hat, fe.hat.copy()))
+    for e, e0, hat, hat0 in kept:
+        np.testing.assert_array_equal(e, e0)
+        np.testing.assert_array_equal(hat, hat0)

@@ -5,7 +5,10 @@
 
 use std::collections::HashMap;
 
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2, PyReadwriteArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use skysentry_core::detector::Detector as CoreDetector;
 use skysentry_core::hmm::{HmmBank, HmmParams, Patch};
@@ -243,10 +246,29 @@ impl HmmFilter {
         self.inner.reset();
     }
 
-    /// Normalised pixel posterior of filter `index` (float32 copy).
-    #[pyo3(signature = (index = 0))]
-    fn posterior<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        posterior_of(py, &self.inner, index)
+    /// Normalised pixel posterior of filter `index` (float32 copy; into `out`, a C-contiguous
+    /// float32 array of the frame's shape, and returned, when given: no allocation per frame).
+    #[pyo3(signature = (index = 0, out = None))]
+    fn posterior<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        out: Option<Bound<'py, PyArray2<f32>>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let Some(out) = out else {
+            return posterior_of(py, &self.inner, index);
+        };
+        check_index(&self.inner, index)?;
+        let (h, w) = self.inner.shape();
+        {
+            let mut rw = out_image("out", &out, h, w)?;
+            let o = rw
+                .as_slice_mut()
+                .map_err(|_| dtype_error("out: must be C-contiguous".into()))?;
+            let inner = &self.inner;
+            py.detach(|| inner.posterior_into(index, o)).py()?;
+        }
+        Ok(out)
     }
 
     /// `ln X̂^{N+1}` of filter `index`.
@@ -260,6 +282,26 @@ impl HmmFilter {
     fn n_filters(&self) -> usize {
         self.inner.n_filters()
     }
+}
+
+/// An output array given by the caller: float32, `h × w`, C-contiguous, not borrowed elsewhere
+/// (e.g. not also passed as an input of the same call).
+fn out_image<'py>(
+    what: &str,
+    out: &Bound<'py, PyArray2<f32>>,
+    h: usize,
+    w: usize,
+) -> PyResult<PyReadwriteArray2<'py, f32>> {
+    same_shape(what, out.shape(), h, w)?;
+    if !out.is_c_contiguous() {
+        return Err(dtype_error(format!("{what}: must be C-contiguous")));
+    }
+    out.try_readwrite().map_err(|_| {
+        crate::errors::to_pyerr(skysentry_core::CoreError::value(
+            what,
+            "is not writeable or is also an input of this call",
+        ))
+    })
 }
 
 fn check_index(bank: &HmmBank, index: usize) -> PyResult<()> {
@@ -521,15 +563,37 @@ fn same_shape(what: &str, a: &[usize], h: usize, w: usize) -> PyResult<()> {
 /// `hat / max(box_mean(hat), max(floor_fraction·mean(hat), floor_min))` (float32; box mean with
 /// reflected borders). The fused kernel behind `skysentry.detect.evidence.normalised_evidence`.
 #[pyfunction]
-#[pyo3(signature = (hat, *, box_size, floor_fraction, floor_min))]
+#[pyo3(signature = (hat, *, box_size, floor_fraction, floor_min, out = None))]
 fn normalised_evidence<'py>(
     py: Python<'py>,
     hat: PyReadonlyArray2<'py, f32>,
     box_size: usize,
     floor_fraction: f64,
     floor_min: f64,
+    out: Option<Bound<'py, PyArray2<f32>>>,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let (y, h, w) = f32_image("hat", &hat)?;
+    if let Some(out) = out {
+        {
+            let mut rw = out_image("out", &out, h, w)?;
+            let o = rw
+                .as_slice_mut()
+                .map_err(|_| dtype_error("out: must be C-contiguous".into()))?;
+            py.detach(|| {
+                skysentry_core::realvideo::normalised_evidence(
+                    y,
+                    h,
+                    w,
+                    box_size,
+                    floor_fraction,
+                    floor_min,
+                    o,
+                )
+            })
+            .py()?;
+        }
+        return Ok(out);
+    }
     let out = py
         .detach(|| {
             let mut out = vec![0.0f32; h * w];
@@ -699,7 +763,7 @@ type ClutterEvidence<'py> = (
 /// `search_mask` (first maximum). Returns `(e, y, new_bg, new_bg_image, baseline)`, each value the
 /// one the separate kernels give, bit for bit.
 #[pyfunction]
-#[pyo3(signature = (z, bg, bg_image, dy, dx, *, alpha, gain, radius, kappa, cap, floor, mask = None, search_mask = None))]
+#[pyo3(signature = (z, bg, bg_image, dy, dx, *, alpha, gain, radius, kappa, cap, floor, mask = None, search_mask = None, y_out = None, bg_out = None))]
 #[allow(clippy::too_many_arguments)]
 fn clutter_evidence<'py>(
     py: Python<'py>,
@@ -716,6 +780,8 @@ fn clutter_evidence<'py>(
     floor: f32,
     mask: Option<PyReadonlyArray2<'py, bool>>,
     search_mask: Option<PyReadonlyArray2<'py, bool>>,
+    y_out: Option<Bound<'py, PyArray2<f32>>>,
+    bg_out: Option<Bound<'py, PyArray2<f32>>>,
 ) -> PyResult<ClutterEvidence<'py>> {
     let (zs, h, w) = f32_image("evidence", &z)?;
     same_shape("background", bg.shape(), h, w)?;
@@ -743,28 +809,77 @@ fn clutter_evidence<'py>(
         cap,
         floor,
     };
+    // the caller's buffers for y and the new background, when given (no allocation per frame)
+    let mut y_rw = match y_out.as_ref() {
+        Some(a) => Some(out_image("y_out", a, h, w)?),
+        None => None,
+    };
+    let mut b_rw = match bg_out.as_ref() {
+        Some(a) => Some(out_image("bg_out", a, h, w)?),
+        None => None,
+    };
+    let y_given = match y_rw.as_mut() {
+        Some(a) => Some(
+            a.as_slice_mut()
+                .map_err(|_| dtype_error("y_out: must be C-contiguous".into()))?,
+        ),
+        None => None,
+    };
+    let b_given = match b_rw.as_mut() {
+        Some(a) => Some(
+            a.as_slice_mut()
+                .map_err(|_| dtype_error("bg_out: must be C-contiguous".into()))?,
+        ),
+        None => None,
+    };
     let (e, y, b, io, best) = py
         .detach(|| {
             let mut e = vec![0.0f32; h * w];
-            let mut y = vec![0.0f32; h * w];
-            let mut b = vec![0.0f32; h * w];
+            let mut y = if y_given.is_some() {
+                Vec::new()
+            } else {
+                vec![0.0f32; h * w]
+            };
+            let mut b = if b_given.is_some() {
+                Vec::new()
+            } else {
+                vec![0.0f32; h * w]
+            };
             let mut io = img.map(|_| vec![0.0f32; h * w]);
             let pair = img.zip(io.as_deref_mut());
+            let ys: &mut [f32] = match y_given {
+                Some(s) => s,
+                None => &mut y,
+            };
+            let bs_out: &mut [f32] = match b_given {
+                Some(s) => s,
+                None => &mut b,
+            };
             skysentry_core::realvideo::clutter_evidence(
-                zs, h, w, bs, pair, p, q, &mut e, &mut y, &mut b,
+                zs, h, w, bs, pair, p, q, &mut e, ys, bs_out,
             )
             .map(|best| (e, y, b, io, best))
         })
         .py()?;
+    drop(y_rw);
+    drop(b_rw);
     let io = match io {
         Some(v) => Some(to_array2(py, v, h, w)?),
         None => None,
     };
+    let y = match y_out {
+        Some(a) => a,
+        None => to_array2(py, y, h, w)?,
+    };
+    let b = match bg_out {
+        Some(a) => a,
+        None => to_array2(py, b, h, w)?,
+    };
     let (v, i) = best;
     Ok((
         to_array2(py, e, h, w)?,
-        to_array2(py, y, h, w)?,
-        to_array2(py, b, h, w)?,
+        y,
+        b,
         io,
         (v as f64, (i / w, i % w)),
     ))

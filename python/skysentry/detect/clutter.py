@@ -109,10 +109,12 @@ class ClutterBackground:
         self.alpha = float(alpha)
         self.gain = float(gain)
         self._bg: np.ndarray | None = None
+        self._spare: np.ndarray | None = None  # a buffer for the next background (update_evidence)
         self._carry = [0.0, 0.0]
 
     def reset(self) -> None:
         self._bg = None
+        self._spare = None
         self._bg_image = None
         self._carry = [0.0, 0.0]
 
@@ -132,14 +134,16 @@ class ClutterBackground:
         floor: float,
         mask: np.ndarray | None = None,
         search_mask: np.ndarray | None = None,
+        y_out: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[float, tuple[int, int]]]:
         """:meth:`update` and the real front end's next stages in one Rust pass
         (``skysentry._core.clutter_evidence``): returns ``(e, y, (max, peak))`` with ``e`` the
         suppressed evidence zeroed outside ``mask``, ``y`` its bounded likelihood
         (:func:`skysentry.detect.evidence.bounded_likelihood`) and the first maximum of ``e`` over
         ``search_mask`` (boolean, C-contiguous; None = everywhere) — the values of the separate
-        stages, bit for bit (tests/test_realvideo_speed.py). The numpy backend and the first frame
-        run the separate stages."""
+        stages, bit for bit (tests/test_realvideo_speed.py). ``y_out``: a float32 buffer to write
+        ``y`` into (the new background goes into the previous frame's buffer: no allocation for
+        either). The numpy backend and the first frame run the separate stages."""
         from .evidence import bounded_likelihood  # (evidence imports nothing from here)
 
         z = np.ascontiguousarray(z, dtype=np.float32)
@@ -158,9 +162,10 @@ class ClutterBackground:
         iy, ix = round(self._carry[0]), round(self._carry[1])
         self._carry[0] -= iy
         self._carry[1] -= ix
+        old = self._bg
         e, y, self._bg, new_image, base = _core.clutter_evidence(
             z,
-            self._bg,
+            old,
             self._bg_image if self.mode == "relative" else None,
             iy,
             ix,
@@ -172,7 +177,10 @@ class ClutterBackground:
             floor=float(floor),
             mask=mask,
             search_mask=search_mask,
+            y_out=y_out,
+            bg_out=self._spare,
         )
+        self._spare = old  # B_{k−1}, no longer needed: the next frame's output buffer
         if new_image is not None:
             self._bg_image = new_image
         return e, y, base

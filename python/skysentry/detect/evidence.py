@@ -45,21 +45,28 @@ __all__ = [
 
 
 def normalised_evidence(
-    hat: np.ndarray, *, box: int = 47, floor_fraction: float = 0.5, floor_min: float = 1.0
+    hat: np.ndarray,
+    *,
+    box: int = 47,
+    floor_fraction: float = 0.5,
+    floor_min: float = 1.0,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """``z = hat / max(box_mean(hat), floor_fraction·mean(hat), floor_min)`` (float32).
 
     ``box`` odd, ≥ 3 (pixels); the box mean has reflected borders (OpenCV's ``BORDER_REFLECT``).
     See the module docstring for why this is CFAR-like. Computed by one fused, parallel Rust kernel
     (``skysentry._core.normalised_evidence``: running f64 box sums); equal to
-    :func:`normalised_evidence_reference` (``cv2.blur``) within 1e-5 relative.
+    :func:`normalised_evidence_reference` (``cv2.blur``) within 1e-5 relative. ``out``: a
+    C-contiguous float32 array of the hat's shape to write ``z`` into (and return), so that a
+    stream of frames allocates nothing (2-D input only).
     """
     _check_norm(box, floor_fraction, floor_min)
     y = np.ascontiguousarray(hat, dtype=np.float32)
     if y.ndim != 2:
         return normalised_evidence_reference(y, box=box, floor_fraction=floor_fraction, floor_min=floor_min)
     return _core.normalised_evidence(
-        y, box_size=box, floor_fraction=float(floor_fraction), floor_min=float(floor_min)
+        y, box_size=box, floor_fraction=float(floor_fraction), floor_min=float(floor_min), out=out
     )
 
 

@@ -104,6 +104,7 @@ class RealVideoFrontEnd:
         self.hat = np.zeros(shape, dtype=np.float32)
         self.evidence = np.zeros(shape, dtype=np.float32)
         self.last_motion = (0.0, 0.0)
+        self._buffers: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
         for f in self.filters:
@@ -131,12 +132,15 @@ class RealVideoFrontEnd:
             return self._step_reference(frame, motion)
         cfg = self.cfg
         hat = _core.morphology(frame, se=cfg.se, polarity=cfg.polarity)
-        z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor)
+        # z and y never leave the step (e does: self.evidence), so they are written into buffers
+        # kept from frame to frame
+        zbuf = self._buffer("z") if self.clutter is not None else None
+        z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor, out=zbuf)
         dy, dx = self._motion(frame, motion)
         lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         if self.clutter is not None:
             e, y, base_raw = self.clutter.update_evidence(
-                z, dy, dx, mask=self._mask, search_mask=self._searched, **lik
+                z, dy, dx, mask=self._mask, search_mask=self._searched, y_out=self._buffer("y"), **lik
             )
         else:
             e = z if self._evmask is None else z * self._evmask
@@ -155,6 +159,13 @@ class RealVideoFrontEnd:
         self.evidence = e
         self.last_motion = (dy, dx)
         return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+
+    def _buffer(self, name: str) -> np.ndarray:
+        """A float32 frame-sized scratch array of the fast path, kept between frames."""
+        b = self._buffers.get(name)
+        if b is None:
+            b = self._buffers[name] = np.empty(self.shape, np.float32)
+        return b
 
     def _motion(self, frame: np.ndarray, motion: tuple[float, float] | None) -> tuple[float, float]:
         if motion is not None:
@@ -181,7 +192,7 @@ class RealVideoFrontEnd:
             for j, (g1, p1, g2, p2, ln_out) in enumerate(flt.step(y)):
                 post_ij = None
                 if self._pool_k:
-                    post_ij = flt.posterior(j)
+                    post_ij = flt.posterior(j, out=self._buffer(f"post{i}.{j}"))
                     (g1, p1), (g2, p2) = self._pooled_rules(post_ij)
                 if g1 > best1[0]:
                     best1 = (g1, p1)
