@@ -495,9 +495,14 @@ fn clutter_pass(
         .map_init(
             || {
                 let icap = if img.is_some() { cap } else { 0 };
-                (vec![0.0f32; cap], vec![0.0f32; icap], vec![0.0f32; w])
+                (
+                    vec![0.0f32; cap],
+                    vec![0.0f32; icap],
+                    vec![0.0f32; w],
+                    vec![0.0f32; cap],
+                )
             },
-            |(hmax, imax, srow), (b, (((eb, bb), ib), yb))| {
+            |(hmax, imax, srow, sband), (b, (((eb, bb), ib), yb))| {
                 crate::simd::dispatch_at(
                     level,
                     #[inline(always)]
@@ -511,7 +516,7 @@ fn clutter_pass(
                             dx,
                         };
                         let image = img.zip(ib);
-                        clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow);
+                        clutter_band(&shift, p, b * rows, eb, bb, image, hmax, imax, srow, sband);
                         match (q.as_ref(), yb) {
                             (Some(q), Some(yb)) => evidence_band(q, w, b * rows, eb, yb),
                             _ => none,
@@ -528,6 +533,21 @@ fn clutter_pass(
 #[inline(always)]
 fn hmax_row(row: &[f32], rad: usize, out: &mut [f32]) {
     let w = row.len();
+    let mx = |o: f32, v: f32| if v > o { v } else { o };
+    if rad == 1 && w >= 3 {
+        // the passes below in one, the same comparisons in the same order: max(max(x, right), left)
+        out[0] = mx(row[0], row[1]);
+        for (((o, &l), &c), &r) in out[1..w - 1]
+            .iter_mut()
+            .zip(&row[..w - 2])
+            .zip(&row[1..w - 1])
+            .zip(&row[2..])
+        {
+            *o = mx(mx(c, r), l);
+        }
+        out[w - 1] = mx(row[w - 1], row[w - 2]);
+        return;
+    }
     out.copy_from_slice(row);
     for d in 1..=rad.min(w.saturating_sub(1)) {
         for (o, &v) in out[..w - d].iter_mut().zip(&row[d..]) {
@@ -543,7 +563,21 @@ fn hmax_row(row: &[f32], rad: usize, out: &mut [f32]) {
 #[inline(always)]
 fn vmax_rows(hmax: &[f32], q0: usize, lo: usize, hi: usize, out: &mut [f32]) {
     let w = out.len();
-    out.copy_from_slice(&hmax[(lo - q0) * w..(lo - q0 + 1) * w]);
+    let row = |q: usize| &hmax[(q - q0) * w..(q - q0 + 1) * w];
+    if hi == lo + 3 {
+        // three rows (radius 1) in one pass, the same comparisons in the same order
+        for (((o, &x), &y), &z) in out
+            .iter_mut()
+            .zip(row(lo))
+            .zip(row(lo + 1))
+            .zip(row(lo + 2))
+        {
+            let m = if y > x { y } else { x };
+            *o = if z > m { z } else { m };
+        }
+        return;
+    }
+    out.copy_from_slice(row(lo));
     for q in lo + 1..hi {
         for (o, &v) in out.iter_mut().zip(&hmax[(q - q0) * w..(q - q0 + 1) * w]) {
             *o = if v > *o { v } else { *o };
@@ -598,6 +632,7 @@ fn clutter_band(
     hmax: &mut [f32],
     imax: &mut [f32],
     srow: &mut [f32],
+    sband: &mut [f32],
 ) {
     let (h, w, rad) = (s.h, s.w, p.radius);
     let n_rows = eb.len() / w;
@@ -607,8 +642,10 @@ fn clutter_band(
     let q0 = r0.saturating_sub(rad);
     let q1 = (r1 + rad).min(h);
     for q in q0..q1 {
-        s.row_into(q, srow);
-        hmax_row(srow, rad, &mut hmax[(q - q0) * w..(q - q0 + 1) * w]);
+        // B' row q, kept for the running average below
+        let sq = &mut sband[(q - q0) * w..(q - q0 + 1) * w];
+        s.row_into(q, sq);
+        hmax_row(sq, rad, &mut hmax[(q - q0) * w..(q - q0 + 1) * w]);
         if let Some((img, _)) = &image {
             hmax_row(
                 &img[q * w..(q + 1) * w],
@@ -640,13 +677,8 @@ fn clutter_band(
             }
         }
         // the shifted background itself (its running average is the new B)
-        s.row_into(r, srow);
-        for (((o, bo), &sv), &zv) in erow
-            .iter_mut()
-            .zip(brow.iter_mut())
-            .zip(srow.iter())
-            .zip(zr)
-        {
+        let sr = &sband[(r - q0) * w..(r - q0 + 1) * w];
+        for (((o, bo), &sv), &zv) in erow.iter_mut().zip(brow.iter_mut()).zip(sr.iter()).zip(zr) {
             let ev = zv - g * *o;
             *o = if ev > 0.0 { ev } else { 0.0 };
             *bo = sv * oma + a * zv;
