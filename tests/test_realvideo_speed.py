@@ -277,3 +277,42 @@ def test_returned_evidence_is_not_overwritten_by_later_frames() -> None:
     for e, e0, hat, hat0 in kept:
         np.testing.assert_array_equal(e, e0)
         np.testing.assert_array_equal(hat, hat0)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("reduce", [2, 4, 8, 16])
+def test_area_reduce_equals_opencv_inter_area_bit_for_bit(dtype: type, reduce: int) -> None:
+    import cv2
+
+    rng = np.random.default_rng(reduce)
+    for h, w in [(16, 32), (272, 480), (512, 640)]:
+        f = rng.integers(0, np.iinfo(dtype).max + 1, (h, w), dtype=dtype)
+        want = cv2.resize(f.astype(np.float32), (w // reduce, h // reduce), interpolation=cv2.INTER_AREA)
+        np.testing.assert_array_equal(_core.area_reduce(f, reduce), want)
+
+
+def test_area_reduce_rejects_bad_input() -> None:
+    f = np.zeros((16, 24), np.uint8)
+    with pytest.raises(InvalidValueError, match="reduce"):
+        _core.area_reduce(f, 3)
+    with pytest.raises(InvalidValueError, match="reduce"):
+        _core.area_reduce(f, 0)
+    with pytest.raises(ShapeError, match="multiple"):
+        _core.area_reduce(np.zeros((18, 24), np.uint8), 4)
+    with pytest.raises(DtypeError, match="uint8 or uint16"):
+        _core.area_reduce(f.astype(np.float32), 4)
+    with pytest.raises(DtypeError, match="C-contiguous"):
+        _core.area_reduce(np.zeros((24, 16), np.uint8).T, 4)
+    with pytest.raises(ShapeError, match="2-D"):
+        _core.area_reduce(np.zeros((4, 4, 4), np.uint8), 2)
+
+
+def test_fast_motion_equals_opencv_motion_on_a_ground_band() -> None:
+    """Odd band heights fall back to OpenCV; multiples of the reduction take the Rust reduction;
+    both give the reference's numbers."""
+    for first_row in (None, 40, 37):
+        frames = _pan_frames(160, 200, n=6, seed=4)
+        a = PhaseCorrelationMotion(first_row=first_row)
+        b = PhaseCorrelationMotion(first_row=first_row, reuse_spectrum=False)
+        for f in frames:
+            assert a.update(f) == b.update(f)

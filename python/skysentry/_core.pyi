@@ -71,6 +71,9 @@ def clutter_evidence(
     npt.NDArray[np.float32] | None,
     tuple[float, tuple[int, int]],
 ]: ...
+def area_reduce(
+    frame: npt.NDArray[np.uint8] | npt.NDArray[np.uint16], reduce: int
+) -> npt.NDArray[np.float32]: ...
 def argmax_masked(
     x: npt.NDArray[np.float32], search_mask: npt.NDArray[np.bool_] | None = None
 ) -> tuple[float, tuple[int, int]]: ...

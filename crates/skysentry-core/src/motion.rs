@@ -114,6 +114,82 @@ pub fn shift_bilinear(
     Ok((before - after).max(0.0))
 }
 
+/// Integer pixel types of [`area_reduce`] (their block sums are exact in `u32` and in `f32`).
+pub trait AreaPixel: Copy + Send + Sync {
+    /// The pixel value.
+    fn value(self) -> u32;
+}
+impl AreaPixel for u8 {
+    #[inline(always)]
+    fn value(self) -> u32 {
+        self as u32
+    }
+}
+impl AreaPixel for u16 {
+    #[inline(always)]
+    fn value(self) -> u32 {
+        self as u32
+    }
+}
+
+/// The `r × r` block means of an integer image (`h × w`, row-major, `h` and `w` multiples of `r`)
+/// into `out` (`(h/r) × (w/r)`, f32): the reduced frame of the phase correlation
+/// (`skysentry.detect.motion`). `r` is a power of two ≤ 16, so the mean `Σ·(1/r²)` is exact in f32
+/// (a block sum of u8/u16 pixels is an integer below 2²⁴) and equal, bit for bit, to OpenCV's
+/// `cv2.resize(frame.astype(float32), (w/r, h/r), interpolation=INTER_AREA)` whatever order that
+/// adds in; without the float copy of the whole frame. Rows of the output in parallel.
+pub fn area_reduce<T: AreaPixel>(
+    src: &[T],
+    h: usize,
+    w: usize,
+    r: usize,
+    out: &mut [f32],
+) -> CoreResult<()> {
+    if !(r.is_power_of_two() && (2..=16).contains(&r)) {
+        return Err(CoreError::value(
+            "reduce",
+            "must be a power of two in [2, 16]",
+        ));
+    }
+    if h == 0 || w == 0 || !h.is_multiple_of(r) || !w.is_multiple_of(r) {
+        return Err(CoreError::shape(
+            "frame",
+            format!("{h}x{w} is not a non-empty multiple of the reduction {r}"),
+        ));
+    }
+    if src.len() != h * w {
+        return Err(CoreError::shape("frame", "length differs from its shape"));
+    }
+    let (oh, ow) = (h / r, w / r);
+    if out.len() != oh * ow {
+        return Err(CoreError::shape("out", format!("expected {oh}x{ow}")));
+    }
+    let inv = 1.0f32 / (r * r) as f32;
+    let level = crate::simd::active();
+    use rayon::prelude::*;
+    out.par_chunks_mut(ow).enumerate().for_each_init(
+        || vec![0u32; w],
+        |col, (i, orow)| {
+            crate::simd::dispatch_at(
+                level,
+                #[inline(always)]
+                || {
+                    col.fill(0);
+                    for q in i * r..(i + 1) * r {
+                        for (c, &v) in col.iter_mut().zip(&src[q * w..(q + 1) * w]) {
+                            *c += v.value();
+                        }
+                    }
+                    for (o, blk) in orow.iter_mut().zip(col.chunks_exact(r)) {
+                        *o = blk.iter().sum::<u32>() as f32 * inv;
+                    }
+                },
+            )
+        },
+    );
+    Ok(())
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
@@ -210,5 +286,29 @@ mod tests {
         assert!(shift_bilinear(&s, 3, 3, 0.0, 2e6, &mut o).is_err());
         assert!(shift_bilinear(&s, 3, 4, 0.0, 0.0, &mut o).is_err());
         assert!(shift_bilinear(&s[..0], 0, 3, 0.0, 0.0, &mut o[..0]).is_err());
+    }
+
+    #[test]
+    fn area_reduce_is_the_exact_block_mean() {
+        let (h, w) = (12usize, 20usize);
+        let src: Vec<u8> = (0..h * w).map(|i| ((i * 37 + i / 7) % 256) as u8).collect();
+        for r in [2usize, 4] {
+            let mut out = vec![0.0f32; (h / r) * (w / r)];
+            area_reduce(&src, h, w, r, &mut out).unwrap();
+            for (k, &o) in out.iter().enumerate() {
+                let (i, j) = (k / (w / r), k % (w / r));
+                let mut s = 0u32;
+                for a in 0..r {
+                    for b in 0..r {
+                        s += src[(i * r + a) * w + j * r + b] as u32;
+                    }
+                }
+                assert_eq!(o, s as f32 / (r * r) as f32);
+            }
+        }
+        let mut out = vec![0.0f32; 15];
+        assert!(area_reduce(&src, h, w, 3, &mut out).is_err());
+        assert!(area_reduce(&src, h, w - 1, 4, &mut out).is_err());
+        assert!(area_reduce(&src, h, w, 4, &mut out[..14]).is_err());
     }
 }

@@ -491,6 +491,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pooled_rules, m)?)?;
     m.add_function(wrap_pyfunction!(clutter_evidence, m)?)?;
     m.add_function(wrap_pyfunction!(argmax_masked, m)?)?;
+    m.add_function(wrap_pyfunction!(area_reduce, m)?)?;
     Ok(())
 }
 
@@ -900,4 +901,46 @@ fn argmax_masked(
         .detach(|| skysentry_core::realvideo::argmax_masked(xs, h, w, m))
         .py()?;
     Ok((v as f64, (i / w, i % w)))
+}
+
+/// The `reduce × reduce` block means (float32) of a uint8 or uint16 frame whose sides are multiples
+/// of `reduce` (a power of two in [2, 16]): `cv2.resize(frame.astype(np.float32), …, INTER_AREA)`
+/// bit for bit, without the float copy (the reduced frame of `skysentry.detect.motion`).
+#[pyfunction]
+#[pyo3(signature = (frame, reduce))]
+fn area_reduce<'py>(
+    py: Python<'py>,
+    frame: &Bound<'py, PyAny>,
+    reduce: usize,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let f = frame_from("frame", frame)?;
+    let (h, w) = match &f {
+        Frame::U8(a) => (a.shape()[0], a.shape()[1]),
+        Frame::U16(a) => (a.shape()[0], a.shape()[1]),
+        Frame::F32(_) => {
+            return Err(dtype_error(
+                "frame: expected dtype uint8 or uint16 (float frames: cv2.resize)".into(),
+            ));
+        }
+    };
+    let (oh, ow) = if reduce > 0 {
+        (h / reduce, w / reduce)
+    } else {
+        (0, 0)
+    };
+    let mut out = vec![0.0f32; oh * ow];
+    match &f {
+        Frame::U8(a) => {
+            let s = slice_of(a)?;
+            py.detach(|| skysentry_core::motion::area_reduce(s, h, w, reduce, &mut out))
+                .py()?
+        }
+        Frame::U16(a) => {
+            let s = slice_of(a)?;
+            py.detach(|| skysentry_core::motion::area_reduce(s, h, w, reduce, &mut out))
+                .py()?
+        }
+        Frame::F32(_) => {}
+    }
+    to_array2(py, out, oh, ow)
 }

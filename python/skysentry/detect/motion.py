@@ -39,6 +39,7 @@ import math
 import cv2
 import numpy as np
 
+from .. import _core
 from ..errors import InvalidValueError, ShapeError
 
 __all__ = [
@@ -68,9 +69,11 @@ class PhaseCorrelationMotion:
         Correlate only rows ``first_row:`` of each frame (the ground band of :func:`ground_band`);
         None = the whole frame.
     reuse_spectrum
-        Keep each frame's windowed FFT as the next frame's reference (default True: one forward
-        FFT a frame instead of two, the same numbers bit for bit); False recomputes both, as
-        :func:`phase_correlate` does (the reference of the tests).
+        The fast path (default True): each frame's windowed FFT is kept as the next frame's
+        reference (one forward FFT a frame instead of two) and an integer frame whose sides are
+        multiples of a power-of-two ``reduce`` is reduced in Rust (``skysentry._core.area_reduce``)
+        instead of ``cv2.resize`` on a float copy; the same numbers bit for bit. False: both FFTs
+        and OpenCV, as first written (the reference of the tests).
     """
 
     def __init__(
@@ -116,6 +119,18 @@ class PhaseCorrelationMotion:
     def _small(self, frame: np.ndarray) -> np.ndarray:
         if self.first_row is not None and self.first_row < frame.shape[0]:
             frame = frame[self.first_row :]  # the band only is converted (rows: still contiguous)
+        r = self.reduce
+        if (
+            self.reuse_spectrum  # (the reference path keeps OpenCV)
+            and r in (2, 4, 8, 16)
+            and frame.dtype in (np.uint8, np.uint16)
+            and frame.shape[0] % r == 0
+            and frame.shape[1] % r == 0
+            and frame.flags.c_contiguous
+        ):
+            # the block means from the integer frame in Rust: OpenCV's INTER_AREA result bit for
+            # bit (exact sums; tests/test_realvideo_speed.py) without the float copy of the frame
+            return _core.area_reduce(frame, r)
         f = np.asarray(frame, dtype=np.float32)
         if self.reduce == 1:
             return np.ascontiguousarray(f)
