@@ -923,11 +923,10 @@ fn area_reduce<'py>(
             ));
         }
     };
-    let (oh, ow) = if reduce > 0 {
-        (h / reduce, w / reduce)
-    } else {
-        (0, 0)
-    };
+    let (oh, ow) = (
+        h.checked_div(reduce).unwrap_or(0),
+        w.checked_div(reduce).unwrap_or(0),
+    );
     let mut out = vec![0.0f32; oh * ow];
     match &f {
         Frame::U8(a) => {
