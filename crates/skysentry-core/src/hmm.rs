@@ -732,14 +732,23 @@ impl HmmBank {
         if out.len() != self.h * self.w {
             return Err(CoreError::shape("out", "wrong length"));
         }
-        let nf = self.n_filters();
+        let (nf, w) = (self.n_filters(), self.w);
         let norm = self.norm[f];
-        for r in 0..self.h {
-            let src = &self.state[(r * nf + f) * self.w..(r * nf + f + 1) * self.w];
-            for (o, &u) in out[r * self.w..(r + 1) * self.w].iter_mut().zip(src) {
-                *o = (u as f64 * norm) as f32;
-            }
-        }
+        let level = self.level.unwrap_or_else(crate::simd::active);
+        let state = &self.state;
+        // rows in parallel, element-wise: the same values whatever the split
+        out.par_chunks_mut(w).enumerate().for_each(|(r, orow)| {
+            let src = &state[(r * nf + f) * w..(r * nf + f + 1) * w];
+            crate::simd::dispatch_at(
+                level,
+                #[inline(always)]
+                || {
+                    for (o, &u) in orow.iter_mut().zip(src) {
+                        *o = (u as f64 * norm) as f32;
+                    }
+                },
+            )
+        });
         Ok(())
     }
 

@@ -79,8 +79,10 @@ pub fn normalised_evidence(
     if h == 0 || w == 0 {
         return Ok(());
     }
-    let total: f64 = y
-        .par_chunks(w * 64)
+    // the blocks' sums in block order, added in that order (a parallel `sum()` would add them in
+    // the order the work happened to be split: a last-bit difference from run to run)
+    let mut block_sums: Vec<f64> = Vec::new();
+    y.par_chunks(w * 64)
         .map(|c| {
             // 8 lanes: a plain f64 sum is one chain of dependent adds (4 cycles a pixel)
             let mut lanes = [0.0f64; 8];
@@ -93,7 +95,8 @@ pub fn normalised_evidence(
             }
             lanes.iter().sum::<f64>() + rest
         })
-        .sum();
+        .collect_into_vec(&mut block_sums);
+    let total: f64 = block_sums.iter().sum();
     let floor = (floor_fraction * (total / (h * w) as f64)).max(floor_min) as f32;
     let rad = box_size / 2;
     let inv_area = 1.0 / (box_size * box_size) as f64;
