@@ -780,16 +780,27 @@ impl HmmBank {
         let level = self.level.unwrap_or_else(crate::simd::active);
         let mut src = std::mem::take(&mut self.shift_src);
         src.resize(h * w, 0.0);
+        let mut row_sums: Vec<f64> = Vec::with_capacity(h);
         for f in 0..nf {
-            for r in 0..h {
-                let row = (r * nf + f) * w;
-                src[r * w..(r + 1) * w].copy_from_slice(&self.state[row..row + w]);
-            }
-            let before = lane_sum_f64(&src);
+            // the filter's rows copied out and summed in parallel; the row sums added in row order
+            // (deterministic whatever the split)
+            let state = &self.state;
+            src.par_chunks_mut(w)
+                .enumerate()
+                .map(|(r, srow)| {
+                    let row = (r * nf + f) * w;
+                    srow.copy_from_slice(&state[row..row + w]);
+                    crate::simd::dispatch_at(
+                        level,
+                        #[inline(always)]
+                        || lane_sum_f64(srow),
+                    )
+                })
+                .collect_into_vec(&mut row_sums);
+            let before: f64 = row_sums.iter().sum();
             let src = &src;
             // the rows' sums in row order, added in that order: a parallel `sum()` would add
             // them in the order the work happened to be split, which differs from run to run
-            let mut row_sums: Vec<f64> = Vec::with_capacity(h);
             self.state
                 .par_chunks_mut(nf * w)
                 .enumerate()
