@@ -303,7 +303,7 @@ pub struct HmmBank {
     rules: bool,
     /// Instruction-set level of the kernels (None: [`crate::simd::active`] at each step).
     level: Option<crate::simd::Level>,
-    /// One filter's state before [`HmmBank::shift`] (kept between calls: no allocation per shift).
+    /// The second state buffer of [`HmmBank::shift`] (kept between calls: no allocation per shift).
     shift_src: Vec<f32>,
 }
 
@@ -346,7 +346,8 @@ fn lane_sum_f64(x: &[f32]) -> f64 {
     lanes.iter().sum::<f64>() + rest.iter().map(|&v| v as f64).sum::<f64>()
 }
 
-/// Row `r` of the bilinear shift in one pass: the result of [`shift_row`] bit for bit. The two
+/// Row `r` of the bilinear shift in one pass: the result of [`shift_row`] bit for bit (source row
+/// `q` is `src[q·stride + first..][..w]`: one filter of the bank's interleaved state). The two
 /// source rows `r − iy` and `r − iy − 1`, moved by `ix` with zeros outside the image, are laid out
 /// in `pad` (`2·(w + 1)` entries: `A[c + 1] = src[r − iy][c − ix]` for `c ∈ −1..w`, then `B` the same
 /// for row `r − iy − 1`), and `out[c] = ((w₀·A[c+1] + w₁·A[c]) + w₂·B[c+1]) + w₃·B[c]`: the terms of
@@ -356,6 +357,7 @@ fn lane_sum_f64(x: &[f32]) -> f64 {
 #[inline(always)]
 fn shift_row_fused(
     src: &[f32],
+    (stride, first): (usize, usize),
     h: usize,
     w: usize,
     r: usize,
@@ -381,7 +383,8 @@ fn shift_row_fused(
         }
         let (j_lo, j_hi) = (j_lo as usize, j_hi as usize);
         let s_lo = (j_lo as i64 - off) as usize;
-        let srow = &src[sr as usize * w..(sr as usize + 1) * w];
+        let q0 = sr as usize * stride + first;
+        let srow = &src[q0..q0 + w];
         p[j_lo..j_hi].copy_from_slice(&srow[s_lo..s_lo + (j_hi - j_lo)]);
     }
     let (w0, w1, w2, w3) = (terms[0].0, terms[1].0, terms[2].0, terms[3].0);
@@ -778,55 +781,54 @@ impl HmmBank {
             (fy * fx, 1, 1),
         ];
         let level = self.level.unwrap_or_else(crate::simd::active);
-        let mut src = std::mem::take(&mut self.shift_src);
-        src.resize(h * w, 0.0);
-        let mut row_sums: Vec<f64> = Vec::with_capacity(h);
+        // the shifted state goes into a second buffer, swapped in at the end (no copy of the old
+        // state); per row, the source row's mass and the new row's mass, added in row order
+        // (deterministic whatever the split of the work)
+        let mut next = std::mem::take(&mut self.shift_src);
+        next.resize(self.state.len(), 0.0);
+        let mut row_sums: Vec<(f64, f64)> = Vec::with_capacity(h);
         for f in 0..nf {
-            // the filter's rows copied out and summed in parallel; the row sums added in row order
-            // (deterministic whatever the split)
             let state = &self.state;
-            src.par_chunks_mut(w)
-                .enumerate()
-                .map(|(r, srow)| {
-                    let row = (r * nf + f) * w;
-                    srow.copy_from_slice(&state[row..row + w]);
-                    crate::simd::dispatch_at(
-                        level,
-                        #[inline(always)]
-                        || lane_sum_f64(srow),
-                    )
-                })
-                .collect_into_vec(&mut row_sums);
-            let before: f64 = row_sums.iter().sum();
-            let src = &src;
-            // the rows' sums in row order, added in that order: a parallel `sum()` would add
-            // them in the order the work happened to be split, which differs from run to run
-            self.state
-                .par_chunks_mut(nf * w)
+            next.par_chunks_mut(nf * w)
                 .enumerate()
                 .map_init(
                     || vec![0.0f32; 2 * (w + 1)],
                     |pad, (r, block)| {
                         let out = &mut block[f * w..(f + 1) * w];
+                        let own = &state[(r * nf + f) * w..(r * nf + f + 1) * w];
                         crate::simd::dispatch_at(
                             level,
                             #[inline(always)]
                             || {
-                                shift_row_fused(src, h, w, r, iy, ix, &terms, pad, out);
-                                lane_sum_f64(out)
+                                let before = lane_sum_f64(own);
+                                shift_row_fused(
+                                    state,
+                                    (nf * w, f * w),
+                                    h,
+                                    w,
+                                    r,
+                                    iy,
+                                    ix,
+                                    &terms,
+                                    pad,
+                                    out,
+                                );
+                                (before, lane_sum_f64(out))
                             },
                         )
                     },
                 )
                 .collect_into_vec(&mut row_sums);
-            let after: f64 = row_sums.iter().sum();
+            let before: f64 = row_sums.iter().map(|s| s.0).sum();
+            let after: f64 = row_sums.iter().map(|s| s.1).sum();
             let lost = (before - after).max(0.0) * self.norm[f];
             if lost > 0.0 {
                 let p_out = (self.log_out[f].exp() + lost).min(1.0);
                 self.log_out[f] = p_out.ln();
             }
         }
-        self.shift_src = src;
+        std::mem::swap(&mut self.state, &mut next);
+        self.shift_src = next;
         Ok(())
     }
 
@@ -1649,7 +1651,7 @@ mod tests {
             let mut pad = vec![0.0f32; 2 * (w + 1)];
             for r in 0..h {
                 let (mut a, mut b) = (vec![0.0f32; w], vec![0.0f32; w]);
-                shift_row_fused(&src, h, w, r, iy, ix, &terms, &mut pad, &mut a);
+                shift_row_fused(&src, (w, 0), h, w, r, iy, ix, &terms, &mut pad, &mut a);
                 shift_row(&src, h, w, r, iy, ix, &terms, &mut b);
                 let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&a), bits(&b), "({dy}, {dx}) row {r}");
