@@ -33,6 +33,15 @@ def clutter_update(
     gain: float,
     radius: int,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32] | None]: ...
+def align_search(
+    z: npt.NDArray[np.float32],
+    bg: npt.NDArray[np.float32],
+    dy: int,
+    dx: int,
+    radius: int = 1,
+    first_row: int = 0,
+    border: int = 4,
+) -> tuple[int, int, list[float]]: ...
 def pooled_max(
     post: npt.NDArray[np.float32], pool: int, search_mask: npt.NDArray[np.bool_] | None = None
 ) -> tuple[float, tuple[int, int]]: ...

@@ -16,6 +16,7 @@ pub mod morphology;
 pub mod motion;
 pub mod realvideo;
 pub(crate) mod reduce;
+pub mod registration;
 pub mod rules;
 pub mod simd;
 

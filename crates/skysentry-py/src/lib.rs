@@ -9,12 +9,14 @@ use pyo3::prelude::*;
 mod decide;
 mod detect;
 mod errors;
+mod registration;
 mod sim;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     detect::register(m)?;
+    registration::register(m)?;
     decide::register(m)?;
     sim::register(m)?;
     Ok(())

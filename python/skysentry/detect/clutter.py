@@ -20,6 +20,11 @@ initialises ``B = z`` (so it has no evidence: nothing is known to be new yet).
 ``B`` is moved by **whole pixels**, the fractional part of the motion being carried to the next
 frame: a bilinear warp would blur point clutter every frame (a blurred background no longer cancels a
 sharp mast top). Pixels that enter the view get ``B = z`` of their first frame.
+
+With ``register = r > 0`` the whole-pixel shift is refined each frame by registering the background
+against the frame itself within ``±r`` pixels (:mod:`.registration`): the integrated frame-to-frame
+motion drifts like a random walk, and a one-pixel mast or wire falls out of the dilation's reach
+within the background's memory.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import InvalidValueError, ShapeError
+from .registration import MAX_RADIUS, align_offset
 
 __all__ = ["ClutterBackground", "shift_integer"]
 
@@ -76,6 +82,13 @@ class ClutterBackground:
     backend
         ``'rust'`` (default): one fused, parallel kernel per frame (``skysentry._core.clutter_update``);
         ``'numpy'``: the numpy + OpenCV reference. Both give the same result bit for bit.
+    register
+        Radius (whole pixels) of the frame-to-background registration that refines each shift
+        (:func:`skysentry.detect.registration.align_offset`); 0 (default here; the detector's
+        default is 1, ``DetectorConfig.clutter_register``) moves the background by the motion alone.
+    first_row
+        First row of the region the registration compares (the ground band: rigid scene); 0 = the
+        whole frame.
     """
 
     def __init__(
@@ -87,6 +100,8 @@ class ClutterBackground:
         radius: int = 1,
         mode: str = "scene",
         backend: str = "rust",
+        register: int = 0,
+        first_row: int = 0,
     ) -> None:
         if backend not in ("rust", "numpy"):
             raise InvalidValueError(
@@ -105,6 +120,16 @@ class ClutterBackground:
             raise InvalidValueError(f"clutter_alpha: must be in (0, 1], got {alpha!r}")
         if not (isinstance(gain, int | float) and math.isfinite(gain) and gain >= 0):
             raise InvalidValueError(f"clutter_gain: must be finite and ≥ 0, got {gain!r}")
+        if isinstance(register, bool) or not isinstance(register, int) or not 0 <= register <= MAX_RADIUS:
+            raise InvalidValueError(
+                f"clutter_register: must be an integer in [0, {MAX_RADIUS}], got {register!r}"
+            )
+        if isinstance(first_row, bool) or not isinstance(first_row, int) or first_row < 0:
+            raise InvalidValueError(f"first_row: must be a non-negative integer, got {first_row!r}")
+        self.register = register
+        self.first_row = first_row
+        #: frames whose shift the registration corrected (diagnostics)
+        self.corrections = 0
         self.shape = (int(shape[0]), int(shape[1]))
         self.alpha = float(alpha)
         self.gain = float(gain)
@@ -115,6 +140,7 @@ class ClutterBackground:
         self._bg = None
         self._bg_image = None
         self._carry = [0.0, 0.0]
+        self.corrections = 0
 
     @property
     def background(self) -> np.ndarray | None:
@@ -141,6 +167,13 @@ class ClutterBackground:
         iy, ix = round(self._carry[0]), round(self._carry[1])
         self._carry[0] -= iy
         self._carry[1] -= ix
+        if self.register:
+            oy, ox = align_offset(
+                z, self._bg, iy, ix, radius=self.register, first_row=self.first_row, backend=self.backend
+            )
+            if oy or ox:
+                self.corrections += 1
+                iy, ix = iy + oy, ix + ox
         if self.backend == "rust":
             e, self._bg, new_image = _core.clutter_update(
                 z,
