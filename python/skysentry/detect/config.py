@@ -283,6 +283,13 @@ class DetectorConfig:
     clutter_radius
         Real profile: the background is dilated by this many pixels before it is subtracted, so a
         sharp static feature is cancelled despite a motion estimate off by up to that (default 1).
+    clutter_register
+        Real profile: radius (whole pixels) of the frame-to-background registration that refines the
+        background's shift every frame (:mod:`skysentry.detect.registration`), on the ground band
+        (``motion='ground'`` and a mask that has one); never on the sky, where the most prominent
+        structure it could follow is the target itself (a slow target in a clean sky would be
+        cancelled). 0 = off. Default 1: the integrated frame-to-frame motion drifts by about a pixel
+        over the background's memory (measured on the dev + real set: docs/evaluation.md).
     kappa, evidence_cap, evidence_floor
         Real profile: the bounded likelihood ``b = exp(κ·clip(e − floor, 0, cap))``; defaults 0.5, 16
         (at most ``e^8`` ≈ 3000 per pixel and frame) and 3 (evidence within three local noise levels
@@ -323,6 +330,7 @@ class DetectorConfig:
     norm_floor: float = 0.5
     clutter_alpha: float | None = 0.05
     clutter_radius: int = 1
+    clutter_register: int = 1
     clutter_mode: str = "scene"
     kappa: float = 0.5
     evidence_cap: float = 16.0
@@ -431,6 +439,9 @@ class DetectorConfig:
         cr = self.clutter_radius
         if isinstance(cr, bool) or not isinstance(cr, int) or not 0 <= cr <= 16:
             raise InvalidValueError(f"clutter_radius: must be an integer in [0, 16], got {cr!r}")
+        cg = self.clutter_register
+        if isinstance(cg, bool) or not isinstance(cg, int) or not 0 <= cg <= 8:
+            raise InvalidValueError(f"clutter_register: must be an integer in [0, 8], got {cg!r}")
         pl = self.pool
         if isinstance(pl, bool) or not isinstance(pl, int) or not 0 <= pl <= 64:
             raise InvalidValueError(f"pool: must be an integer in [0, 64], got {pl!r}")

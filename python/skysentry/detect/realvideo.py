@@ -7,7 +7,7 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
 3. camera motion (:mod:`.motion`): the scene's shift ``(dy, dx)`` since the previous frame, measured on
    the ground band of the mask where there is one (``motion='ground'``);
 4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
-   moves with the scene;
+   moves with the scene, its whole-pixel shift refined against the frame (:mod:`.registration`);
 5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·clip(e − e₀, 0, e_max))``;
 6. the HMM filter of eqs. (1)–(2) (Rust core, unchanged), full 3×3 patch, run for the motion
    hypotheses of ``config.bank``: the *scene* filter (default) has its posterior moved with the camera
@@ -68,14 +68,18 @@ class RealVideoFrontEnd:
             hyps = ("image",)  # without a motion estimate the two hypotheses coincide
         self.hypotheses = hyps
         self.filters = [_core.HmmFilter(h, w, **kw) for _ in hyps]
-        self.motion = (
-            PhaseCorrelationMotion(first_row=ground_band(cfg.mask) if cfg.motion == "ground" else None)
-            if cfg.motion in ("ground", "phase")
-            else None
-        )
+        band = ground_band(cfg.mask) if cfg.motion == "ground" else None
+        self.motion = PhaseCorrelationMotion(first_row=band) if cfg.motion in ("ground", "phase") else None
         self.clutter = (
             ClutterBackground(
-                shape, alpha=cfg.clutter_alpha, radius=cfg.clutter_radius, mode=cfg.clutter_mode
+                shape,
+                alpha=cfg.clutter_alpha,
+                radius=cfg.clutter_radius,
+                mode=cfg.clutter_mode,
+                # registered on the ground band only: in a sky-only frame the most prominent
+                # structure the registration could follow is the target itself
+                register=cfg.clutter_register if band is not None else 0,
+                first_row=band or 0,
             )
             if cfg.clutter_alpha
             else None

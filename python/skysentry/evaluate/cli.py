@@ -98,6 +98,13 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         "--clutter-mode", choices=("scene", "relative"), default=None, help="real profile: clutter model"
     )
     p.add_argument(
+        "--clutter-register",
+        type=nonneg_int(8),
+        default=None,
+        metavar="R",
+        help="real profile: frame-to-background registration radius (px; 0 = off; default 1)",
+    )
+    p.add_argument(
         "--pool", type=nonneg_int(64), default=None, help="real profile: Greedy 1 pooling radius (px)"
     )
     p.add_argument("--confirm", default=None, metavar="M/N", help="real profile: M-of-N confirmation")
@@ -201,7 +208,18 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         det["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
     if args.confirm is not None:
         det["confirm"] = parse_confirm(args.confirm)
-    for key in ("profile", "motion", "bank", "clutter_mode", "pool", "se", "p_enter", "p_exit", "scale"):
+    keys = (
+        "profile",
+        "motion",
+        "bank",
+        "clutter_mode",
+        "clutter_register",
+        "pool",
+        "se",
+        "p_enter",
+        "p_exit",
+    )
+    for key in (*keys, "scale"):
         v = getattr(args, key)
         if v is not None:
             det[key] = v
