@@ -72,6 +72,8 @@ def _run_both(cfg: DetectorConfig, frames: list[np.ndarray], motions=None) -> in
             np.testing.assert_array_equal(fast.posterior(i), ref.posterior(i))
         assert fast.log_out_min() == ref.log_out_min()
         moved += a["motion"] != (0.0, 0.0)
+    if fast.clutter is not None:
+        assert fast.clutter.corrections == ref.clutter.corrections
     return moved
 
 
@@ -79,9 +81,16 @@ def _run_both(cfg: DetectorConfig, frames: list[np.ndarray], motions=None) -> in
 def test_fast_front_end_equals_reference_on_a_panning_sequence(name: str) -> None:
     h, w = 144, 176
     frames = _target_sequence(h, w, 16, seed=3)
-    moved = _run_both(_configs(h, w)[name], frames)
+    cfg = _configs(h, w)[name]
+    moved = _run_both(cfg, frames)
     if name != "motion_off":
         assert moved >= 12  # the motion estimate is accepted: the shifts and moved clutter run
+    if name in ("mask", "bank_both", "relative"):
+        # the mask has a ground band: the clutter background is registered on it (and corrected)
+        fe = RealVideoFrontEnd((h, w), cfg)
+        for f in frames:
+            fe.step(f)
+        assert fe.clutter is not None and fe.clutter.register == 1 and fe.clutter.corrections > 0
 
 
 @pytest.mark.parametrize("name", ["default", "mask", "relative"])
