@@ -973,10 +973,10 @@ pub fn pooled_rules(
     Ok((fix(g1), fix(g2)))
 }
 
-/// One row of `ζ = 2·P − ring` from the row's vertical sums `vs` (f64) of the three window rows and
-/// the row `pr` of `P`: `ring(c) = vs[c] (+ vs[c − k]) (+ vs[c + k])`, the terms outside the row
-/// left out, added in that order; the interior columns (both neighbours inside) in one loop without
-/// tests, which vectorises.
+/// One row of eq. (9) at the pooling window's scale, `ζ = 2·P − ring`, from the row's vertical sums
+/// `vs` (f64) of the three window rows and the row `pr` of `P`: `ring(c) = vs[c] (+ vs[c − k])
+/// (+ vs[c + k])`, the terms outside the row left out, added in that order; the interior columns
+/// (both neighbours inside) in one loop without tests, which vectorises.
 #[inline(always)]
 fn zeta_row(vs: &[f64], pr: &[f32], k: usize, zeta: &mut [f32]) {
     let w = zeta.len();
