@@ -325,3 +325,19 @@ def test_fast_motion_equals_opencv_motion_on_a_ground_band() -> None:
         b = PhaseCorrelationMotion(first_row=first_row, reuse_spectrum=False)
         for f in frames:
             assert a.update(f) == b.update(f)
+
+
+def test_reset_fast_front_end_equals_a_fresh_one() -> None:
+    """The buffers and caches of the fast path (spectrum, spare background, scratch arrays) carry
+    nothing over a reset."""
+    h, w = 144, 176
+    cfg = _configs(h, w)["mask"]
+    frames = _target_sequence(h, w, 10, seed=6)
+    used = RealVideoFrontEnd((h, w), cfg)
+    for f in frames[::-1]:
+        used.step(f)
+    used.reset()
+    fresh = RealVideoFrontEnd((h, w), cfg, reference=True)
+    for f in frames:
+        assert used.step(f) == fresh.step(f)
+        np.testing.assert_array_equal(used.evidence, fresh.evidence)
