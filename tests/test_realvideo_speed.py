@@ -117,9 +117,14 @@ def test_fast_front_end_equals_reference_with_external_motion() -> None:
     _run_both(DetectorConfig(), frames, motions)
 
 
-def test_fast_front_end_equals_reference_on_float_frames() -> None:
+@pytest.mark.parametrize("dtype", [np.float32, np.uint16])
+def test_fast_front_end_equals_reference_on_float_and_16_bit_frames(dtype: type) -> None:
     h, w = 80, 112
-    frames = [f.astype(np.float32) / 255.0 for f in _target_sequence(h, w, 8, seed=9)]
+    seq = _target_sequence(h, w, 8, seed=9)
+    if dtype is np.float32:
+        frames = [f.astype(np.float32) / 255.0 for f in seq]
+    else:
+        frames = [f.astype(np.uint16) * 257 for f in seq]  # a 16-bit sensor: the Rust reduction
     _run_both(DetectorConfig(), frames)
 
 
