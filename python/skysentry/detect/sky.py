@@ -16,8 +16,21 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
    boundary, the line tends to sit up to ~3 rows above the true horizon, on the safe side.
 2. **Is there ground?** — the best split is accepted only if the lower side covers at least
    ``min_ground_fraction`` of the frame, is much more textured than the sky (``texture_ratio``) or
-   differs from it strongly in intensity (``min_separation`` pooled standard deviations). Otherwise the
-   frame is all sky and the function returns None.
+   differs from it strongly in intensity (``min_separation`` pooled standard deviations). With the
+   brightness prior ``ground='darker'`` only lines whose lower side is darker than the side above them
+   compete in step 1 (a constrained search: a bright cloud bank does not hide a darker strip of real
+   ground below it). Otherwise the frame is all sky and the function returns None.
+
+   *The brightness prior* (``ground``; :func:`ground_prior` chooses it from a sequence's sensor): in
+   daylight visible imagery the sky is brighter than the ground (a classical cue of sky segmentation
+   for small aircraft, e.g. McGee, Sengupta & Hedrick, "Obstacle detection for small autonomous
+   aircraft using sky segmentation", ICRA 2005), while clouds are brighter than the clear sky, so a
+   "ground" side brighter than the sky above it is a cloud bank or a brighter lower sky. Measured on
+   the dev + real clips and the synthetic ``paper15`` skies (docs/evaluation.md): every visible frame
+   whose accepted split had the lower side brighter was such a false ground (V_AIRPLANE_037/052,
+   V_HELICOPTER_030/043/054; the rendered cloud skies of ``paper15``, which have no ground at all, in
+   20 of 20). In thermal imagery (white-hot) the ground *and* the clouds are warmer than the clear
+   sky, so no prior is used there (``ground='any'``).
 3. **Objects above the line** — trees, poles, masts and buildings that stick up above the horizon:
    pixels above the line whose fine texture (3×3 standard deviation) exceeds the sky's median by
    ``structure_k`` robust standard deviations are structure; structure connected to the ground joins it.
@@ -40,7 +53,46 @@ import numpy as np
 
 from ..errors import InputError, InvalidValueError, ShapeError
 
-__all__ = ["HorizonEstimate", "estimate_horizon", "estimate_sky_mask", "sky_mask_for_source"]
+__all__ = [
+    "GROUND_PRIORS",
+    "HorizonEstimate",
+    "estimate_horizon",
+    "estimate_sky_mask",
+    "ground_prior",
+    "resolve_ground_prior",
+    "sky_mask_for_source",
+]
+
+#: brightness priors of the ground side against the sky side (step 2)
+GROUND_PRIORS = ("any", "darker", "brighter")
+
+#: words of a sensor description that mark thermal imagery (no brightness prior there)
+_THERMAL_WORDS = ("thermal", "infrared", "lwir", "mwir", "swir", "nir", "ir", "flir")
+
+
+def ground_prior(sensor: object) -> str:
+    """The brightness prior for a sequence whose ``meta.json`` describes its sensor as ``sensor``:
+    ``'any'`` for thermal imagery (a description with "thermal", "infrared", "IR", "LWIR", "MWIR",
+    "SWIR", "NIR" or "FLIR" as a word) or no description, else ``'darker'`` (a visible camera: the sky
+    is brighter than the ground; module docstring, step 2)."""
+    if not isinstance(sensor, str) or not sensor.strip():
+        return "any"
+    words = "".join(ch if ch.isalnum() else " " for ch in sensor.lower()).split()
+    return "any" if any(w in _THERMAL_WORDS for w in words) else "darker"
+
+
+def resolve_ground_prior(option: str, sensor: object) -> str:
+    """The prior to use: ``option`` (``'any'``, ``'darker'``, ``'brighter'``), or with ``'auto'`` the
+    one :func:`ground_prior` gives for ``sensor``."""
+    if option == "auto":
+        return ground_prior(sensor)
+    _check_prior(option)
+    return option
+
+
+def _check_prior(ground: str) -> None:
+    if ground not in GROUND_PRIORS:
+        raise InvalidValueError(f"ground: unknown value {ground!r} (expected 'any', 'darker' or 'brighter')")
 
 
 class HorizonEstimate:
@@ -93,9 +145,10 @@ def _features(small: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _best_split(
-    feat: np.ndarray, h: int, w: int, angles: np.ndarray
+    feat: np.ndarray, h: int, w: int, angles: np.ndarray, sign: int = 0
 ) -> tuple[float, float, float, np.ndarray]:
-    """Otsu (between-class scatter) criterion over lines; returns (row0 at centre column, slope, J, per-pixel 'above' mask)."""
+    """Otsu (between-class scatter) criterion over lines; returns (row0 at centre column, slope, J, per-pixel 'above' mask).
+    ``sign`` < 0 (> 0): only lines whose lower side is darker (brighter) in feature 0 (intensity) compete."""
     rows, cols = np.mgrid[0:h, 0:w]
     cx = (w - 1) / 2.0
     x = feat.reshape(-1, 2).astype(np.float64)
@@ -118,7 +171,11 @@ def _best_split(
         # Otsu / Fisher: maximise the between-class scatter = minimise the weighted within-class scatter
         within = na * np.trace(sa, axis1=1, axis2=2) + nb * np.trace(sb, axis1=1, axis2=2)
         j = -within / n
+        if sign:
+            j = np.where(np.sign(mb[:, 0] - ma[:, 0]) == np.sign(sign), j, -math.inf)
         i = int(np.argmax(j))
+        if not math.isfinite(j[i]):
+            continue
         if j[i] > best[0]:
             best = (float(j[i]), float(slope), float(d[order[k[i]]]))
     jbest, slope, off = best
@@ -134,8 +191,11 @@ def estimate_horizon(
     min_ground_fraction: float = 0.03,
     texture_ratio: float = 2.0,
     min_separation: float = 3.0,
+    ground: str = "any",
 ) -> HorizonEstimate:
-    """Find the horizon line of one frame and decide whether the frame has ground (steps 1–2 above)."""
+    """Find the horizon line of one frame and decide whether the frame has ground (steps 1–2 above;
+    ``ground`` the brightness prior of step 2)."""
+    _check_prior(ground)
     a = _as_frame(frame)
     h0, w0 = a.shape
     scale = min(1.0, work_width / w0)
@@ -149,7 +209,10 @@ def estimate_horizon(
     lt = np.log(tex + 0.5)
     feat = np.stack([g / sd, lt / (float(lt.std()) or 1.0)], axis=-1)
     angles = np.radians(np.arange(-max_tilt_deg, max_tilt_deg + 1e-9, 2.5))
-    off, slope, jbest, above = _best_split(feat, h, w, angles)
+    # the brightness prior restricts the lines that compete (a constrained search, so a bright cloud
+    # bank does not hide a darker strip of real ground below it)
+    sign = {"any": 0, "darker": -1, "brighter": 1}[ground]
+    off, slope, jbest, above = _best_split(feat, h, w, angles, sign)
     below = ~above
     frac = float(below.mean())
     tex_s = float(np.median(tex[above])) if above.any() else 0.0
@@ -157,12 +220,25 @@ def estimate_horizon(
     gi_s, gi_g = g[above], g[below]
     if gi_s.size > 1 and gi_g.size > 1:
         pooled = math.sqrt(0.5 * (float(gi_s.var()) + float(gi_g.var()))) or 1e-6
-        sep = abs(float(gi_s.mean()) - float(gi_g.mean())) / pooled
+        diff = float(gi_g.mean()) - float(gi_s.mean())  # ground side minus sky side
+        sep = abs(diff) / pooled
     else:
-        sep = 0.0
+        diff, sep = 0.0, 0.0
     ratio = (tex_g + 1e-6) / (tex_s + 1e-6)
     has_ground = frac >= min_ground_fraction and (ratio >= texture_ratio or sep >= min_separation)
-    stats = {"ground_fraction": frac, "texture_ratio": ratio, "separation": sep, "scale": scale}
+    if not math.isfinite(jbest):  # no line satisfies the prior
+        has_ground = False
+    if ground == "darker":
+        has_ground = has_ground and diff < 0
+    elif ground == "brighter":
+        has_ground = has_ground and diff > 0
+    stats = {
+        "ground_fraction": frac,
+        "texture_ratio": ratio,
+        "separation": sep,
+        "ground_minus_sky": diff,  # mean grey level of the ground side minus the sky side
+        "scale": scale,
+    }
     cx = (w0 - 1) / 2.0
     return HorizonEstimate(
         row0=(off + 0.5) / scale - 0.5, slope=slope, cx=cx, score=jbest, has_ground=has_ground, stats=stats
@@ -215,6 +291,7 @@ def estimate_sky_mask(
     texture_ratio: float = 2.0,
     min_separation: float = 3.0,
     structure_k: float = 8.0,
+    ground: str = "any",
 ) -> np.ndarray | None:
     """Estimate the region to search (True = sky) of a frame or a sequence of frames.
 
@@ -230,6 +307,10 @@ def estimate_sky_mask(
         Frames are segmented downscaled to at most this many columns.
     max_tilt_deg, min_ground_fraction, texture_ratio, min_separation, structure_k
         See the module docstring (steps 1–3).
+    ground : str
+        Brightness prior of the ground side (step 2): ``'any'`` (default), ``'darker'`` (visible
+        imagery: the sky is brighter than the ground) or ``'brighter'``; :func:`ground_prior` picks
+        it from a sensor description.
 
     Returns
     -------
@@ -250,6 +331,7 @@ def estimate_sky_mask(
         raise InvalidValueError(f"max_frames must be a positive integer, got {max_frames!r}")
     if not 0 < min_ground_fraction < 1:
         raise InvalidValueError(f"min_ground_fraction must be in (0, 1), got {min_ground_fraction!r}")
+    _check_prior(ground)
     if isinstance(frames, np.ndarray) and frames.ndim == 2:
         stack: list[np.ndarray] = [frames]
     elif isinstance(frames, np.ndarray) and frames.ndim == 3 and frames.shape[-1] not in (3, 4):
@@ -276,6 +358,7 @@ def estimate_sky_mask(
             min_ground_fraction=min_ground_fraction,
             texture_ratio=texture_ratio,
             min_separation=min_separation,
+            ground=ground,
         )
         if not hor.has_ground:
             continue

@@ -65,6 +65,7 @@ def _code_stamp() -> str:
 def cache_key(seq: SequenceInfo, cfg: EvaluateConfig) -> dict[str, Any]:
     """Everything the statistics table of ``seq`` depends on (see the module docstring)."""
     from ..detect import DetectorConfig
+    from ..detect.sky import resolve_ground_prior
     from ..detect.thresholds_file import detector_fingerprint
 
     return json.loads(
@@ -75,6 +76,7 @@ def cache_key(seq: SequenceInfo, cfg: EvaluateConfig) -> dict[str, Any]:
                 "polarity": seq.polarity if cfg.polarity == "auto" else cfg.polarity,
                 "sky": cfg.sky,
                 "sky_margin": cfg.sky_margin,
+                "sky_ground": resolve_ground_prior(cfg.sky_ground, seq.meta.get("sensor")),
                 "border": cfg.border,
                 "evidence_border": cfg.evidence_border,
                 "user_mask": _stamp(Path(cfg.mask)) if cfg.mask is not None else None,

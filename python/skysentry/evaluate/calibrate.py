@@ -49,7 +49,9 @@ __all__ = [
 def check_far(far: Any) -> float:
     """R must be a finite number ≥ 0 (events per hour)."""
     if isinstance(far, bool) or not isinstance(far, int | float) or not math.isfinite(far) or far < 0:
-        raise InvalidValueError(f"--far: false-alarm rate must be a finite number >= 0 events/hour, got {far!r}")
+        raise InvalidValueError(
+            f"--far: false-alarm rate must be a finite number >= 0 events/hour, got {far!r}"
+        )
     return float(far)
 
 
@@ -186,6 +188,7 @@ def calibration_record(
             "polarity": cfg.polarity,
             "sky": cfg.sky,
             "sky_margin": cfg.sky_margin,
+            "sky_ground": cfg.sky_ground,
             "border": cfg.border,
             "evidence_border": cfg.evidence_border,
             "mask": cfg.mask,

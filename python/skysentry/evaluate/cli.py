@@ -47,6 +47,13 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         "--sky-margin", type=nonneg_int(1000), default=4, help="margin of the automatic sky mask (pixels)"
     )
     p.add_argument(
+        "--sky-ground",
+        choices=("auto", "any", "darker", "brighter"),
+        default="any",
+        help="brightness prior of the automatic sky mask's ground (default any: none; auto = from "
+        "meta.json's sensor: darker for a visible camera, any for thermal imagery or no sensor)",
+    )
+    p.add_argument(
         "--border",
         type=nonneg_int(10_000),
         default=4,
@@ -241,6 +248,7 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         sky=args.sky,
         mask=args.mask,
         sky_margin=args.sky_margin,
+        sky_ground=args.sky_ground,
         border=args.border,
         evidence_border=args.evidence_border,
         detector=det,

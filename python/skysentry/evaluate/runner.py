@@ -69,6 +69,12 @@ class EvaluateConfig:
         Path of a user mask image (non-zero = search) applied to every sequence of that size.
     sky_margin : int
         Margin (pixels) of the automatic sky mask.
+    sky_ground : str
+        Brightness prior of the automatic sky mask's ground (:mod:`skysentry.detect.sky`, step 2):
+        ``'any'`` (default: none), ``'auto'`` (from each sequence's ``meta.json`` sensor — ``'darker'``
+        for a visible camera, ``'any'`` for thermal imagery or no sensor given:
+        :func:`skysentry.detect.sky.ground_prior`), ``'darker'`` or ``'brighter'``. Measured on the dev +
+        real clips, ``'auto'`` loses detections (docs/evaluation.md), so it is an option.
     border : int
         Width of the band along the image border that is not searched (the morphology there sees padded
         data, and the HMM's transition patch piles probability against the top edge); 0 = search all.
@@ -97,6 +103,7 @@ class EvaluateConfig:
     sky: str = "auto"
     mask: str | None = None
     sky_margin: int = 4
+    sky_ground: str = "any"
     border: int = 4
     evidence_border: int = 2
     detector: dict[str, Any] = field(default_factory=dict)
@@ -120,6 +127,10 @@ class EvaluateConfig:
             )
         if self.sky not in ("auto", "off"):
             raise InvalidValueError(f"sky must be 'auto' or 'off', got {self.sky!r}")
+        if self.sky_ground not in ("auto", "any", "darker", "brighter"):
+            raise InvalidValueError(
+                f"sky_ground must be 'auto', 'any', 'darker' or 'brighter', got {self.sky_ground!r}"
+            )
         for name in ("sky_margin", "border", "evidence_border"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
@@ -128,7 +139,11 @@ class EvaluateConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
                 raise InvalidValueError(f"{name} must be a finite number >= 0, got {v!r}")
-        if isinstance(self.review_worst, bool) or not isinstance(self.review_worst, int) or self.review_worst < 0:
+        if (
+            isinstance(self.review_worst, bool)
+            or not isinstance(self.review_worst, int)
+            or self.review_worst < 0
+        ):
             raise InvalidValueError(f"review_worst must be a non-negative integer, got {self.review_worst!r}")
         if self.evidence_border > self.border:
             raise InvalidValueError(
@@ -184,7 +199,7 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     Table columns: :data:`STAT_COLUMNS` (rows and columns of each rule's peak pixel; -1 when none).
     """
     from ..detect import Detector, DetectorConfig
-    from ..detect.sky import sky_mask_for_source
+    from ..detect.sky import resolve_ground_prior, sky_mask_for_source
     from ._frames import read_frames
 
     frames = read_frames(seq.source)
@@ -201,7 +216,8 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     elif seq.mask_path is not None:
         mask, kind = _load_mask(seq.mask_path, shape), "file"
     elif config.sky == "auto":
-        mask = sky_mask_for_source(seq.source, margin=config.sky_margin)
+        ground = resolve_ground_prior(config.sky_ground, seq.meta.get("sensor"))
+        mask = sky_mask_for_source(seq.source, margin=config.sky_margin, ground=ground)
         kind = "auto" if mask is not None else "none"
     search: np.ndarray | None = None
     if config.border > 0:
@@ -217,7 +233,9 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
         search = inner(config.border) if sky is None else (sky & inner(config.border))
         mask = inner(config.evidence_border) if sky is None else (sky & inner(config.evidence_border))
         if not search.any():
-            raise InvalidValueError(f"{seq.source}: the sky mask and border={config.border} leave no pixel to search")
+            raise InvalidValueError(
+                f"{seq.source}: the sky mask and border={config.border} leave no pixel to search"
+            )
     polarity = seq.polarity if config.polarity == "auto" else config.polarity
     overrides = dict(config.detector)
     overrides["polarity"] = polarity
@@ -277,8 +295,6 @@ def check_truth_in_frame(seq: Any, shape: tuple[int, ...]) -> None:
             f"{seq.path / 'truth.csv'}: frame {k}: target centre ({x[k]:g}, {y[k]:g}) lies far outside the "
             f"{w}x{h} frame ({int(bad.sum())} such row(s))"
         )
-
-
 
 
 def tracks_from_table(table: dict[str, np.ndarray], rules: tuple[str, ...]) -> dict[str, RuleTrack]:
