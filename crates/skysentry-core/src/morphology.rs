@@ -416,7 +416,12 @@ impl MorphPlan {
         hat: Option<&mut [P]>,
     ) -> bool {
         let level = self.level.unwrap_or_else(crate::simd::active);
-        crate::simd::dispatch_at(level, || self.band_impl(frame, r0, r1, s, out, hat))
+        // `#[inline(always)]` on the closure: without it the body keeps the baseline (SSE2) code
+        crate::simd::dispatch_at(
+            level,
+            #[inline(always)]
+            || self.band_impl(frame, r0, r1, s, out, hat),
+        )
     }
 
     #[inline(always)]
