@@ -269,19 +269,26 @@ class Detector:
             with self._exclusive("step"):
                 return self._step_real(frame, motion)
         _check_frame_range(frame, float(self._config.scale))
-        with self._exclusive("step"):
+        # the lock of `_exclusive`, inline: this path runs thousands of times a second, where the
+        # context manager's generator costs ≈ 1 µs a frame
+        if not self._lock.acquire(blocking=False):
+            raise self._busy("step")
+        try:
             k, g1, p1, g2, p2, isd, isdl, pi, decl = self._core.step(frame)
+        finally:
+            self._lock.release()
         self._dtype = frame.dtype
+        # positional: the field order of FrameResult (keywords cost ≈ 0.5 µs a frame here)
         return FrameResult(
-            frame=k,
-            greedy1=g1,
-            greedy1_peak=p1,
-            greedy2=g2,
-            greedy2_peak=p2,
-            isd=isd,
-            isd_log10=isdl,
-            isd_peak=pi,
-            declarations=tuple(Declaration(k, rule, r, c, v) for rule, r, c, v in decl),
+            k,
+            g1,
+            p1,
+            g2,
+            p2,
+            isd,
+            isdl,
+            pi,
+            tuple([Declaration(k, rule, r, c, v) for rule, r, c, v in decl]) if decl else (),
         )
 
     def _step_real(self, frame: np.ndarray, motion: tuple[float, float] | None) -> FrameResult:
@@ -327,14 +334,18 @@ class Detector:
     def _exclusive(self, what: str) -> Iterator[None]:
         """One call at a time: the Rust state is borrowed mutably while the GIL is released."""
         if not self._lock.acquire(blocking=False):
-            raise StateError(
-                f"{what}: another thread is using this Detector; a detector is one stream, stepped by one "
-                "thread at a time (serialise the calls, or use one Detector per thread)"
-            )
+            raise self._busy(what)
         try:
             yield
         finally:
             self._lock.release()
+
+    @staticmethod
+    def _busy(what: str) -> StateError:
+        return StateError(
+            f"{what}: another thread is using this Detector; a detector is one stream, stepped by one "
+            "thread at a time (serialise the calls, or use one Detector per thread)"
+        )
 
     def run(self, frames: Iterable[np.ndarray]) -> Iterator[FrameResult]:
         """Step every frame of ``frames`` lazily, yielding each result."""
