@@ -308,9 +308,50 @@ pub struct HmmBank {
 }
 
 /// Sum of a slice in f64, computed as f32 lanes over blocks of 64 (error ~8 ulp per block).
+///
+/// Bit for bit [`sum_f64_blocks`] (the first form, kept as the reference): eight blocks at a time,
+/// each block's lanes and its f64 sum in the very same order, but the eight blocks' chains of
+/// dependent adds side by side instead of one after the other; the blocks' sums are then added to
+/// the total in block order.
 #[inline(always)]
 fn sum_f64(x: &[f32]) -> f64 {
     let mut total = 0.0f64;
+    let groups = x.chunks_exact(8 * 64);
+    let rest = groups.remainder();
+    for g in groups {
+        let mut lanes = [[0.0f32; 8]; 8];
+        for (b, lb) in lanes.iter_mut().enumerate() {
+            let block = &g[b * 64..(b + 1) * 64];
+            for ch in block.chunks_exact(8) {
+                for (l, &v) in lb.iter_mut().zip(ch) {
+                    *l += v;
+                }
+            }
+        }
+        let mut s = [0.0f64; 8];
+        for j in 0..8 {
+            for (sb, lb) in s.iter_mut().zip(&lanes) {
+                *sb += lb[j] as f64;
+            }
+        }
+        for sb in s {
+            total += sb;
+        }
+    }
+    // the last blocks (fewer than eight, the last one possibly short) one after the other
+    sum_f64_blocks_from(rest, total)
+}
+
+/// The first form of [`sum_f64`]: blocks of 64 one after the other.
+#[cfg_attr(not(test), allow(dead_code))]
+#[inline(always)]
+fn sum_f64_blocks(x: &[f32]) -> f64 {
+    sum_f64_blocks_from(x, 0.0)
+}
+
+/// [`sum_f64_blocks`] added block by block to `total`.
+#[inline(always)]
+fn sum_f64_blocks_from(x: &[f32], mut total: f64) -> f64 {
     for block in x.chunks(64) {
         let mut lanes = [0.0f32; 8];
         let chunks = block.chunks_exact(8);
@@ -2055,5 +2096,36 @@ mod tests {
         let total: f64 = post.iter().map(|&v| v as f64).sum::<f64>() + bank.log_out(0).exp();
         assert!((total - 1.0).abs() < 1e-5);
         assert!(post.iter().all(|&v| v >= 0.0));
+    }
+
+    #[test]
+    fn eight_blocks_side_by_side_sum_equals_the_block_by_block_sum_bit_for_bit() {
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            // wide dynamic range, so the f32 lanes round differently in another order
+            let m = (seed >> 40) as f32 / (1u64 << 24) as f32;
+            let e = ((seed >> 20) % 40) as i32 - 20;
+            m * 2f32.powi(e)
+        };
+        for n in [
+            0usize, 1, 7, 63, 64, 65, 511, 512, 513, 638, 640, 1023, 1024, 1918, 1920, 4099,
+        ] {
+            for _ in 0..20 {
+                let x: Vec<f32> = (0..n).map(|_| rnd()).collect();
+                assert_eq!(
+                    sum_f64(&x).to_bits(),
+                    sum_f64_blocks(&x).to_bits(),
+                    "n = {n}"
+                );
+            }
+        }
+        // a sum that another association would change: the reference's order is the one kept
+        let mut x = vec![1.0f32; 1024];
+        x[0] = 1e8;
+        x[600] = -1e8;
+        assert_eq!(sum_f64(&x).to_bits(), sum_f64_blocks(&x).to_bits());
     }
 }
