@@ -346,3 +346,32 @@ def test_reset_fast_front_end_equals_a_fresh_one() -> None:
     for f in frames:
         assert used.step(f) == fresh.step(f)
         np.testing.assert_array_equal(used.evidence, fresh.evidence)
+
+
+@pytest.mark.parametrize("name", ["default", "mask", "bank_both"])
+def test_real_front_end_equals_the_baseline_at_every_simd_level(name: str) -> None:
+    # part 2 (docs/performance.md "Session 5, part 2"): the morphology now runs the dispatched
+    # AVX-512/AVX2 code and the row maxima of the pooled rules four accumulators wide; every level
+    # must give the baseline's results, frame after frame
+    from skysentry.detect import Detector
+
+    h, w = 96, 131
+    frames = _target_sequence(h, w, 10, seed=4)
+    cfg = _configs(h, w)[name]
+    runs = {}
+    try:
+        for level in ["baseline", "avx2", "avx512"]:
+            _core.set_simd_level(level)
+            det = Detector((h, w), cfg)
+            res = [det.step(f) for f in frames]
+            runs[level] = (res, [det.posterior(i) for i in range(det.n_filters)], det.morphology_output())
+    finally:
+        _core.set_simd_level(None)
+    base = runs["baseline"]
+    assert any(r.motion is not None and r.motion != (0.0, 0.0) for r in base[0])  # the pan is seen
+    for level in ["avx2", "avx512"]:
+        res, post, hat = runs[level]
+        assert res == base[0]
+        for p, bp in zip(post, base[1], strict=True):
+            np.testing.assert_array_equal(p.view(np.uint32), bp.view(np.uint32))
+        np.testing.assert_array_equal(hat.view(np.uint32), base[2].view(np.uint32))
