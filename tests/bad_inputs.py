@@ -242,6 +242,9 @@ ONE_OFF: list[Case] = [
     C("evaluate ds --pool -1", "--pool", ds_D="dataset"),
     C("evaluate ds --confirm 0/3", "--confirm", ds_D="dataset"),
     C("evaluate ds --clutter-mode all", "--clutter-mode", ds_D="dataset"),
+    C("evaluate ds --clutter-register 9", "--clutter-register", ds_D="dataset"),
+    C("evaluate ds --clutter-register -1", "--clutter-register", ds_D="dataset"),
+    C("evaluate ds --sky-ground dim", "--sky-ground", ds_D="dataset"),
     C("detect u16 --profile paper --scale 1e34 --sky off", "scale", u16_D="frames_u16"),
     # detect: outputs (nothing left behind, the message names the user's path)
     C("detect frames --stats afile/s.csv", "afile/s.csv", frames_D="frames", afile="text"),

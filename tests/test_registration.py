@@ -4,9 +4,6 @@ it removes from a background moved by a biased motion estimate, and bad values."
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -134,17 +131,6 @@ def test_bad_values() -> None:
     for bad in (-1, 9, 1.5, True):
         with pytest.raises(InvalidValueError, match="clutter_register"):
             DetectorConfig(clutter_register=bad)
-
-
-def test_cli_rejects_a_bad_radius(tmp_path) -> None:
-    r = subprocess.run(
-        [sys.executable, "-m", "skysentry.cli", "evaluate", str(tmp_path), "--clutter-register", "9"],
-        capture_output=True,
-        text=True,
-    )
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("skysentry: error:") and "--clutter-register" in lines[0]
 
 
 def _results(cfg: DetectorConfig, frames) -> list[tuple[float, float, float]]:

@@ -4,9 +4,6 @@ ground; chosen per sequence from ``meta.json``'s sensor by ``evaluate``."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -82,14 +79,3 @@ def test_bad_prior_values() -> None:
         resolve_ground_prior("dim", "visible")
     with pytest.raises(InvalidValueError, match="sky_ground"):
         EvaluateConfig(sky_ground="dim")
-
-
-def test_cli_rejects_a_bad_prior(tmp_path) -> None:
-    r = subprocess.run(
-        [sys.executable, "-m", "skysentry.cli", "evaluate", str(tmp_path), "--sky-ground", "dim"],
-        capture_output=True,
-        text=True,
-    )
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert lines[-1].startswith("skysentry: error:") and "--sky-ground" in lines[-1]
