@@ -65,6 +65,8 @@ def test_no_region_or_no_radius_means_no_correction() -> None:
     assert align_offset(z, z, 1, 1, radius=0) == (0, 0)
     assert align_costs_reference(z, z, 40, 0, radius=1) is None
     assert _core.align_search(z, z, 40, 0)[2] == []
+    for big in (2**40, -(2**70)):  # beyond the frame, or beyond int64: still no correction
+        assert align_offset(z, z, big, 0) == (0, 0) and align_offset(z, z, 0, big, backend="numpy") == (0, 0)
 
 
 def _mast_sequence(n: int, h: int, w: int, step: float):

@@ -97,7 +97,9 @@ pub fn align_search(
         ox: 0,
         costs: Vec::new(),
     };
-    if radius == 0 || n == 0 {
+    // a shift of the whole frame or more leaves no common region (and keeps the arithmetic below
+    // far from overflow for any i64 the caller passes)
+    if radius == 0 || n == 0 || dy.unsigned_abs() >= h as u64 || dx.unsigned_abs() >= w as u64 {
         return Ok(none);
     }
     let (hi, wi, r) = (h as i64, w as i64, radius as i64);
@@ -239,6 +241,20 @@ mod tests {
                 .costs
                 .is_empty()
         );
+        for big in [i64::MAX, i64::MIN, 1 << 40] {
+            assert!(
+                align_search(&z, &z, h, w, big, 0, 1, 0, 0)
+                    .unwrap()
+                    .costs
+                    .is_empty()
+            );
+            assert!(
+                align_search(&z, &z, h, w, 0, big, 1, 0, 0)
+                    .unwrap()
+                    .costs
+                    .is_empty()
+            );
+        }
         assert!(align_search(&z[..5], &z, h, w, 0, 0, 1, 0, 0).is_err());
         assert!(align_search(&z, &z[..5], h, w, 0, 0, 1, 0, 0).is_err());
         assert!(align_search(&z, &z, h, w, 0, 0, MAX_RADIUS + 1, 0, 0).is_err());

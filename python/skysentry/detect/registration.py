@@ -64,6 +64,9 @@ def align_offset(
     """The whole-pixel offset ``(oy, ox)`` to add to the predicted background shift ``(dy, dx)``
     (module docstring). ``(0, 0)`` when ``radius`` is 0 or no region is common to every candidate."""
     z, bg = _check(z, bg, radius)
+    h, w = z.shape
+    if abs(int(dy)) >= h or abs(int(dx)) >= w:
+        return (0, 0)  # no region common to the frame and the moved background
     if backend == "rust":
         oy, ox, _ = _core.align_search(
             z, bg, int(dy), int(dx), radius=int(radius), first_row=int(first_row), border=int(border)
