@@ -800,55 +800,31 @@ pub fn pooled_max(
         .map_init(
             || {
                 (
+                    vec![0.0f32; rows * w],
                     vec![0.0f64; w],
-                    vec![0.0f64; w + 2 * rad + 1],
+                    vec![0.0f64; w + k],
                     vec![0.0f32; w],
                 )
             },
-            |(col, pad, sums), b| {
+            |(band, col, pad, masked), b| {
+                let r0 = b * rows;
+                let n = (r0 + rows).min(h) - r0;
                 crate::simd::dispatch_at(
                     level,
                     #[inline(always)]
                     || {
-                        let r0 = b * rows;
-                        let r1 = (r0 + rows).min(h);
-                        let row = |q: usize| &post[q * w..(q + 1) * w];
-                        col.fill(0.0);
-                        for q in r0.saturating_sub(rad)..(r0 + rad + 1).min(h) {
-                            for (s, &v) in col.iter_mut().zip(row(q)) {
-                                *s += v as f64;
-                            }
-                        }
-                        let mut best = (f32::NEG_INFINITY, usize::MAX);
-                        for r in r0..r1 {
-                            pad[rad..rad + w].copy_from_slice(col);
-                            // running sums as SEGS independent chains (instruction-level parallelism)
-                            running_sums(pad, k, |a| a as f32, sums);
-                            if let Some(m) = search {
-                                for (v, &keep) in sums.iter_mut().zip(&m[r * w..(r + 1) * w]) {
-                                    *v = if keep { *v } else { f32::NEG_INFINITY };
-                                }
-                            }
-                            // the row's maximum lane-wise, its first pixel only when it improves
-                            let mx = crate::reduce::row_max(sums);
-                            if mx > best.0 {
-                                let c = sums.iter().position(|&v| v == mx).unwrap_or(0);
-                                best = (mx, r * w + c);
-                            }
-                            if r + 1 < r1 {
-                                if r + rad + 1 < h {
-                                    for (s, &v) in col.iter_mut().zip(row(r + rad + 1)) {
-                                        *s += v as f64;
-                                    }
-                                }
-                                if r >= rad {
-                                    for (s, &v) in col.iter_mut().zip(row(r - rad)) {
-                                        *s -= v as f64;
-                                    }
-                                }
-                            }
-                        }
-                        best
+                        box_sum_band(
+                            post,
+                            h,
+                            w,
+                            rad,
+                            r0,
+                            &mut band[..n * w],
+                            col,
+                            pad,
+                            masked,
+                            search,
+                        )
                     },
                 )
             },
