@@ -245,6 +245,7 @@ ONE_OFF: list[Case] = [
     C("evaluate ds --clutter-register 9", "--clutter-register", ds_D="dataset"),
     C("evaluate ds --clutter-register -1", "--clutter-register", ds_D="dataset"),
     C("evaluate ds --sky-ground dim", "--sky-ground", ds_D="dataset"),
+    C("detect frames --sky-ground dim", "--sky-ground", frames_D="frames"),
     C("detect u16 --profile paper --scale 1e34 --sky off", "scale", u16_D="frames_u16"),
     # detect: outputs (nothing left behind, the message names the user's path)
     C("detect frames --stats afile/s.csv", "afile/s.csv", frames_D="frames", afile="text"),

@@ -137,6 +137,40 @@ def test_truncated_video_leaves_no_output(tmp_path, video) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.avi"]
 
 
+def test_sky_ground_prior_from_meta_json_beside_the_input(tmp_path) -> None:
+    """``--sky-ground auto`` (default) reads the sensor of a ``meta.json`` beside INPUT: a bright
+    textured band below the sky is a cloud bank for a visible camera (no mask) and ground without a
+    prior (``--sky-ground any``, or a thermal camera)."""
+    frames, _ = make_sequence((120, 160), 8, seed=6)
+    rng = np.random.default_rng(6)
+    bank = np.clip(220 + 20 * rng.standard_normal((40, 160)), 0, 255).astype(np.uint8)
+    for f in frames:
+        f[80:] = bank
+    seq = tmp_path / "SEQ"
+    seq.mkdir()
+    src = seq / "video.mkv"
+    write_video(src, frames, fps=10)
+    (seq / "meta.json").write_text(json.dumps({"fps": 10, "sensor": "visible"}))
+    auto = _cli("detect", str(src), "--no-progress")
+    assert auto.returncode == 0, auto.stderr
+    assert "sky mask" not in auto.stdout
+    anyp = _cli("detect", str(src), "--no-progress", "--sky-ground", "any")
+    assert anyp.returncode == 0, anyp.stderr
+    assert "sky mask: automatic" in anyp.stdout
+    paper = _cli("detect", str(src), "--no-progress", "--profile", "paper")  # the paper profile: no prior
+    assert paper.returncode == 0, paper.stderr
+    assert "sky mask: automatic" in paper.stdout
+    (seq / "meta.json").write_text(json.dumps({"fps": 10, "sensor": "thermal infrared"}))
+    thermal = _cli("detect", str(src), "--no-progress")
+    assert thermal.returncode == 0, thermal.stderr
+    assert "sky mask: automatic" in thermal.stdout
+    (seq / "meta.json").write_text("{oops")
+    bad = _cli("detect", str(src), "--no-progress")
+    assert bad.returncode == 2
+    assert bad.stderr.startswith("skysentry: error: ") and "meta.json" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
+
+
 def test_sky_auto_masks_ground_and_off_searches_everything(tmp_path) -> None:
     """``--sky auto`` (default) masks textured ground below a horizon; ``--sky off`` does not."""
     frames, _ = make_sequence((120, 160), 12, seed=5)

@@ -26,7 +26,10 @@ SHAPES = st.tuples(st.integers(1, 12), st.integers(1, 12))
 
 def _elements(dtype: np.dtype) -> st.SearchStrategy:
     if dtype == np.float32:
-        extremes = st.sampled_from([F32.max, -F32.max, F32.tiny, -0.0, 0.0, 1e-45, 3e38, -3e38, 1e30])
+        # exact float32 values (hypothesis ≥ 6.1xx refuses a Python float that float32 cannot hold)
+        extremes = st.sampled_from(
+            [float(np.float32(v)) for v in (F32.max, -F32.max, F32.tiny, -0.0, 0.0, 1e-45, 3e38, -3e38, 1e30)]
+        )
         return st.one_of(
             st.floats(-1e6, 1e6, width=32),
             st.floats(width=32, allow_nan=False, allow_infinity=False),

@@ -79,3 +79,14 @@ def test_bad_prior_values() -> None:
         resolve_ground_prior("dim", "visible")
     with pytest.raises(InvalidValueError, match="sky_ground"):
         EvaluateConfig(sky_ground="dim")
+
+
+def test_the_default_prior_follows_the_detector_profile() -> None:
+    """None resolves when the configuration is made: ``auto`` for the real-video profile, ``any`` for
+    the paper profile (its ``paper15`` numbers were measured without a prior); explicit values win."""
+    assert EvaluateConfig().sky_ground == "auto"
+    assert EvaluateConfig(detector={"profile": "real"}).sky_ground == "auto"
+    assert EvaluateConfig(detector={"profile": "paper"}).sky_ground == "any"
+    assert EvaluateConfig(detector={"profile": "paper"}, sky_ground="auto").sky_ground == "auto"
+    assert EvaluateConfig(sky_ground="any").sky_ground == "any"
+    assert EvaluateConfig().to_dict()["sky_ground"] == "auto"  # what a thresholds file records

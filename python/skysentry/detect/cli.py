@@ -175,6 +175,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="auto (default): estimate a sky mask when the frames show ground (skysentry.detect.sky); "
         "off: search the whole frame. Ignored when --mask (or a mask in --config) is given",
     )
+    p.add_argument(
+        "--sky-ground",
+        choices=("auto", "any", "darker", "brighter"),
+        default=None,
+        help="brightness prior of the automatic sky mask's ground: auto (the real profile's default) = "
+        "from the sensor of a meta.json in or beside INPUT, darker for a visible camera, any for "
+        "thermal imagery or none; any (the paper profile's default) = no prior",
+    )
     p.add_argument("--stats", metavar="FILE.csv", type=output_path, help="write per-frame statistics")
     p.add_argument("--detections", metavar="FILE.csv", type=output_path, help="write the declarations")
     p.add_argument(
@@ -348,9 +356,11 @@ def run_detect(args: argparse.Namespace) -> int:
     if args.sky == "auto" and cfg.mask is None:
         import dataclasses
 
-        from .sky import sky_mask_for_source
+        from .sky import resolve_ground_prior, sensor_of_source, sky_mask_for_source
 
-        sky = sky_mask_for_source(src, margin=4)  # None when the sampled frames have no ground
+        option = args.sky_ground or ("any" if cfg.profile == "paper" else "auto")
+        ground = resolve_ground_prior(option, sensor_of_source(src) if option == "auto" else None)
+        sky = sky_mask_for_source(src, margin=4, ground=ground)  # None when no sampled frame has ground
         if sky is not None:
             cfg = dataclasses.replace(cfg, mask=sky)
             print(f"sky mask: automatic, {100.0 * float(sky.mean()):.1f} % of the frame searched")

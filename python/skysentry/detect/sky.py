@@ -15,7 +15,9 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
    degenerates to splits at the image border on grey frames.) Because the texture window straddles the
    boundary, the line tends to sit up to ~3 rows above the true horizon, on the safe side.
 2. **Is there ground?** — the best split is accepted only if the lower side covers at least
-   ``min_ground_fraction`` of the frame, is much more textured than the sky (``texture_ratio``) or
+   ``min_ground_fraction`` of the frame (2 %: about 10 rows of a 512-row frame; 3 % until session 6
+   lost a true mountain corner of 2.8 % in V_HELICOPTER_043, and on the dev + real clips without the
+   prior 2 % and 3 % give the same statistics), is much more textured than the sky (``texture_ratio``) or
    differs from it strongly in intensity (``min_separation`` pooled standard deviations). With the
    brightness prior ``ground='darker'`` only lines whose lower side is darker than the side above them
    compete in step 1 (a constrained search: a bright cloud bank does not hide a darker strip of real
@@ -36,6 +38,20 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
    ``structure_k`` robust standard deviations are structure; structure connected to the ground joins it.
 4. The ground is grown by ``margin`` pixels (the morphology responds within its structuring element of
    an edge) and the mask is the rest.
+5. **Objects entering from the image border in a frame without ground** (``border_objects``) — a wire,
+   a branch or a pole top that reaches into a sky-only frame from its bottom or sides has no horizon
+   for step 3 to attach it to. Structure as in step 3 (3×3 texture above the frame's median by
+   ``structure_k`` robust standard deviations) whose connected component touches the bottom, left or
+   right border is removed (grown by ``margin``) when it is a real object and not sky: at least
+   ``border_min_pixels`` pixels at the working resolution, its 90th-percentile texture at least
+   ``border_contrast`` of the frame's 1–99 % intensity range (the block edges of a compressed flat
+   sky pass the robust test, whose spread is ≈ 0 there, but have ≈ 3 % of the range; a wire has ≈ 25 %),
+   on the side of the brightness prior (darker than the frame's median for ``ground='darker'``: a
+   bright cloud edge at the border is sky; without a prior, ``ground='any'``, a cloud edge cannot be
+   told from an object, so the step is not taken), and all such components together at most
+   ``border_max_fraction`` of the frame (beyond that it is texture, not an object: the frame is left
+   unmasked). Measured on the dev + real clips (docs/evaluation.md): it masks the barbed wire that
+   set the zero-false-alarm threshold of V_HELICOPTER_046 and the one in V_HELICOPTER_047.
 
 For several frames the masks of up to ``max_frames`` evenly spaced frames are intersected (a pixel is
 searched only if it is sky in all of them), which also covers a slowly panning camera.
@@ -60,6 +76,7 @@ __all__ = [
     "estimate_sky_mask",
     "ground_prior",
     "resolve_ground_prior",
+    "sensor_of_source",
     "sky_mask_for_source",
 ]
 
@@ -88,6 +105,26 @@ def resolve_ground_prior(option: str, sensor: object) -> str:
         return ground_prior(sensor)
     _check_prior(option)
     return option
+
+
+def sensor_of_source(source: str | os.PathLike[str]) -> str | None:
+    """The ``sensor`` of the ``meta.json`` that describes a frame source (docs/datasets.md): the one in
+    the folder itself (a frames folder) or beside it (``SEQ/video.mp4``, ``SEQ/frames``); None when
+    there is none or it has no ``sensor``. An unreadable ``meta.json`` is an InputError naming it."""
+    import json
+    from pathlib import Path
+
+    p = Path(source)
+    for folder in ([p] if p.is_dir() else []) + [p.parent]:
+        meta = folder / "meta.json"
+        if meta.is_file():
+            try:
+                data = json.loads(meta.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise InputError(f"{meta}: not a readable JSON file ({exc})") from None
+            sensor = data.get("sensor") if isinstance(data, dict) else None
+            return sensor if isinstance(sensor, str) else None
+    return None
 
 
 def _check_prior(ground: str) -> None:
@@ -188,7 +225,7 @@ def estimate_horizon(
     *,
     work_width: int = 320,
     max_tilt_deg: float = 20.0,
-    min_ground_fraction: float = 0.03,
+    min_ground_fraction: float = 0.02,
     texture_ratio: float = 2.0,
     min_separation: float = 3.0,
     ground: str = "any",
@@ -280,6 +317,58 @@ def _mask_one(
     return ~full
 
 
+def _border_objects(
+    a: np.ndarray,
+    *,
+    work_width: int,
+    margin: int,
+    structure_k: float,
+    ground: str,
+    min_pixels: int,
+    contrast: float,
+    max_fraction: float,
+) -> np.ndarray | None:
+    """Step 5 of the module docstring on a frame without ground: the mask (True = sky) without the
+    structure that enters from the bottom, left or right border, or None when there is none."""
+    h0, w0 = a.shape
+    scale = min(1.0, work_width / w0)
+    small = cv2.resize(
+        a, (max(16, int(round(w0 * scale))), max(16, int(round(h0 * scale)))), interpolation=cv2.INTER_AREA
+    )
+    g, _tex = _features(small)
+    m1 = cv2.blur(g, (3, 3))
+    m2 = cv2.blur(g * g, (3, 3))
+    tex3 = np.sqrt(np.clip(m2 - m1 * m1, 0, None))
+    med_t = float(np.median(tex3))
+    mad_t = float(np.median(np.abs(tex3 - med_t))) * 1.4826 + 1e-3
+    struct = tex3 > med_t + structure_k * mad_t
+    n, lab, cstats, _ = cv2.connectedComponentsWithStats(struct.astype(np.uint8), connectivity=8)
+    h, w = struct.shape
+    spread = float(np.percentile(g, 99) - np.percentile(g, 1))
+    g_med = float(np.median(g))
+    keep = np.zeros(n, dtype=bool)
+    for i in range(1, n):
+        x, y, cw, ch, area = (int(v) for v in cstats[i])
+        if area < min_pixels or not (y + ch >= h or x == 0 or x + cw >= w):
+            continue
+        sel = lab == i
+        if float(np.percentile(tex3[sel], 90)) < contrast * spread:
+            continue
+        d = float(g[sel].mean()) - g_med
+        if (ground == "darker" and d >= 0) or (ground == "brighter" and d <= 0):
+            continue
+        keep[i] = True
+    if not keep.any():
+        return None
+    obj = keep[lab]
+    if float(obj.mean()) > max_fraction:
+        return None
+    full = cv2.resize(obj.astype(np.uint8), (w0, h0), interpolation=cv2.INTER_NEAREST)
+    if margin > 0:
+        full = cv2.dilate(full, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * margin + 1, 2 * margin + 1)))
+    return ~full.astype(bool)
+
+
 def estimate_sky_mask(
     frames: np.ndarray | Sequence[np.ndarray] | Iterable[np.ndarray],
     *,
@@ -287,11 +376,15 @@ def estimate_sky_mask(
     max_frames: int = 5,
     work_width: int = 320,
     max_tilt_deg: float = 20.0,
-    min_ground_fraction: float = 0.03,
+    min_ground_fraction: float = 0.02,
     texture_ratio: float = 2.0,
     min_separation: float = 3.0,
     structure_k: float = 8.0,
     ground: str = "any",
+    border_objects: bool = True,
+    border_min_pixels: int = 20,
+    border_contrast: float = 0.1,
+    border_max_fraction: float = 0.1,
 ) -> np.ndarray | None:
     """Estimate the region to search (True = sky) of a frame or a sequence of frames.
 
@@ -311,11 +404,16 @@ def estimate_sky_mask(
         Brightness prior of the ground side (step 2): ``'any'`` (default), ``'darker'`` (visible
         imagery: the sky is brighter than the ground) or ``'brighter'``; :func:`ground_prior` picks
         it from a sensor description.
+    border_objects, border_min_pixels, border_contrast, border_max_fraction
+        Step 5 (module docstring): in frames without ground, remove structure entering from the
+        bottom, left or right border, on the side of the brightness prior (so only with ``ground``
+        ``'darker'`` or ``'brighter'``; ``border_objects=False``: keep such frames unmasked).
 
     Returns
     -------
     ndarray of bool (H, W) or None
-        None when no sampled frame has ground (search the whole frame).
+        None when no sampled frame has ground or an object entering from the border (search the
+        whole frame).
 
     Examples
     --------
@@ -332,6 +430,15 @@ def estimate_sky_mask(
     if not 0 < min_ground_fraction < 1:
         raise InvalidValueError(f"min_ground_fraction must be in (0, 1), got {min_ground_fraction!r}")
     _check_prior(ground)
+    if (
+        isinstance(border_min_pixels, bool)
+        or not isinstance(border_min_pixels, int | np.integer)
+        or border_min_pixels < 1
+    ):
+        raise InvalidValueError(f"border_min_pixels must be a positive integer, got {border_min_pixels!r}")
+    for name, v in (("border_contrast", border_contrast), ("border_max_fraction", border_max_fraction)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
+            raise InvalidValueError(f"{name} must be a number in [0, 1], got {v!r}")
     if isinstance(frames, np.ndarray) and frames.ndim == 2:
         stack: list[np.ndarray] = [frames]
     elif isinstance(frames, np.ndarray) and frames.ndim == 3 and frames.shape[-1] not in (3, 4):
@@ -360,9 +467,24 @@ def estimate_sky_mask(
             min_separation=min_separation,
             ground=ground,
         )
-        if not hor.has_ground:
+        if hor.has_ground:
+            m = _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
+        elif border_objects and ground != "any":
+            found = _border_objects(
+                a,
+                work_width=work_width,
+                margin=int(margin),
+                structure_k=structure_k,
+                ground=ground,
+                min_pixels=int(border_min_pixels),
+                contrast=float(border_contrast),
+                max_fraction=float(border_max_fraction),
+            )
+            if found is None:
+                continue
+            m = found
+        else:
             continue
-        m = _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
         mask = m if mask is None else (mask & m)
     return mask
 

@@ -9,7 +9,7 @@ A thresholds file is JSON (strict: ``-inf`` is written as the string ``"-inf"``)
      "datasets": [{"name": "dev", "path": "...", "sequences": 126, "hours": 0.36}, ...],
      "sequences": 131, "hours": 0.38, "far_per_hour": 1.0, "gap_s": 1.0, "margin": 3.0,
      "detector": {DetectorConfig.to_dict() without thresholds, mask, search_mask, polarity},
-     "evaluate": {"polarity": "auto", "sky": "auto", "sky_margin": 4, "border": 4,
+     "evaluate": {"polarity": "auto", "sky": "auto", "sky_margin": 4, "sky_ground": "auto", "border": 4,
                   "evidence_border": 2, "mask": null},
      "polarities": ["both", "bright"],
      "thresholds": {"greedy1": 0.61, "greedy2": 0.0123, "isd": 5.2, "baseline": 41.0},
@@ -58,7 +58,7 @@ FORMAT_VERSION = 1
 #: The shipped thresholds of the real-video profile (package data, re-made by scripts/calibrate_defaults.sh).
 SHIPPED_REAL = "data/thresholds_real.json"
 #: Options of ``skysentry evaluate`` that change the per-frame statistics (checked by ``evaluate``).
-EVALUATE_STAT_OPTIONS = ("polarity", "sky", "sky_margin", "border", "evidence_border", "mask")
+EVALUATE_STAT_OPTIONS = ("polarity", "sky", "sky_margin", "sky_ground", "border", "evidence_border", "mask")
 _RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
 _DETECTOR_RULE = {"greedy1": "greedy1", "greedy2": "greedy2", "isd": "isd_log10", "isd_log10": "isd_log10"}
 #: lowest value of each detector statistic (DetectorConfig's threshold ranges): where a -inf threshold goes

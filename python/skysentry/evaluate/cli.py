@@ -49,9 +49,10 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--sky-ground",
         choices=("auto", "any", "darker", "brighter"),
-        default="any",
-        help="brightness prior of the automatic sky mask's ground (default any: none; auto = from "
-        "meta.json's sensor: darker for a visible camera, any for thermal imagery or no sensor)",
+        default=None,
+        help="brightness prior of the automatic sky mask's ground: auto (the real profile's default) "
+        "= from meta.json's sensor, darker for a visible camera, any for thermal imagery or no sensor; "
+        "any (the paper profile's default) = none",
     )
     p.add_argument(
         "--border",

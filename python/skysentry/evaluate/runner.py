@@ -69,12 +69,15 @@ class EvaluateConfig:
         Path of a user mask image (non-zero = search) applied to every sequence of that size.
     sky_margin : int
         Margin (pixels) of the automatic sky mask.
-    sky_ground : str
-        Brightness prior of the automatic sky mask's ground (:mod:`skysentry.detect.sky`, step 2):
-        ``'any'`` (default: none), ``'auto'`` (from each sequence's ``meta.json`` sensor — ``'darker'``
-        for a visible camera, ``'any'`` for thermal imagery or no sensor given:
-        :func:`skysentry.detect.sky.ground_prior`), ``'darker'`` or ``'brighter'``. Measured on the dev +
-        real clips, ``'auto'`` loses detections (docs/evaluation.md), so it is an option.
+    sky_ground : str or None
+        Brightness prior of the automatic sky mask's ground (:mod:`skysentry.detect.sky`, steps 2
+        and 5): ``'auto'`` (from each sequence's ``meta.json`` sensor — ``'darker'`` for a visible
+        camera, ``'any'`` for thermal imagery or no sensor given:
+        :func:`skysentry.detect.sky.ground_prior`), ``'any'`` (no prior), ``'darker'`` or
+        ``'brighter'``. None (default): the detector profile's — ``'auto'`` for the real-video profile
+        (measured in docs/evaluation.md, "A brightness prior for the sky mask": on the dev + real clips
+        and on ``paper15`` it detects more than ``'any'``), ``'any'`` for the paper profile, whose
+        ``paper15`` numbers were measured with that mask. Resolved when the configuration is made.
     border : int
         Width of the band along the image border that is not searched (the morphology there sees padded
         data, and the HMM's transition patch piles probability against the top edge); 0 = search all.
@@ -103,7 +106,7 @@ class EvaluateConfig:
     sky: str = "auto"
     mask: str | None = None
     sky_margin: int = 4
-    sky_ground: str = "any"
+    sky_ground: str | None = None
     border: int = 4
     evidence_border: int = 2
     detector: dict[str, Any] = field(default_factory=dict)
@@ -127,6 +130,9 @@ class EvaluateConfig:
             )
         if self.sky not in ("auto", "off"):
             raise InvalidValueError(f"sky must be 'auto' or 'off', got {self.sky!r}")
+        if self.sky_ground is None:
+            paper = isinstance(self.detector, dict) and self.detector.get("profile") == "paper"
+            object.__setattr__(self, "sky_ground", "any" if paper else "auto")
         if self.sky_ground not in ("auto", "any", "darker", "brighter"):
             raise InvalidValueError(
                 f"sky_ground must be 'auto', 'any', 'darker' or 'brighter', got {self.sky_ground!r}"
