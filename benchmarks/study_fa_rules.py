@@ -9,8 +9,11 @@ CPA 20, late alerts (C with true t_TC < t_Cdec) and the worst Table I cell's per
 
 Rules: ``paper`` (either size rate > S_LIM, both position rates within ±x_LIM); ``size x only``,
 ``size y only``, ``size both``, ``size geometric mean`` (the rate of √(S_x S_y)), ``size rule x 1.5``
-(S_LIM scaled 1.5); ``CPA gate c, t`` (C also needs max |CPA estimate| ≤ c unless t̂_TC ≤ t s); and
-``persist K`` (C only after K consecutive C samples).
+(S_LIM scaled 1.5); ``CPA gate c, t`` (C also needs max |CPA estimate| ≤ c unless t̂_TC ≤ t s);
+``persist K`` (C only after K consecutive C samples); ``aspect k`` (the size rate less the largest growth
+an aspect change could give, k · S · ω, with ω = |(ẋ, ẏ)| / f the line of sight's inertial rotation rate:
+a body flying straight turns its aspect at the rate its line of sight turns, and a collision course has
+ω ≈ 0) and ``aspect+ttc k T`` (the same, or the paper's rule once t̂_TC = S / Ṡ ≤ T s).
 """
 
 from __future__ import annotations
@@ -35,11 +38,14 @@ def record(cpas: tuple[float, ...] = (0.0, 10.0, 20.0, 120.0)) -> list[dict[str,
         if p["cpa"] not in cpas:
             continue
         cfg = EncounterConfig.from_dict(json.loads(p["config_json"]))
-        cfg = dataclasses.replace(cfg, record=True, avoidance=dataclasses.replace(cfg.avoidance, enabled=False))
+        cfg = dataclasses.replace(
+            cfg, record=True, avoidance=dataclasses.replace(cfg.avoidance, enabled=False)
+        )
         r = simulate_encounter(cfg)
         s = r.data["samples"]
         f = {k: np.array(s[k], dtype=float) for k in ("t", "sx", "sy", "s_lim", "x_lim")}
         f["rates"] = np.array(s["rates"], dtype=float)
+        f["f"] = float(cfg.camera.focal_px)
         out.append({"R": p["R_m"], "V": p["V_i_mps"], "cpa": p["cpa"], "t_c": r.t_c, **f})
     return out
 
@@ -63,6 +69,14 @@ def decide(d: dict[str, Any], rule: tuple[Any, ...]) -> tuple[str, float | None]
             hit = (d["sy"] * dsx + d["sx"] * dsy) / (2 * g) > sl
         elif kind == "size rule x":
             hit = (dsx > rule[1] * sl) | (dsy > rule[1] * sl)
+        elif kind in ("aspect", "aspect+ttc"):
+            om = np.hypot(dx, dy) / d["f"]  # inertial line-of-sight rate [rad/s] (compensated centroid)
+            hit = ((dsx - rule[1] * d["sx"] * om) > sl) | ((dsy - rule[1] * d["sy"] * om) > sl)
+            if kind == "aspect+ttc":
+                ttc = np.minimum(
+                    np.where(dsx > 0, d["sx"] / dsx, np.inf), np.where(dsy > 0, d["sy"] / dsy, np.inf)
+                )
+                hit |= ((dsx > sl) | (dsy > sl)) & (ttc <= rule[2])
         else:
             hit = (dsx > sl) | (dsy > sl)
         c = ok & ~pos_out & hit
@@ -91,6 +105,8 @@ def decide(d: dict[str, Any], rule: tuple[Any, ...]) -> tuple[str, float | None]
 RULES: tuple[tuple[Any, ...], ...] = (
     ("paper",), ("size x only",), ("size y only",), ("size both",), ("size geometric mean",),
     ("size rule x", 1.5), ("CPA gate", 25.0, 10.0), ("CPA gate", 20.0, 12.0), ("persist", 10), ("persist", 20),
+    ("aspect", 0.5), ("aspect", 1.0), ("aspect", 2.0), ("aspect", 3.0), ("aspect", 12.0),
+    ("aspect+ttc", 1.0, 12.0), ("aspect+ttc", 2.0, 7.0), ("aspect+ttc", 2.0, 12.0),
 )  # fmt: skip
 
 
