@@ -67,6 +67,31 @@ def test_a_wire_entering_a_sky_only_frame_is_removed() -> None:
     assert estimate_sky_mask(img, ground="brighter") is None
 
 
+def test_a_pole_rising_from_the_border_beside_the_ground_is_removed() -> None:
+    """In a frame with ground, a thin dark pole that stands on the image's bottom edge where the
+    horizon line has left the frame is not connected to the ground (step 3 keeps it); step 5 removes
+    it, judging its polarity against the sky beside it although the sky brightens towards the bottom."""
+    rng = np.random.default_rng(3)
+    img = np.linspace(120.0, 200.0, 256)[:, None] + np.zeros((1, 320)) + 0.8 * rng.standard_normal((256, 320))
+    rows, cols = np.mgrid[0:256, 0:320]
+    ground = rows > 200 + 0.3 * cols  # a dark textured wedge at the bottom left; the line leaves at col ≈ 187
+    img[ground] = 60.0 + 15.0 * rng.standard_normal(int(ground.sum()))
+    # the pole: 40 grey levels darker than the sky beside it, and brighter than the sky at the top of
+    # the frame below row ≈ 140 (so a comparison with the whole sky's median would call it bright)
+    img[60:, 279:282] -= 40.0
+    hor = estimate_horizon(img, ground="darker")
+    assert hor.has_ground
+    pole = np.zeros(img.shape, dtype=bool)
+    pole[64:, 279:282] = True
+    kept = estimate_sky_mask(img, ground="darker", border_objects=False)
+    assert kept is not None and kept[pole].mean() > 0.9  # steps 1–4 leave the pole in the search region
+    m = estimate_sky_mask(img, ground="darker")
+    assert m is not None
+    assert not m[pole].any()
+    assert not m[ground].any()
+    assert m[:50].all() and m[100:180, :200].all()  # the sky away from pole and ground is searched
+
+
 def test_a_bright_cloud_edge_at_the_border_is_sky() -> None:
     """A sharp bright cloud reaching in from the right border is not an object under ``darker``."""
     img = _sky()

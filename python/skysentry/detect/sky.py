@@ -38,20 +38,24 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
    ``structure_k`` robust standard deviations are structure; structure connected to the ground joins it.
 4. The ground is grown by ``margin`` pixels (the morphology responds within its structuring element of
    an edge) and the mask is the rest.
-5. **Objects entering from the image border in a frame without ground** (``border_objects``) — a wire,
-   a branch or a pole top that reaches into a sky-only frame from its bottom or sides has no horizon
-   for step 3 to attach it to. Structure as in step 3 (3×3 texture above the frame's median by
-   ``structure_k`` robust standard deviations) whose connected component touches the bottom, left or
-   right border is removed (grown by ``margin``) when it is a real object and not sky: at least
-   ``border_min_pixels`` pixels at the working resolution, its 90th-percentile texture at least
-   ``border_contrast`` of the frame's 1–99 % intensity range (the block edges of a compressed flat
-   sky pass the robust test, whose spread is ≈ 0 there, but have ≈ 3 % of the range; a wire has ≈ 25 %),
-   on the side of the brightness prior (darker than the frame's median for ``ground='darker'``: a
-   bright cloud edge at the border is sky; without a prior, ``ground='any'``, a cloud edge cannot be
-   told from an object, so the step is not taken), and all such components together at most
-   ``border_max_fraction`` of the frame (beyond that it is texture, not an object: the frame is left
-   unmasked). Measured on the dev + real clips (docs/evaluation.md): it masks the barbed wire that
-   set the zero-false-alarm threshold of V_HELICOPTER_046 and the one in V_HELICOPTER_047.
+5. **Objects entering from the image border** (``border_objects``) — a wire, a branch or a pole that
+   reaches into the frame from its bottom or sides without touching the ground found by steps 1–3 (a
+   frame without a horizon, or a pole standing where the horizon line has left the frame) is not
+   removed by step 3. Structure as in step 3 (3×3 texture above the sky's median by ``structure_k``
+   robust standard deviations; in a frame with ground, within the sky that steps 1–4 left) whose
+   connected component touches the bottom, left or right border is removed (grown by ``margin``) when
+   it is a real object and not sky: at least ``border_min_pixels`` pixels at the working resolution,
+   its 90th-percentile texture at least ``border_contrast`` of the sky's 1–99 % intensity range (the
+   block edges of a compressed flat sky pass the robust test, whose spread is ≈ 0 there, but have ≈ 3 %
+   of the range; a wire has ≈ 25 %), on the side of the brightness prior against the sky right beside
+   it (for ``ground='darker'`` its darkest tenth lies farther below the median of a 2-px ring around
+   it than its brightest tenth lies above: a pole is darker than the sky next to it, a bright cloud
+   edge at the border is sky; without a prior, ``ground='any'``, a cloud edge cannot be told from an
+   object, so the step is not taken), and all such components together at most
+   ``border_max_fraction`` of the sky (beyond that it is texture, not an object: nothing is removed).
+   Measured on the dev + real clips (docs/evaluation.md): it removes the barbed wire that set the
+   zero-false-alarm threshold of V_HELICOPTER_046 (and the one of V_HELICOPTER_047), and the lamp post
+   of V_HELICOPTER_003/004 that set the ISD's.
 
 For several frames the masks of up to ``max_frames`` evenly spaced frames are intersected (a pixel is
 searched only if it is sky in all of them), which also covers a slowly panning camera.
@@ -327,41 +331,60 @@ def _border_objects(
     min_pixels: int,
     contrast: float,
     max_fraction: float,
+    sky: np.ndarray | None = None,
 ) -> np.ndarray | None:
-    """Step 5 of the module docstring on a frame without ground: the mask (True = sky) without the
-    structure that enters from the bottom, left or right border, or None when there is none."""
+    """Step 5 of the module docstring: the mask (True = sky) without the structure that enters from the
+    bottom, left or right border, or None when there is none. ``sky`` (full resolution, True = sky so
+    far): where steps 1–4 found ground, only structure in their sky counts (statistics there too)."""
     h0, w0 = a.shape
     scale = min(1.0, work_width / w0)
     small = cv2.resize(
         a, (max(16, int(round(w0 * scale))), max(16, int(round(h0 * scale)))), interpolation=cv2.INTER_AREA
     )
     g, _tex = _features(small)
+    h, w = g.shape
     m1 = cv2.blur(g, (3, 3))
     m2 = cv2.blur(g * g, (3, 3))
     tex3 = np.sqrt(np.clip(m2 - m1 * m1, 0, None))
-    med_t = float(np.median(tex3))
-    mad_t = float(np.median(np.abs(tex3 - med_t))) * 1.4826 + 1e-3
-    struct = tex3 > med_t + structure_k * mad_t
+    if sky is None:
+        allowed = np.ones((h, w), dtype=bool)
+    else:
+        allowed = cv2.resize(sky.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
+        if allowed.sum() < 32:
+            return None
+    t_s, g_s = tex3[allowed], g[allowed]
+    med_t = float(np.median(t_s))
+    mad_t = float(np.median(np.abs(t_s - med_t))) * 1.4826 + 1e-3
+    struct = (tex3 > med_t + structure_k * mad_t) & allowed
     n, lab, cstats, _ = cv2.connectedComponentsWithStats(struct.astype(np.uint8), connectivity=8)
-    h, w = struct.shape
-    spread = float(np.percentile(g, 99) - np.percentile(g, 1))
-    g_med = float(np.median(g))
+    spread = float(np.percentile(g_s, 99) - np.percentile(g_s, 1))
+    g_med = float(np.median(g_s))
     keep = np.zeros(n, dtype=bool)
     for i in range(1, n):
         x, y, cw, ch, area = (int(v) for v in cstats[i])
         if area < min_pixels or not (y + ch >= h or x == 0 or x + cw >= w):
             continue
-        sel = lab == i
-        if float(np.percentile(tex3[sel], 90)) < contrast * spread:
+        y0, y1, x0, x1 = max(0, y - 3), min(h, y + ch + 3), max(0, x - 3), min(w, x + cw + 3)
+        sel = lab[y0:y1, x0:x1] == i
+        gw = g[y0:y1, x0:x1]
+        if float(np.percentile(tex3[y0:y1, x0:x1][sel], 90)) < contrast * spread:
             continue
-        d = float(g[sel].mean()) - g_med
-        if (ground == "darker" and d >= 0) or (ground == "brighter" and d <= 0):
+        # its polarity against its own surroundings (a 2-px ring in the sky): the larger excursion of
+        # its darkest and brightest tenth from the ring's median (a thin pole is darker than the sky
+        # beside it, a cloud edge brighter), whatever the sky's gradient across the frame
+        ring = (cv2.dilate(sel.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool) & ~sel) & allowed[
+            y0:y1, x0:x1
+        ]
+        base = float(np.median(gw[ring])) if ring.any() else g_med
+        lo, hi = (float(v) for v in np.percentile(gw[sel], (10, 90)))
+        darker = (base - lo) > (hi - base)
+        if (ground == "darker" and not darker) or (ground == "brighter" and darker):
             continue
         keep[i] = True
     if not keep.any():
         return None
     obj = keep[lab]
-    if float(obj.mean()) > max_fraction:
+    if float(obj.sum()) > max_fraction * float(allowed.sum()):
         return None
     full = cv2.resize(obj.astype(np.uint8), (w0, h0), interpolation=cv2.INTER_NEAREST)
     if margin > 0:
@@ -405,9 +428,9 @@ def estimate_sky_mask(
         imagery: the sky is brighter than the ground) or ``'brighter'``; :func:`ground_prior` picks
         it from a sensor description.
     border_objects, border_min_pixels, border_contrast, border_max_fraction
-        Step 5 (module docstring): in frames without ground, remove structure entering from the
-        bottom, left or right border, on the side of the brightness prior (so only with ``ground``
-        ``'darker'`` or ``'brighter'``; ``border_objects=False``: keep such frames unmasked).
+        Step 5 (module docstring): remove structure entering from the bottom, left or right border
+        that steps 1–4 did not attach to the ground, on the side of the brightness prior (so only with
+        ``ground`` ``'darker'`` or ``'brighter'``; ``border_objects=False``: steps 1–4 only).
 
     Returns
     -------
@@ -467,9 +490,12 @@ def estimate_sky_mask(
             min_separation=min_separation,
             ground=ground,
         )
-        if hor.has_ground:
-            m = _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
-        elif border_objects and ground != "any":
+        m = (
+            _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
+            if hor.has_ground
+            else None
+        )
+        if border_objects and ground != "any" and (m is None or m.any()):
             found = _border_objects(
                 a,
                 work_width=work_width,
@@ -479,11 +505,11 @@ def estimate_sky_mask(
                 min_pixels=int(border_min_pixels),
                 contrast=float(border_contrast),
                 max_fraction=float(border_max_fraction),
+                sky=m,
             )
-            if found is None:
-                continue
-            m = found
-        else:
+            if found is not None:
+                m = found if m is None else (m & found)
+        if m is None:
             continue
         mask = m if mask is None else (mask & m)
     return mask
