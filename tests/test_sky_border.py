@@ -99,6 +99,20 @@ def test_a_bright_cloud_edge_at_the_border_is_sky() -> None:
     assert estimate_sky_mask(img, ground="darker") is None
 
 
+def test_the_step_to_a_bright_bank_is_not_an_object() -> None:
+    """The sharp edge between a clear sky and a bright (smooth) cloud bank across the whole frame is a
+    thin textured line touching both sides; it reaches no darker than the sky beside it, so it stays."""
+    img = _sky()
+    img[180:] = 230.0 + 0.8 * np.random.default_rng(4).standard_normal((76, 320))
+    assert not estimate_horizon(img, ground="darker").has_ground  # brighter below: not ground
+    assert estimate_sky_mask(img, ground="darker") is None
+    # the same step with the bank *darker* is ground (steps 1–4), not a border object
+    dark = _sky()
+    dark[180:] = 90.0 + 15.0 * np.random.default_rng(4).standard_normal((76, 320))
+    m = estimate_sky_mask(dark, ground="darker")
+    assert m is not None and not m[180:].any() and m[:160].all()
+
+
 def test_compression_block_edges_are_not_objects() -> None:
     """A flat sky whose 8×8 blocks differ by one grey level (a codec's work): the robust texture test
     passes at every block edge, the contrast test does not."""

@@ -48,10 +48,12 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
    its 90th-percentile texture at least ``border_contrast`` of the sky's 1–99 % intensity range (the
    block edges of a compressed flat sky pass the robust test, whose spread is ≈ 0 there, but have ≈ 3 %
    of the range; a wire has ≈ 25 %), on the side of the brightness prior against the sky right beside
-   it (for ``ground='darker'`` its darkest tenth lies farther below the median of a 2-px ring around
-   it than its brightest tenth lies above: a pole is darker than the sky next to it, a bright cloud
-   edge at the border is sky; without a prior, ``ground='any'``, a cloud edge cannot be told from an
-   object, so the step is not taken), and all such components together at most
+   it (for ``ground='darker'`` its darkest tenth lies below the darkest tenth of a 2-px ring of sky
+   around it by at least ``border_contrast`` of the range, and by more than its brightest tenth lies
+   above the ring's brightest: a pole or a wire is darker than the sky on both sides of it, while a
+   bright cloud edge, or the step between the sky and a bright bank, reaches no darker than the sky
+   beside it; without a prior, ``ground='any'``, a cloud edge cannot be told from an object, so the
+   step is not taken), and all such components together at most
    ``border_max_fraction`` of the sky (beyond that it is texture, not an object: nothing is removed).
    Measured on the dev + real clips (docs/evaluation.md): it removes the barbed wire that set the
    zero-false-alarm threshold of V_HELICOPTER_046 (and the one of V_HELICOPTER_047), and the lamp post
@@ -358,7 +360,6 @@ def _border_objects(
     struct = (tex3 > med_t + structure_k * mad_t) & allowed
     n, lab, cstats, _ = cv2.connectedComponentsWithStats(struct.astype(np.uint8), connectivity=8)
     spread = float(np.percentile(g_s, 99) - np.percentile(g_s, 1))
-    g_med = float(np.median(g_s))
     keep = np.zeros(n, dtype=bool)
     for i in range(1, n):
         x, y, cw, ch, area = (int(v) for v in cstats[i])
@@ -375,10 +376,15 @@ def _border_objects(
         ring = (cv2.dilate(sel.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool) & ~sel) & allowed[
             y0:y1, x0:x1
         ]
-        base = float(np.median(gw[ring])) if ring.any() else g_med
+        if not ring.any():
+            continue
         lo, hi = (float(v) for v in np.percentile(gw[sel], (10, 90)))
-        darker = (base - lo) > (hi - base)
-        if (ground == "darker" and not darker) or (ground == "brighter" and darker):
+        r_lo, r_hi = (float(v) for v in np.percentile(gw[ring], (10, 90)))
+        below, above = r_lo - lo, hi - r_hi  # how far it reaches past the sky beside it, each way
+        need = contrast * spread
+        if ground == "darker" and not (below >= need and below > above):
+            continue
+        if ground == "brighter" and not (above >= need and above > below):
             continue
         keep[i] = True
     if not keep.any():
