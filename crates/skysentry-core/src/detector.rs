@@ -164,8 +164,8 @@ impl Detector {
             return Err(CoreError::value("frame", "contains NaN or infinite pixels"));
         }
         let plan = &self.plan;
-        let fill = |r0: usize, r1: usize, s: &mut MorphScratch, out: &mut [f32], hat: &mut [P]| {
-            plan.band(frame, r0, r1, s, out, Some(hat))
+        let fill = |r0: usize, r1: usize, s: &mut MorphScratch, hat: &mut [P]| {
+            plan.band_hat(frame, r0, r1, s, hat)
         };
         // the hat buffer is overwritten by the pass: after a failed step there is no morphology output
         self.hats.set_last(None);
@@ -256,6 +256,130 @@ mod tests {
         let mut out = vec![0.0; h * w];
         d.morphology_output_into(&mut out).unwrap();
         assert_eq!(out, d.morphology_output());
+    }
+
+    /// The fused pass reads the hat in the frame's own type (u8 / u16 / f32) as its measurement:
+    /// bit for bit the bank stepped on the f32 morphology output (the form before, which converted
+    /// each band to f32 first) — statistics, every posterior bit and the out-of-image state — for
+    /// widths 5…2000, both patches, with and without masks, and the declarations' frames equal.
+    #[test]
+    fn hat_read_in_its_own_type_equals_the_f32_measurement_bit_for_bit() {
+        fn lcg(s: &mut u64) -> u64 {
+            *s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            *s >> 33
+        }
+        fn run<P: Pixel>(
+            h: usize,
+            w: usize,
+            frames: &[Vec<P>],
+            mask: Option<&[bool]>,
+            patches: Vec<Patch>,
+            search: Option<&[bool]>,
+        ) {
+            let params = HmmParams {
+                p_enter: 0.01,
+                p_exit: 0.01,
+                scale: 0.7,
+            };
+            let se = StructuringElement::parse("rect:5").unwrap();
+            let mut d = Detector::new(
+                h,
+                w,
+                se,
+                Polarity::Dark,
+                patches.clone(),
+                params,
+                Thresholds::default(),
+                mask,
+            )
+            .unwrap()
+            .with_search_mask(search)
+            .unwrap();
+            let mut bank = HmmBank::new(h, w, patches, params, mask)
+                .unwrap()
+                .with_search_mask(search)
+                .unwrap();
+            let plan = MorphPlan::new(h, w, se, Polarity::Dark).unwrap();
+            let mut s = plan.scratch(h);
+            let mut y = vec![0.0f32; h * w];
+            let (mut pa, mut pb) = (vec![0.0f32; h * w], vec![0.0f32; h * w]);
+            for f in frames {
+                d.step(f, h, w).unwrap();
+                assert!(plan.band(f, 0, h, &mut s, &mut y, None));
+                bank.step(&y).unwrap();
+                for k in 0..bank.n_filters() {
+                    let (a, b) = (&d.bank().stats()[k], &bank.stats()[k]);
+                    assert_eq!(a.greedy1.to_bits(), b.greedy1.to_bits(), "h={h} w={w}");
+                    assert_eq!(a.greedy2.to_bits(), b.greedy2.to_bits(), "h={h} w={w}");
+                    assert_eq!(
+                        (a.greedy1_peak, a.greedy2_peak),
+                        (b.greedy1_peak, b.greedy2_peak)
+                    );
+                    assert_eq!(a.log_out.to_bits(), b.log_out.to_bits());
+                    d.bank().posterior_into(k, &mut pa).unwrap();
+                    bank.posterior_into(k, &mut pb).unwrap();
+                    assert!(
+                        pa.iter().zip(&pb).all(|(x, y)| x.to_bits() == y.to_bits()),
+                        "h={h} w={w}"
+                    );
+                }
+                let mut m = vec![0.0f32; h * w];
+                d.morphology_output_into(&mut m).unwrap();
+                assert!(m.iter().zip(&y).all(|(x, y)| x.to_bits() == y.to_bits()));
+            }
+        }
+        let mut seed = 11u64;
+        for &(h, w) in &[
+            (5, 5),
+            (9, 6),
+            (13, 17),
+            (11, 63),
+            (10, 64),
+            (12, 65),
+            (9, 69),
+            (8, 130),
+            (7, 641),
+            (6, 2000),
+        ] {
+            let frames8: Vec<Vec<u8>> = (0..4)
+                .map(|_| {
+                    (0..h * w)
+                        .map(|_| (100 + lcg(&mut seed) % 9 * 7) as u8)
+                        .collect()
+                })
+                .collect();
+            let frames16: Vec<Vec<u16>> = frames8
+                .iter()
+                .map(|f| f.iter().map(|&v| v as u16 * 211).collect())
+                .collect();
+            let framesf: Vec<Vec<f32>> = frames8
+                .iter()
+                .map(|f| f.iter().map(|&v| v as f32 * 0.25 - 3.0).collect())
+                .collect();
+            let mask: Vec<bool> = (0..h * w)
+                .map(|_| !lcg(&mut seed).is_multiple_of(5))
+                .collect();
+            let search: Vec<bool> = (0..h * w)
+                .map(|_| !lcg(&mut seed).is_multiple_of(3))
+                .collect();
+            let unequal = Patch::new(
+                vec![(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1)],
+                vec![0.5, 0.125, 0.125, 0.0625, 0.125, 0.0625],
+            )
+            .unwrap();
+            for patches in [
+                vec![Patch::paper()],
+                vec![Patch::paper(), Patch::full()],
+                vec![unequal, Patch::full()],
+            ] {
+                run(h, w, &frames8, None, patches.clone(), None);
+                run(h, w, &frames8, Some(&mask), patches.clone(), Some(&search));
+                run(h, w, &frames16, None, patches.clone(), Some(&search));
+                run(h, w, &framesf, Some(&mask), patches.clone(), None);
+            }
+        }
     }
 
     #[test]

@@ -42,17 +42,17 @@
 //!   pred^{N+1} = 1` exactly and `S_k ≥ 1` because every `b ≥ 1`).
 
 use crate::error::{CoreError, CoreResult, ensure_probability};
+use crate::morphology::Pixel;
 use crate::reduce::LANES;
 pub use crate::reduce::{first_masked, row_max, row_max_masked};
 use crate::rules::greedy2_row;
 use rayon::prelude::*;
 
-/// Fills rows `r0..r1` of the measurement into `out` using worker scratch; returns whether the
-/// input rows were finite.
-/// The hat is also stored, in the frame's own type `T`, into `hat` (for `morphology_output`).
-pub(crate) type BandFill<'a, T> = dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [f32], &mut [T]) -> bool
-    + Sync
-    + 'a;
+/// Fills rows `r0..r1` of the measurement (the hat, in the frame's own type `T`) into `hat` using
+/// worker scratch; returns whether the input rows were finite. The HMM pass reads these rows as its
+/// measurement (`T → f32` is exact) and they stay as the frame's `morphology_output`.
+pub(crate) type BandFill<'a, T> =
+    dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [T]) -> bool + Sync + 'a;
 
 /// Largest accepted number of pixel states (pixels × filters): 2^31, i.e. 8 GiB of float32 state.
 pub const MAX_STATES: usize = 1 << 31;
@@ -252,16 +252,14 @@ struct GroupScratch {
     ring: Vec<f32>,
     tmp: Vec<f32>,
     morph: Option<crate::morphology::MorphScratch>,
-    /// The band's measurement rows (f32, stays in cache) when the detector fills them.
-    yband: Vec<f32>,
 }
 
 /// Where the measurement rows come from in a step.
 pub(crate) enum YSource<'a, T> {
     /// A measurement image given by the caller (`H × W`, row-major).
     Given(&'a [f32]),
-    /// Filled band by band by `fill(r0, r1, scratch, y_band, hat_band) -> finite`; `hat` (`H × W`)
-    /// receives the hat in the frame's type.
+    /// Filled band by band by `fill(r0, r1, scratch, hat_band) -> finite`; `hat` (`H × W`)
+    /// receives the hat in the frame's type, which the pass then reads as its measurement.
     Fill {
         hat: &'a mut [T],
         fill: &'a BandFill<'a, T>,
@@ -615,7 +613,6 @@ impl HmmBank {
                 ring: vec![0.0; (up + 1) * f * width],
                 tmp: vec![0.0; 2 * width],
                 morph: None,
-                yband: Vec::new(),
             })
             .collect();
         let mut bank = Self {
@@ -752,7 +749,6 @@ impl HmmBank {
     pub(crate) fn attach_morph(&mut self, plan: &crate::morphology::MorphPlan) {
         for g in &mut self.scratch {
             g.morph = Some(plan.scratch(self.band_rows));
-            g.yband = vec![0.0; self.band_rows * self.w];
         }
     }
 
@@ -916,7 +912,7 @@ impl HmmBank {
 
     /// The fused pass. Inputs are validated before the state is touched (the caller checks frames
     /// for NaN; given measurements are checked here), so on error the state is left unchanged.
-    pub(crate) fn step_with<T: Send>(&mut self, src: YSource<'_, T>) -> CoreResult<()> {
+    pub(crate) fn step_with<T: Pixel>(&mut self, src: YSource<'_, T>) -> CoreResult<()> {
         if let YSource::Given(y) = &src {
             // parallel, branch-free (vectorises): NaN fails `v >= 0`, +inf fails `v <= MAX`
             #[allow(clippy::manual_range_contains)]
@@ -1102,12 +1098,13 @@ impl HmmBank {
 /// Patches with at most this many cells use the fused, unrolled kernel.
 const MAX_FAST_CELLS: usize = 9;
 
-struct KernelArgs<'a> {
+struct KernelArgs<'a, Y> {
     srcs: &'a [&'a [f32]],
     coef: &'a [f32],
     beta: f32,
     scale: f32,
-    y: &'a [f32],
+    /// The measurement in the frame's type (u8 / u16 / f32; the conversion to f32 is exact).
+    y: &'a [Y],
     mask: Option<&'a [f32]>,
 }
 
@@ -1118,7 +1115,7 @@ struct KernelArgs<'a> {
 macro_rules! fixed_kernel {
     ($name:ident, $($s:ident $k:literal),+) => {
         #[inline(always)]
-        fn $name(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+        fn $name<Y: Pixel>(a: &KernelArgs<'_, Y>, out: &mut [f32]) -> (f64, f32) {
             let n = out.len();
             let y = &a.y[..n];
             $(let $s = &a.srcs[$k][..n];)+
@@ -1131,27 +1128,27 @@ macro_rules! fixed_kernel {
                     let c0 = cf[0];
                     for c in 0..n {
                         let acc = beta + c0 * (0.0 $(+ $s[c])+);
-                        out[c] = acc * (sc * y[c] + 1.0);
+                        out[c] = acc * (sc * y[c].to_f32() + 1.0);
                     }
                 }
                 None => {
                     for c in 0..n {
                         let acc = beta $(+ cf[$k] * $s[c])+;
-                        out[c] = acc * (sc * y[c] + 1.0);
+                        out[c] = acc * (sc * y[c].to_f32() + 1.0);
                     }
                 }
                 Some(m) if equal => {
                     let (m, c0) = (&m[..n], cf[0]);
                     for c in 0..n {
                         let acc = beta + c0 * (0.0 $(+ $s[c])+);
-                        out[c] = acc * (sc * y[c] * m[c] + 1.0);
+                        out[c] = acc * (sc * y[c].to_f32() * m[c] + 1.0);
                     }
                 }
                 Some(m) => {
                     let m = &m[..n];
                     for c in 0..n {
                         let acc = beta $(+ cf[$k] * $s[c])+;
-                        out[c] = acc * (sc * y[c] * m[c] + 1.0);
+                        out[c] = acc * (sc * y[c].to_f32() * m[c] + 1.0);
                     }
                 }
             }
@@ -1164,7 +1161,7 @@ fixed_kernel!(kernel9, s0 0, s1 1, s2 2, s3 3, s4 4, s5 5, s6 6, s7 7, s8 8);
 
 /// Returns the run's sum (f64) and maximum.
 #[inline(always)]
-fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+fn fused_kernel<Y: Pixel>(a: &KernelArgs<'_, Y>, out: &mut [f32]) -> (f64, f32) {
     match a.srcs.len() {
         6 => return kernel6(a, out),
         9 => return kernel9(a, out),
@@ -1174,8 +1171,8 @@ fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
         ($($k:literal)*) => {
             match (a.srcs.len(), a.mask) {
                 $(
-                    ($k, None) => kernel_k::<$k, false>(a, out),
-                    ($k, Some(_)) => kernel_k::<$k, true>(a, out),
+                    ($k, None) => kernel_k::<Y, $k, false>(a, out),
+                    ($k, Some(_)) => kernel_k::<Y, $k, true>(a, out),
                 )*
                 _ => (0.0, f32::NEG_INFINITY),
             }
@@ -1188,7 +1185,10 @@ fn fused_kernel(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
 const BLOCK: usize = 64;
 
 #[inline(always)]
-fn kernel_k<const K: usize, const MASK: bool>(a: &KernelArgs<'_>, out: &mut [f32]) -> (f64, f32) {
+fn kernel_k<Y: Pixel, const K: usize, const MASK: bool>(
+    a: &KernelArgs<'_, Y>,
+    out: &mut [f32],
+) -> (f64, f32) {
     let n = out.len();
     let (beta, s) = (a.beta, a.scale);
     let equal = a.coef.iter().all(|&c| c == a.coef[0]);
@@ -1226,12 +1226,12 @@ fn kernel_k<const K: usize, const MASK: bool>(a: &KernelArgs<'_>, out: &mut [f32
         match a.mask {
             Some(m) if MASK => {
                 for ((o, &yv), &mv) in acc.iter_mut().zip(y).zip(&m[c0..c0 + len]) {
-                    *o *= s * yv * mv + 1.0;
+                    *o *= s * yv.to_f32() * mv + 1.0;
                 }
             }
             _ => {
                 for (o, &yv) in acc.iter_mut().zip(y) {
-                    *o *= s * yv + 1.0;
+                    *o *= s * yv.to_f32() + 1.0;
                 }
             }
         }
@@ -1293,7 +1293,7 @@ struct Ctx<'a> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn group_pass_fill<T>(
+fn group_pass_fill<T: Pixel>(
     ctx: &Ctx<'_>,
     next: &mut [f32],
     hat: &mut [T],
@@ -1305,11 +1305,6 @@ fn group_pass_fill<T>(
 ) {
     let w = ctx.w;
     let mut morph = gs.morph.take().unwrap_or_default();
-    let mut yband = std::mem::take(&mut gs.yband);
-    if yband.len() < ctx.band_rows * w {
-        // only reached if the bank was used without `attach_morph` (never by the detector)
-        yband = vec![0.0; ctx.band_rows * w];
-    }
     let mut ok = true;
     let mut b0 = g0;
     for p in gs.partial.iter_mut() {
@@ -1317,18 +1312,12 @@ fn group_pass_fill<T>(
     }
     while b0 < g1 {
         let b1 = (b0 + ctx.band_rows).min(g1);
-        let yb = &mut yband[..(b1 - b0) * w];
-        ok &= fill(
-            b0,
-            b1,
-            &mut morph,
-            yb,
-            &mut hat[(b0 - g0) * w..(b1 - g0) * w],
-        );
-        band_pass(ctx, next, yb, b0, g, g0, g1, b0, b1, gs);
+        let hb = &mut hat[(b0 - g0) * w..(b1 - g0) * w];
+        ok &= fill(b0, b1, &mut morph, hb);
+        // the band's hat rows are still in cache: the measurement of rows b0..b1
+        band_pass(ctx, next, &*hb, b0, g, g0, g1, b0, b1, gs);
         b0 = b1;
     }
-    gs.yband = yband;
     if !ok {
         for p in gs.partial.iter_mut() {
             p.ok = false;
@@ -1361,10 +1350,10 @@ fn group_pass(
 /// Rows `b0..b1` of group `g0..g1`: prediction + measurement update for every filter (`next` is the
 /// group's chunk, `y` starts at row `y0`), then eq. (9) on the rows whose neighbours are complete.
 #[allow(clippy::too_many_arguments)]
-fn band_pass(
+fn band_pass<Y: Pixel>(
     ctx: &Ctx<'_>,
     next: &mut [f32],
-    y: &[f32],
+    y: &[Y],
     y0: usize,
     g: usize,
     g0: usize,
@@ -1383,10 +1372,10 @@ fn band_pass(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn band_pass_impl(
+fn band_pass_impl<Y: Pixel>(
     ctx: &Ctx<'_>,
     next: &mut [f32],
-    y: &[f32],
+    y: &[Y],
     y0: usize,
     g: usize,
     g0: usize,
@@ -1476,7 +1465,7 @@ fn band_pass_impl(
                         }
                     }
                     let m = mrow.map_or(1.0, |m| m[c]);
-                    let v = acc * (s * yrow[c] * m + 1.0);
+                    let v = acc * (s * yrow[c].to_f32() * m + 1.0);
                     out[c] = v;
                     row_sum += v as f64;
                     row_mx = if v > row_mx { v } else { row_mx };
@@ -1504,12 +1493,12 @@ fn band_pass_impl(
                 match mrow {
                     None => {
                         for (o, &yv) in out.iter_mut().zip(yrow) {
-                            *o *= s * yv + 1.0;
+                            *o *= s * yv.to_f32() + 1.0;
                         }
                     }
                     Some(m) => {
                         for ((o, &yv), &mv) in out.iter_mut().zip(yrow).zip(m) {
-                            *o *= s * yv * mv + 1.0;
+                            *o *= s * yv.to_f32() * mv + 1.0;
                         }
                     }
                 }
@@ -1522,7 +1511,7 @@ fn band_pass_impl(
                 match sky {
                     Some(None) if row_mx > pt.g1 => {
                         pt.g1 = row_mx;
-                        pt.g1_idx = r * w + out.iter().position(|&v| v == row_mx).unwrap_or(0);
+                        pt.g1_idx = r * w + crate::reduce::first_eq(out, row_mx);
                     }
                     // eq. (8) over the row's sky pixels only
                     Some(Some(m)) => {

@@ -264,6 +264,63 @@ impl Pixel for f32 {
     const KIND: PixelKind = PixelKind::F32;
 }
 
+/// The hat rows into `dst` (its length) from the closing (`close`) and/or opening (`open`) rows and
+/// the input rows: `close − I`, `I − open`, or the larger of the two.
+#[inline(always)]
+fn hat_rows<P: Pixel>(pol: Polarity, dst: &mut [P], close: &[P], open: &[P], input: &[P]) {
+    match pol {
+        Polarity::Dark => {
+            for ((d, &c), &i) in dst.iter_mut().zip(close).zip(input) {
+                *d = P::diff(c, i);
+            }
+        }
+        Polarity::Bright => {
+            for ((d, &op), &i) in dst.iter_mut().zip(open).zip(input) {
+                *d = P::diff(i, op);
+            }
+        }
+        Polarity::Both => {
+            for (((d, &c), &op), &i) in dst.iter_mut().zip(close).zip(open).zip(input) {
+                *d = pmax(P::diff(c, i), P::diff(i, op));
+            }
+        }
+    }
+}
+
+/// Interior columns `hw + b ..` of a horizontal extremum (`hw` = 1 or 2), `o.len()` of them, over
+/// named shifted slices of `row` (vectorises; with `o.len()` a constant, without a remainder loop).
+#[inline(always)]
+fn hseg<P: Pixel, const MAX: bool>(hw: usize, row: &[P], o: &mut [P], b: usize) {
+    let len = o.len();
+    if hw == 1 {
+        let (a, bb, c) = (
+            &row[b..b + len],
+            &row[b + 1..b + 1 + len],
+            &row[b + 2..b + 2 + len],
+        );
+        for (i, o) in o.iter_mut().enumerate() {
+            *o = ext::<P, MAX>(ext::<P, MAX>(a[i], bb[i]), c[i]);
+        }
+    } else {
+        let (a, bb, c, d, e) = (
+            &row[b..b + len],
+            &row[b + 1..b + 1 + len],
+            &row[b + 2..b + 2 + len],
+            &row[b + 3..b + 3 + len],
+            &row[b + 4..b + 4 + len],
+        );
+        for (i, o) in o.iter_mut().enumerate() {
+            *o = ext::<P, MAX>(
+                ext::<P, MAX>(ext::<P, MAX>(a[i], bb[i]), ext::<P, MAX>(c[i], d[i])),
+                e[i],
+            );
+        }
+    }
+}
+
+/// Columns per block of the horizontal pass's interior (64 u8 = one 512-bit register).
+const HBLK: usize = 64;
+
 #[inline(always)]
 fn pmax<P: Pixel>(a: P, b: P) -> P {
     if a > b { a } else { b }
@@ -420,7 +477,26 @@ impl MorphPlan {
         crate::simd::dispatch_at(
             level,
             #[inline(always)]
-            || self.band_impl(frame, r0, r1, s, out, hat),
+            || self.band_impl(frame, r0, r1, s, Some(out), hat),
+        )
+    }
+
+    /// Rows `r0..r1` of the morphology output into `hat` only (`(r1-r0) × width`, the frame's own
+    /// type): the same values as [`Self::band`]'s `hat`, without its f32 copy (the detector's HMM
+    /// pass reads the hat itself). Returns `false` if a non-finite pixel was met in the band.
+    pub fn band_hat<P: Pixel>(
+        &self,
+        frame: &[P],
+        r0: usize,
+        r1: usize,
+        s: &mut MorphScratch,
+        hat: &mut [P],
+    ) -> bool {
+        let level = self.level.unwrap_or_else(crate::simd::active);
+        crate::simd::dispatch_at(
+            level,
+            #[inline(always)]
+            || self.band_impl(frame, r0, r1, s, None, Some(hat)),
         )
     }
 
@@ -431,7 +507,7 @@ impl MorphPlan {
         r0: usize,
         r1: usize,
         s: &mut MorphScratch,
-        out: &mut [f32],
+        out: Option<&mut [f32]>,
         hat: Option<&mut [P]>,
     ) -> bool {
         let w = self.width;
@@ -439,48 +515,60 @@ impl MorphPlan {
         let input = &frame[r0 * w..r1 * w];
         let finite = input.iter().fold(true, |acc, &v| acc & v.is_finite_px());
         let ts = P::scratch(s);
-        let out = &mut out[..n];
-        // the hat, computed in place in the closing (or opening) rows
-        let mut res = match self.polarity {
-            Polarity::Dark => {
-                let mut close = std::mem::take(&mut ts.close);
-                self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
-                for (c, &i) in close[..n].iter_mut().zip(input) {
-                    *c = P::diff(*c, i);
-                }
-                close
-            }
-            Polarity::Bright => {
-                let mut open = std::mem::take(&mut ts.open);
-                self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
-                for (op, &i) in open[..n].iter_mut().zip(input) {
-                    *op = P::diff(i, *op);
-                }
-                open
-            }
-            Polarity::Both => {
-                let mut close = std::mem::take(&mut ts.close);
-                let open = std::mem::take(&mut ts.open);
-                let mut open = open;
-                self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
-                self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
-                for ((c, &op), &i) in close[..n].iter_mut().zip(&open[..n]).zip(input) {
-                    *c = pmax(P::diff(*c, i), P::diff(i, op));
-                }
-                ts.open = open;
-                close
-            }
-        };
-        for (o, &v) in out.iter_mut().zip(&res[..n]) {
-            *o = v.to_f32();
+        let mut close = std::mem::take(&mut ts.close);
+        let mut open = std::mem::take(&mut ts.open);
+        if self.polarity != Polarity::Bright {
+            self.closing_like::<P, true, false>(frame, r0, r1, ts, &mut close);
         }
-        if let Some(hat) = hat {
-            hat[..n].copy_from_slice(&res[..n]);
+        if self.polarity != Polarity::Dark {
+            self.closing_like::<P, false, true>(frame, r0, r1, ts, &mut open);
         }
-        match self.polarity {
-            Polarity::Bright => ts.open = std::mem::take(&mut res),
-            _ => ts.close = std::mem::take(&mut res),
+        // the hat: written straight into `hat` when given, else in place in the closing (opening)
+        // rows; the same values either way
+        let pol = self.polarity;
+        match hat {
+            Some(hat) => {
+                let hat = &mut hat[..n];
+                hat_rows(pol, hat, &close, &open, input);
+                if let Some(out) = out {
+                    for (o, &v) in out[..n].iter_mut().zip(&*hat) {
+                        *o = v.to_f32();
+                    }
+                }
+            }
+            None => {
+                // in place, as `hat_rows` (the same operations)
+                match pol {
+                    Polarity::Dark => {
+                        for (c, &i) in close[..n].iter_mut().zip(input) {
+                            *c = P::diff(*c, i);
+                        }
+                    }
+                    Polarity::Bright => {
+                        for (op, &i) in open[..n].iter_mut().zip(input) {
+                            *op = P::diff(i, *op);
+                        }
+                    }
+                    Polarity::Both => {
+                        for ((c, &op), &i) in close[..n].iter_mut().zip(&open[..n]).zip(input) {
+                            *c = pmax(P::diff(*c, i), P::diff(i, op));
+                        }
+                    }
+                }
+                let res = if pol == Polarity::Bright {
+                    &open[..n]
+                } else {
+                    &close[..n]
+                };
+                if let Some(out) = out {
+                    for (o, &v) in out[..n].iter_mut().zip(res) {
+                        *o = v.to_f32();
+                    }
+                }
+            }
         }
+        ts.close = close;
+        ts.open = open;
         finite
     }
 
@@ -522,27 +610,20 @@ impl MorphPlan {
                 let start = k * block + ri * w;
                 let out = &mut horiz[start..start + w];
                 if hw > 0 && w > 2 * hw && hw <= 2 {
-                    // interior in one pass over named shifted slices (vectorises), edges clipped
+                    // interior in one pass over named shifted slices (vectorises), edges clipped;
+                    // in blocks of `HBLK` columns (one 512-bit register of u8), the last block
+                    // moved back to end at the row's end (it recomputes a few columns with the same
+                    // expression: no short remainder loop, the same values)
                     let n = w - 2 * hw;
-                    if hw == 1 {
-                        let (a, b, c) = (&row[..n], &row[1..n + 1], &row[2..n + 2]);
-                        for (i, o) in out[1..1 + n].iter_mut().enumerate() {
-                            *o = ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), c[i]);
+                    if n >= HBLK {
+                        let mut i0 = 0;
+                        while i0 < n {
+                            let b = i0.min(n - HBLK);
+                            hseg::<P, MAX>(hw, row, &mut out[hw + b..hw + b + HBLK], b);
+                            i0 += HBLK;
                         }
                     } else {
-                        let (a, b, c, d, e) = (
-                            &row[..n],
-                            &row[1..n + 1],
-                            &row[2..n + 2],
-                            &row[3..n + 3],
-                            &row[4..n + 4],
-                        );
-                        for (i, o) in out[2..2 + n].iter_mut().enumerate() {
-                            *o = ext::<P, MAX>(
-                                ext::<P, MAX>(ext::<P, MAX>(a[i], b[i]), ext::<P, MAX>(c[i], d[i])),
-                                e[i],
-                            );
-                        }
+                        hseg::<P, MAX>(hw, row, &mut out[hw..hw + n], 0);
                     }
                     for c in (0..hw).chain(w - hw..w) {
                         let lo = c.saturating_sub(hw);
@@ -769,6 +850,172 @@ mod tests {
                     want.iter().copied().collect::<Vec<_>>(),
                     "{spec} {pol:?}"
                 );
+            }
+        }
+    }
+
+    /// The horizontal pass as it was before its interior ran in 64-column blocks (one loop over
+    /// the whole interior, edges clipped, or shifted passes for wider segments).
+    fn horizontal_reference<P: Pixel, const MAX: bool>(row: &[P], hw: usize, out: &mut [P]) {
+        let w = row.len();
+        if hw > 0 && w > 2 * hw && hw <= 2 {
+            let n = w - 2 * hw;
+            for i in 0..n {
+                out[hw + i] = if hw == 1 {
+                    ext::<P, MAX>(ext::<P, MAX>(row[i], row[i + 1]), row[i + 2])
+                } else {
+                    ext::<P, MAX>(
+                        ext::<P, MAX>(
+                            ext::<P, MAX>(row[i], row[i + 1]),
+                            ext::<P, MAX>(row[i + 2], row[i + 3]),
+                        ),
+                        row[i + 4],
+                    )
+                };
+            }
+            for c in (0..hw).chain(w - hw..w) {
+                let lo = c.saturating_sub(hw);
+                let hi = (c + hw + 1).min(w);
+                out[c] = row[lo..hi].iter().copied().fold(row[c], ext::<P, MAX>);
+            }
+            return;
+        }
+        out.copy_from_slice(row);
+        for d in 1..=hw.min(w - 1) {
+            for (o, &v) in out[..w - d].iter_mut().zip(&row[d..]) {
+                *o = ext::<P, MAX>(*o, v);
+            }
+            for (o, &v) in out[d..].iter_mut().zip(&row[..w - d]) {
+                *o = ext::<P, MAX>(*o, v);
+            }
+        }
+    }
+
+    /// f32 values with many ties and both signed zeros (the order of `max`/`min` decides the sign).
+    fn tie_values(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                match (s >> 33) % 7 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => 3.0,
+                    3 => -2.5,
+                    _ => ((s >> 41) % 64) as f32 * 0.25 - 8.0,
+                }
+            })
+            .collect()
+    }
+
+    /// The blocked horizontal pass equals the one-loop form bit for bit (u8, u16, f32 with ±0
+    /// and ties; every width 1…200 and long rows; half-widths 0…3; every level).
+    #[test]
+    fn blocked_horizontal_pass_equals_the_one_loop_form_bit_for_bit() {
+        fn check<P: Pixel + std::fmt::Debug>(plan: &MorphPlan, rows: &[P], w: usize, what: &str) {
+            let nr = rows.len() / w;
+            let mut horiz = vec![P::default(); nr * w * plan.hws.len()];
+            for level in [Level::Baseline, Level::Avx2, Level::Avx512] {
+                let bits = |v: &[P]| format!("{v:?}");
+                crate::simd::dispatch_at(level, || {
+                    plan.horizontal::<P, true>(rows, &mut horiz, nr)
+                });
+                let max_got = horiz.clone();
+                crate::simd::dispatch_at(level, || {
+                    plan.horizontal::<P, false>(rows, &mut horiz, nr)
+                });
+                for (k, &hw) in plan.hws.iter().enumerate() {
+                    for (ri, row) in rows.chunks_exact(w).enumerate() {
+                        let at = k * nr * w + ri * w;
+                        let mut want = vec![P::default(); w];
+                        horizontal_reference::<P, true>(row, hw, &mut want);
+                        assert_eq!(
+                            bits(&max_got[at..at + w]),
+                            bits(&want),
+                            "max {what} w={w} hw={hw}"
+                        );
+                        horizontal_reference::<P, false>(row, hw, &mut want);
+                        assert_eq!(
+                            bits(&horiz[at..at + w]),
+                            bits(&want),
+                            "min {what} w={w} hw={hw}"
+                        );
+                    }
+                }
+            }
+        }
+        use crate::simd::Level;
+        let widths: Vec<usize> = (1..=200).chain([255, 638, 640, 1000, 1920, 2000]).collect();
+        for spec in ["rect:3", "rect:5", "disk:2", "rect:1x7", "disk:3"] {
+            let se = StructuringElement::parse(spec).unwrap();
+            let (sh, sw) = se.shape();
+            for &w in &widths {
+                if w < sw {
+                    continue;
+                }
+                let nr = 3.max(sh);
+                let plan = MorphPlan::new(nr, w, se, Polarity::Dark).unwrap();
+                let f = tie_values(nr * w, (w * 31 + sh) as u64);
+                let u8s: Vec<u8> = f.iter().map(|&v| (v * 4.0 + 40.0) as u8).collect();
+                let u16s: Vec<u16> = f.iter().map(|&v| (v * 900.0 + 9000.0) as u16).collect();
+                check(&plan, &u8s, w, spec);
+                check(&plan, &u16s, w, spec);
+                check(&plan, &f, w, spec);
+            }
+        }
+    }
+
+    /// `band_hat` (the hat written straight into the caller's rows) gives `band`'s values bit for
+    /// bit: its `hat` and, converted, its f32 output (the in-place form), for every polarity, pixel
+    /// type, band split and width.
+    #[test]
+    fn band_hat_equals_band_bit_for_bit() {
+        for (spec, h, w) in [
+            ("rect:5", 23, 5),
+            ("rect:5", 37, 69),
+            ("rect:3", 19, 131),
+            ("disk:2", 29, 67),
+            ("rect:7x3", 41, 9),
+            ("rect:5", 12, 2000),
+        ] {
+            let se = StructuringElement::parse(spec).unwrap();
+            let f = tie_values(h * w, (h * w) as u64);
+            let u8s: Vec<u8> = f.iter().map(|&v| (v * 4.0 + 40.0) as u8).collect();
+            let u16s: Vec<u16> = f.iter().map(|&v| (v * 900.0 + 9000.0) as u16).collect();
+            fn one<P: Pixel + std::fmt::Debug>(plan: &MorphPlan, img: &[P], h: usize, w: usize) {
+                for bands in [1usize, 2, 5] {
+                    let br = h.div_ceil(bands);
+                    let mut s = plan.scratch(br);
+                    let mut out = vec![0.0f32; h * w];
+                    let mut hat_a = vec![P::default(); h * w];
+                    let mut hat_b = vec![P::default(); h * w];
+                    let mut r0 = 0;
+                    while r0 < h {
+                        let r1 = (r0 + br).min(h);
+                        let (a, b) = (r0 * w, r1 * w);
+                        assert!(plan.band(img, r0, r1, &mut s, &mut out[a..b], None));
+                        let mut tmp = vec![0.0f32; b - a];
+                        assert!(plan.band(img, r0, r1, &mut s, &mut tmp, Some(&mut hat_a[a..b])));
+                        assert_eq!(
+                            tmp.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                            out[a..b].iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                        );
+                        assert!(plan.band_hat(img, r0, r1, &mut s, &mut hat_b[a..b]));
+                        r0 = r1;
+                    }
+                    assert_eq!(format!("{hat_a:?}"), format!("{hat_b:?}"));
+                    let conv: Vec<u32> = hat_b.iter().map(|v| v.to_f32().to_bits()).collect();
+                    let want: Vec<u32> = out.iter().map(|v| v.to_bits()).collect();
+                    assert_eq!(conv, want);
+                }
+            }
+            for pol in [Polarity::Dark, Polarity::Bright, Polarity::Both] {
+                let plan = MorphPlan::new(h, w, se, pol).unwrap();
+                one(&plan, &u8s, h, w);
+                one(&plan, &u16s, h, w);
+                one(&plan, &f, h, w);
             }
         }
     }

@@ -161,9 +161,65 @@ pub fn row_max_masked_lanes8(x: &[f32], m: &[f32]) -> f32 {
     best
 }
 
-/// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none).
+/// Entries per chunk of the first-index searches (a 512-bit register of f32).
+const FL: usize = 16;
+
+/// First index `c` with `x[c] == v` (`==` of f32: `-0.0 == 0.0`, NaN equals nothing), 0 if none:
+/// `x.iter().position(|&e| e == v).unwrap_or(0)` (kept as [`first_eq_serial`]), with the test done
+/// a chunk of 16 at a time (one vector compare) and the chunk that holds it searched in order.
+#[inline(always)]
+pub fn first_eq(x: &[f32], v: f32) -> usize {
+    let chunks = x.chunks_exact(FL);
+    let rest = chunks.remainder();
+    for (k, ch) in chunks.enumerate() {
+        if ch.iter().fold(false, |a, &e| a | (e == v)) {
+            return k * FL + ch.iter().position(|&e| e == v).unwrap_or(0);
+        }
+    }
+    let base = x.len() - rest.len();
+    rest.iter().position(|&e| e == v).map_or(0, |i| base + i)
+}
+
+/// The reference form of [`first_eq`].
+#[cfg_attr(not(test), allow(dead_code))]
+#[inline(always)]
+pub fn first_eq_serial(x: &[f32], v: f32) -> usize {
+    x.iter().position(|&e| e == v).unwrap_or(0)
+}
+
+/// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none): [`first_masked_serial`] (the first
+/// form) a chunk of 16 at a time, as [`first_eq`].
 #[inline(always)]
 pub fn first_masked(x: &[f32], m: &[f32], v: f32) -> usize {
+    let n = x.len().min(m.len());
+    let (x, m) = (&x[..n], &m[..n]);
+    let hit = |xv: f32, mv: f32| (mv > 0.0) & (xv == v);
+    let (xc, mc) = (x.chunks_exact(FL), m.chunks_exact(FL));
+    let (xr, mr) = (xc.remainder(), mc.remainder());
+    for (k, (ch, mch)) in xc.zip(mc).enumerate() {
+        if ch
+            .iter()
+            .zip(mch)
+            .fold(false, |a, (&xv, &mv)| a | hit(xv, mv))
+        {
+            return k * FL
+                + ch.iter()
+                    .zip(mch)
+                    .position(|(&xv, &mv)| hit(xv, mv))
+                    .unwrap_or(0);
+        }
+    }
+    let base = n - xr.len();
+    xr.iter()
+        .zip(mr)
+        .position(|(&xv, &mv)| hit(xv, mv))
+        .map_or(0, |i| base + i)
+}
+
+/// The reference form of [`first_masked`].
+#[cfg_attr(not(test), allow(dead_code))]
+#[inline(always)]
+pub fn first_masked_serial(x: &[f32], m: &[f32], v: f32) -> usize {
     x.iter()
         .zip(m)
         .position(|(&xv, &mv)| mv > 0.0 && xv == v)
@@ -248,5 +304,44 @@ mod tests {
         z[8] = -0.0;
         assert_eq!(row_max(&z).to_bits(), row_max_lanes8(&z).to_bits());
         assert_eq!(row_max(&z).to_bits(), (-0.0f32).to_bits());
+    }
+
+    #[test]
+    fn chunked_first_indices_equal_the_serial_search() {
+        let mut cases = 0;
+        for n in (0usize..70).chain([127, 128, 129, 200, 638, 640, 1919, 1920, 2000]) {
+            for seed in 0..12u64 {
+                let x = values(n, seed);
+                let m: Vec<f32> = values(n, seed + 77)
+                    .iter()
+                    .map(|v| if *v > 0.0 { 1.0 } else { 0.0 })
+                    .collect();
+                // sought: values present (first, last, ties, ±0), absent, NaN, the maximum
+                let mut wanted = vec![0.0, -0.0, 2.25, -1.5, 7.0, f32::NAN, f32::NEG_INFINITY];
+                wanted.push(row_max(&x));
+                wanted.extend(x.first().copied());
+                wanted.extend(x.last().copied());
+                for &v in &wanted {
+                    assert_eq!(
+                        first_eq(&x, v),
+                        first_eq_serial(&x, v),
+                        "n={n} seed={seed} v={v}"
+                    );
+                    assert_eq!(
+                        first_masked(&x, &m, v),
+                        first_masked_serial(&x, &m, v),
+                        "masked n={n} seed={seed} v={v}"
+                    );
+                    // a mask shorter than the row, as `zip` allows
+                    let short = &m[..n / 2];
+                    assert_eq!(
+                        first_masked(&x, short, v),
+                        first_masked_serial(&x, short, v)
+                    );
+                    cases += 1;
+                }
+            }
+        }
+        assert!(cases > 7000);
     }
 }

@@ -190,7 +190,7 @@ pub fn greedy2_row(
         None => {
             let best = crate::reduce::row_max(z);
             if best > floor {
-                Some((best, z.iter().position(|&v| v == best).unwrap_or(0)))
+                Some((best, crate::reduce::first_eq(z, best)))
             } else {
                 None
             }
