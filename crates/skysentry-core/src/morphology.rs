@@ -288,7 +288,7 @@ fn hat_rows<P: Pixel>(pol: Polarity, dst: &mut [P], close: &[P], open: &[P], inp
 }
 
 /// Interior columns `hw + b ..` of a horizontal extremum (`hw` = 1 or 2), `o.len()` of them, over
-/// named shifted slices of `row` (vectorises; with `o.len()` a constant, without a remainder loop).
+/// named shifted slices of `row` (vectorises).
 #[inline(always)]
 fn hseg<P: Pixel, const MAX: bool>(hw: usize, row: &[P], o: &mut [P], b: usize) {
     let len = o.len();
@@ -317,9 +317,6 @@ fn hseg<P: Pixel, const MAX: bool>(hw: usize, row: &[P], o: &mut [P], b: usize) 
         }
     }
 }
-
-/// Columns per block of the horizontal pass's interior (64 u8 = one 512-bit register).
-const HBLK: usize = 64;
 
 #[inline(always)]
 fn pmax<P: Pixel>(a: P, b: P) -> P {
@@ -605,33 +602,28 @@ impl MorphPlan {
     fn horizontal<P: Pixel, const MAX: bool>(&self, src: &[P], horiz: &mut [P], rows_cap: usize) {
         let w = self.width;
         let block = rows_cap * w;
+        let nrows = src.len() / w;
         for (k, &hw) in self.hws.iter().enumerate() {
-            for (ri, row) in src.chunks_exact(w).enumerate() {
-                let start = k * block + ri * w;
-                let out = &mut horiz[start..start + w];
-                if hw > 0 && w > 2 * hw && hw <= 2 {
-                    // interior in one pass over named shifted slices (vectorises), edges clipped;
-                    // in blocks of `HBLK` columns (one 512-bit register of u8), the last block
-                    // moved back to end at the row's end (it recomputes a few columns with the same
-                    // expression: no short remainder loop, the same values)
-                    let n = w - 2 * hw;
-                    if n >= HBLK {
-                        let mut i0 = 0;
-                        while i0 < n {
-                            let b = i0.min(n - HBLK);
-                            hseg::<P, MAX>(hw, row, &mut out[hw + b..hw + b + HBLK], b);
-                            i0 += HBLK;
-                        }
-                    } else {
-                        hseg::<P, MAX>(hw, row, &mut out[hw..hw + n], 0);
-                    }
+            if hw > 0 && w > 2 * hw && hw <= 2 && nrows > 0 {
+                // every row's interior in one pass over the band as one long array (named shifted
+                // slices: vectorises, one remainder per band instead of one per row); the columns
+                // this computes across a row boundary are the edge columns, set right below
+                let start = k * block;
+                let n = nrows * w - 2 * hw;
+                hseg::<P, MAX>(hw, src, &mut horiz[start + hw..start + hw + n], 0);
+                for (ri, row) in src.chunks_exact(w).enumerate() {
+                    let out = &mut horiz[start + ri * w..start + (ri + 1) * w];
                     for c in (0..hw).chain(w - hw..w) {
                         let lo = c.saturating_sub(hw);
                         let hi = (c + hw + 1).min(w);
                         out[c] = row[lo..hi].iter().copied().fold(row[c], ext::<P, MAX>);
                     }
-                    continue;
                 }
+                continue;
+            }
+            for (ri, row) in src.chunks_exact(w).enumerate() {
+                let start = k * block + ri * w;
+                let out = &mut horiz[start..start + w];
                 out.copy_from_slice(row);
                 for d in 1..=hw.min(w - 1) {
                     // out[c] = ext(out[c], row[c + d]) and out[c] = ext(out[c], row[c − d])
@@ -663,7 +655,35 @@ impl MorphPlan {
         let w = self.width;
         let a = self.a as isize;
         let block = cap * w;
+        // rows with all five source rows present (e.g. rect:5, disk:2): one pass over them all
+        // (each source a contiguous run of rows of its block)
+        let (f0, f1) = if self.hw_index.len() == 5 {
+            let lo = o0.max(s0 + self.a);
+            let hi = o1.min(s1.saturating_sub(self.a));
+            if lo < hi { (lo, hi) } else { (o0, o0) }
+        } else {
+            (o0, o0)
+        };
+        if f0 < f1 {
+            let n = (f1 - f0) * w;
+            let src = |di: usize| {
+                let k = self.hw_index[di];
+                let start = k * block + (f0 + di - self.a - s0) * w;
+                &horiz[start..start + n]
+            };
+            let (r0, r1, r2, r3, r4) = (src(0), src(1), src(2), src(3), src(4));
+            let dst = &mut out[(f0 - o0) * w..(f1 - o0) * w];
+            for (i, d) in dst.iter_mut().enumerate() {
+                *d = ext::<P, MAX>(
+                    ext::<P, MAX>(ext::<P, MAX>(r0[i], r1[i]), ext::<P, MAX>(r2[i], r3[i])),
+                    r4[i],
+                );
+            }
+        }
         for (oi, r) in (o0..o1).enumerate() {
+            if (f0..f1).contains(&r) {
+                continue;
+            }
             let dst = &mut out[oi * w..(oi + 1) * w];
             let all_rows = r as isize - a >= s0 as isize && r as isize + a < s1 as isize;
             if all_rows && self.hw_index.len() == 5 {
@@ -854,8 +874,8 @@ mod tests {
         }
     }
 
-    /// The horizontal pass as it was before its interior ran in 64-column blocks (one loop over
-    /// the whole interior, edges clipped, or shifted passes for wider segments).
+    /// The horizontal pass as it was, row by row (one loop over each row's interior, edges
+    /// clipped, or shifted passes for wider segments).
     fn horizontal_reference<P: Pixel, const MAX: bool>(row: &[P], hw: usize, out: &mut [P]) {
         let w = row.len();
         if hw > 0 && w > 2 * hw && hw <= 2 {
@@ -891,6 +911,104 @@ mod tests {
         }
     }
 
+    /// The vertical pass as it was before the rows with all five sources ran as one pass.
+    #[allow(clippy::too_many_arguments)]
+    fn vertical_reference<P: Pixel, const MAX: bool>(
+        plan: &MorphPlan,
+        horiz: &[P],
+        s0: usize,
+        s1: usize,
+        cap: usize,
+        o0: usize,
+        o1: usize,
+        out: &mut [P],
+    ) {
+        let w = plan.width;
+        let a = plan.a as isize;
+        let block = cap * w;
+        for (oi, r) in (o0..o1).enumerate() {
+            let dst = &mut out[oi * w..(oi + 1) * w];
+            let mut first = true;
+            let all_rows = r as isize - a >= s0 as isize && r as isize + a < s1 as isize;
+            if all_rows && plan.hw_index.len() == 5 {
+                let row = |di: usize| {
+                    let k = plan.hw_index[di];
+                    let start = k * block + (r + di - plan.a - s0) * w;
+                    &horiz[start..start + w]
+                };
+                for (i, d) in dst.iter_mut().enumerate() {
+                    *d = ext::<P, MAX>(
+                        ext::<P, MAX>(
+                            ext::<P, MAX>(row(0)[i], row(1)[i]),
+                            ext::<P, MAX>(row(2)[i], row(3)[i]),
+                        ),
+                        row(4)[i],
+                    );
+                }
+                continue;
+            }
+            for (di, &k) in plan.hw_index.iter().enumerate() {
+                let sr = r as isize + di as isize - a;
+                if sr < s0 as isize || sr >= s1 as isize {
+                    continue;
+                }
+                let start = k * block + (sr as usize - s0) * w;
+                let src = &horiz[start..start + w];
+                if first {
+                    dst.copy_from_slice(src);
+                    first = false;
+                } else {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        *d = ext::<P, MAX>(*d, v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The one-pass vertical extremum equals the row-by-row form bit for bit (f32 with ±0 and
+    /// ties, u8), for every window of output rows against every window of source rows.
+    #[test]
+    fn one_pass_vertical_equals_the_row_by_row_form_bit_for_bit() {
+        fn check<P: Pixel + std::fmt::Debug>(plan: &MorphPlan, horiz: &[P], h: usize, cap: usize) {
+            let w = plan.width;
+            for s0 in 0..4.min(h) {
+                for s1 in (s0 + 1..=h).rev().take(4) {
+                    for o0 in s0..s1 {
+                        for o1 in (o0 + 1..=s1).rev().take(3) {
+                            let mut got = vec![P::default(); (o1 - o0) * w];
+                            let mut want = got.clone();
+                            plan.vertical::<P, true>(horiz, s0, s1, cap, o0, o1, &mut got);
+                            vertical_reference::<P, true>(
+                                plan, horiz, s0, s1, cap, o0, o1, &mut want,
+                            );
+                            assert_eq!(format!("{got:?}"), format!("{want:?}"));
+                            plan.vertical::<P, false>(horiz, s0, s1, cap, o0, o1, &mut got);
+                            vertical_reference::<P, false>(
+                                plan, horiz, s0, s1, cap, o0, o1, &mut want,
+                            );
+                            assert_eq!(format!("{got:?}"), format!("{want:?}"));
+                        }
+                    }
+                }
+            }
+        }
+        for (spec, h, w) in [
+            ("rect:5", 14, 7),
+            ("disk:2", 12, 67),
+            ("rect:3", 9, 5),
+            ("rect:5", 11, 640),
+        ] {
+            let se = StructuringElement::parse(spec).unwrap();
+            let plan = MorphPlan::new(h, w, se, Polarity::Dark).unwrap();
+            let cap = h;
+            let horiz = tie_values(cap * w * plan.hws.len(), (h * w) as u64);
+            check(&plan, &horiz, h, cap);
+            let h8: Vec<u8> = horiz.iter().map(|&v| (v * 4.0 + 40.0) as u8).collect();
+            check(&plan, &h8, h, cap);
+        }
+    }
+
     /// f32 values with many ties and both signed zeros (the order of `max`/`min` decides the sign).
     fn tie_values(n: usize, seed: u64) -> Vec<f32> {
         let mut s = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -910,10 +1028,10 @@ mod tests {
             .collect()
     }
 
-    /// The blocked horizontal pass equals the one-loop form bit for bit (u8, u16, f32 with ±0
+    /// The horizontal pass (the band as one long array) equals the row-by-row form bit for bit (u8, u16, f32 with ±0
     /// and ties; every width 1…200 and long rows; half-widths 0…3; every level).
     #[test]
-    fn blocked_horizontal_pass_equals_the_one_loop_form_bit_for_bit() {
+    fn one_pass_horizontal_equals_the_row_by_row_form_bit_for_bit() {
         fn check<P: Pixel + std::fmt::Debug>(plan: &MorphPlan, rows: &[P], w: usize, what: &str) {
             let nr = rows.len() / w;
             let mut horiz = vec![P::default(); nr * w * plan.hws.len()];
