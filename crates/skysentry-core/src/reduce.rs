@@ -59,6 +59,20 @@ fn wide_max_chunks<'a>(chunks: impl Iterator<Item = (&'a [f32], Option<&'a [f32]
 /// the reference order.
 #[inline(always)]
 pub fn row_max(x: &[f32]) -> f32 {
+    let n = x.len();
+    if n > 4 * WL && !n.is_multiple_of(4 * WL) {
+        // the remainder as one more full chunk, the last `4·WL` entries (overlapping the chunk
+        // before): entries met twice do not change a maximum
+        let chunks = x.chunks_exact(4 * WL);
+        let last = &x[n - 4 * WL..];
+        let a = wide_max_chunks(chunks.map(|c| (c, None)));
+        let b = wide_max_chunks(std::iter::once((last, None)));
+        let best = if b > a { b } else { a };
+        if best == 0.0 {
+            return row_max_lanes8(x);
+        }
+        return best;
+    }
     let chunks = x.chunks_exact(4 * WL);
     let rest = chunks.remainder();
     let best = wide_max_chunks(chunks.map(|c| (c, None)));
@@ -106,6 +120,18 @@ pub fn row_max_lanes8(x: &[f32]) -> f32 {
 pub fn row_max_masked(x: &[f32], m: &[f32]) -> f32 {
     let n = x.len().min(m.len());
     let (xs, ms) = (&x[..n], &m[..n]);
+    if n > 4 * WL && !n.is_multiple_of(4 * WL) {
+        // as in `row_max`: the remainder as the last full (overlapping) chunk
+        let (xc, mc) = (xs.chunks_exact(4 * WL), ms.chunks_exact(4 * WL));
+        let last = (&xs[n - 4 * WL..], Some(&ms[n - 4 * WL..]));
+        let a = wide_max_chunks(xc.zip(mc).map(|(c, m)| (c, Some(m))));
+        let b = wide_max_chunks(std::iter::once(last));
+        let best = if b > a { b } else { a };
+        if best == 0.0 {
+            return row_max_masked_lanes8(x, m);
+        }
+        return best;
+    }
     let xc = xs.chunks_exact(4 * WL);
     let mc = ms.chunks_exact(4 * WL);
     let (xr, mr) = (xc.remainder(), mc.remainder());
@@ -257,7 +283,10 @@ mod tests {
     #[test]
     fn wide_maxima_equal_the_8_lane_reference_bit_for_bit() {
         let mut cases = 0;
-        for n in [0usize, 1, 7, 8, 9, 63, 64, 65, 127, 200, 640, 1921] {
+        let lengths: Vec<usize> = (0..=200)
+            .chain([255, 256, 257, 638, 640, 1918, 1921, 2000])
+            .collect();
+        for &n in &lengths {
             for seed in 0..40u64 {
                 let mut x = values(n, seed);
                 let m: Vec<f32> = values(n, seed + 1000)
@@ -296,7 +325,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 12 * 40 * 3);
+        assert_eq!(cases, lengths.len() * 40 * 3);
         // the signed-zero case itself: the 8 lanes meet −0 (index 8, lane 0) first, 64 lanes would
         // meet +0 (index 3) first
         let mut z = vec![f32::NEG_INFINITY; 130];
