@@ -59,6 +59,20 @@ fn wide_max_chunks<'a>(chunks: impl Iterator<Item = (&'a [f32], Option<&'a [f32]
 /// the reference order.
 #[inline(always)]
 pub fn row_max(x: &[f32]) -> f32 {
+    let n = x.len();
+    if n > 4 * WL && !n.is_multiple_of(4 * WL) {
+        // the remainder as one more full chunk, the last `4·WL` entries (overlapping the chunk
+        // before): entries met twice do not change a maximum
+        let chunks = x.chunks_exact(4 * WL);
+        let last = &x[n - 4 * WL..];
+        let a = wide_max_chunks(chunks.map(|c| (c, None)));
+        let b = wide_max_chunks(std::iter::once((last, None)));
+        let best = if b > a { b } else { a };
+        if best == 0.0 {
+            return row_max_lanes8(x);
+        }
+        return best;
+    }
     let chunks = x.chunks_exact(4 * WL);
     let rest = chunks.remainder();
     let best = wide_max_chunks(chunks.map(|c| (c, None)));
@@ -106,6 +120,18 @@ pub fn row_max_lanes8(x: &[f32]) -> f32 {
 pub fn row_max_masked(x: &[f32], m: &[f32]) -> f32 {
     let n = x.len().min(m.len());
     let (xs, ms) = (&x[..n], &m[..n]);
+    if n > 4 * WL && !n.is_multiple_of(4 * WL) {
+        // as in `row_max`: the remainder as the last full (overlapping) chunk
+        let (xc, mc) = (xs.chunks_exact(4 * WL), ms.chunks_exact(4 * WL));
+        let last = (&xs[n - 4 * WL..], Some(&ms[n - 4 * WL..]));
+        let a = wide_max_chunks(xc.zip(mc).map(|(c, m)| (c, Some(m))));
+        let b = wide_max_chunks(std::iter::once(last));
+        let best = if b > a { b } else { a };
+        if best == 0.0 {
+            return row_max_masked_lanes8(x, m);
+        }
+        return best;
+    }
     let xc = xs.chunks_exact(4 * WL);
     let mc = ms.chunks_exact(4 * WL);
     let (xr, mr) = (xc.remainder(), mc.remainder());
@@ -161,9 +187,65 @@ pub fn row_max_masked_lanes8(x: &[f32], m: &[f32]) -> f32 {
     best
 }
 
-/// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none).
+/// Entries per chunk of the first-index searches (a 512-bit register of f32).
+const FL: usize = 16;
+
+/// First index `c` with `x[c] == v` (`==` of f32: `-0.0 == 0.0`, NaN equals nothing), 0 if none:
+/// `x.iter().position(|&e| e == v).unwrap_or(0)` (kept as [`first_eq_serial`]), with the test done
+/// a chunk of 16 at a time (one vector compare) and the chunk that holds it searched in order.
+#[inline(always)]
+pub fn first_eq(x: &[f32], v: f32) -> usize {
+    let chunks = x.chunks_exact(FL);
+    let rest = chunks.remainder();
+    for (k, ch) in chunks.enumerate() {
+        if ch.iter().fold(false, |a, &e| a | (e == v)) {
+            return k * FL + ch.iter().position(|&e| e == v).unwrap_or(0);
+        }
+    }
+    let base = x.len() - rest.len();
+    rest.iter().position(|&e| e == v).map_or(0, |i| base + i)
+}
+
+/// The reference form of [`first_eq`].
+#[cfg_attr(not(test), allow(dead_code))]
+#[inline(always)]
+pub fn first_eq_serial(x: &[f32], v: f32) -> usize {
+    x.iter().position(|&e| e == v).unwrap_or(0)
+}
+
+/// First index `c` with `m[c] > 0` and `x[c] == v` (0 if none): [`first_masked_serial`] (the first
+/// form) a chunk of 16 at a time, as [`first_eq`].
 #[inline(always)]
 pub fn first_masked(x: &[f32], m: &[f32], v: f32) -> usize {
+    let n = x.len().min(m.len());
+    let (x, m) = (&x[..n], &m[..n]);
+    let hit = |xv: f32, mv: f32| (mv > 0.0) & (xv == v);
+    let (xc, mc) = (x.chunks_exact(FL), m.chunks_exact(FL));
+    let (xr, mr) = (xc.remainder(), mc.remainder());
+    for (k, (ch, mch)) in xc.zip(mc).enumerate() {
+        if ch
+            .iter()
+            .zip(mch)
+            .fold(false, |a, (&xv, &mv)| a | hit(xv, mv))
+        {
+            return k * FL
+                + ch.iter()
+                    .zip(mch)
+                    .position(|(&xv, &mv)| hit(xv, mv))
+                    .unwrap_or(0);
+        }
+    }
+    let base = n - xr.len();
+    xr.iter()
+        .zip(mr)
+        .position(|(&xv, &mv)| hit(xv, mv))
+        .map_or(0, |i| base + i)
+}
+
+/// The reference form of [`first_masked`].
+#[cfg_attr(not(test), allow(dead_code))]
+#[inline(always)]
+pub fn first_masked_serial(x: &[f32], m: &[f32], v: f32) -> usize {
     x.iter()
         .zip(m)
         .position(|(&xv, &mv)| mv > 0.0 && xv == v)
@@ -201,7 +283,10 @@ mod tests {
     #[test]
     fn wide_maxima_equal_the_8_lane_reference_bit_for_bit() {
         let mut cases = 0;
-        for n in [0usize, 1, 7, 8, 9, 63, 64, 65, 127, 200, 640, 1921] {
+        let lengths: Vec<usize> = (0..=200)
+            .chain([255, 256, 257, 638, 640, 1918, 1921, 2000])
+            .collect();
+        for &n in &lengths {
             for seed in 0..40u64 {
                 let mut x = values(n, seed);
                 let m: Vec<f32> = values(n, seed + 1000)
@@ -240,7 +325,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 12 * 40 * 3);
+        assert_eq!(cases, lengths.len() * 40 * 3);
         // the signed-zero case itself: the 8 lanes meet −0 (index 8, lane 0) first, 64 lanes would
         // meet +0 (index 3) first
         let mut z = vec![f32::NEG_INFINITY; 130];
@@ -248,5 +333,44 @@ mod tests {
         z[8] = -0.0;
         assert_eq!(row_max(&z).to_bits(), row_max_lanes8(&z).to_bits());
         assert_eq!(row_max(&z).to_bits(), (-0.0f32).to_bits());
+    }
+
+    #[test]
+    fn chunked_first_indices_equal_the_serial_search() {
+        let mut cases = 0;
+        for n in (0usize..70).chain([127, 128, 129, 200, 638, 640, 1919, 1920, 2000]) {
+            for seed in 0..12u64 {
+                let x = values(n, seed);
+                let m: Vec<f32> = values(n, seed + 77)
+                    .iter()
+                    .map(|v| if *v > 0.0 { 1.0 } else { 0.0 })
+                    .collect();
+                // sought: values present (first, last, ties, ±0), absent, NaN, the maximum
+                let mut wanted = vec![0.0, -0.0, 2.25, -1.5, 7.0, f32::NAN, f32::NEG_INFINITY];
+                wanted.push(row_max(&x));
+                wanted.extend(x.first().copied());
+                wanted.extend(x.last().copied());
+                for &v in &wanted {
+                    assert_eq!(
+                        first_eq(&x, v),
+                        first_eq_serial(&x, v),
+                        "n={n} seed={seed} v={v}"
+                    );
+                    assert_eq!(
+                        first_masked(&x, &m, v),
+                        first_masked_serial(&x, &m, v),
+                        "masked n={n} seed={seed} v={v}"
+                    );
+                    // a mask shorter than the row, as `zip` allows
+                    let short = &m[..n / 2];
+                    assert_eq!(
+                        first_masked(&x, short, v),
+                        first_masked_serial(&x, short, v)
+                    );
+                    cases += 1;
+                }
+            }
+        }
+        assert!(cases > 7000);
     }
 }
