@@ -1,6 +1,7 @@
 """The `safe` avoidance profile (issue 13: an avoidance that checks itself) on encounters of the Table I
-grid, generated from the grid's own parameters: the paper's turn, checked 2 s and 3 s into the turn
-against its mirror with the range that the turn's own-motion parallax makes observable
+grid, generated from the grid's own parameters: the turn `checked` predicts safer at the decision,
+checked 2 s and 3 s into it against its mirror with the range that the turn's own-motion parallax makes
+observable
 (`skysentry_core::sim::selfcheck`, docs/simulator.md "Profile safe")."""
 
 from __future__ import annotations
@@ -35,29 +36,57 @@ def _fly(cfg, profile):
 
 
 # Grid points where the paper's turn towards the intruder induces an NMAC (paper variant, seed 0;
-# separations: without avoidance / with the paper's turn), (R, V_i, CPA, beta, alpha, tau):
-REVERSED = [
+# separations: without avoidance / with the paper's turn), (R, V_i, CPA, beta, alpha, tau). The
+# prediction at the decision (`checked`'s, step 1 of the profile) already picks the mirror turn here.
+MIRRORED = [
     (10.0, 64.0, 20.0, 0.0, 0.0, 0.0),  # 200 m / 71 m: head-on, passing 200 m to the side
     (20.0, 145.0, 10.0, 0.0, 0.0, 180.0),  # 200 m / 38 m
     (40.0, 133.0, 10.0, 0.0, 0.0, 0.0),  # 400 m / 28 m
     (20.0, 52.0, 20.0, 0.0, 0.0, 180.0),  # 400 m / 68 m
     (40.0, 133.0, 20.0, -25.0, 0.0, 180.0),  # 743 m / 120 m
     (60.0, 257.0, 10.0, -25.0, 0.0, 180.0),  # 551 m / 57 m
+    (10.0, 127.0, 20.0, -25.0, 0.0, 180.0),  # 186 m / 76 m: induced by session 5's safe (reversal too late)
+    (10.0, 127.0, 20.0, 25.0, 0.0, 0.0),  # its mirror image
+]
+
+
+@pytest.mark.parametrize("geom", MIRRORED)
+def test_safe_turns_the_other_way_where_the_paper_induces_an_nmac(geom):
+    cfg = _encounter(*geom)
+    paper, safe, checked = _fly(cfg, "paper"), _fly(cfg, "safe"), _fly(cfg, "checked")
+    assert paper.decision == "C" and paper.nmac_avoid and not paper.nmac_no_avoid  # the paper's failure
+    assert safe.decision == "C" and safe.decision_time == paper.decision_time  # same decision
+    assert safe.min_sep_no_avoid_m == pytest.approx(paper.min_sep_no_avoid_m)
+    # the mirror turn from the decision on, never worse than not avoiding
+    assert safe.turn_direction == -paper.turn_direction and not safe.turn_reversed
+    assert safe.min_sep_avoid_m >= safe.min_sep_no_avoid_m
+    assert not safe.nmac_avoid
+    # the turn `checked` chose, kept by the checks (which find no reason to reverse, or do not run
+    # because turning away takes the intruder out of the camera's view)
+    assert safe.min_sep_avoid_m == pytest.approx(checked.min_sep_avoid_m)
+
+
+# Grid points where the paper's turn induces an NMAC and the prediction at the decision keeps it (the
+# scale ambiguity: some plausible small, slow intruder favours it), so it is the check 2 s into the
+# turn, with the range from the turn's parallax, that reverses it (without / paper's turn / safe):
+REVERSED = [
+    (10.0, 37.0, 20.0, 0.0, 15.0, 180.0),  # 200 m / 116 m / 241 m
+    (20.0, 145.0, 10.0, 0.0, 30.0, 0.0),  # 200 m / 92 m / 226 m
+    (20.0, 256.0, 10.0, 0.0, -15.0, 0.0),  # 200 m / 45 m / 203 m
+    (10.0, 64.0, 20.0, 0.0, 30.0, 180.0),  # 200 m / 103 m / 206 m
 ]
 
 
 @pytest.mark.parametrize("geom", REVERSED)
 def test_safe_reverses_the_turn_where_the_paper_induces_an_nmac(geom):
     cfg = _encounter(*geom)
-    paper = _fly(cfg, "paper")
+    paper, safe, checked = _fly(cfg, "paper"), _fly(cfg, "safe"), _fly(cfg, "checked")
     assert paper.decision == "C" and paper.nmac_avoid and not paper.nmac_no_avoid  # the paper's failure
-    safe = _fly(cfg, "safe")
-    assert safe.decision == "C" and safe.decision_time == paper.decision_time  # same decision
-    assert safe.min_sep_no_avoid_m == pytest.approx(paper.min_sep_no_avoid_m)
-    # separation with avoidance at least that without, outside the NMAC cylinder
+    assert checked.turn_direction == paper.turn_direction  # the decision's prediction keeps the turn
+    assert safe.decision == "C" and safe.decision_time == paper.decision_time
     assert safe.min_sep_avoid_m >= safe.min_sep_no_avoid_m
     assert not safe.nmac_avoid
-    # the first check (2 s into the paper's turn) reversed it; what it predicted is reported
+    # reversed at the first check, because the reversal was predicted to clear the floor
     assert safe.turn_reversed
     assert safe.turn_direction == -paper.turn_direction
     assert 2.0 <= safe.reversal_time - safe.decision_time < 2.0 + 0.071  # first camera sample after 2 s

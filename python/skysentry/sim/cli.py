@@ -64,8 +64,8 @@ def register(subparsers: Any) -> None:
         "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"],
         help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
         "chosen by the predicted miss of each option), bearing_rate (turn away from the side the bearing "
-        "drifts to) or safe (the paper's turn, reversed once when a check 2 s / 3 s into it, with the range "
-        "from the turn's parallax, predicts the reversal safer); docs/simulator.md",
+        "drifts to) or safe (the turn checked chooses, reversed once when a check 2 s / 3 s into it, with the "
+        "range from the turn's parallax, predicts the reversal safer); docs/simulator.md",
     )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(

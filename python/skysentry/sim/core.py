@@ -99,8 +99,8 @@ class AvoidanceConfig:
     ``profile``: ``"paper"`` (Section V as printed), ``"checked"`` (the same manoeuvre, its direction —
     or not turning at all — chosen by the miss each option is predicted to give from the image
     parameters; ``crates/skysentry-core/src/sim/predict.rs``), ``"bearing_rate"`` (turn away from the
-    side the bearing drifts to) or ``"safe"`` (the paper's turn, reversed once when a check during the
-    turn, with the range from the turn's parallax, predicts the reversal safer;
+    side the bearing drifts to) or ``"safe"`` (the turn ``"checked"`` chooses, reversed once when a
+    check during the turn, with the range from the turn's parallax, predicts the reversal safer;
     ``crates/skysentry-core/src/sim/selfcheck.rs``); docs/simulator.md.
     """
 

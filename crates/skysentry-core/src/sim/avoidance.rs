@@ -40,9 +40,10 @@ pub enum Profile {
     /// of the compensated image rate ẋ; on a collision course the paper's side rule, right head-on):
     /// [`crate::sim::equipped::turn_direction`].
     BearingRate,
-    /// The paper's turn, checked 2 s and 3 s after the decision against its mirror once the turn's
-    /// own-motion parallax has made the range observable, and reversed when the reversal is
-    /// predicted to keep the intruder farther away ([`crate::sim::selfcheck`]).
+    /// The turn [`Profile::Checked`] chooses at the decision (never no turn), checked 2 s and 3 s
+    /// after the decision against its mirror once the turn's own-motion parallax has made the range
+    /// observable, and reversed when the reversal is predicted to keep the intruder farther away
+    /// ([`crate::sim::selfcheck`]).
     Safe,
 }
 

@@ -769,6 +769,18 @@ impl Simulation {
         Ok(step)
     }
 
+    /// The own craft's kinematics for `checked`'s prediction at the decision (wings level).
+    fn own_kinematics_at_decision(&self) -> OwnKinematics {
+        OwnKinematics {
+            vel: self.own.state.velocity_ned(),
+            phi_max: self.cfg.autopilot.phi_max_deg.to_radians(),
+            tau_chi: 1.0,
+            hold: self.cfg.avoidance.hold_bearing_deg.to_radians(),
+            rate0: 0.0,
+            tau_rate: 0.0,
+        }
+    }
+
     fn start_avoidance(&mut self, t: f64, los: f64, meas: [f64; 3], rates: Option<[f64; 4]>) {
         if !self.cfg.avoidance.enabled {
             return;
@@ -780,10 +792,17 @@ impl Simulation {
             && !self.cfg.both_equipped
             && let Some([dx, dy, dsx, _]) = rates
         {
-            // the paper's turn now; checked against its mirror once the turn's parallax gives the range
+            // a turn now; checked against its mirror once the turn's parallax gives the range
             let reference = self.camera.reference;
             let to_ned = |v: &[f64; 3]| mat_t_vec(&reference, v);
             if let Some(g) = los_geometry(&to_ned, self.camera.cfg.focal_px, meas, [dx, dy, dsx]) {
+                // the turn's side as `checked` chooses it at the decision (the paper's unless the
+                // mirror is predicted safer for every plausible size); never no turn here: the
+                // checks need the turn's parallax
+                let c = choose(&g, &self.own_kinematics_at_decision(), direction);
+                if c.direction != 0.0 {
+                    direction = c.direction;
+                }
                 self.snapshot = Some(Snapshot {
                     t,
                     g,
@@ -803,15 +822,7 @@ impl Simulation {
             let reference = self.camera.reference;
             let to_ned = |v: &[f64; 3]| mat_t_vec(&reference, v);
             if let Some(g) = los_geometry(&to_ned, self.camera.cfg.focal_px, meas, [dx, dy, dsx]) {
-                let own = OwnKinematics {
-                    vel: self.own.state.velocity_ned(),
-                    phi_max: self.cfg.autopilot.phi_max_deg.to_radians(),
-                    tau_chi: 1.0,
-                    hold: self.cfg.avoidance.hold_bearing_deg.to_radians(),
-                    rate0: 0.0,
-                    tau_rate: 0.0,
-                };
-                let c = choose(&g, &own, direction);
+                let c = choose(&g, &self.own_kinematics_at_decision(), direction);
                 self.choice = Some(c);
                 if c.direction == 0.0 {
                     return;

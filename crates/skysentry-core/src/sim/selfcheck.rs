@@ -1,5 +1,6 @@
-//! The `safe` avoidance profile: fly the paper's turn, then check it against its mirror once the
-//! turn itself has made the intruder's range observable.
+//! The `safe` avoidance profile: fly the turn `checked` chooses at the decision ([`super::predict`];
+//! the paper's turn unless the mirror is predicted safer for the plausible sizes), then check it
+//! against its mirror once the turn itself has made the intruder's range observable.
 //!
 //! Why not decide at the C decision: one image gives the geometry only per unit intruder size W
 //! ([`super::predict`]: a small slow intruder close by and a large fast one far away give the same
@@ -11,7 +12,7 @@
 //! acceleration (≈ 1 g at 45° bank), and its parallax on the line of sight depends on the range:
 //! the classic observability of bearings-only target motion analysis. So:
 //!
-//! 1. at the C decision, start the paper's turn and keep the decision's geometry per unit size
+//! 1. at the C decision, start that turn and keep the decision's geometry per unit size
 //!    ([`Snapshot`]: line of sight, its rate, range per unit size and its rate, own position and
 //!    velocity);
 //! 2. at each check time ([`CHECK_DELAYS_S`] after the decision), fit the size: for every plausible
