@@ -370,9 +370,10 @@ def _border_objects(
         gw = g[y0:y1, x0:x1]
         if float(np.percentile(tex3[y0:y1, x0:x1][sel], 90)) < contrast * spread:
             continue
-        # its polarity against its own surroundings (a 2-px ring in the sky): the larger excursion of
-        # its darkest and brightest tenth from the ring's median (a thin pole is darker than the sky
-        # beside it, a cloud edge brighter), whatever the sky's gradient across the frame
+        # its polarity against its own surroundings (a 2-px ring in the sky), whatever the sky's
+        # gradient across the frame: how far its darkest tenth reaches below the ring's darkest, against
+        # how far its brightest reaches above the ring's brightest (a pole or wire is darker than the sky
+        # on both sides of it; a cloud edge, or the step to a bright bank, reaches no darker than it)
         ring = (cv2.dilate(sel.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool) & ~sel) & allowed[
             y0:y1, x0:x1
         ]
