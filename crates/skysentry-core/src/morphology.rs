@@ -1009,6 +1009,14 @@ mod tests {
         }
     }
 
+    /// The same tie-rich values as u8 and u16 grey levels.
+    fn as_grey_levels(f: &[f32]) -> (Vec<u8>, Vec<u16>) {
+        (
+            f.iter().map(|&v| (v * 4.0 + 40.0) as u8).collect(),
+            f.iter().map(|&v| (v * 900.0 + 9000.0) as u16).collect(),
+        )
+    }
+
     /// f32 values with many ties and both signed zeros (the order of `max`/`min` decides the sign).
     fn tie_values(n: usize, seed: u64) -> Vec<f32> {
         let mut s = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -1076,8 +1084,7 @@ mod tests {
                 let nr = 3.max(sh);
                 let plan = MorphPlan::new(nr, w, se, Polarity::Dark).unwrap();
                 let f = tie_values(nr * w, (w * 31 + sh) as u64);
-                let u8s: Vec<u8> = f.iter().map(|&v| (v * 4.0 + 40.0) as u8).collect();
-                let u16s: Vec<u16> = f.iter().map(|&v| (v * 900.0 + 9000.0) as u16).collect();
+                let (u8s, u16s) = as_grey_levels(&f);
                 check(&plan, &u8s, w, spec);
                 check(&plan, &u16s, w, spec);
                 check(&plan, &f, w, spec);
@@ -1100,8 +1107,7 @@ mod tests {
         ] {
             let se = StructuringElement::parse(spec).unwrap();
             let f = tie_values(h * w, (h * w) as u64);
-            let u8s: Vec<u8> = f.iter().map(|&v| (v * 4.0 + 40.0) as u8).collect();
-            let u16s: Vec<u16> = f.iter().map(|&v| (v * 900.0 + 9000.0) as u16).collect();
+            let (u8s, u16s) = as_grey_levels(&f);
             fn one<P: Pixel + std::fmt::Debug>(plan: &MorphPlan, img: &[P], h: usize, w: usize) {
                 for bands in [1usize, 2, 5] {
                     let br = h.div_ceil(bands);

@@ -98,6 +98,7 @@ def _load_mask(path: str) -> Any:
 def register(subparsers: argparse._SubParsersAction) -> None:
     from .._args import finite_float, output_path, plot_path, probability
     from .config import FLOAT32_MAX
+    from .sky import GROUND_OPTIONS
 
     p = subparsers.add_parser(
         "detect",
@@ -177,7 +178,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--sky-ground",
-        choices=("auto", "any", "darker", "brighter"),
+        choices=GROUND_OPTIONS,
         default=None,
         help="brightness prior of the automatic sky mask's ground: auto (the real profile's default) = "
         "from the sensor of a meta.json in or beside INPUT, darker for a visible camera, any for "
@@ -356,9 +357,14 @@ def run_detect(args: argparse.Namespace) -> int:
     if args.sky == "auto" and cfg.mask is None:
         import dataclasses
 
-        from .sky import resolve_ground_prior, sensor_of_source, sky_mask_for_source
+        from .sky import (
+            ground_option_for_profile,
+            resolve_ground_prior,
+            sensor_of_source,
+            sky_mask_for_source,
+        )
 
-        option = args.sky_ground or ("any" if cfg.profile == "paper" else "auto")
+        option = ground_option_for_profile(args.sky_ground, cfg.profile)
         ground = resolve_ground_prior(option, sensor_of_source(src) if option == "auto" else None)
         sky = sky_mask_for_source(src, margin=4, ground=ground)  # None when no sampled frame has ground
         if sky is not None:

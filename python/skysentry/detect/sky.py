@@ -65,9 +65,11 @@ searched only if it is sky in all of them), which also covers a slowly panning c
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -76,10 +78,12 @@ import numpy as np
 from ..errors import InputError, InvalidValueError, ShapeError
 
 __all__ = [
+    "GROUND_OPTIONS",
     "GROUND_PRIORS",
     "HorizonEstimate",
     "estimate_horizon",
     "estimate_sky_mask",
+    "ground_option_for_profile",
     "ground_prior",
     "resolve_ground_prior",
     "sensor_of_source",
@@ -88,6 +92,8 @@ __all__ = [
 
 #: brightness priors of the ground side against the sky side (step 2)
 GROUND_PRIORS = ("any", "darker", "brighter")
+#: what ``--sky-ground`` takes: a prior, or ``auto`` (from the sequence's sensor: :func:`ground_prior`)
+GROUND_OPTIONS = ("auto", *GROUND_PRIORS)
 
 #: words of a sensor description that mark thermal imagery (no brightness prior there)
 _THERMAL_WORDS = ("thermal", "infrared", "lwir", "mwir", "swir", "nir", "ir", "flir")
@@ -104,6 +110,15 @@ def ground_prior(sensor: object) -> str:
     return "any" if any(w in _THERMAL_WORDS for w in words) else "darker"
 
 
+def ground_option_for_profile(option: str | None, profile: str) -> str:
+    """``option``, or when it is None the detector profile's default: ``'any'`` (no prior) for the
+    paper profile, whose ``paper15`` numbers were measured without one, ``'auto'`` for the real-video
+    profile (docs/evaluation.md, "A brightness prior for the sky mask")."""
+    if option is None:
+        return "any" if profile == "paper" else "auto"
+    return option
+
+
 def resolve_ground_prior(option: str, sensor: object) -> str:
     """The prior to use: ``option`` (``'any'``, ``'darker'``, ``'brighter'``), or with ``'auto'`` the
     one :func:`ground_prior` gives for ``sensor``."""
@@ -117,9 +132,6 @@ def sensor_of_source(source: str | os.PathLike[str]) -> str | None:
     """The ``sensor`` of the ``meta.json`` that describes a frame source (docs/datasets.md): the one in
     the folder itself (a frames folder) or beside it (``SEQ/video.mp4``, ``SEQ/frames``); None when
     there is none or it has no ``sensor``. An unreadable ``meta.json`` is an InputError naming it."""
-    import json
-    from pathlib import Path
-
     p = Path(source)
     for folder in ([p] if p.is_dir() else []) + [p.parent]:
         meta = folder / "meta.json"

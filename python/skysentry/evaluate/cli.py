@@ -15,6 +15,7 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     """Options that decide the per-frame statistics (shared by evaluate and calibrate)."""
     from .._args import finite_float, nonneg_int, probability
     from ..detect.config import FLOAT32_MAX
+    from ..detect.sky import GROUND_OPTIONS
 
     p.add_argument(
         "--rules",
@@ -48,7 +49,7 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--sky-ground",
-        choices=("auto", "any", "darker", "brighter"),
+        choices=GROUND_OPTIONS,
         default=None,
         help="brightness prior of the automatic sky mask's ground: auto (the real profile's default) "
         "= from meta.json's sensor, darker for a visible camera, any for thermal imagery or no sensor; "

@@ -130,10 +130,11 @@ class EvaluateConfig:
             )
         if self.sky not in ("auto", "off"):
             raise InvalidValueError(f"sky must be 'auto' or 'off', got {self.sky!r}")
-        if self.sky_ground is None:
-            paper = isinstance(self.detector, dict) and self.detector.get("profile") == "paper"
-            object.__setattr__(self, "sky_ground", "any" if paper else "auto")
-        if self.sky_ground not in ("auto", "any", "darker", "brighter"):
+        from ..detect.sky import GROUND_OPTIONS, ground_option_for_profile
+
+        profile = self.detector.get("profile", "real") if isinstance(self.detector, dict) else "real"
+        object.__setattr__(self, "sky_ground", ground_option_for_profile(self.sky_ground, profile))
+        if self.sky_ground not in GROUND_OPTIONS:
             raise InvalidValueError(
                 f"sky_ground must be 'auto', 'any', 'darker' or 'brighter', got {self.sky_ground!r}"
             )
