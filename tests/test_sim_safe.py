@@ -94,6 +94,60 @@ def test_safe_reverses_the_turn_where_the_paper_induces_an_nmac(geom):
     assert safe.check_size_m > 0 and safe.check_range_m > 0
 
 
+# Fast intruders that the paper's turn brings into an NMAC and that session 6's `safe` still lost
+# (paper variant, seed 0; without / paper's turn / session 6's safe / now): the first check, 2 s into
+# the turn, predicts the reversal clear of the NMAC the turn heads for, but below the 229 m floor; the
+# floor held it until 3 s, too late. The fitted range is 1.7-2.0 km, beyond the floor's range
+# (selfcheck::CHECK_FLOOR_RANGE_M = 1250 m), so the reversal now comes at 2 s.
+FAST = [
+    (20.0, 256.0, 10.0, -25.0, 30.0, 180.0),  # 188 m / 101 m / 95 m / 172 m
+    (20.0, 256.0, 10.0, 0.0, 15.0, 180.0),  # 200 m / 50 m / 121 m / 195 m
+    (20.0, 256.0, 10.0, 25.0, 30.0, 0.0),  # 188 m / 101 m / 101 m / 172 m
+]
+
+
+@pytest.mark.parametrize("geom", FAST)
+def test_safe_reverses_early_against_a_fast_far_intruder(geom):
+    cfg = _encounter(*geom)
+    paper, safe = _fly(cfg, "paper"), _fly(cfg, "safe")
+    assert paper.decision == "C" and paper.nmac_avoid and not paper.nmac_no_avoid  # the paper's failure
+    assert safe.decision_time == paper.decision_time
+    assert safe.turn_reversed
+    assert 2.0 <= safe.reversal_time - safe.decision_time < 2.0 + 0.071  # the first check
+    assert safe.check_range_m > 1250.0  # beyond the floor's range ...
+    assert safe.check_sep_reverse_m < 1.5 * 152.4  # ... where the floor would have held it
+    assert not safe.nmac_avoid
+    # not a dominance: against a 276 m/s closure no turn started at the decision beats flying on
+    # (188-200 m), but the early reversal keeps 90 % of it where the paper's turn kept 25-54 %
+    assert safe.min_sep_avoid_m > 0.9 * safe.min_sep_no_avoid_m
+    assert safe.min_sep_avoid_m > paper.min_sep_avoid_m + 50.0
+
+
+def test_safe_fits_a_size_the_decision_prior_excludes():
+    """R = 60 m, 205 m/s, CPA 20, beta = -50 deg: 834 m without avoidance, 123 m with the paper's turn.
+
+    The decision's size-speed prior admits only W <= 35 m here (the measured size rate makes every
+    larger W imply a speed below its size's band); restricted to it, the fit took 35 m and the check
+    kept the turn into the NMAC. The lines of sight flown fit a size beyond the prior best."""
+    cfg = _encounter(60.0, 205.0, 20.0, -50.0, 0.0, 180.0)
+    paper, safe = _fly(cfg, "paper"), _fly(cfg, "safe")
+    assert paper.nmac_avoid and not paper.nmac_no_avoid and paper.min_sep_no_avoid_m > 800.0
+    assert safe.check_size_m > 70.0  # outside the prior's plausible sizes (R <= 70 m)
+    assert safe.turn_reversed and not safe.nmac_avoid and not safe.lowc_avoid
+    assert safe.min_sep_avoid_m > 0.95 * safe.min_sep_no_avoid_m
+
+
+def test_safe_is_the_default_avoidance():
+    from skysentry.sim.sample import SampleConfig
+
+    assert AvoidanceConfig().profile == "safe"
+    assert EncounterConfig().avoidance.profile == "safe"
+    assert CampaignConfig().avoidance == "safe" and SampleConfig().avoidance == "safe"
+    cfg = _encounter(20.0, 256.0, 10.0, 0.0, 15.0, 180.0)
+    default = simulate_encounter(cfg)
+    assert default.min_sep_avoid_m == _fly(cfg, "safe").min_sep_avoid_m
+
+
 def test_safe_on_the_issues_example():
     """R = 60 m, 257 m/s, CPA 20, beta = 50 deg: 822 m without avoidance, 14 m with the paper's turn."""
     cfg = _encounter(60.0, 257.0, 20.0, 50.0, 0.0, 0.0)

@@ -429,7 +429,9 @@ def sim_setup(
     enc = EncounterConfig(
         intruder_size=float(intruder_size),
         states=sc.states,
-        avoidance=AvoidanceConfig(enabled=bool(avoidance)),
+        # the paper's turn: the vehicle starts it on watch's COLLISION through a synthetic cue whose
+        # size rate is made up (vehicle.py), which `safe`'s size checks must not read
+        avoidance=AvoidanceConfig(enabled=bool(avoidance), profile="paper"),
         t_after=float(t_after),
         seed=int(seed),
         decision=dict(decision or {}),

@@ -100,7 +100,7 @@ class CampaignConfig:
     pixelization: str = "centroid"
     batch_size: int = 50
     decision: dict[str, Any] = field(default_factory=dict)
-    avoidance: str = "paper"
+    avoidance: str = "safe"
     both_equipped: bool = False
     size_measure: str = "bounding_box"
 

@@ -61,11 +61,11 @@ def register(subparsers: Any) -> None:
         help="encounters per batch (table1 50, sample 200)",
     )
     p.add_argument(
-        "--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"],
-        help="avoidance profile: paper (Section V as printed, default), checked (direction, or no turn, "
-        "chosen by the predicted miss of each option), bearing_rate (turn away from the side the bearing "
-        "drifts to) or safe (the turn checked chooses, reversed once when a check 2 s / 3 s into it, with the "
-        "range from the turn's parallax, predicts the reversal safer); docs/simulator.md",
+        "--avoidance", default="safe", choices=["paper", "checked", "bearing_rate", "safe"],
+        help="avoidance profile: safe (default: the turn checked chooses, reversed once when a check 2 s / "
+        "3 s into it, with the range from the turn's parallax, predicts the reversal safer), paper (Section V "
+        "as printed), checked (direction, or no turn, chosen by the predicted miss of each option) or "
+        "bearing_rate (turn away from the side the bearing drifts to); docs/simulator.md",
     )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
@@ -98,7 +98,7 @@ def register(subparsers: Any) -> None:
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=seed, default=0)
     s.add_argument("--no-avoidance", action="store_true")
-    s.add_argument("--avoidance", default="paper", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile: paper (default), checked, bearing_rate or safe (docs/simulator.md)")
+    s.add_argument("--avoidance", default="safe", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile: safe (default), paper (Section V as printed), checked or bearing_rate (docs/simulator.md)")
     s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
     s.set_defaults(func=_simulate)
 

@@ -105,7 +105,7 @@ class AvoidanceConfig:
     """
 
     enabled: bool = True
-    profile: str = "paper"
+    profile: str = "safe"
     hold_bearing_deg: float = 80.0
     tolerance_deg: float = 2.0
 

@@ -69,7 +69,7 @@ class SampleConfig:
     miss_max_m: float = 600.0
     own_speed_min: float = 17.0
     own_speed_max: float = 23.0
-    avoidance: str = "paper"
+    avoidance: str = "safe"
     both_equipped: bool = False
     batch_size: int = 200
 

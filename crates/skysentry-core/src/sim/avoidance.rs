@@ -32,7 +32,6 @@ use crate::error::{CoreError, CoreResult};
 #[serde(rename_all = "snake_case")]
 pub enum Profile {
     /// Section V: turn towards the side where the intruder is seen.
-    #[default]
     Paper,
     /// The paper's manoeuvre with the direction (or no turn) checked against the predicted miss.
     Checked,
@@ -43,7 +42,8 @@ pub enum Profile {
     /// The turn [`Profile::Checked`] chooses at the decision (never no turn), checked 2 s and 3 s
     /// after the decision against its mirror once the turn's own-motion parallax has made the range
     /// observable, and reversed when the reversal is predicted to keep the intruder farther away
-    /// ([`crate::sim::selfcheck`]).
+    /// ([`crate::sim::selfcheck`]). The default: 0 induced NMACs on Table I (docs/campaign-table1.md).
+    #[default]
     Safe,
 }
 
@@ -65,7 +65,7 @@ impl Default for AvoidanceConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            profile: Profile::Paper,
+            profile: Profile::Safe,
             hold_bearing_deg: 80.0,
             tolerance_deg: 2.0,
         }

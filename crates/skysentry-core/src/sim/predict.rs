@@ -266,11 +266,16 @@ fn plausible_speed(w: f64, speed: f64) -> bool {
     })
 }
 
+/// Every size hypothesis W [m]: [`N_W`] points on a logarithmic grid over [`W_MIN`, `W_MAX`].
+pub fn size_grid() -> Vec<f64> {
+    (0..N_W)
+        .map(|k| W_MIN * (W_MAX / W_MIN).powf(k as f64 / (N_W - 1) as f64))
+        .collect()
+}
+
 /// The size hypotheses W [m] whose implied intruder speed is plausible (all when none is).
 pub fn plausible_sizes(g: &LosGeometry, own_vel: &[f64; 3]) -> Vec<f64> {
-    let grid: Vec<f64> = (0..N_W)
-        .map(|k| W_MIN * (W_MAX / W_MIN).powf(k as f64 / (N_W - 1) as f64))
-        .collect();
+    let grid = size_grid();
     let keep: Vec<f64> = grid
         .iter()
         .copied()

@@ -15,11 +15,17 @@
 //! 1. at the C decision, start that turn and keep the decision's geometry per unit size
 //!    ([`Snapshot`]: line of sight, its rate, range per unit size and its rate, own position and
 //!    velocity);
-//! 2. at each check time ([`CHECK_DELAYS_S`] after the decision), fit the size: for every plausible
-//!    size hypothesis W ([`super::predict::plausible_sizes`]) the intruder is a straight line from
+//! 2. at each check time ([`CHECK_DELAYS_S`] after the decision), fit the size: for every size
+//!    hypothesis W of the grid ([`super::predict::size_grid`]) the intruder is a straight line from
 //!    the decision's state, W ρ u at W (ρ̇ u + ρ u̇) + v_own; its line of sight seen from the own
 //!    craft's *flown* positions since the decision is compared with the measured one (mean squared
-//!    error in pixels, [`los_residual`]); the best-fitting W wins ([`fit_size`]);
+//!    error in pixels, [`los_residual`]); the best-fitting W wins ([`fit_size`]). The whole grid,
+//!    not only the sizes the size–speed prior finds plausible at the decision: the prior rests on
+//!    the image size rate, which the measured size distorts (Table I, R = 60 m, 205 m/s, CPA 20,
+//!    β = −50°: every W above 35 m implies a speed below the band of its size, while the lines of
+//!    sight flown fit W ≈ 90 m best; restricted to the prior the fit took 35 m and kept the turn
+//!    into an NMAC, 123 m against 834 m without avoidance), and the parallax measures the range
+//!    directly;
 //! 3. with that W, predict from the current state the closest approach of continuing the turn and
 //!    of reversing it (same ±80° tracking to the other side, the course rate starting from the
 //!    current bank with a first-order roll response of [`ROLL_TAU_S`]);
@@ -27,16 +33,30 @@
 //!    predict the same NMAC outcome and the reversal keeps more separation — and in either case the
 //!    reversal's predicted separation is at least [`CHECK_MIN_SEP_M`] of that check (at the first
 //!    check, 1.5 NMAC radii: against close slow intruders an early reversal from full bank costs
-//!    more than the model says). At most one reversal; the paper's return to path follows as usual.
+//!    more than the model says) — a floor that applies only within [`CHECK_FLOOR_RANGE_M`] of the
+//!    fitted range. Near the own craft its own manoeuvre (the roll reversal, the ±80° bearing hold,
+//!    which the prediction flies only approximately) dominates the relative motion and the model
+//!    errs by tens of metres; a far intruder that is still predicted to come within the NMAC
+//!    cylinder is a fast one, whose straight line dominates, and there the floor only delays the
+//!    reversal past the point where it helps. At most one reversal; the paper's return to path
+//!    follows as usual.
 
 use super::predict::{
-    LosGeometry, NMAC_H, Option3, OwnKinematics, geometry_from_state, plausible_sizes, predict,
+    LosGeometry, NMAC_H, Option3, OwnKinematics, geometry_from_state, predict, size_grid,
 };
 
 /// Check times after the C decision [s].
 pub const CHECK_DELAYS_S: [f64; 2] = [2.0, 3.0];
 /// Smallest predicted separation of the reversal that the check at the same index accepts [m].
 pub const CHECK_MIN_SEP_M: [f64; 2] = [1.5 * NMAC_H, 0.0];
+/// A check's floor ([`CHECK_MIN_SEP_M`]) applies only when the fitted range at the check is below
+/// this [m]. Measured on Table I (docs/campaign-table1.md, "The check's floor"): with the floor
+/// dropped, the first check's reversal did worse than continuing on 13 of the 18 encounters whose
+/// fitted range was ≤ 1023 m (intruders of 5–10 m at 10–64 m/s; 7 of them into an NMAC) and better
+/// on all 10 at ≥ 1064 m (3 of them out of an NMAC: 20 m intruders at 256 m/s, fitted at
+/// 1700–1975 m). Any value in (1023, 1700) m gives the same NMAC outcomes on the grid; 1250 m is
+/// inside that gap.
+pub const CHECK_FLOOR_RANGE_M: f64 = 1250.0;
 /// Time constant of the course rate's response in the prediction (roll dynamics) [s].
 pub const ROLL_TAU_S: f64 = 0.5;
 
@@ -92,10 +112,10 @@ pub fn los_residual(snap: &Snapshot, w: f64, samples: &[BearingSample]) -> f64 {
     sum / samples.len() as f64
 }
 
-/// The plausible size hypothesis [m] whose line of sight fits `samples` best, with its residual
+/// The size hypothesis of the grid [m] whose line of sight fits `samples` best, with its residual
 /// [px²]; `None` without samples or a finite residual.
 pub fn fit_size(snap: &Snapshot, samples: &[BearingSample]) -> Option<(f64, f64)> {
-    plausible_sizes(&snap.g, &snap.own_vel)
+    size_grid()
         .into_iter()
         .map(|w| (w, los_residual(snap, w, samples)))
         .filter(|(_, c)| c.is_finite())
@@ -117,7 +137,8 @@ pub struct CheckOutcome {
 
 /// Check the turn in direction `d` (+1 right, −1 left) at time `t`: `samples` are the line-of-sight
 /// samples since the decision, `own_pos`/`own` the current own state, `min_sep` the check's
-/// [`CHECK_MIN_SEP_M`]. `None` when the size cannot be fitted.
+/// [`CHECK_MIN_SEP_M`] (applied when the fitted range is below [`CHECK_FLOOR_RANGE_M`]). `None` when
+/// the size cannot be fitted.
 pub fn check(
     snap: &Snapshot,
     samples: &[BearingSample],
@@ -136,8 +157,13 @@ pub fn check(
     let flip = predict(&g, 1.0, own, Option3::Turn(-d));
     let better = (!flip.nmac() && keep.nmac())
         || (flip.nmac() == keep.nmac() && flip.min_sep > keep.min_sep);
+    let floor = if g.rho < CHECK_FLOOR_RANGE_M {
+        min_sep
+    } else {
+        0.0
+    };
     Some(CheckOutcome {
-        reverse: better && flip.min_sep >= min_sep,
+        reverse: better && flip.min_sep >= floor,
         size_m: w,
         range_m: g.rho,
         sep_keep_m: keep.min_sep,
@@ -148,15 +174,14 @@ pub fn check(
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
-    use super::super::predict::{N_W, W_MAX, W_MIN};
     use super::*;
 
     const F: f64 = 600.0;
     const OMEGA: f64 = 9.81 / 20.0; // 45° bank at 20 m/s
 
-    /// Size hypothesis `k` of the grid of [`plausible_sizes`].
+    /// Size hypothesis `k` of the grid of [`size_grid`].
     fn grid(k: usize) -> f64 {
-        W_MIN * (W_MAX / W_MIN).powf(k as f64 / (N_W - 1) as f64)
+        size_grid()[k]
     }
 
     /// The decision's geometry per unit size for a true relative state and size.
@@ -230,7 +255,8 @@ mod tests {
 
     /// A fast intruder passing 150 m to the right, head-on: the paper's turn towards it (right)
     /// crosses its track; after 2 s of that turn the check predicts that reversing keeps it farther
-    /// away and reverses, unless the reversal's separation is below the check's floor.
+    /// away and reverses — whatever the check's floor, since the intruder is beyond
+    /// [`CHECK_FLOOR_RANGE_M`].
     #[test]
     fn check_reverses_a_turn_into_the_intruders_track() {
         let w_true = grid(25);
@@ -238,14 +264,7 @@ mod tests {
         let snap = snapshot(p_rel, [-200.0, 0.0, 0.0], w_true);
         let s = samples(p_rel, v_i, 28);
         let t = s.last().unwrap().0;
-        let own = OwnKinematics {
-            vel: [20.0 * (OMEGA * t).cos(), 20.0 * (OMEGA * t).sin(), 0.0],
-            phi_max: 45f64.to_radians(),
-            tau_chi: 1.0,
-            hold: 80f64.to_radians(),
-            rate0: OMEGA,
-            tau_rate: ROLL_TAU_S,
-        };
+        let own = turning_own(t);
         let c = check(&snap, &s, t, &own_at(t), &own, 1.0, 0.0).unwrap();
         assert!((c.size_m - w_true).abs() < 1e-9, "{c:?}");
         // the range at the check, from the fitted size, against the true one
@@ -261,7 +280,62 @@ mod tests {
         );
         assert!(c.sep_reverse_m > c.sep_keep_m, "{c:?}");
         assert!(c.reverse);
+        assert!(c.range_m > CHECK_FLOOR_RANGE_M, "{c:?}");
         let floor = check(&snap, &s, t, &own_at(t), &own, 1.0, 1e6).unwrap();
-        assert!(!floor.reverse);
+        assert!(
+            floor.reverse,
+            "beyond the floor's range the floor does not apply: {floor:?}"
+        );
+    }
+
+    /// A slower crossing 1.1 km away: the fitted range at the check is inside [`CHECK_FLOOR_RANGE_M`],
+    /// so the check reverses without a floor and keeps the turn under one the reversal's predicted
+    /// separation does not reach.
+    #[test]
+    fn the_floor_holds_the_reversal_of_a_near_intruder() {
+        let w_true = grid(25);
+        let (p_rel, v_i) = ([1100.0, 150.0, 0.0], [-100.0, 0.0, 0.0]);
+        let snap = snapshot(p_rel, [-120.0, 0.0, 0.0], w_true);
+        let s = samples(p_rel, v_i, 28);
+        let t = s.last().unwrap().0;
+        let own = turning_own(t);
+        let c = check(&snap, &s, t, &own_at(t), &own, 1.0, 0.0).unwrap();
+        assert!((c.size_m - w_true).abs() < 1e-9, "{c:?}");
+        assert!(c.range_m < CHECK_FLOOR_RANGE_M, "{c:?}");
+        assert!(c.reverse, "{c:?}");
+        let floor = check(&snap, &s, t, &own_at(t), &own, 1.0, c.sep_reverse_m + 1.0).unwrap();
+        assert!(!floor.reverse, "{floor:?}");
+        let at = check(&snap, &s, t, &own_at(t), &own, 1.0, c.sep_reverse_m - 1.0).unwrap();
+        assert!(at.reverse, "{at:?}");
+    }
+
+    /// The fit searches every size of the grid, not only those the decision's size–speed prior
+    /// finds plausible: a true size the prior excludes is still recovered.
+    #[test]
+    fn the_fit_is_not_bound_to_the_prior() {
+        // 90 m intruder 3 km ahead closing at 60 m/s: the prior (a 90 m aircraft flies far faster)
+        // excludes it at the decision
+        let w_true = grid(36);
+        let (p_rel, v_i) = ([3000.0, 100.0, 0.0], [-40.0, 0.0, 0.0]);
+        let snap = snapshot(p_rel, [-60.0, 0.0, 0.0], w_true);
+        assert!(
+            !super::super::predict::plausible_sizes(&snap.g, &snap.own_vel)
+                .iter()
+                .any(|&w| (w - w_true).abs() < 1e-9)
+        );
+        let s = samples(p_rel, v_i, 28);
+        let (w, _) = fit_size(&snap, &s).unwrap();
+        assert!((w - w_true).abs() < 1e-9, "fitted {w}, true {w_true}");
+    }
+
+    fn turning_own(t: f64) -> OwnKinematics {
+        OwnKinematics {
+            vel: [20.0 * (OMEGA * t).cos(), 20.0 * (OMEGA * t).sin(), 0.0],
+            phi_max: 45f64.to_radians(),
+            tau_chi: 1.0,
+            hold: 80f64.to_radians(),
+            rate0: OMEGA,
+            tau_rate: ROLL_TAU_S,
+        }
     }
 }
