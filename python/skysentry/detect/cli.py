@@ -151,7 +151,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="real profile: learning rate of the clutter background (default 0.05; off = no clutter model)",
     )
     p.add_argument(
-        "--confirm", metavar="M/N", help="real profile: M-of-N confirmation (default 3/5; 1/1 = off)"
+        "--confirm", metavar="M/N", help="real profile: M-of-N confirmation (default 2/3; 1/1 = off)"
+    )
+    p.add_argument(
+        "--scales",
+        metavar="F,F,...",
+        help="real profile: pyramid factors of the evidence, 1 first (e.g. 1,2,4: also aircraft 2-4 times "
+        "the hat's size; default 1 = off; docs/evaluation.md)",
     )
     p.add_argument(
         "--threshold",
@@ -254,6 +260,16 @@ def parse_confirm(text: str) -> tuple[int, int]:
     return m, n
 
 
+def parse_scales(text: str) -> tuple[int, ...]:
+    """``--scales`` value ``1,2,4`` (checked by :class:`~skysentry.detect.DetectorConfig`)."""
+    from ..errors import InvalidValueError
+
+    try:
+        return tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise InvalidValueError(f"--scales: expected integer factors like 1,2,4, got '{text}'") from None
+
+
 def _build_config(args: argparse.Namespace) -> Any:
     import dataclasses
 
@@ -272,6 +288,8 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
     if args.confirm is not None:
         over["confirm"] = parse_confirm(args.confirm)
+    if args.scales is not None:
+        over["scales"] = parse_scales(args.scales)
     if args.polarity is not None:
         over["polarity"] = args.polarity
     if args.se is not None:
@@ -316,6 +334,7 @@ def _build_config(args: argparse.Namespace) -> Any:
             "profile": "--profile",
             "motion": "--motion",
             "bank": "--bank",
+            "scales": "--scales",
         }
         msg = str(exc)
         head, _, rest = msg.partition(":")

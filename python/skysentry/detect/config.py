@@ -311,6 +311,17 @@ class DetectorConfig:
         Real profile: M-of-N confirmation ``(M, N)`` of every rule and the radius (px) of a consistent
         peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (2, 3), 3 px (3 of 5 confirmed later and cost
         detections at zero false alarms on the dev set: docs/evaluation.md).
+    scales
+        Real profile: pyramid factors of the evidence (:func:`skysentry.detect.evidence.add_coarse_evidence`):
+        besides the evidence of the frame itself (factor 1, always first), the frame averaged down
+        by each further factor f gets its own morphology and normalisation (``norm_box`` / f) and its
+        evidence, replicated over the f×f pixels it covers, raises the fine evidence where larger.
+        The ``se`` then reaches targets about f times larger: an aircraft of 15–40 px, which the
+        5×5 hat of the frame sees only at its corners. Default ``(1,)`` (off). Measured on the dev +
+        real set and ``paper15`` (docs/evaluation.md, "Extended targets: evidence at coarser
+        scales"): ``(1, 2, 4)`` detects 104 / 104 clips with Greedy 1 / 2 (101 / 102 without) and puts
+        the peak on the large thermal aircraft it never reached, but costs the ISD (67 → 48) and the
+        small synthetic targets of ``paper15`` (15 → 13 of 15, 220 m later), so it is an option.
     """
 
     profile: str = "real"
@@ -338,6 +349,7 @@ class DetectorConfig:
     pool: int = 3
     confirm: tuple[int, int] = (2, 3)
     confirm_radius: float = 3.0
+    scales: tuple[int, ...] = (1,)
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
@@ -420,6 +432,22 @@ class DetectorConfig:
             object.__setattr__(self, "thresholds", real_thresholds(self))
 
     def _check_real_video(self) -> None:
+        sc = self.scales
+        try:
+            ok = (
+                len(sc) >= 1
+                and all(not isinstance(f, bool) and isinstance(f, int | np.integer) for f in sc)
+                and int(sc[0]) == 1
+                and all(int(a) < int(b) for a, b in zip(sc, sc[1:], strict=False))
+                and int(sc[-1]) <= 16
+            )
+        except TypeError:
+            ok = False
+        if not ok:
+            raise InvalidValueError(
+                f"scales: expected increasing integer factors from 1 up to 16, 1 first (e.g. (1, 2, 4)), got {sc!r}"
+            )
+        object.__setattr__(self, "scales", tuple(int(f) for f in sc))
         if self.motion not in MOTIONS:
             raise InvalidValueError(
                 f"motion: unknown value '{self.motion}' (expected 'ground', 'phase' or 'off')"
@@ -481,6 +509,7 @@ class DetectorConfig:
         d["patch"] = _patch_to_json(self.patch)
         d["thresholds"] = dict(self.thresholds)
         d["confirm"] = list(self.confirm)
+        d["scales"] = list(self.scales)
         for name in ("mask", "search_mask"):
             m = getattr(self, name)
             d[name] = None if m is None else m.astype(np.uint8).tolist()

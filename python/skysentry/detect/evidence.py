@@ -24,6 +24,15 @@ The real-video profile keeps the morphology and changes what it means:
 
 The HMM of eqs. (1)–(2) is unchanged; it is run on ``y' = b − 1`` with ``s = 1``, which is
 ``b = s·y' + 1`` exactly.
+
+3. **Coarser scales (optional, ``DetectorConfig.scales``)**: the hat of a K×K element responds to
+   structure narrower than K pixels; an aircraft of 15–40 px (a near one, or any aircraft on a
+   high-resolution sensor) is seen only at its corners. :func:`add_coarse_evidence` repeats step 1
+   on the frame averaged down by each factor f (OpenCV ``INTER_AREA``, the box of step 1 divided by
+   f) and raises ``z`` to the coarse evidence replicated over the f×f pixels it covers (a scale-space
+   maximum: in units of each scale's own local noise level, the numbers are comparable). Every pixel
+   hypothesis of the filter inside the block then sees the coarse likelihood, as it should for "the
+   target is at this pixel" given a measurement of the block.
 """
 
 from __future__ import annotations
@@ -37,6 +46,8 @@ from .. import _core
 from ..errors import InvalidValueError
 
 __all__ = [
+    "add_coarse_evidence",
+    "add_coarse_evidence_reference",
     "bounded_likelihood",
     "bounded_likelihood_reference",
     "normalised_evidence",
@@ -80,6 +91,81 @@ def normalised_evidence_reference(
     floor = max(floor_fraction * float(y.mean(dtype=np.float64)), floor_min)
     np.maximum(level, np.float32(floor), out=level)
     return np.divide(y, level, dtype=np.float32)
+
+
+def _coarse_box(box: int, factor: int) -> int:
+    """The local-level box at pyramid factor ``factor``: ``box / factor`` rounded to odd, ≥ 3."""
+    return max(3, (box // factor) | 1)
+
+
+def _coarse_frame(frame: np.ndarray, factor: int) -> np.ndarray:
+    h, w = frame.shape
+    if h // factor < 1 or w // factor < 1:
+        raise InvalidValueError(f"scales: factor {factor} is larger than the frame ({h}×{w})")
+    return cv2.resize(frame, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+
+
+def _raise_to(z: np.ndarray, zs: np.ndarray) -> None:
+    """``z = max(z, zs replicated)``: pixel (r, c) of ``z`` takes coarse pixel (r·hs // h, c·ws // w)."""
+    h, w = z.shape
+    hs, ws = zs.shape
+    rows = np.minimum(np.arange(h) * hs // h, hs - 1)
+    cols = np.minimum(np.arange(w) * ws // w, ws - 1)
+    np.maximum(z, zs[rows[:, None], cols[None, :]], out=z)
+
+
+def add_coarse_evidence(
+    z: np.ndarray,
+    frame: np.ndarray,
+    *,
+    scales: tuple[int, ...],
+    se: str,
+    polarity: str,
+    box: int = 47,
+    floor_fraction: float = 0.5,
+    floor_min: float = 1.0,
+) -> np.ndarray:
+    """Raise the evidence ``z`` of ``frame`` (in place, and return it) to the evidence at each pyramid
+    factor of ``scales`` after the first (step 3 of the module docstring).
+
+    For a factor f: the frame averaged down to ``(h // f, w // f)`` (``cv2.INTER_AREA``), its hat
+    (``se``, ``polarity``; the Rust morphology) and :func:`normalised_evidence` with the box
+    ``box // f`` (odd, ≥ 3); pixel (r, c) of ``z`` is raised to coarse pixel
+    ``(r · (h // f) // h, c · (w // f) // w)``. ``scales == (1,)`` leaves ``z`` unchanged. Equal to
+    :func:`add_coarse_evidence_reference` (OpenCV morphology) within 1e-5 relative.
+    """
+    for f in scales[1:]:
+        small = np.ascontiguousarray(_coarse_frame(frame, int(f)))
+        hat = _core.morphology(small, se=se, polarity=polarity)
+        zs = normalised_evidence(
+            hat, box=_coarse_box(box, int(f)), floor_fraction=floor_fraction, floor_min=floor_min
+        )
+        _raise_to(z, zs)
+    return z
+
+
+def add_coarse_evidence_reference(
+    z: np.ndarray, frame: np.ndarray, *, scales: tuple[int, ...], se: str, polarity: str, **norm: float
+) -> np.ndarray:
+    """numpy + OpenCV version of :func:`add_coarse_evidence` (``cv2.morphologyEx``, ``cv2.blur``,
+    ``cv2.resize`` with ``INTER_NEAREST`` for the replication), returning a new array; ``norm`` are
+    :func:`add_coarse_evidence`'s ``box``, ``floor_fraction`` and ``floor_min``."""
+    from .detector import structuring_element
+
+    box = int(norm.pop("box", 47))
+
+    out = np.array(z, dtype=np.float32, copy=True)
+    kernel = structuring_element(se).astype(np.uint8)
+    h, w = out.shape
+    for f in scales[1:]:
+        small = _coarse_frame(frame, int(f))
+        img = small.astype(np.float32) if small.dtype not in (np.uint8, np.uint16) else small
+        top = cv2.morphologyEx(img, cv2.MORPH_TOPHAT, kernel).astype(np.float32)
+        black = cv2.morphologyEx(img, cv2.MORPH_BLACKHAT, kernel).astype(np.float32)
+        hat = {"bright": top, "dark": black, "both": np.maximum(top, black)}[polarity]
+        zs = normalised_evidence_reference(hat, box=_coarse_box(box, int(f)), **norm)
+        np.maximum(out, cv2.resize(zs, (w, h), interpolation=cv2.INTER_NEAREST), out=out)
+    return out
 
 
 def _check_norm(box: int, floor_fraction: float, floor_min: float) -> None:

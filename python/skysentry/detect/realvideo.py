@@ -35,7 +35,7 @@ import numpy as np
 from .. import _core
 from .clutter import ClutterBackground
 from .confirm import Confirmation
-from .evidence import bounded_likelihood, normalised_evidence
+from .evidence import add_coarse_evidence, bounded_likelihood, normalised_evidence
 from .motion import PhaseCorrelationMotion, ground_band
 
 if TYPE_CHECKING:
@@ -141,6 +141,8 @@ class RealVideoFrontEnd:
         # kept from frame to frame
         zbuf = self._buffer("z") if self.clutter is not None else None
         z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor, out=zbuf)
+        if len(cfg.scales) > 1:
+            add_coarse_evidence(z, frame, **self._coarse_kw())
         dy, dx = self._motion(frame, motion)
         lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         if self.clutter is not None:
@@ -164,6 +166,12 @@ class RealVideoFrontEnd:
         self.evidence = e
         self.last_motion = (dy, dx)
         return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+
+    def _coarse_kw(self) -> dict[str, Any]:
+        cfg = self.cfg
+        return dict(
+            scales=cfg.scales, se=cfg.se, polarity=cfg.polarity, box=cfg.norm_box, floor_fraction=cfg.norm_floor
+        )
 
     def _buffer(self, name: str) -> np.ndarray:
         """A float32 frame-sized scratch array of the fast path, kept between frames."""
@@ -215,6 +223,8 @@ class RealVideoFrontEnd:
         cfg = self.cfg
         hat = _core.morphology(frame, se=cfg.se, polarity=cfg.polarity)
         z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor)
+        if len(cfg.scales) > 1:
+            add_coarse_evidence(z, frame, **self._coarse_kw())
         if motion is not None:
             dy, dx = float(motion[0]), float(motion[1])
             if self.motion is not None:

@@ -118,6 +118,12 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--confirm", default=None, metavar="M/N", help="real profile: M-of-N confirmation")
     p.add_argument(
+        "--scales",
+        default=None,
+        metavar="F,F,...",
+        help="real profile: pyramid factors of the evidence, 1 first (e.g. 1,2,4; default 1 = off)",
+    )
+    p.add_argument(
         "--p-enter", type=probability, default=None, help="detector: probability of entering the image"
     )
     p.add_argument(
@@ -209,7 +215,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
-    from ..detect.cli import load_patch_file, parse_clutter_alpha, parse_confirm, parse_p_stay
+    from ..detect.cli import load_patch_file, parse_clutter_alpha, parse_confirm, parse_p_stay, parse_scales
     from .runner import EvaluateConfig
 
     det: dict[str, Any] = {}
@@ -217,6 +223,8 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         det["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
     if args.confirm is not None:
         det["confirm"] = parse_confirm(args.confirm)
+    if args.scales is not None:
+        det["scales"] = parse_scales(args.scales)
     keys = (
         "profile",
         "motion",

@@ -1,0 +1,134 @@
+"""Evidence at coarser scales (``DetectorConfig.scales``, :func:`skysentry.detect.evidence.add_coarse_evidence`):
+against an OpenCV reference, its properties, and the extended target it exists for."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skysentry import _core
+from skysentry.detect import Detector, DetectorConfig
+from skysentry.detect.evidence import add_coarse_evidence, add_coarse_evidence_reference, normalised_evidence
+from skysentry.errors import InvalidValueError
+
+
+def _frame(dtype, shape=(101, 131), seed=0):
+    rng = np.random.default_rng(seed)
+    f = rng.normal(100.0, 5.0, shape)
+    f[40:60, 50:75] += 90.0  # a bright 20×25 px body
+    f[80, 20] += 60.0  # and a point
+    return np.clip(f, 0, 255).astype(dtype)
+
+
+def _fine(frame, polarity="bright"):
+    return normalised_evidence(_core.morphology(frame, se="rect:5", polarity=polarity), box=47)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+@pytest.mark.parametrize("polarity", ["bright", "dark", "both"])
+@pytest.mark.parametrize("scales", [(1, 2), (1, 2, 4), (1, 3)])
+def test_equals_the_opencv_reference(dtype, polarity, scales) -> None:
+    f = _frame(dtype, seed=len(scales))
+    z = _fine(f, polarity)
+    ref = add_coarse_evidence_reference(z, f, scales=scales, se="rect:5", polarity=polarity)
+    out = add_coarse_evidence(z.copy(), f, scales=scales, se="rect:5", polarity=polarity)
+    np.testing.assert_allclose(out, ref, rtol=1e-5, atol=1e-6)
+
+
+def test_raises_only_and_scale_one_is_the_identity() -> None:
+    f = _frame(np.uint8)
+    z = _fine(f)
+    same = add_coarse_evidence(z.copy(), f, scales=(1,), se="rect:5", polarity="bright")
+    np.testing.assert_array_equal(same, z)
+    up = add_coarse_evidence(z.copy(), f, scales=(1, 2, 4), se="rect:5", polarity="bright")
+    assert np.all(up >= z)
+    # the point target keeps its fine-scale evidence
+    assert up[80, 20] == z[80, 20]
+
+
+def test_a_body_wider_than_the_element_gets_evidence_inside() -> None:
+    """A 20×25 px body: the 5×5 hat of the frame is 0 on its plateau; at factor 4 (5×6 px) the hat
+    sees it whole, so its centre gets evidence well above the noise level."""
+    f = _frame(np.uint8)
+    z = _fine(f)
+    assert z[50, 62] < 0.5
+    up = add_coarse_evidence(z.copy(), f, scales=(1, 2, 4), se="rect:5", polarity="bright")
+    assert up[50, 62] > 3.0
+    # every pixel of a coarse block gets the block's value: the plateau is covered, not a point
+    assert np.count_nonzero(up[40:60, 50:75] > 3.0) > 0.5 * 20 * 25
+
+
+def test_a_factor_larger_than_the_frame_is_an_error() -> None:
+    f = np.zeros((6, 40), np.uint8)
+    with pytest.raises(InvalidValueError, match="scales"):
+        add_coarse_evidence(np.zeros((6, 40), np.float32), f, scales=(1, 8), se="rect:5", polarity="dark")
+
+
+@pytest.mark.parametrize("bad", [(2, 4), (1, 1), (1, 4, 2), (1, 32), (1, 2.0), "12", 3, (), (1, True)])
+def test_config_rejects_bad_scales(bad) -> None:
+    with pytest.raises(InvalidValueError, match="scales"):
+        DetectorConfig(scales=bad)
+
+
+def test_config_round_trip() -> None:
+    cfg = DetectorConfig(scales=[1, 2, 4])
+    assert cfg.scales == (1, 2, 4)
+    assert DetectorConfig.from_dict(cfg.to_dict()).scales == (1, 2, 4)
+
+
+def _moving_body(n=40, h=96, w=128, seed=3):
+    """A bright 18×18 px body crossing a noisy sky at 1 px/frame, and a static point of clutter."""
+    rng = np.random.default_rng(seed)
+    frames, centres = [], []
+    for k in range(n):
+        f = rng.normal(80.0, 3.0, (h, w))
+        r, c = 40, 20 + k
+        f[r - 9 : r + 9, c - 9 : c + 9] += 60.0
+        frames.append(np.clip(f, 0, 255).astype(np.uint8))
+        centres.append((r, c))
+    return frames, centres
+
+
+def test_the_detector_finds_an_extended_body_only_with_coarse_scales() -> None:
+    frames, centres = _moving_body()
+    on = {}
+    for scales in ((1,), (1, 2, 4)):
+        cfg = DetectorConfig(polarity="bright", scales=scales, confirm=(1, 1))
+        det = Detector(frames[0].shape, cfg)
+        hits = 0
+        for k, f in enumerate(frames):
+            r = det.step(f)
+            (pr, pc), (tr, tc) = r.greedy1_peak, centres[k]
+            if k >= 10 and abs(pr - tr) <= 9 and abs(pc - tc) <= 9:
+                hits += 1
+        on[scales] = hits
+    assert on[(1, 2, 4)] >= 25, on  # on the body in most of the last 30 frames
+    assert on[(1,)] < on[(1, 2, 4)], on
+
+
+def test_without_the_clutter_model_the_body_builds_a_track() -> None:
+    """The clutter background (20 frames of memory) learns a body that moves less than its own size
+    in that time, so the statistic stays low with it; without it the coarse evidence builds a track
+    that the fine evidence alone never does (docs/evaluation.md, "Extended targets")."""
+    frames, _ = _moving_body()
+    stat = {}
+    for scales in ((1,), (1, 2, 4)):
+        det = Detector(
+            frames[0].shape,
+            DetectorConfig(polarity="bright", scales=scales, confirm=(1, 1), clutter_alpha=None),
+        )
+        for f in frames:
+            r = det.step(f)
+        stat[scales] = r.raw["greedy1"]
+    assert stat[(1, 2, 4)] > 0.2 > 0.01 > stat[(1,)], stat
+
+
+def test_fast_path_equals_the_reference_path_with_scales() -> None:
+    from skysentry.detect.realvideo import RealVideoFrontEnd
+
+    frames, _ = _moving_body(n=12)
+    cfg = DetectorConfig(polarity="bright", scales=(1, 2, 4))
+    a = RealVideoFrontEnd(frames[0].shape, cfg)
+    b = RealVideoFrontEnd(frames[0].shape, cfg, reference=True)
+    for f in frames:
+        assert a.step(f)["raw"] == b.step(f)["raw"]
