@@ -311,6 +311,8 @@ ONE_OFF: list[Case] = [
     C("campaign table1 --out c --perception vision --vision-config v.json", "v.json", v__json="text"),
     C("campaign table1 --out c --perception vision --vision-config v.json", "v.json", v__json="json_list"),
     C("campaign table1 --out c --perception vision --variant rectangle", "--variant"),
+    C("campaign table1 --out c --perception vision --both-equipped", "--both-equipped"),
+    C("campaign table1 --out c --perception vision --avoidance swerve", "--avoidance"),
     C("campaign table1 --out c --perception vision --turbulence light", "--turbulence"),
     C("campaign table1 --out afile", "afile", afile="text"),
     C("campaign table1 --out c", "c/campaign.json", **{"c/campaign.json": "binary"}),

@@ -183,3 +183,49 @@ def test_campaign_command_repeats_a_campaign_from_its_json(
         )
     with pytest.raises(InputError, match="no such file"):
         campaign_command(argparse.Namespace(out=str(again), vision_config=str(tmp_path / "nope.json"), **ns))
+
+
+def test_avoidance_profile_is_part_of_the_configuration(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The vision campaign flies the simulator's default avoidance (``safe``), or the one asked for;
+    a configuration saved before the field existed was flown with the paper's turn and reads so."""
+    import argparse
+
+    import skysentry.sim.vision_campaign as vc
+
+    cfg = VisionCampaignConfig(**TINY)
+    assert cfg.avoidance == "safe"
+    p = build_vision_grid(cfg)[0]
+    assert json.loads(p["config_json"])["avoidance"]["profile"] == "safe"
+    paper = VisionCampaignConfig(**TINY, avoidance="paper")
+    assert json.loads(build_vision_grid(paper)[0]["config_json"])["avoidance"]["profile"] == "paper"
+    assert paper.fingerprint() != cfg.fingerprint()
+    with pytest.raises(InvalidValueError, match="avoidance"):
+        VisionCampaignConfig(**TINY, avoidance="swerve")
+    # a campaign.json from before the field: the paper's turn
+    legacy = {k: v for k, v in cfg.to_dict().items() if k != "avoidance"}
+    f = tmp_path / "old.json"
+    f.write_text(json.dumps({"campaign": legacy}))
+    assert vc.load_vision_campaign_config(f).avoidance == "paper"
+    # the command: --avoidance reaches the configuration, with or without --vision-config
+    seen = []
+    monkeypatch.setattr(
+        vc, "run_vision_campaign", lambda c, out, **kw: seen.append(c) or (_ for _ in ()).throw(SystemExit)
+    )
+    ns = dict(seed=0, workers=1, scheduler=None, no_progress=True, variant="paper", turbulence="none")
+    for avoidance, path, want in (
+        (None, None, "safe"),
+        ("paper", None, "paper"),
+        (None, str(f), "paper"),
+        ("checked", str(f), "checked"),
+    ):
+        with pytest.raises(SystemExit):
+            vc.campaign_command(
+                argparse.Namespace(out=str(tmp_path / "o"), vision_config=path, avoidance=avoidance, **ns)
+            )
+        assert seen[-1].avoidance == want
+    with pytest.raises(InvalidValueError, match="--both-equipped"):
+        vc.campaign_command(
+            argparse.Namespace(out=str(tmp_path / "o"), vision_config=None, both_equipped=True, **ns)
+        )

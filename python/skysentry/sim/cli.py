@@ -61,7 +61,7 @@ def register(subparsers: Any) -> None:
         help="encounters per batch (table1 50, sample 200)",
     )
     p.add_argument(
-        "--avoidance", default="safe", choices=["paper", "checked", "bearing_rate", "safe"],
+        "--avoidance", default=None, choices=["paper", "checked", "bearing_rate", "safe"],
         help="avoidance profile: safe (default: the turn checked chooses, reversed once when a check 2 s / "
         "3 s into it, with the range from the turn's parallax, predicts the reversal safer), paper (Section V "
         "as printed), checked (direction, or no turn, chosen by the predicted miss of each option) or "
@@ -135,7 +135,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     for v in variants:
         cfg = CampaignConfig(
             variant=v, seed=args.seed, turbulence=args.turbulence, pixelization=args.pixelization,
-            batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance,
+            batch_size=50 if args.batch_size is None else args.batch_size, avoidance=args.avoidance or "safe",
             both_equipped=args.both_equipped, size_measure=args.size_measure,
         )  # fmt: skip
         d = out / v if len(variants) > 1 else out

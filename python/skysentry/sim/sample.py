@@ -282,7 +282,7 @@ def write_sample_summary(out: str | os.PathLike[str]) -> str:
 def sample_command(args: Any) -> int:
     """``skysentry campaign sample``: draw, run (or resume) and summarise."""
     cfg = SampleConfig(
-        n=args.n, seed=args.seed, avoidance=args.avoidance, both_equipped=args.both_equipped,
+        n=args.n, seed=args.seed, avoidance=args.avoidance or "safe", both_equipped=args.both_equipped,
         batch_size=200 if args.batch_size is None else args.batch_size,
     )  # fmt: skip
     info = run_sample(

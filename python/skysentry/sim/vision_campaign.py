@@ -51,7 +51,7 @@ from .campaign import (
     build_grid,
     grid_kwargs_from_dict,
 )
-from .core import EncounterConfig
+from .core import AVOIDANCE_PROFILES, AvoidanceConfig, EncounterConfig
 from .safety import SAFETY_COLUMNS, encounter_flags, write_safety
 from .vision import PERCEPTIONS, VisionConfig
 
@@ -102,6 +102,10 @@ class VisionCampaignConfig:
         Camera, scene, detector, tracker.
     batch_size : int
         Encounters per task.
+    avoidance : str
+        Avoidance profile (:data:`skysentry.sim.core.AVOIDANCE_PROFILES`; default ``"safe"``, the
+        simulator's default since session 7). A saved configuration without it predates the field and
+        was flown with ``"paper"`` (:func:`load_vision_campaign_config` reads it so).
     """
 
     sizes: tuple[float, ...] = DEFAULT_GRID["sizes"]
@@ -120,6 +124,7 @@ class VisionCampaignConfig:
     t_after: float = 3.0
     vision: VisionConfig = field(default_factory=VisionConfig)
     batch_size: int = 2
+    avoidance: str = "safe"
 
     def __post_init__(self) -> None:
         if self.perception not in PERCEPTIONS:
@@ -146,6 +151,9 @@ class VisionCampaignConfig:
                 raise InvalidValueError(f"{name}: must be a positive number, got {v!r}")
         if self.t_before_min > self.t_before_max:
             raise InvalidValueError("t_before_min: must not exceed t_before_max")
+        if self.avoidance not in AVOIDANCE_PROFILES:
+            opts = ", ".join(f"'{v}'" for v in AVOIDANCE_PROFILES)
+            raise InvalidValueError(f"avoidance: unknown value {self.avoidance!r} (expected {opts})")
         if not isinstance(self.vision, VisionConfig):
             raise InvalidValueError(f"vision: expected a VisionConfig, got {type(self.vision).__name__}")
 
@@ -191,6 +199,7 @@ class VisionCampaignConfig:
             t_before=self.t_before_for(r, vi, beta, alpha),
             t_after=self.t_after,
             seed=(self.seed * 1_000_003 + index) % 2**64,
+            avoidance=AvoidanceConfig(profile=self.avoidance),
         )
 
 
@@ -343,7 +352,9 @@ def run_vision_campaign(
 
     restarts = 0
     if scheduler:
-        _run_dask(scheduler, batches, todo, finished, batch_fn=run_vision_batch, key_prefix="skysentry-vision")
+        _run_dask(
+            scheduler, batches, todo, finished, batch_fn=run_vision_batch, key_prefix="skysentry-vision"
+        )
     else:
         restarts = _run_local(
             batches,
@@ -525,6 +536,8 @@ def load_vision_campaign_config(path: str | os.PathLike[str]) -> VisionCampaignC
         data = data["campaign"]
     if not isinstance(data, dict):
         raise InputError(f"{p}: expected a JSON object")
+    # saved before the field existed: those campaigns flew the paper's turn
+    data = {"avoidance": "paper", **data}
     return VisionCampaignConfig.from_dict(data)
 
 
@@ -540,11 +553,16 @@ def campaign_command(args: Any) -> int:
         raise InvalidValueError("--variant: only 'paper' is available with --perception vision")
     if getattr(args, "turbulence", "none") not in ("none", None):
         raise InvalidValueError("--turbulence: not available with --perception vision (calm air only)")
+    if getattr(args, "both_equipped", False):
+        raise InvalidValueError("--both-equipped: not available with --perception vision")
     path = getattr(args, "vision_config", None)
+    avoidance = getattr(args, "avoidance", None)
     if path:
-        cfg = load_vision_campaign_config(path)
+        cfg = load_vision_campaign_config(path)  # the file's avoidance profile unless --avoidance is given
+        if avoidance:
+            cfg = dataclasses.replace(cfg, avoidance=avoidance)
     else:
-        cfg = VisionCampaignConfig(seed=int(args.seed))
+        cfg = VisionCampaignConfig(seed=int(args.seed), avoidance=avoidance or "safe")
     out = Path(args.out)
     info = run_vision_campaign(
         cfg,
