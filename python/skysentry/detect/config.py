@@ -321,7 +321,8 @@ class DetectorConfig:
         real set and ``paper15`` (docs/evaluation.md, "Extended targets: evidence at coarser
         scales"): ``(1, 2, 4)`` detects 104 / 104 clips with Greedy 1 / 2 (101 / 102 without) and puts
         the peak on the large thermal aircraft it never reached, but costs the ISD (67 → 48) and the
-        small synthetic targets of ``paper15`` (15 → 13 of 15, 220 m later), so it is an option.
+        small synthetic targets of ``paper15`` (15 → 13 of 15, 220 m later); ``(1, 4)`` the same
+        104 / 104 with the ISD at 62, but ``paper15`` seed 1 at 10 of 15 — so it is an option.
     """
 
     profile: str = "real"
