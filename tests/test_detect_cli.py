@@ -192,3 +192,18 @@ def test_sky_auto_masks_ground_and_off_searches_everything(tmp_path) -> None:
     with open(tmp_path / "auto.csv") as fh:
         auto_rows = [int(r["greedy1_row"]) for r in csv.DictReader(fh)]
     assert max(auto_rows[-5:]) < 80
+
+
+def test_a_configuration_without_thresholds_says_so(tmp_path, video) -> None:
+    """The shipped thresholds hold only for the default real-video configuration: with another one
+    (here the evidence scales) no rule can declare, and the summary says why instead of going quiet."""
+    path, _ = video
+    r = _cli("detect", str(path), "--scales", "1,2", "--stats", str(tmp_path / "s.csv"))
+    assert r.returncode == 0, r.stderr
+    assert "no thresholds: no rule declares" in r.stdout and "declaration" not in r.stdout.replace("declares", "")
+    with open(tmp_path / "s.csv") as fh:
+        assert len(list(csv.reader(fh))) == 121  # the statistics are still written
+    # with a threshold given, the rule declares as usual and the note is not printed
+    r = _cli("detect", str(path), "--scales", "1,2", "--threshold", "greedy1=0.3")
+    assert r.returncode == 0, r.stderr
+    assert "no thresholds" not in r.stdout and "greedy1:" in r.stdout

@@ -441,6 +441,13 @@ def run_detect(args: argparse.Namespace) -> int:
     print(f"frames: {len(rows)} ({det.shape[0]}x{det.shape[1]})")
     from .config import RULES
 
+    if not any(rule in cfg.thresholds for rule in RULES):
+        # the shipped thresholds hold only for the configuration they were calibrated for
+        print(
+            "no thresholds: no rule declares (the shipped thresholds are for the default real-video "
+            "configuration; make a file with `skysentry calibrate DATASET --far R --out FILE` and the same "
+            "options, then pass --thresholds FILE, or give --threshold RULE=H); the statistics are in --stats"
+        )
     for rule in RULES:
         if rule not in cfg.thresholds:
             continue
