@@ -9,7 +9,7 @@ import pytest
 from skysentry import _core
 from skysentry.detect import Detector, DetectorConfig
 from skysentry.detect.evidence import add_coarse_evidence, add_coarse_evidence_reference, normalised_evidence
-from skysentry.errors import InvalidValueError
+from skysentry.errors import DtypeError, InvalidValueError, ShapeError
 
 
 def _frame(dtype, shape=(101, 131), seed=0):
@@ -62,6 +62,19 @@ def test_a_factor_larger_than_the_frame_is_an_error() -> None:
     f = np.zeros((6, 40), np.uint8)
     with pytest.raises(InvalidValueError, match="scales"):
         add_coarse_evidence(np.zeros((6, 40), np.float32), f, scales=(1, 8), se="rect:5", polarity="dark")
+
+
+@pytest.mark.parametrize("fn", [add_coarse_evidence, add_coarse_evidence_reference])
+def test_mismatched_or_malformed_inputs_are_errors(fn) -> None:
+    f = _frame(np.uint8)
+    z = _fine(f)
+    kw = dict(scales=(1, 2), se="rect:5", polarity="bright")
+    with pytest.raises(ShapeError, match="frame"):
+        fn(z, f[:-1], **kw)
+    with pytest.raises(ShapeError, match="frame"):
+        fn(z, np.stack([f, f], -1), **kw)
+    with pytest.raises(DtypeError, match="z"):
+        fn(z.astype(np.float64), f, **kw)
 
 
 @pytest.mark.parametrize("bad", [(2, 4), (1, 1), (1, 4, 2), (1, 32), (1, 2.0), "12", 3, (), (1, True)])

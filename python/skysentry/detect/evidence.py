@@ -43,7 +43,7 @@ import cv2
 import numpy as np
 
 from .. import _core
-from ..errors import InvalidValueError
+from ..errors import DtypeError, InvalidValueError, ShapeError
 
 __all__ = [
     "add_coarse_evidence",
@@ -99,10 +99,21 @@ def _coarse_box(box: int, factor: int) -> int:
 
 
 def _coarse_frame(frame: np.ndarray, factor: int) -> np.ndarray:
+    if not isinstance(frame, np.ndarray) or frame.ndim != 2:
+        raise ShapeError(f"frame: expected a 2-D array, got {getattr(frame, 'shape', type(frame).__name__)}")
     h, w = frame.shape
     if h // factor < 1 or w // factor < 1:
         raise InvalidValueError(f"scales: factor {factor} is larger than the frame ({h}×{w})")
     return cv2.resize(frame, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+
+
+def _check_coarse(z: np.ndarray, frame: np.ndarray) -> None:
+    if not isinstance(z, np.ndarray) or z.dtype != np.float32 or z.ndim != 2:
+        raise DtypeError("z: expected a 2-D float32 evidence array")
+    if getattr(frame, "shape", None) != z.shape:
+        raise ShapeError(
+            f"frame: shape {getattr(frame, 'shape', None)} differs from the evidence's {z.shape}"
+        )
 
 
 def _raise_to(z: np.ndarray, zs: np.ndarray) -> None:
@@ -134,6 +145,7 @@ def add_coarse_evidence(
     ``(r · (h // f) // h, c · (w // f) // w)``. ``scales == (1,)`` leaves ``z`` unchanged. Equal to
     :func:`add_coarse_evidence_reference` (OpenCV morphology) within 1e-5 relative.
     """
+    _check_coarse(z, frame)
     for f in scales[1:]:
         small = np.ascontiguousarray(_coarse_frame(frame, int(f)))
         hat = _core.morphology(small, se=se, polarity=polarity)
@@ -152,6 +164,7 @@ def add_coarse_evidence_reference(
     :func:`add_coarse_evidence`'s ``box``, ``floor_fraction`` and ``floor_min``."""
     from .detector import structuring_element
 
+    _check_coarse(z, frame)
     box = int(norm.pop("box", 47))
 
     out = np.array(z, dtype=np.float32, copy=True)
