@@ -3,6 +3,7 @@ a small set runs and resumes to the same rows, its summary, bad configuration va
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -83,3 +84,14 @@ def test_bad_config_unknown_key_and_cli(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("skysentry: error: argument --n:")
     assert not (tmp_path / "x").exists()
+
+
+def test_cli_records_the_avoidance_profile(tmp_path, capsys):
+    """``campaign sample`` flies the default avoidance (``safe``) unless told otherwise, and says which
+    in its ``campaign.json``."""
+    for extra, want in (([], "safe"), (["--avoidance", "paper"], "paper")):
+        out = tmp_path / want
+        argv = ["campaign", "sample", "--n", "2", "--seed", "4", "--workers", "1", "--no-progress", "--out", str(out)]
+        assert main([*argv, *extra]) == 0
+        assert json.loads((out / "campaign.json").read_text())["campaign"]["avoidance"] == want
+    capsys.readouterr()
