@@ -23,7 +23,7 @@
 //!    not only the sizes the size–speed prior finds plausible at the decision: the prior rests on
 //!    the image size rate, which the measured size distorts (Table I, R = 60 m, 205 m/s, CPA 20,
 //!    β = −50°: every W above 35 m implies a speed below the band of its size, while the lines of
-//!    sight flown fit W ≈ 90 m best; restricted to the prior the fit took 35 m and kept the turn
+//!    sight flown fit W ≈ 97 m best; restricted to the prior the fit took 35 m and kept the turn
 //!    into an NMAC, 123 m against 834 m without avoidance), and the parallax measures the range
 //!    directly;
 //! 3. with that W, predict from the current state the closest approach of continuing the turn and
