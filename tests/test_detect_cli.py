@@ -200,10 +200,41 @@ def test_a_configuration_without_thresholds_says_so(tmp_path, video) -> None:
     path, _ = video
     r = _cli("detect", str(path), "--scales", "1,2", "--stats", str(tmp_path / "s.csv"))
     assert r.returncode == 0, r.stderr
-    assert "no thresholds: no rule declares" in r.stdout and "declaration" not in r.stdout.replace("declares", "")
+    assert "no thresholds: no rule declares" in r.stdout and "declaration" not in r.stdout.replace(
+        "declares", ""
+    )
     with open(tmp_path / "s.csv") as fh:
         assert len(list(csv.reader(fh))) == 121  # the statistics are still written
     # with a threshold given, the rule declares as usual and the note is not printed
     r = _cli("detect", str(path), "--scales", "1,2", "--threshold", "greedy1=0.3")
     assert r.returncode == 0, r.stderr
     assert "no thresholds" not in r.stdout and "greedy1:" in r.stdout
+
+
+def test_polarity_from_meta_json(tmp_path) -> None:
+    """Without ``--polarity`` (or ``--config``), ``detect`` takes the polarity of the sequence's
+    ``meta.json`` (a white-hot thermal clip: bright), as ``evaluate`` does per sequence."""
+    frames, _ = make_sequence((120, 160), 6, seed=8)
+    seq = tmp_path / "SEQ"
+    seq.mkdir()
+    src = seq / "video.mkv"
+    write_video(src, frames, fps=10)
+    (seq / "meta.json").write_text(
+        json.dumps({"fps": 10, "sensor": "thermal infrared", "polarity": "bright"})
+    )
+    r = _cli("detect", str(src), "--no-progress", "--save-config", str(tmp_path / "a.json"))
+    assert r.returncode == 0, r.stderr
+    assert "polarity: bright (meta.json)" in r.stdout
+    assert DetectorConfig.load(tmp_path / "a.json").polarity == "bright"
+    r = _cli(
+        "detect", str(src), "--no-progress", "--polarity", "dark", "--save-config", str(tmp_path / "b.json")
+    )
+    assert r.returncode == 0, r.stderr
+    assert "polarity:" not in r.stdout and DetectorConfig.load(tmp_path / "b.json").polarity == "dark"
+    (seq / "meta.json").write_text(json.dumps({"fps": 10, "polarity": "white-hot"}))
+    bad = _cli("detect", str(src), "--no-progress", "--stats", str(tmp_path / "s.csv"))
+    assert bad.returncode == 2 and bad.stderr.startswith("skysentry: error: ") and "polarity" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "s.csv").exists()
+    (seq / "meta.json").write_text(json.dumps({"fps": 10}))  # no polarity: the default, dark
+    r = _cli("detect", str(src), "--no-progress", "--save-config", str(tmp_path / "c.json"))
+    assert r.returncode == 0 and DetectorConfig.load(tmp_path / "c.json").polarity == "dark"

@@ -147,6 +147,26 @@ def _read_video(path: Path) -> Iterator[np.ndarray]:
         cap.release()
 
 
+def source_meta(source: str | os.PathLike[str]) -> dict:
+    """The ``meta.json`` that describes a frame source (docs/datasets.md): the one in the folder itself
+    (a frames folder) or beside it (``SEQ/video.mp4``, ``SEQ/frames``), as a dict; ``{}`` when there is
+    none. An unreadable or non-object ``meta.json`` is an InputError naming it."""
+    import json
+
+    p = Path(source)
+    for folder in ([p] if p.is_dir() else []) + [p.parent]:
+        meta = folder / "meta.json"
+        if meta.is_file():
+            try:
+                data = json.loads(meta.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise InputError(f"{meta}: not a readable JSON file ({exc})") from None
+            if not isinstance(data, dict):
+                raise InputError(f"{meta}: expected a JSON object")
+            return data
+    return {}
+
+
 def frame_count(path: str | os.PathLike[str]) -> int:
     """Number of frames of a video (as its header declares; counted by decoding if it declares none)
     or of a folder of images."""

@@ -117,7 +117,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="real (default): the real-video front end (noise-normalised evidence, camera-motion "
         "compensation, clutter suppression, confirmation); paper: seed 000 exactly",
     )
-    p.add_argument("--polarity", help="bottom-hat (dark, default), top-hat, or both")
+    p.add_argument(
+        "--polarity",
+        help="dark (bottom-hat), bright (top-hat) or both; default: the polarity of the meta.json in or beside "
+        "INPUT (docs/datasets.md), else dark",
+    )
     p.add_argument("--se", help="structuring element: rect:K, rect:RxC or disk:R (default rect:5)")
     p.add_argument(
         "--patch",
@@ -369,8 +373,19 @@ def run_detect(args: argparse.Namespace) -> int:
     from ..video import frame_count, read_frames
     from .detector import Detector
 
-    cfg = _build_config(args)
     src = Path(args.input)
+    if args.polarity is None and not args.config:
+        # a sequence's meta.json says whether its targets are dark or bright (a white-hot thermal
+        # camera: bright), as `evaluate` reads it per sequence
+        from ..video import source_meta
+
+        pol = source_meta(src).get("polarity") if src.exists() else None
+        if pol is not None:
+            if pol not in ("dark", "bright", "both"):
+                raise InputError(f"{src}: its meta.json's polarity must be 'dark', 'bright' or 'both', got {pol!r}")
+            args.polarity = pol
+            print(f"polarity: {pol} (meta.json)")
+    cfg = _build_config(args)
     if not src.exists():
         raise InputError(f"{src}: no such file or folder")
     if args.sky == "auto" and cfg.mask is None:

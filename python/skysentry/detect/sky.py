@@ -65,11 +65,9 @@ searched only if it is sky in all of them), which also covers a slowly panning c
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Iterable, Sequence
-from pathlib import Path
 from typing import Any
 
 import cv2
@@ -132,17 +130,10 @@ def sensor_of_source(source: str | os.PathLike[str]) -> str | None:
     """The ``sensor`` of the ``meta.json`` that describes a frame source (docs/datasets.md): the one in
     the folder itself (a frames folder) or beside it (``SEQ/video.mp4``, ``SEQ/frames``); None when
     there is none or it has no ``sensor``. An unreadable ``meta.json`` is an InputError naming it."""
-    p = Path(source)
-    for folder in ([p] if p.is_dir() else []) + [p.parent]:
-        meta = folder / "meta.json"
-        if meta.is_file():
-            try:
-                data = json.loads(meta.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, ValueError) as exc:
-                raise InputError(f"{meta}: not a readable JSON file ({exc})") from None
-            sensor = data.get("sensor") if isinstance(data, dict) else None
-            return sensor if isinstance(sensor, str) else None
-    return None
+    from ..video import source_meta
+
+    sensor = source_meta(source).get("sensor")
+    return sensor if isinstance(sensor, str) else None
 
 
 def _check_prior(ground: str) -> None:
