@@ -58,10 +58,22 @@ def test_a_body_wider_than_the_element_gets_evidence_inside() -> None:
     assert np.count_nonzero(up[40:60, 50:75] > 3.0) > 0.5 * 20 * 25
 
 
-def test_a_factor_larger_than_the_frame_is_an_error() -> None:
-    f = np.zeros((6, 40), np.uint8)
-    with pytest.raises(InvalidValueError, match="scales"):
-        add_coarse_evidence(np.zeros((6, 40), np.float32), f, scales=(1, 8), se="rect:5", polarity="dark")
+@pytest.mark.parametrize("fn", [add_coarse_evidence, add_coarse_evidence_reference])
+@pytest.mark.parametrize("shape, scales", [((6, 40), (1, 8)), ((17, 17), (1, 4)), ((40, 31), (1, 2, 8))])
+def test_a_factor_that_shrinks_the_frame_below_the_element_is_an_error(fn, shape, scales) -> None:
+    f = np.zeros(shape, np.uint8)
+    with pytest.raises(
+        InvalidValueError, match="scales: factor .* smaller than the structuring element rect:5"
+    ):
+        fn(np.zeros(shape, np.float32), f, scales=scales, se="rect:5", polarity="dark")
+    # one step less is fine
+    fn(
+        np.zeros((20, 40), np.float32),
+        np.zeros((20, 40), np.uint8),
+        scales=(1, 4),
+        se="rect:5",
+        polarity="dark",
+    )
 
 
 @pytest.mark.parametrize("fn", [add_coarse_evidence, add_coarse_evidence_reference])

@@ -143,9 +143,12 @@ def test_safe_is_the_default_avoidance():
     assert AvoidanceConfig().profile == "safe"
     assert EncounterConfig().avoidance.profile == "safe"
     assert CampaignConfig().avoidance == "safe" and SampleConfig().avoidance == "safe"
-    cfg = _encounter(20.0, 256.0, 10.0, 0.0, 15.0, 180.0)
-    default = simulate_encounter(cfg)
+    # a configuration that names no profile flies safe's manoeuvre, not the paper's
+    cfg = dataclasses.replace(_encounter(20.0, 256.0, 10.0, 0.0, 15.0, 180.0), avoidance=AvoidanceConfig())
+    default, paper = simulate_encounter(cfg), _fly(cfg, "paper")
     assert default.min_sep_avoid_m == _fly(cfg, "safe").min_sep_avoid_m
+    assert default.turn_reversed and not paper.turn_reversed
+    assert default.min_sep_avoid_m > paper.min_sep_avoid_m + 50.0
 
 
 def test_safe_on_the_issues_example():

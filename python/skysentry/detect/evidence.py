@@ -98,12 +98,20 @@ def _coarse_box(box: int, factor: int) -> int:
     return max(3, (box // factor) | 1)
 
 
-def _coarse_frame(frame: np.ndarray, factor: int) -> np.ndarray:
+def _coarse_frame(frame: np.ndarray, factor: int, se: str) -> np.ndarray:
+    """The frame averaged down by ``factor``; an InvalidValueError naming ``scales`` when that is
+    smaller than the structuring element (the hat would not be defined)."""
+    from .detector import structuring_element
+
     if not isinstance(frame, np.ndarray) or frame.ndim != 2:
         raise ShapeError(f"frame: expected a 2-D array, got {getattr(frame, 'shape', type(frame).__name__)}")
     h, w = frame.shape
-    if h // factor < 1 or w // factor < 1:
-        raise InvalidValueError(f"scales: factor {factor} is larger than the frame ({h}×{w})")
+    kh, kw = structuring_element(se).shape
+    if h // factor < kh or w // factor < kw:
+        raise InvalidValueError(
+            f"scales: factor {factor} shrinks the {h}×{w} frame to {h // factor}×{w // factor}, smaller than "
+            f"the structuring element {se} ({kh}×{kw})"
+        )
     return cv2.resize(frame, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
 
 
@@ -147,7 +155,7 @@ def add_coarse_evidence(
     """
     _check_coarse(z, frame)
     for f in scales[1:]:
-        small = np.ascontiguousarray(_coarse_frame(frame, int(f)))
+        small = np.ascontiguousarray(_coarse_frame(frame, int(f), se))
         hat = _core.morphology(small, se=se, polarity=polarity)
         zs = normalised_evidence(
             hat, box=_coarse_box(box, int(f)), floor_fraction=floor_fraction, floor_min=floor_min
@@ -171,7 +179,7 @@ def add_coarse_evidence_reference(
     kernel = structuring_element(se).astype(np.uint8)
     h, w = out.shape
     for f in scales[1:]:
-        small = _coarse_frame(frame, int(f))
+        small = _coarse_frame(frame, int(f), se)
         img = small.astype(np.float32) if small.dtype not in (np.uint8, np.uint16) else small
         top = cv2.morphologyEx(img, cv2.MORPH_TOPHAT, kernel).astype(np.float32)
         black = cv2.morphologyEx(img, cv2.MORPH_BLACKHAT, kernel).astype(np.float32)

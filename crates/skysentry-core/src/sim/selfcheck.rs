@@ -259,14 +259,8 @@ mod tests {
     /// [`CHECK_FLOOR_RANGE_M`].
     #[test]
     fn check_reverses_a_turn_into_the_intruders_track() {
-        let w_true = grid(25);
         let (p_rel, v_i) = ([3000.0, 150.0, 0.0], [-180.0, 0.0, 0.0]);
-        let snap = snapshot(p_rel, [-200.0, 0.0, 0.0], w_true);
-        let s = samples(p_rel, v_i, 28);
-        let t = s.last().unwrap().0;
-        let own = turning_own(t);
-        let c = check(&snap, &s, t, &own_at(t), &own, 1.0, 0.0).unwrap();
-        assert!((c.size_m - w_true).abs() < 1e-9, "{c:?}");
+        let (c, t, redo) = crossing_check(p_rel, v_i);
         // the range at the check, from the fitted size, against the true one
         let o = own_at(t);
         let r_true = (0..3)
@@ -281,7 +275,7 @@ mod tests {
         assert!(c.sep_reverse_m > c.sep_keep_m, "{c:?}");
         assert!(c.reverse);
         assert!(c.range_m > CHECK_FLOOR_RANGE_M, "{c:?}");
-        let floor = check(&snap, &s, t, &own_at(t), &own, 1.0, 1e6).unwrap();
+        let floor = redo(1e6);
         assert!(
             floor.reverse,
             "beyond the floor's range the floor does not apply: {floor:?}"
@@ -293,19 +287,12 @@ mod tests {
     /// separation does not reach.
     #[test]
     fn the_floor_holds_the_reversal_of_a_near_intruder() {
-        let w_true = grid(25);
-        let (p_rel, v_i) = ([1100.0, 150.0, 0.0], [-100.0, 0.0, 0.0]);
-        let snap = snapshot(p_rel, [-120.0, 0.0, 0.0], w_true);
-        let s = samples(p_rel, v_i, 28);
-        let t = s.last().unwrap().0;
-        let own = turning_own(t);
-        let c = check(&snap, &s, t, &own_at(t), &own, 1.0, 0.0).unwrap();
-        assert!((c.size_m - w_true).abs() < 1e-9, "{c:?}");
+        let (c, _, redo) = crossing_check([1100.0, 150.0, 0.0], [-100.0, 0.0, 0.0]);
         assert!(c.range_m < CHECK_FLOOR_RANGE_M, "{c:?}");
         assert!(c.reverse, "{c:?}");
-        let floor = check(&snap, &s, t, &own_at(t), &own, 1.0, c.sep_reverse_m + 1.0).unwrap();
+        let floor = redo(c.sep_reverse_m + 1.0);
         assert!(!floor.reverse, "{floor:?}");
-        let at = check(&snap, &s, t, &own_at(t), &own, 1.0, c.sep_reverse_m - 1.0).unwrap();
+        let at = redo(c.sep_reverse_m - 1.0);
         assert!(at.reverse, "{at:?}");
     }
 
@@ -326,6 +313,24 @@ mod tests {
         let s = samples(p_rel, v_i, 28);
         let (w, _) = fit_size(&snap, &s).unwrap();
         assert!((w - w_true).abs() < 1e-9, "fitted {w}, true {w_true}");
+    }
+
+    /// A 19 m intruder at `p_rel` flying `v_i` (NED), seen from the own craft turning right from the
+    /// decision (20 m/s north): the check of the right turn 1.96 s in without a floor (the fitted size
+    /// asserted to be the true one), its time, and the same check under a given floor.
+    fn crossing_check(
+        p_rel: [f64; 3],
+        v_i: [f64; 3],
+    ) -> (CheckOutcome, f64, impl Fn(f64) -> CheckOutcome) {
+        let w_true = grid(25);
+        let snap = snapshot(p_rel, [v_i[0] - 20.0, v_i[1], v_i[2]], w_true);
+        let s = samples(p_rel, v_i, 28);
+        let t = s.last().unwrap().0;
+        let redo =
+            move |floor: f64| check(&snap, &s, t, &own_at(t), &turning_own(t), 1.0, floor).unwrap();
+        let c = redo(0.0);
+        assert!((c.size_m - w_true).abs() < 1e-9, "{c:?}");
+        (c, t, redo)
     }
 
     fn turning_own(t: f64) -> OwnKinematics {
