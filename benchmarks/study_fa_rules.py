@@ -1,15 +1,18 @@
 """Study (not a test): replay alternative C/NC rules on the recorded image-parameter timelines of the
 Table I grid, to measure what each candidate cause of the false alarms at CPA = 120 contributes.
 
-Run: ``python benchmarks/study_fa_rules.py [--out study.json]`` (≈ 2 min on one core). For every grid
-point with CPA ∈ {0, 10, 20, 120} (paper variant, seed 0, avoidance off so the timeline runs to the end)
+Run: ``python benchmarks/study_fa_rules.py [--variant paper|size-compensated] [--out study.json]`` (≈ 2 min on
+one core). For every grid point with CPA ∈ {0, 10, 20, 120} (the variant's camera, seed 0, avoidance off so the
+timeline runs to the end)
 the simulator's per-sample rates, sizes and limits are recorded once; each rule then re-decides from the
 same timeline (first C or NC, as the paper latches). Printed per rule: missed C at CPA ≤ 10, missed C at
 CPA 20, late alerts (C with true t_TC < t_Cdec) and the worst Table I cell's percent C at CPA 120.
 
 Rules: ``paper`` (either size rate > S_LIM, both position rates within ±x_LIM); ``size x only``,
 ``size y only``, ``size both``, ``size geometric mean`` (the rate of √(S_x S_y)), ``size rule x 1.5``
-(S_LIM scaled 1.5); ``CPA gate c, t`` (C also needs max |CPA estimate| ≤ c unless t̂_TC ≤ t s);
+(S_LIM scaled 1.5); ``perspective`` (the size rates corrected for perspective, as
+``DecisionConfig(size_rates='perspective')``: Ṡ + S c, c = d/dt of the log of the pixel-to-angle factor at the
+fitted centroid); ``CPA gate c, t`` (C also needs max |CPA estimate| ≤ c unless t̂_TC ≤ t s);
 ``persist K`` (C only after K consecutive C samples); ``aspect k`` (the size rate less the largest growth
 an aspect change could give, k · S · ω, with ω = |(ẋ, ẏ)| / f the line of sight's inertial rotation rate:
 a body flying straight turns its aspect at the rate its line of sight turns, and a collision course has
@@ -31,10 +34,10 @@ from skysentry.sim.core import EncounterConfig, simulate_encounter
 from skysentry.sim.safety import t_cdec_for
 
 
-def record(cpas: tuple[float, ...] = (0.0, 10.0, 20.0, 120.0)) -> list[dict[str, Any]]:
+def record(cpas: tuple[float, ...] = (0.0, 10.0, 20.0, 120.0), variant: str = "paper") -> list[dict[str, Any]]:
     """The per-sample timelines of the grid points at ``cpas``."""
     out = []
-    for p in build_grid(CampaignConfig()):
+    for p in build_grid(CampaignConfig(variant=variant)):
         if p["cpa"] not in cpas:
             continue
         cfg = EncounterConfig.from_dict(json.loads(p["config_json"]))
@@ -43,7 +46,7 @@ def record(cpas: tuple[float, ...] = (0.0, 10.0, 20.0, 120.0)) -> list[dict[str,
         )
         r = simulate_encounter(cfg)
         s = r.data["samples"]
-        f = {k: np.array(s[k], dtype=float) for k in ("t", "sx", "sy", "s_lim", "x_lim")}
+        f = {k: np.array(s[k], dtype=float) for k in ("t", "x", "y", "sx", "sy", "s_lim", "x_lim")}
         f["rates"] = np.array(s["rates"], dtype=float)
         f["f"] = float(cfg.camera.focal_px)
         out.append({"R": p["R_m"], "V": p["V_i_mps"], "cpa": p["cpa"], "t_c": r.t_c, **f})
@@ -67,6 +70,13 @@ def decide(d: dict[str, Any], rule: tuple[Any, ...]) -> tuple[str, float | None]
         elif kind == "size geometric mean":
             g = np.sqrt(d["sx"] * d["sy"])
             hit = (d["sy"] * dsx + d["sx"] * dsy) / (2 * g) > sl
+        elif kind == "perspective":
+            x, y, f = d["x"], d["y"], d["f"]
+            n2 = x * x + y * y + f * f
+            common = 2 * (x * dx + y * dy) / n2
+            cx = y * dy / (y * y + f * f) - common
+            cy = x * dx / (x * x + f * f) - common
+            hit = ((dsx + d["sx"] * cx) > sl) | ((dsy + d["sy"] * cy) > sl)
         elif kind == "size rule x":
             hit = (dsx > rule[1] * sl) | (dsy > rule[1] * sl)
         elif kind in ("aspect", "aspect+ttc"):
@@ -103,7 +113,7 @@ def decide(d: dict[str, Any], rule: tuple[Any, ...]) -> tuple[str, float | None]
 
 
 RULES: tuple[tuple[Any, ...], ...] = (
-    ("paper",), ("size x only",), ("size y only",), ("size both",), ("size geometric mean",),
+    ("paper",), ("perspective",), ("size x only",), ("size y only",), ("size both",), ("size geometric mean",),
     ("size rule x", 1.5), ("CPA gate", 25.0, 10.0), ("CPA gate", 20.0, 12.0), ("persist", 10), ("persist", 20),
     ("aspect", 0.5), ("aspect", 1.0), ("aspect", 2.0), ("aspect", 3.0), ("aspect", 12.0),
     ("aspect+ttc", 1.0, 12.0), ("aspect+ttc", 2.0, 7.0), ("aspect+ttc", 2.0, 12.0),
@@ -132,8 +142,9 @@ def evaluate(data: list[dict[str, Any]], rule: tuple[Any, ...]) -> dict[str, Any
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="also write the results as JSON")
+    ap.add_argument("--variant", default="paper", choices=["paper", "size-compensated"], help="the camera's sizes")
     args = ap.parse_args(argv)
-    data = record()
+    data = record(variant=args.variant)
     res = [evaluate(data, r) for r in RULES]
     print("| rule | missed C, CPA ≤ 10 | missed C, CPA 20 | late alerts | worst cell % C at CPA 120 |")
     print("|---|---|---|---|---|")

@@ -173,6 +173,7 @@ class Decider:
         fixed_s_lim: float | None = None,
         size_rule: str = "either",
         max_gap: float | None = None,
+        size_rates: str = "image",
     ) -> Decider: ...
     def step(self, t: float, x: float, y: float, sx: float, sy: float) -> dict[str, Any]: ...
     def run(

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use skysentry_core::CoreError;
 use skysentry_core::decide::decision::{
-    Decider, DecisionConfig, DecisionState, DecisionStep, SizeRule, XLimRule,
+    Decider, DecisionConfig, DecisionState, DecisionStep, SizeRates, SizeRule, XLimRule,
 };
 use skysentry_core::decide::geometry;
 use skysentry_core::decide::rates::QuadraticRate;
@@ -124,6 +124,7 @@ fn build_config(
     fixed_s_lim: Option<f64>,
     size_rule: &str,
     max_gap: Option<f64>,
+    size_rates: &str,
 ) -> Result<DecisionConfig, CoreError> {
     let rule = match x_lim_rule {
         "modified" => XLimRule::Modified { cpa_c },
@@ -156,6 +157,7 @@ fn build_config(
         fixed_s_lim,
         size_rule: SizeRule::parse(size_rule)?,
         max_gap,
+        size_rates: SizeRates::parse(size_rates)?,
     };
     cfg.validate()?;
     Ok(cfg)
@@ -165,6 +167,10 @@ fn step_dict<'py>(py: Python<'py>, s: &DecisionStep) -> PyResult<Bound<'py, PyDi
     let d = PyDict::new(py);
     d.set_item("t", s.t)?;
     d.set_item("rates", s.rates.map(|r| (r[0], r[1], r[2], r[3])))?;
+    d.set_item(
+        "decision_size_rates",
+        s.decision_size_rates.map(|r| (r[0], r[1])),
+    )?;
     d.set_item("k_b", s.k_b)?;
     d.set_item("s_lim", s.s_lim)?;
     d.set_item("x_lim", s.x_lim)?;
@@ -187,7 +193,7 @@ pub struct PyDecider {
 #[pymethods]
 impl PyDecider {
     #[new]
-    #[pyo3(signature = (*, focal_px=600.0, horizon=20, s_lim0=0.51, sqrt_kfrv0_min=None, x_lim_rule="modified", cpa_c=20.0, r_max=None, x_lim=None, kb_exponent=0.8, use_kb=true, fixed_s_lim=None, size_rule="either", max_gap=None))]
+    #[pyo3(signature = (*, focal_px=600.0, horizon=20, s_lim0=0.51, sqrt_kfrv0_min=None, x_lim_rule="modified", cpa_c=20.0, r_max=None, x_lim=None, kb_exponent=0.8, use_kb=true, fixed_s_lim=None, size_rule="either", max_gap=None, size_rates="image"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         focal_px: f64,
@@ -203,6 +209,7 @@ impl PyDecider {
         fixed_s_lim: Option<f64>,
         size_rule: &str,
         max_gap: Option<f64>,
+        size_rates: &str,
     ) -> PyResult<Self> {
         let cfg = build_config(
             focal_px,
@@ -218,6 +225,7 @@ impl PyDecider {
             fixed_s_lim,
             size_rule,
             max_gap,
+            size_rates,
         )
         .py()?;
         Ok(Self {
@@ -266,6 +274,12 @@ impl PyDecider {
             d.set_item(
                 *name,
                 col(&|s| s.rates.map_or(nan, |r| r[i])).into_pyarray(py),
+            )?;
+        }
+        for (i, name) in ["dsx_decision", "dsy_decision"].iter().enumerate() {
+            d.set_item(
+                *name,
+                col(&|s| s.decision_size_rates.map_or(nan, |r| r[i])).into_pyarray(py),
             )?;
         }
         d.set_item("k_b", col(&|s| s.k_b).into_pyarray(py))?;

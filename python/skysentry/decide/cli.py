@@ -115,10 +115,12 @@ def _cmd_thresholds(a: argparse.Namespace) -> int:
 
 
 def _add_decision_args(p: argparse.ArgumentParser) -> None:
-    from .decider import SIZE_RULES, X_LIM_RULES, DecisionConfig
+    from .decider import SIZE_RATES, SIZE_RULES, X_LIM_RULES, DecisionConfig
 
     d = DecisionConfig()
-    g = p.add_argument_group("decision configuration (defaults: the paper's Section VI campaign)")
+    g = p.add_argument_group(
+        "decision configuration (defaults: the paper's Section VI campaign)"
+    )
     g.add_argument("--focal-px", type=_POS, default=d.focal_px, help="focal length [px] (%(default)s)")
     g.add_argument("--horizon", type=_HORIZON, default=d.horizon, help="fit horizon N (%(default)s)")
     g.add_argument("--s-lim0", type=_NONNEG, default=d.s_lim0, help="S_LIM0 [px/s] (%(default)s)")
@@ -132,6 +134,12 @@ def _add_decision_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--fixed-s-lim", type=_POS, default=None, help="fixed S_LIM [px/s]")
     g.add_argument("--size-rule", choices=SIZE_RULES, default=d.size_rule, help="size rates needed for C (%(default)s)")
     g.add_argument("--max-gap", type=_POS, default=None, help="reset the fit after a gap longer than this [s]")
+    g.add_argument(
+        "--size-rates",
+        choices=SIZE_RATES,
+        default=d.size_rates,
+        help="size rates compared with S_LIM: the image rates as the paper, or corrected for perspective (%(default)s)",
+    )
 
 
 def _config_from_args(a: argparse.Namespace) -> Any:
@@ -151,6 +159,7 @@ def _config_from_args(a: argparse.Namespace) -> Any:
         fixed_s_lim=a.fixed_s_lim,
         size_rule=a.size_rule,
         max_gap=a.max_gap,
+        size_rates=a.size_rates,
     )
 
 

@@ -38,6 +38,8 @@ __all__ = [
 STATE_NAMES = ("undecided", "collision", "non-collision")
 X_LIM_RULES = ("modified", "original", "fixed")
 SIZE_RULES = ("either", "both")
+#: Size rates of the size rule: the image rates (the paper, default) or perspective-corrected.
+SIZE_RATES = ("image", "perspective")
 
 
 def _default_sqrt_kfrv0_min(focal_px: float) -> float:
@@ -80,6 +82,12 @@ class DecisionConfig:
         C needs ``dS_x/dt`` or (``'both'``: and) ``dS_y/dt`` above ``S_LIM``.
     max_gap : float or None
         Reset the rate windows after a time gap longer than this [s] (None: never).
+    size_rates : {'image', 'perspective'}
+        ``'image'`` (default): the size rule compares ``Ṡ`` with ``S_LIM``, as the paper.
+        ``'perspective'``: it compares ``Ṡ + S c``, the rate of the intruder's angular extent in
+        pixels at its present image position (c = d/dt of the log of the pixel-to-angle factor,
+        ``skysentry-core`` ``decide::perspective``; docs/decision.md); equal to ``Ṡ`` on the image
+        centre and whenever the line of sight is fixed (a collision course).
     """
 
     focal_px: float = 600.0
@@ -95,6 +103,7 @@ class DecisionConfig:
     fixed_s_lim: float | None = None
     size_rule: str = "either"
     max_gap: float | None = None
+    size_rates: str = "image"
 
     def validate(self) -> None:
         """Raise :class:`~skysentry.errors.InvalidValueError` naming the first bad field."""
@@ -118,6 +127,7 @@ class DecisionConfig:
         v.optional_positive("fixed_s_lim", self.fixed_s_lim)
         v.choice("size_rule", self.size_rule, SIZE_RULES)
         v.optional_positive("max_gap", self.max_gap)
+        v.choice("size_rates", self.size_rates, SIZE_RATES)
 
     def resolved_sqrt_kfrv0_min(self) -> float:
         """``sqrt_kfrv0_min`` or its default for ``focal_px``."""
@@ -168,6 +178,8 @@ class DecisionStep:
     t: float
     #: ``(dx/dt, dy/dt, dS_x/dt, dS_y/dt)`` [px/s], None before N samples.
     rates: tuple[float, float, float, float] | None
+    #: The size rates compared with ``S_LIM`` (``rates[2:]`` with ``size_rates='image'``).
+    decision_size_rates: tuple[float, float] | None
     k_b: float
     s_lim: float
     x_lim: float
@@ -254,7 +266,8 @@ class RateEstimator:
 class DecisionTimeline:
     """Decision timeline of a track: one row per sample (columnar, numpy arrays).
 
-    Columns: ``t, x, y, sx, sy`` (input), ``dx, dy, dsx, dsy`` (rates, NaN before N samples), ``k_b``,
+    Columns: ``t, x, y, sx, sy`` (input), ``dx, dy, dsx, dsy`` (rates, NaN before N samples),
+    ``dsx_decision, dsy_decision`` (the size rates compared with ``S_LIM``), ``k_b``,
     ``s_lim``, ``x_lim``, ``t_tc``, ``cpa_x``, ``cpa_y`` (NaN where undefined) and ``state``
     (0/1/2 = undecided/collision/non-collision). ``first_decision`` is ``(t, state)`` or None.
     """
@@ -264,7 +277,7 @@ class DecisionTimeline:
     config: DecisionConfig
 
     COLUMN_ORDER = (
-        "t", "x", "y", "sx", "sy", "dx", "dy", "dsx", "dsy", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state",
+        "t", "x", "y", "sx", "sy", "dx", "dy", "dsx", "dsy", "dsx_decision", "dsy_decision", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state",
     )
 
     def __len__(self) -> int:
@@ -316,6 +329,7 @@ def _native(cfg: DecisionConfig) -> Any:
         fixed_s_lim=None if cfg.fixed_s_lim is None else float(cfg.fixed_s_lim),
         size_rule=cfg.size_rule,
         max_gap=None if cfg.max_gap is None else float(cfg.max_gap),
+        size_rates=cfg.size_rates,
     )
 
 
@@ -412,6 +426,6 @@ def decide_track(
     ta, xa, ya, sxa, sya = v.track(t, x, y, sx, sy, horizon_n=int(cfg.horizon))
     res = _native(cfg).run(ta, xa, ya, sxa, sya)
     cols = {"t": ta, "x": xa, "y": ya, "sx": sxa, "sy": sya}
-    for k in ("dx", "dy", "dsx", "dsy", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state"):
+    for k in ("dx", "dy", "dsx", "dsy", "dsx_decision", "dsy_decision", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state"):
         cols[k] = np.asarray(res[k])
     return DecisionTimeline(columns=cols, first_decision=res["first_decision"], config=cfg)

@@ -70,8 +70,9 @@ BETAS = tuple(float(b) for b in range(-75, 76, 25))
 ALPHAS = tuple(float(a) for a in range(-30, 31, 15))
 TAUS = (0.0, 90.0, 180.0, -90.0)
 
-#: Campaign variants: the paper's setting and the Section VI diagnostics / proposed fix.
-VARIANTS = ("paper", "fixed-attitude", "rectangle", "size-compensated")
+#: Campaign variants: the paper's setting, the Section VI diagnostics / proposed fix, and
+#: ``perspective`` (attitude-compensated sizes and perspective-corrected size rates).
+VARIANTS = ("paper", "fixed-attitude", "rectangle", "size-compensated", "perspective")
 
 THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OPENCV_NUM_THREADS")
 
@@ -82,7 +83,10 @@ class CampaignConfig:
 
     ``variant``: ``paper`` (centroid compensated, sizes not, 3-D vertex set); ``fixed-attitude`` (camera
     at the reference attitude); ``rectangle`` (R × R square parallel to the image plane, attitude fixed —
-    the paper's diagnostic was run on the fixed-attitude case); ``size-compensated`` (sizes compensated too).
+    the paper's diagnostic was run on the fixed-attitude case); ``size-compensated`` (sizes compensated too);
+    ``perspective`` (sizes compensated as ``size-compensated`` and the decision's size rule on
+    perspective-corrected size rates, ``decision.size_rates = 'perspective'``; docs/campaign-table1.md).
+    The paper's four variants decide on the image size rates unless ``decision`` says otherwise.
     """
 
     variant: str = "paper"
@@ -141,10 +145,11 @@ class CampaignConfig:
         """The encounter configuration of one grid point (τ from the counter ``index``)."""
         cam = CameraConfig(
             pixelization=self.pixelization,
-            compensate_size=self.variant == "size-compensated",
+            compensate_size=self.variant in ("size-compensated", "perspective"),
             fixed_attitude=self.variant in ("fixed-attitude", "rectangle"),
             size_measure=self.size_measure,
         )
+        decision = {"size_rates": "perspective" if self.variant == "perspective" else "image", **self.decision}
         return EncounterConfig(
             own_speed=self.own_speed,
             intruder_size=r,
@@ -159,7 +164,7 @@ class CampaignConfig:
             seed=(self.seed * 1_000_003 + index) % 2**64,
             turbulence=self.turbulence,
             camera=cam,
-            decision=dict(self.decision),
+            decision=decision,
             avoidance=AvoidanceConfig(profile=self.avoidance),
             both_equipped=self.both_equipped,
         )

@@ -46,7 +46,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=seed, default=0, help="campaign seed (sampling phases, gusts)")
     p.add_argument("--workers", type=positive_int(1024), default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", type=scheduler_address, default=None, help="Dask scheduler address tcp://HOST:PORT")
-    p.add_argument("--variant", default="paper", choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "all"])
+    p.add_argument(
+        "--variant", default=None, choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "perspective", "all"],
+        help="table1: paper (Section VI as printed, default), one of its diagnostics, or perspective "
+        "(attitude-compensated sizes, perspective-corrected size rates); all = every variant",
+    )  # fmt: skip
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
     p.add_argument(
@@ -129,7 +133,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
         return campaign_command(args)
     from .campaign import VARIANTS, CampaignConfig, fa_rate, run_campaign, write_summary
 
-    variants = list(VARIANTS) if args.variant == "all" else [args.variant]
+    variants = list(VARIANTS) if args.variant == "all" else [args.variant or CampaignConfig().variant]
     out = Path(args.out)
     report = {}
     for v in variants:

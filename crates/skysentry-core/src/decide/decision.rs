@@ -21,6 +21,7 @@ use crate::CoreError;
 use crate::error::{CoreResult, ensure_finite};
 
 use super::geometry::k_b_eq7;
+use super::perspective::perspective_size_rates;
 use super::rates::{QuadraticRate, cpa_with_se};
 use super::thresholds::{ThresholdInputs, Thresholds, x_lim_eq10, x_lim_modified};
 
@@ -62,6 +63,40 @@ impl SizeRule {
     }
 }
 
+/// Which size rates the size rule compares with `S_LIM`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SizeRates {
+    /// The rates of the image sizes, as the paper (eq. (1)'s plate facing the camera axis; default).
+    Image,
+    /// The image rates corrected for perspective ([`perspective_size_rates`]): the rates of the
+    /// intruder's angular extent, in pixels at its present image position (the campaign variant
+    /// `perspective`; not the default: with the `safe` avoidance it induces NMACs on Table I,
+    /// docs/campaign-table1.md).
+    Perspective,
+}
+
+impl SizeRates {
+    /// Parse `"image"` / `"perspective"`.
+    pub fn parse(s: &str) -> CoreResult<Self> {
+        match s {
+            "image" => Ok(Self::Image),
+            "perspective" => Ok(Self::Perspective),
+            other => Err(CoreError::choice(
+                "size_rates",
+                other,
+                &["image", "perspective"],
+            )),
+        }
+    }
+    /// The option string.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Image => "image",
+            Self::Perspective => "perspective",
+        }
+    }
+}
+
 /// Configuration of the [`Decider`]. [`Default`]: the paper's Section VI campaign values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DecisionConfig {
@@ -85,6 +120,8 @@ pub struct DecisionConfig {
     pub size_rule: SizeRule,
     /// Reset the rate windows after a gap longer than this \[s\] (`None`: never).
     pub max_gap: Option<f64>,
+    /// Size rates of the size rule ([`SizeRates::Image`], the paper).
+    pub size_rates: SizeRates,
 }
 
 /// The paper's Section VI campaign configuration: the **modified** rule (`t_Sdel = ΔT`) with
@@ -111,6 +148,7 @@ impl Default for DecisionConfig {
             fixed_s_lim: None,
             size_rule: SizeRule::Either,
             max_gap: None,
+            size_rates: SizeRates::Image,
         }
     }
 }
@@ -247,6 +285,9 @@ pub struct DecisionStep {
     pub t: f64,
     /// `[dx/dt, dy/dt, dS_x/dt, dS_y/dt]` \[px/s\] once `N` samples are in the window.
     pub rates: Option<[f64; 4]>,
+    /// The size rates the size rule compared with `S_LIM` \[px/s\]: `rates[2..4]` under
+    /// [`SizeRates::Image`], [`perspective_size_rates`] of the fits under [`SizeRates::Perspective`].
+    pub decision_size_rates: Option<[f64; 2]>,
     /// `k_b` of eq. (7) at this sample.
     pub k_b: f64,
     /// `S_LIM` in force \[px/s\].
@@ -343,16 +384,30 @@ impl Decider {
             }
             _ => None,
         };
-        let (rates, t_tc, cpa, state) = match (rx, ry, rsx, rsy) {
+        let (rates, used, t_tc, cpa, state) = match (rx, ry, rsx, rsy) {
             (Some(a), Some(b), Some(c), Some(d)) => {
                 let rates = [a.rate, b.rate, c.rate, d.rate];
+                let [us_x, us_y] = match self.cfg.size_rates {
+                    SizeRates::Image => [c.rate, d.rate],
+                    SizeRates::Perspective => perspective_size_rates(
+                        self.cfg.focal_px,
+                        a.value,
+                        b.value,
+                        a.rate,
+                        b.rate,
+                        c.value,
+                        d.value,
+                        c.rate,
+                        d.rate,
+                    )?,
+                };
                 let t_tc = (c.rate > 0.0 && c.value > 0.0).then(|| c.value / c.rate);
                 let cpa =
                     (c.rate > 0.0 && d.rate > 0.0).then(|| [a.rate / c.rate, b.rate / d.rate]);
                 let pos_out = a.rate.abs() > x_lim || b.rate.abs() > x_lim;
                 let size_hit = match self.cfg.size_rule {
-                    SizeRule::Either => c.rate > s_lim || d.rate > s_lim,
-                    SizeRule::Both => c.rate > s_lim && d.rate > s_lim,
+                    SizeRule::Either => us_x > s_lim || us_y > s_lim,
+                    SizeRule::Both => us_x > s_lim && us_y > s_lim,
                 };
                 let state = if pos_out {
                     DecisionState::NonCollision
@@ -361,9 +416,9 @@ impl Decider {
                 } else {
                     DecisionState::Undecided
                 };
-                (Some(rates), t_tc, cpa, state)
+                (Some(rates), Some([us_x, us_y]), t_tc, cpa, state)
             }
-            _ => (None, None, None, DecisionState::Undecided),
+            _ => (None, None, None, None, DecisionState::Undecided),
         };
         if self.first.is_none() && state != DecisionState::Undecided {
             self.first = Some((t, state));
@@ -371,6 +426,7 @@ impl Decider {
         Ok(DecisionStep {
             t,
             rates,
+            decision_size_rates: used,
             k_b,
             s_lim,
             x_lim,
@@ -510,6 +566,71 @@ mod tests {
             last = Some(d.step(s, 0.0, 0.0, 1.0 + 2.0 * s, 1.0).unwrap());
         }
         assert_eq!(last.unwrap().state, DecisionState::Collision);
+    }
+
+    /// A sphere of angular radius ρ at constant range whose line of sight swings outwards in azimuth
+    /// at `w` rad/s: its pixel width f (tan(az + ρ) − tan(az − ρ)) grows, its range does not.
+    fn drift_track(cfg: DecisionConfig) -> DecisionStep {
+        let (f, rho, w) = (600.0_f64, 0.01, 0.02);
+        let mut d = Decider::new(cfg).unwrap();
+        let mut last = None;
+        for i in 0..300 {
+            let s = i as f64 * 0.07;
+            let az = 0.6 + w * s;
+            let x = f * az.tan();
+            let sx = f * ((az + rho).tan() - (az - rho).tan());
+            last = Some(d.step(s, x, 0.0, sx, 2.0 * f * rho / az.cos()).unwrap());
+        }
+        last.unwrap()
+    }
+
+    #[test]
+    fn perspective_size_rates_do_not_read_a_drift_as_closing() {
+        let fixed = |sr| DecisionConfig {
+            size_rates: sr,
+            x_lim_rule: XLimRule::Fixed { x_lim: 1e6 },
+            ..DecisionConfig::default()
+        };
+        // the image rates exceed S_LIM (a false C), the perspective-corrected ones stay ~0
+        let img = drift_track(fixed(SizeRates::Image));
+        assert_eq!(
+            img.first_decision.map(|d| d.1),
+            Some(DecisionState::Collision)
+        );
+        let per = drift_track(fixed(SizeRates::Perspective));
+        assert_eq!(per.first_decision, None);
+        let [ux, uy] = per.decision_size_rates.unwrap();
+        assert!(ux.abs() < 0.02 && uy.abs() < 0.02, "{ux} {uy}");
+        let r = img.rates.unwrap();
+        assert_eq!(img.decision_size_rates.unwrap(), [r[2], r[3]]);
+    }
+
+    #[test]
+    fn perspective_size_rates_keep_collision_courses() {
+        // a fixed line of sight off the axis: the corrected rates equal the image rates
+        for sr in [SizeRates::Image, SizeRates::Perspective] {
+            let mut d = Decider::new(DecisionConfig {
+                size_rates: sr,
+                ..DecisionConfig::default()
+            })
+            .unwrap();
+            let mut first = None;
+            for i in 0..280 {
+                let s = i as f64 * 0.07;
+                let z = 63.0 * (20.0 - s);
+                let st = d.step(s, 300.0, -120.0, 600.0 / z, 600.0 / z).unwrap();
+                if let (Some(r), Some(u)) = (st.rates, st.decision_size_rates) {
+                    assert!((u[0] - r[2]).abs() < 1e-6 * r[2].abs().max(1.0));
+                }
+                first = st.first_decision;
+            }
+            assert_eq!(first.map(|d| d.1), Some(DecisionState::Collision));
+        }
+        assert_eq!(
+            SizeRates::parse("perspective").unwrap().as_str(),
+            "perspective"
+        );
+        assert!(SizeRates::parse("plate").is_err());
     }
 
     #[test]

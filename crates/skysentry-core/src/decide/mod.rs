@@ -6,6 +6,7 @@
 //! * [`geometry`]: pinhole relations eq. (1)–(3), `t_TC = S / (dS/dt)`, `R_V`, `k` (eq. 6), `k_b` (eq. 7);
 //! * [`sizespeed`]: the intruder size–speed curves eq. (4)–(5) and Table I's speed columns;
 //! * [`thresholds`]: the non-heuristic threshold selection of Sections II and V, eq. (8)–(12);
+//! * [`perspective`]: perspective-corrected size rates (an option of the decision, issue 13);
 //! * [`rates`]: the moving-horizon quadratic rate estimator of Section V;
 //! * [`decision`]: the streaming decision logic ([`Decider`]).
 //!
@@ -15,10 +16,13 @@
 
 pub mod decision;
 pub mod geometry;
+pub mod perspective;
 pub mod rates;
 pub mod sizespeed;
 pub mod thresholds;
 
-pub use decision::{Decider, DecisionConfig, DecisionState, DecisionStep, SizeRule, XLimRule};
+pub use decision::{
+    Decider, DecisionConfig, DecisionState, DecisionStep, SizeRates, SizeRule, XLimRule,
+};
 pub use rates::QuadraticRate;
 pub use thresholds::{ThresholdInputs, Thresholds, derive_thresholds};

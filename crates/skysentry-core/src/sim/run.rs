@@ -25,7 +25,9 @@ use super::selfcheck::{
     self, BearingSample, CHECK_DELAYS_S, CHECK_MIN_SEP_M, CheckOutcome, ROLL_TAU_S, Snapshot,
 };
 use super::wind::{Dryden, SplitMix64, Turbulence};
-use crate::decide::{Decider, DecisionConfig, DecisionState, DecisionStep, SizeRule, XLimRule};
+use crate::decide::{
+    Decider, DecisionConfig, DecisionState, DecisionStep, SizeRates, SizeRule, XLimRule,
+};
 use crate::error::{CoreError, CoreResult};
 
 /// Decision parameters (mirror of [`DecisionConfig`], serialisable; defaults = the paper's
@@ -57,6 +59,9 @@ pub struct DecisionParams {
     pub size_rule: String,
     /// Reset the rate windows after a gap longer than this [s].
     pub max_gap: Option<f64>,
+    /// "image" (the paper, default) or "perspective" size rates of the size rule
+    /// ([`crate::decide::perspective`]).
+    pub size_rates: String,
 }
 
 impl Default for DecisionParams {
@@ -79,6 +84,7 @@ impl Default for DecisionParams {
             fixed_s_lim: d.fixed_s_lim,
             size_rule: d.size_rule.as_str().into(),
             max_gap: d.max_gap,
+            size_rates: d.size_rates.as_str().into(),
         }
     }
 }
@@ -104,6 +110,13 @@ impl DecisionParams {
         let size_rule = SizeRule::parse(&self.size_rule).map_err(|_| {
             CoreError::choice("decision.size_rule", &self.size_rule, &["either", "both"])
         })?;
+        let size_rates = SizeRates::parse(&self.size_rates).map_err(|_| {
+            CoreError::choice(
+                "decision.size_rates",
+                &self.size_rates,
+                &["image", "perspective"],
+            )
+        })?;
         let cfg = DecisionConfig {
             focal_px,
             horizon: self.horizon,
@@ -117,6 +130,7 @@ impl DecisionParams {
             fixed_s_lim: self.fixed_s_lim,
             size_rule,
             max_gap: self.max_gap,
+            size_rates,
         };
         cfg.validate().map_err(|e| match e {
             CoreError::Value { arg, msg } => CoreError::value(format!("decision.{arg}"), msg),
