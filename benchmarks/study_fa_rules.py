@@ -12,7 +12,8 @@ Rules: ``paper`` (either size rate > S_LIM, both position rates within ±x_LIM);
 ``size y only``, ``size both``, ``size geometric mean`` (the rate of √(S_x S_y)), ``size rule x 1.5``
 (S_LIM scaled 1.5); ``perspective`` (the size rates corrected for perspective, as
 ``DecisionConfig(size_rates='perspective')``: Ṡ + S c, c = d/dt of the log of the pixel-to-angle factor at the
-fitted centroid); ``CPA gate c, t`` (C also needs max |CPA estimate| ≤ c unless t̂_TC ≤ t s);
+fitted centroid); ``min`` (the smaller of the image and the perspective-corrected rate per axis, as
+``size_rates='min'``); ``CPA gate c, t`` (C also needs max |CPA estimate| ≤ c unless t̂_TC ≤ t s);
 ``persist K`` (C only after K consecutive C samples); ``aspect k`` (the size rate less the largest growth
 an aspect change could give, k · S · ω, with ω = |(ẋ, ẏ)| / f the line of sight's inertial rotation rate:
 a body flying straight turns its aspect at the rate its line of sight turns, and a collision course has
@@ -70,13 +71,16 @@ def decide(d: dict[str, Any], rule: tuple[Any, ...]) -> tuple[str, float | None]
         elif kind == "size geometric mean":
             g = np.sqrt(d["sx"] * d["sy"])
             hit = (d["sy"] * dsx + d["sx"] * dsy) / (2 * g) > sl
-        elif kind == "perspective":
+        elif kind in ("perspective", "min"):
             x, y, f = d["x"], d["y"], d["f"]
             n2 = x * x + y * y + f * f
             common = 2 * (x * dx + y * dy) / n2
             cx = y * dy / (y * y + f * f) - common
             cy = x * dx / (x * x + f * f) - common
-            hit = ((dsx + d["sx"] * cx) > sl) | ((dsy + d["sy"] * cy) > sl)
+            px, py = dsx + d["sx"] * cx, dsy + d["sy"] * cy
+            if kind == "min":
+                px, py = np.minimum(px, dsx), np.minimum(py, dsy)
+            hit = (px > sl) | (py > sl)
         elif kind == "size rule x":
             hit = (dsx > rule[1] * sl) | (dsy > rule[1] * sl)
         elif kind in ("aspect", "aspect+ttc"):
@@ -113,7 +117,7 @@ def decide(d: dict[str, Any], rule: tuple[Any, ...]) -> tuple[str, float | None]
 
 
 RULES: tuple[tuple[Any, ...], ...] = (
-    ("paper",), ("perspective",), ("size x only",), ("size y only",), ("size both",), ("size geometric mean",),
+    ("paper",), ("perspective",), ("min",), ("size x only",), ("size y only",), ("size both",), ("size geometric mean",),
     ("size rule x", 1.5), ("CPA gate", 25.0, 10.0), ("CPA gate", 20.0, 12.0), ("persist", 10), ("persist", 20),
     ("aspect", 0.5), ("aspect", 1.0), ("aspect", 2.0), ("aspect", 3.0), ("aspect", 12.0),
     ("aspect+ttc", 1.0, 12.0), ("aspect+ttc", 2.0, 7.0), ("aspect+ttc", 2.0, 12.0),

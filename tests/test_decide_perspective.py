@@ -89,6 +89,23 @@ def test_fixed_line_of_sight_decides_the_same():
     assert a.first_decision[1] == "collision"
 
 
+@pytest.mark.parametrize("w", [0.03, -0.03])
+def test_min_is_the_smaller_of_image_and_perspective(w):
+    s, x, y, sx, sy = drifting_track(w=w, az0=0.9)
+    sx = sx * (1 + 0.01 * s)  # and closing a little
+    tl = {
+        r: decide_track(s, x, y, sx, sy, config=DecisionConfig(size_rates=r))
+        for r in ("image", "perspective", "min")
+    }
+    ok = np.isfinite(tl["image"]["dsx"])
+    for k in ("dsx_decision", "dsy_decision"):
+        want = np.minimum(tl["image"][k][ok], tl["perspective"][k][ok])
+        np.testing.assert_array_equal(tl["min"][k][ok], want)
+    # outward drift: the perspective rates are the smaller; inward: the image rates
+    smaller = "perspective" if w > 0 else "image"
+    np.testing.assert_array_equal(tl["min"]["dsx_decision"][ok], tl[smaller]["dsx_decision"][ok])
+
+
 def test_streaming_step_reports_the_compared_rates():
     s, x, y, sx, sy = drifting_track(n=60)
     d = Decider(DecisionConfig(size_rates="perspective"))
@@ -109,7 +126,7 @@ def test_campaign_variant_perspective_sets_camera_and_decision():
         index=0, r=10.0, vi=64.0, cpa=20.0, beta=0.0, alpha=0.0
     )
     assert enc.camera.compensate_size
-    assert enc.decision["size_rates"] == "perspective"
+    assert enc.decision["size_rates"] == "min"
     for v in ("paper", "size-compensated"):
         e = CampaignConfig(variant=v).encounter(index=0, r=10.0, vi=64.0, cpa=20.0, beta=0.0, alpha=0.0)
         assert e.decision["size_rates"] == "image"

@@ -95,3 +95,39 @@ def test_cli_records_the_avoidance_profile(tmp_path, capsys):
         assert main([*argv, *extra]) == 0
         assert json.loads((out / "campaign.json").read_text())["campaign"]["avoidance"] == want
     capsys.readouterr()
+
+
+def test_variant_sets_camera_and_decision_and_keeps_legacy_fingerprints():
+    from skysentry.sim.core import EncounterConfig
+    from skysentry.sim.sample import _points
+
+    d = draw_encounters(SampleConfig(n=3, seed=5))
+    for variant, comp, rates in (("paper", False, "image"), ("perspective", True, "min")):
+        cfg = SampleConfig(n=3, seed=5, variant=variant)
+        for p in _points(cfg, 0, 3, d):
+            enc = EncounterConfig.from_dict(json.loads(p["config_json"]))
+            assert enc.camera.compensate_size is comp
+            assert enc.decision["size_rates"] == rates
+    legacy = {k: v for k, v in SampleConfig(n=7).to_dict().items() if k != "variant"}
+    assert SampleConfig.from_dict(legacy).fingerprint() == SampleConfig(n=7).fingerprint()
+    assert SampleConfig(n=7, variant="perspective").fingerprint() != SampleConfig(n=7).fingerprint()
+    with pytest.raises(InvalidValueError, match="variant: unknown value"):
+        SampleConfig(variant="best")
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--turbulence", "light"], "--turbulence: not available with campaign sample"),
+        (["--pixelization", "full"], "--pixelization: not available with campaign sample"),
+        (["--size-measure", "feret"], "--size-measure: not available with campaign sample"),
+        (["--perception", "vision"], "--perception: not available with campaign sample"),
+        (["--variant", "all"], "--variant: 'all' is not available with campaign sample"),
+    ],
+)
+def test_cli_refuses_table1_only_options(tmp_path, capsys, extra, needle):
+    out = tmp_path / "x"
+    assert main(["campaign", "sample", "--n", "2", "--no-progress", "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("skysentry: error: ") and needle in err[0]
+    assert not out.exists()

@@ -138,7 +138,8 @@ def _add_decision_args(p: argparse.ArgumentParser) -> None:
         "--size-rates",
         choices=SIZE_RATES,
         default=d.size_rates,
-        help="size rates compared with S_LIM: the image rates as the paper, or corrected for perspective (%(default)s)",
+        help="size rates compared with S_LIM: the image rates as the paper, corrected for perspective, or the "
+        "smaller of the two (%(default)s)",
     )
 
 

@@ -38,8 +38,9 @@ __all__ = [
 STATE_NAMES = ("undecided", "collision", "non-collision")
 X_LIM_RULES = ("modified", "original", "fixed")
 SIZE_RULES = ("either", "both")
-#: Size rates of the size rule: the image rates (the paper, default) or perspective-corrected.
-SIZE_RATES = ("image", "perspective")
+#: Size rates of the size rule: the image rates (the paper, default), perspective-corrected, or the
+#: smaller of the two.
+SIZE_RATES = ("image", "perspective", "min")
 
 
 def _default_sqrt_kfrv0_min(focal_px: float) -> float:
@@ -82,12 +83,14 @@ class DecisionConfig:
         C needs ``dS_x/dt`` or (``'both'``: and) ``dS_y/dt`` above ``S_LIM``.
     max_gap : float or None
         Reset the rate windows after a time gap longer than this [s] (None: never).
-    size_rates : {'image', 'perspective'}
+    size_rates : {'image', 'perspective', 'min'}
         ``'image'`` (default): the size rule compares ``Ṡ`` with ``S_LIM``, as the paper.
         ``'perspective'``: it compares ``Ṡ + S c``, the rate of the intruder's angular extent in
         pixels at its present image position (c = d/dt of the log of the pixel-to-angle factor,
         ``skysentry-core`` ``decide::perspective``; docs/decision.md); equal to ``Ṡ`` on the image
-        centre and whenever the line of sight is fixed (a collision course).
+        centre and whenever the line of sight is fixed (a collision course). ``'min'``: the smaller of
+        the two per axis — the growth must exceed ``S_LIM`` under both models of the intruder's extent,
+        eq. (1)'s plate facing the camera and its bounding sphere (a real body's box lies between).
     """
 
     focal_px: float = 600.0

@@ -52,6 +52,7 @@ __all__ = [
     "run_campaign",
     "summarize",
     "summary_markdown",
+    "variant_settings",
     "variants_markdown",
     "write_summary",
 ]
@@ -71,8 +72,22 @@ ALPHAS = tuple(float(a) for a in range(-30, 31, 15))
 TAUS = (0.0, 90.0, 180.0, -90.0)
 
 #: Campaign variants: the paper's setting, the Section VI diagnostics / proposed fix, and
-#: ``perspective`` (attitude-compensated sizes and perspective-corrected size rates).
+#: ``perspective`` (attitude-compensated sizes, size rule on image and perspective-corrected rates).
 VARIANTS = ("paper", "fixed-attitude", "rectangle", "size-compensated", "perspective")
+
+def variant_settings(variant: str) -> tuple[dict[str, Any], str, dict[str, Any]]:
+    """The camera keyword arguments, intruder shape and decision defaults of a campaign ``variant``
+    (:data:`VARIANTS`; shared by Table I and ``campaign sample``)."""
+    if variant not in VARIANTS:
+        opts = ", ".join(f"'{v}'" for v in VARIANTS)
+        raise InvalidValueError(f"variant: unknown value {variant!r} (expected {opts})")
+    camera = {
+        "compensate_size": variant in ("size-compensated", "perspective"),
+        "fixed_attitude": variant in ("fixed-attitude", "rectangle"),
+    }
+    shape = "rectangle" if variant == "rectangle" else "aircraft"
+    return camera, shape, {"size_rates": "min" if variant == "perspective" else "image"}
+
 
 THREAD_ENV = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OPENCV_NUM_THREADS")
 
@@ -84,8 +99,9 @@ class CampaignConfig:
     ``variant``: ``paper`` (centroid compensated, sizes not, 3-D vertex set); ``fixed-attitude`` (camera
     at the reference attitude); ``rectangle`` (R × R square parallel to the image plane, attitude fixed —
     the paper's diagnostic was run on the fixed-attitude case); ``size-compensated`` (sizes compensated too);
-    ``perspective`` (sizes compensated as ``size-compensated`` and the decision's size rule on
-    perspective-corrected size rates, ``decision.size_rates = 'perspective'``; docs/campaign-table1.md).
+    ``perspective`` (sizes compensated as ``size-compensated``, and the decision's size rule must hold for
+    both the image size rates and the perspective-corrected ones, ``decision.size_rates = 'min'``;
+    docs/campaign-table1.md).
     The paper's four variants decide on the image size rates unless ``decision`` says otherwise.
     """
 
@@ -115,9 +131,7 @@ class CampaignConfig:
             raise InvalidValueError(f"size_measure: unknown value {self.size_measure!r} (expected {opts})")
         if not isinstance(self.both_equipped, bool):
             raise InvalidValueError(f"both_equipped: must be true or false, got {self.both_equipped!r}")
-        if self.variant not in VARIANTS:
-            opts = ", ".join(f"'{v}'" for v in VARIANTS)
-            raise InvalidValueError(f"variant: unknown value {self.variant!r} (expected {opts})")
+        variant_settings(self.variant)
         if not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
             raise InvalidValueError(f"seed: must be a non-negative integer, got {self.seed!r}")
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
@@ -143,13 +157,9 @@ class CampaignConfig:
 
     def encounter(self, *, index: int, r: float, vi: float, cpa: float, beta: float, alpha: float) -> EncounterConfig:
         """The encounter configuration of one grid point (τ from the counter ``index``)."""
-        cam = CameraConfig(
-            pixelization=self.pixelization,
-            compensate_size=self.variant in ("size-compensated", "perspective"),
-            fixed_attitude=self.variant in ("fixed-attitude", "rectangle"),
-            size_measure=self.size_measure,
-        )
-        decision = {"size_rates": "perspective" if self.variant == "perspective" else "image", **self.decision}
+        camera, shape, decision = variant_settings(self.variant)
+        cam = CameraConfig(pixelization=self.pixelization, size_measure=self.size_measure, **camera)
+        decision = {**decision, **self.decision}
         return EncounterConfig(
             own_speed=self.own_speed,
             intruder_size=r,
@@ -158,7 +168,7 @@ class CampaignConfig:
             beta_h_deg=beta,
             alpha_v_deg=alpha,
             tau_deg=self.taus[index % len(self.taus)],
-            intruder_shape="rectangle" if self.variant == "rectangle" else "aircraft",
+            intruder_shape=shape,
             t_before=self.t_before,
             t_after=self.t_after,
             seed=(self.seed * 1_000_003 + index) % 2**64,

@@ -49,7 +49,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--variant", default=None, choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "perspective", "all"],
         help="table1: paper (Section VI as printed, default), one of its diagnostics, or perspective "
-        "(attitude-compensated sizes, perspective-corrected size rates); all = every variant",
+        "(attitude-compensated sizes; the size rule on image and perspective-corrected size rates); all = every variant",
     )  # fmt: skip
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])

@@ -46,8 +46,9 @@ from .campaign import (
     _write_part,
     load_results,
     run_batch,
+    variant_settings,
 )
-from .core import AvoidanceConfig, EncounterConfig
+from .core import AvoidanceConfig, CameraConfig, EncounterConfig
 from .safety import safety_metrics, write_safety
 
 __all__ = ["SampleConfig", "draw_encounters", "run_sample", "sample_summary_markdown", "write_sample_summary"]
@@ -72,6 +73,7 @@ class SampleConfig:
     avoidance: str = "safe"
     both_equipped: bool = False
     batch_size: int = 200
+    variant: str = "paper"
 
     def __post_init__(self) -> None:
         if not isinstance(self.n, int) or isinstance(self.n, bool) or not 1 <= self.n <= 10_000_000:
@@ -98,6 +100,7 @@ class SampleConfig:
                 f"{self.own_speed_max}"
             )
         _check_avoidance(self.avoidance)
+        variant_settings(self.variant)
         if not isinstance(self.both_equipped, bool):
             raise InvalidValueError(f"both_equipped: must be true or false, got {self.both_equipped!r}")
 
@@ -113,8 +116,12 @@ class SampleConfig:
         return cls(**dict(d))
 
     def fingerprint(self) -> str:
-        """Hash of the configuration (a resumed run must match it)."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+        """Hash of the configuration (a resumed run must match it). ``variant = 'paper'`` is left out, so
+        a sample saved before the field existed (it flew the paper's camera) still resumes."""
+        d = self.to_dict()
+        if d["variant"] == "paper":
+            del d["variant"]
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def draw_encounters(cfg: SampleConfig) -> dict[str, Any]:
@@ -142,6 +149,7 @@ def draw_encounters(cfg: SampleConfig) -> dict[str, Any]:
 def _points(cfg: SampleConfig, lo: int, hi: int, d: Mapping[str, Any]) -> list[dict[str, Any]]:
     pts = []
     avoid = AvoidanceConfig(profile=cfg.avoidance)
+    camera, shape, decision = variant_settings(cfg.variant)
     for i in range(lo, hi):
         r = float(d["R_m"][i])
         enc = EncounterConfig(
@@ -155,6 +163,9 @@ def _points(cfg: SampleConfig, lo: int, hi: int, d: Mapping[str, Any]) -> list[d
             seed=int(d["seed"][i]),
             avoidance=avoid,
             both_equipped=cfg.both_equipped,
+            camera=CameraConfig(**camera),
+            intruder_shape=shape,
+            decision=decision,
         )
         pts.append(
             {
@@ -245,7 +256,10 @@ def sample_summary_markdown(rows: list[Mapping[str, Any]], cfg: SampleConfig | N
     )
     lines = []
     if cfg is not None:
-        lines += [f"# Statistical encounters: n = {cfg.n}, seed {cfg.seed}, avoidance {cfg.avoidance}", ""]
+        lines += [
+            f"# Statistical encounters: n = {cfg.n}, seed {cfg.seed}, avoidance {cfg.avoidance}, variant {cfg.variant}",
+            "",
+        ]
     lines += [head, "|---|---|---|---|---|---|---|---|"]
     groups = [(name, [r for r in rows if lo <= r["R_m"] < hi]) for name, lo, hi in CLASSES]
     groups.append(("**all**", list(rows)))
@@ -281,9 +295,20 @@ def write_sample_summary(out: str | os.PathLike[str]) -> str:
 
 def sample_command(args: Any) -> int:
     """``skysentry campaign sample``: draw, run (or resume) and summarise."""
+    for flag, value, default in (
+        ("--perception", getattr(args, "perception", "ideal"), "ideal"),
+        ("--turbulence", getattr(args, "turbulence", "none"), "none"),
+        ("--pixelization", getattr(args, "pixelization", "centroid"), "centroid"),
+        ("--size-measure", getattr(args, "size_measure", "bounding_box"), "bounding_box"),
+    ):
+        if value not in (default, None):
+            raise InvalidValueError(f"{flag}: not available with campaign sample (only with table1)")
+    variant = getattr(args, "variant", None) or "paper"
+    if variant == "all":
+        raise InvalidValueError("--variant: 'all' is not available with campaign sample (name one variant)")
     cfg = SampleConfig(
         n=args.n, seed=args.seed, avoidance=args.avoidance or "safe", both_equipped=args.both_equipped,
-        batch_size=200 if args.batch_size is None else args.batch_size,
+        batch_size=200 if args.batch_size is None else args.batch_size, variant=variant,
     )  # fmt: skip
     info = run_sample(
         cfg, args.out, workers=args.workers, scheduler=args.scheduler,

@@ -73,18 +73,25 @@ pub enum SizeRates {
     /// `perspective`; not the default: with the `safe` avoidance it induces NMACs on Table I,
     /// docs/campaign-table1.md).
     Perspective,
+    /// The smaller of the two per axis: the growth must exceed `S_LIM` under both models of the
+    /// intruder's extent — eq. (1)'s plate facing the camera ([`SizeRates::Image`]) and its bounding
+    /// sphere ([`SizeRates::Perspective`]); a real body's box lies between them, and growth one of
+    /// them explains by the drift across the image is not evidence of closing. Both equal the image
+    /// rate on a fixed line of sight (a collision course).
+    Min,
 }
 
 impl SizeRates {
-    /// Parse `"image"` / `"perspective"`.
+    /// Parse `"image"` / `"perspective"` / `"min"`.
     pub fn parse(s: &str) -> CoreResult<Self> {
         match s {
             "image" => Ok(Self::Image),
             "perspective" => Ok(Self::Perspective),
+            "min" => Ok(Self::Min),
             other => Err(CoreError::choice(
                 "size_rates",
                 other,
-                &["image", "perspective"],
+                &["image", "perspective", "min"],
             )),
         }
     }
@@ -93,6 +100,7 @@ impl SizeRates {
         match self {
             Self::Image => "image",
             Self::Perspective => "perspective",
+            Self::Min => "min",
         }
     }
 }
@@ -389,17 +397,24 @@ impl Decider {
                 let rates = [a.rate, b.rate, c.rate, d.rate];
                 let [us_x, us_y] = match self.cfg.size_rates {
                     SizeRates::Image => [c.rate, d.rate],
-                    SizeRates::Perspective => perspective_size_rates(
-                        self.cfg.focal_px,
-                        a.value,
-                        b.value,
-                        a.rate,
-                        b.rate,
-                        c.value,
-                        d.value,
-                        c.rate,
-                        d.rate,
-                    )?,
+                    SizeRates::Perspective | SizeRates::Min => {
+                        let p = perspective_size_rates(
+                            self.cfg.focal_px,
+                            a.value,
+                            b.value,
+                            a.rate,
+                            b.rate,
+                            c.value,
+                            d.value,
+                            c.rate,
+                            d.rate,
+                        )?;
+                        if self.cfg.size_rates == SizeRates::Min {
+                            [p[0].min(c.rate), p[1].min(d.rate)]
+                        } else {
+                            p
+                        }
+                    }
                 };
                 let t_tc = (c.rate > 0.0 && c.value > 0.0).then(|| c.value / c.rate);
                 let cpa =
@@ -606,9 +621,41 @@ mod tests {
     }
 
     #[test]
+    fn min_size_rates_are_the_smaller_of_image_and_perspective() {
+        // an inward drift (the perspective rates exceed the image rates) and an outward one (the reverse)
+        for w in [-0.02, 0.02] {
+            let run = |sr| {
+                let (f, rho) = (600.0_f64, 0.01);
+                let mut d = Decider::new(DecisionConfig {
+                    size_rates: sr,
+                    ..DecisionConfig::default()
+                })
+                .unwrap();
+                let mut last = None;
+                for i in 0..60 {
+                    let s = i as f64 * 0.07;
+                    let az = 0.7 + w * s;
+                    let sx = f * ((az + rho).tan() - (az - rho).tan()) * (1.0 + 0.02 * s);
+                    last = Some(d.step(s, f * az.tan(), 40.0, sx, 3.0 + 0.1 * s).unwrap());
+                }
+                last.unwrap().decision_size_rates.unwrap()
+            };
+            let (img, per, min) = (
+                run(SizeRates::Image),
+                run(SizeRates::Perspective),
+                run(SizeRates::Min),
+            );
+            assert!((img[0] - per[0]).abs() > 0.05, "{img:?} {per:?}");
+            for k in 0..2 {
+                assert_eq!(min[k], img[k].min(per[k]));
+            }
+        }
+    }
+
+    #[test]
     fn perspective_size_rates_keep_collision_courses() {
         // a fixed line of sight off the axis: the corrected rates equal the image rates
-        for sr in [SizeRates::Image, SizeRates::Perspective] {
+        for sr in [SizeRates::Image, SizeRates::Perspective, SizeRates::Min] {
             let mut d = Decider::new(DecisionConfig {
                 size_rates: sr,
                 ..DecisionConfig::default()
@@ -630,6 +677,7 @@ mod tests {
             SizeRates::parse("perspective").unwrap().as_str(),
             "perspective"
         );
+        assert_eq!(SizeRates::parse("min").unwrap().as_str(), "min");
         assert!(SizeRates::parse("plate").is_err());
     }
 

@@ -59,7 +59,7 @@ pub struct DecisionParams {
     pub size_rule: String,
     /// Reset the rate windows after a gap longer than this [s].
     pub max_gap: Option<f64>,
-    /// "image" (the paper, default) or "perspective" size rates of the size rule
+    /// "image" (the paper, default), "perspective" or "min" size rates of the size rule
     /// ([`crate::decide::perspective`]).
     pub size_rates: String,
 }
@@ -114,7 +114,7 @@ impl DecisionParams {
             CoreError::choice(
                 "decision.size_rates",
                 &self.size_rates,
-                &["image", "perspective"],
+                &["image", "perspective", "min"],
             )
         })?;
         let cfg = DecisionConfig {
