@@ -48,8 +48,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--scheduler", type=scheduler_address, default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument(
         "--variant", default=None, choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "perspective", "all"],
-        help="table1: paper (Section VI as printed, default), one of its diagnostics, or perspective "
-        "(attitude-compensated sizes; the size rule on image and perspective-corrected size rates); all = every variant",
+        help="table1 and sample: paper (Section VI as printed, default), one of its diagnostics, or perspective "
+        "(attitude-compensated sizes; the size rule on image and perspective-corrected size rates); all = every "
+        "variant (table1 only)",
     )  # fmt: skip
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")
     p.add_argument("--pixelization", default="centroid", choices=["none", "centroid", "full"])
