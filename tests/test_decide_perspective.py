@@ -135,3 +135,22 @@ def test_campaign_variant_perspective_sets_camera_and_decision():
         index=0, r=10.0, vi=64.0, cpa=20.0, beta=0.0, alpha=0.0
     )
     assert e.decision["size_rates"] == "perspective"
+
+
+def test_plot_draws_the_compared_rates(tmp_path):
+    from skysentry.decide.plot import plot_timeline
+
+    # a fixed off-axis line of sight: the same decision and title under both, so only the extra curve
+    # of the compared rates can make the two figures differ
+    s = np.arange(0.0, 19.7, DT)
+    z = 63.0 * (20.0 - s)
+    x, y = np.full_like(s, 350.0), np.full_like(s, -140.0)
+    tls = {
+        r: decide_track(s, x, y, F / z, F / z, config=DecisionConfig(size_rates=r)) for r in ("image", "min")
+    }
+    assert tls["image"].first_decision == tls["min"].first_decision
+    for r, tl in tls.items():
+        png = tmp_path / f"{r}.png"
+        plot_timeline(tl, png)
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "image.png").read_bytes() != (tmp_path / "min.png").read_bytes()

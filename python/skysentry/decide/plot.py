@@ -16,7 +16,9 @@ def plot_timeline(timeline: DecisionTimeline, path: str | os.PathLike[str], *, t
     """Draw ``dx, dy, dS_x, dS_y`` against time with ``±x_LIM`` / ``±S_LIM`` and the decision marked.
 
     Circles mark the first sample where each rate leaves its band (as in Figs. 10–11); a vertical line
-    marks the first decision. Written atomically (format from the suffix of ``path``).
+    marks the first decision. With ``size_rates`` other than ``'image'`` the size panels also draw the
+    rates the size rule compared with ``S_LIM`` (``dsx_decision``, ``dsy_decision``), and the circle
+    marks theirs. Written atomically (format from the suffix of ``path``).
     """
     import matplotlib
 
@@ -29,10 +31,15 @@ def plot_timeline(timeline: DecisionTimeline, path: str | os.PathLike[str], *, t
     spec = [("dx", "x_lim", "dx/dt [px/s]"), ("dy", "x_lim", "dy/dt [px/s]"),
             ("dsx", "s_lim", "dS_x/dt [px/s]"), ("dsy", "s_lim", "dS_y/dt [px/s]")]
     fd = timeline.first_decision
+    corrected = timeline.config.size_rates != "image" and "dsx_decision" in c
     for ax, (key, lim_key, label) in zip(axes, spec, strict=True):
         r = c[key]
         lim = c[lim_key]
         ax.plot(t, r, "b-", lw=1.2, label=key)
+        if corrected and key in ("dsx", "dsy"):
+            r = c[f"{key}_decision"]
+            ax.plot(t, r, "c-", lw=1.2, label=f"{key} ({timeline.config.size_rates}), compared with S_LIM")
+            ax.legend(fontsize=7, loc="upper left")
         ax.plot(t, lim, "r--", lw=1.0, label=f"±{lim_key}")
         ax.plot(t, -lim, "r--", lw=1.0)
         out = np.isfinite(r) & (np.abs(r) > lim)

@@ -294,7 +294,8 @@ pub struct DecisionStep {
     /// `[dx/dt, dy/dt, dS_x/dt, dS_y/dt]` \[px/s\] once `N` samples are in the window.
     pub rates: Option<[f64; 4]>,
     /// The size rates the size rule compared with `S_LIM` \[px/s\]: `rates[2..4]` under
-    /// [`SizeRates::Image`], [`perspective_size_rates`] of the fits under [`SizeRates::Perspective`].
+    /// [`SizeRates::Image`], [`perspective_size_rates`] of the fits under [`SizeRates::Perspective`],
+    /// the smaller of the two per axis under [`SizeRates::Min`].
     pub decision_size_rates: Option<[f64; 2]>,
     /// `k_b` of eq. (7) at this sample.
     pub k_b: f64,
@@ -359,6 +360,8 @@ impl Decider {
     /// ego-motion compensated], image sizes `(sx, sy)` \[px, > 0\].
     ///
     /// Errors (state unchanged): non-finite values, sizes ≤ 0, `t` not after the previous sample.
+    /// (The perspective correction of [`SizeRates::Perspective`] / [`SizeRates::Min`] can only fail
+    /// when the fits overflow — inputs beyond ~1e150 — and then leaves the windows advanced.)
     pub fn step(&mut self, t: f64, x: f64, y: f64, sx: f64, sy: f64) -> CoreResult<DecisionStep> {
         ensure_finite("t", t)?;
         ensure_finite("x", x)?;
