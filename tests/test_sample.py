@@ -91,7 +91,19 @@ def test_cli_records_the_avoidance_profile(tmp_path, capsys):
     in its ``campaign.json``."""
     for extra, want in (([], "safe"), (["--avoidance", "paper"], "paper")):
         out = tmp_path / want
-        argv = ["campaign", "sample", "--n", "2", "--seed", "4", "--workers", "1", "--no-progress", "--out", str(out)]
+        argv = [
+            "campaign",
+            "sample",
+            "--n",
+            "2",
+            "--seed",
+            "4",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
         assert main([*argv, *extra]) == 0
         assert json.loads((out / "campaign.json").read_text())["campaign"]["avoidance"] == want
     capsys.readouterr()
@@ -108,9 +120,18 @@ def test_variant_sets_camera_and_decision_and_keeps_legacy_fingerprints():
             enc = EncounterConfig.from_dict(json.loads(p["config_json"]))
             assert enc.camera.compensate_size is comp
             assert enc.decision["size_rates"] == rates
+    # saved before the field existed: flew the paper's camera, and keeps the fingerprint it was saved with
+    import hashlib
+
     legacy = {k: v for k, v in SampleConfig(n=7).to_dict().items() if k != "variant"}
-    assert SampleConfig.from_dict(legacy).fingerprint() == SampleConfig(n=7).fingerprint()
-    assert SampleConfig(n=7, variant="perspective").fingerprint() != SampleConfig(n=7).fingerprint()
+    old = hashlib.sha256(json.dumps(legacy, sort_keys=True).encode()).hexdigest()[:16]
+    assert SampleConfig.from_dict(legacy).variant == "paper"
+    assert (
+        SampleConfig.from_dict(legacy).fingerprint()
+        == old
+        == SampleConfig(n=7, variant="paper").fingerprint()
+    )
+    assert SampleConfig(n=7).variant == "perspective" and SampleConfig(n=7).fingerprint() != old
     with pytest.raises(InvalidValueError, match="variant: unknown value"):
         SampleConfig(variant="best")
 

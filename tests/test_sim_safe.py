@@ -23,7 +23,7 @@ def _encounter(r, vi, cpa, beta, alpha, tau):
     """The Table I grid point (paper variant, seed 0) with these parameters."""
     global _GRID
     if _GRID is None:
-        _GRID = build_grid(CampaignConfig())
+        _GRID = build_grid(CampaignConfig(variant="paper"))
     for p in _GRID:
         key = (p["R_m"], p["V_i_mps"], p["cpa"], p["beta_h_deg"], p["alpha_v_deg"])
         if key == (r, vi, cpa, beta, alpha) and (tau is None or p["tau_deg"] == tau):

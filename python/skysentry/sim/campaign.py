@@ -103,9 +103,11 @@ class CampaignConfig:
     both the image size rates and the perspective-corrected ones, ``decision.size_rates = 'min'``;
     docs/campaign-table1.md).
     The paper's four variants decide on the image size rates unless ``decision`` says otherwise.
+    The default is ``perspective`` (session 8: 0 % false alarms at CPA 120, 0 missed collisions, 0 induced
+    NMACs on Table I); ``paper`` is Section VI as printed.
     """
 
-    variant: str = "paper"
+    variant: str = "perspective"
     seed: int = 0
     own_speed: float = 20.0
     sizes: tuple[float, ...] = tuple(TABLE1_SPEEDS)

@@ -48,8 +48,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--scheduler", type=scheduler_address, default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument(
         "--variant", default=None, choices=["paper", "fixed-attitude", "rectangle", "size-compensated", "perspective", "all"],
-        help="table1 and sample: paper (Section VI as printed, default), one of its diagnostics, or perspective "
-        "(attitude-compensated sizes; the size rule on image and perspective-corrected size rates); all = every "
+        help="table1 and sample: perspective (default: attitude-compensated sizes; the size rule on image and "
+        "perspective-corrected size rates), paper (Section VI as printed) or one of its diagnostics; all = every "
         "variant (table1 only)",
     )  # fmt: skip
     p.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"], help="Dryden gusts (default none)")

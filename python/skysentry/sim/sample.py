@@ -73,7 +73,7 @@ class SampleConfig:
     avoidance: str = "safe"
     both_equipped: bool = False
     batch_size: int = 200
-    variant: str = "paper"
+    variant: str = "perspective"
 
     def __post_init__(self) -> None:
         if not isinstance(self.n, int) or isinstance(self.n, bool) or not 1 <= self.n <= 10_000_000:
@@ -109,11 +109,13 @@ class SampleConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> SampleConfig:
+        """From the JSON form; a configuration saved before ``variant`` existed flew the paper's camera
+        and decision, so it reads as ``variant = 'paper'``."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
             raise InvalidValueError(f"sample config: unknown parameter(s) {', '.join(unknown)}")
-        return cls(**dict(d))
+        return cls(**{"variant": "paper", **dict(d)})
 
     def fingerprint(self) -> str:
         """Hash of the configuration (a resumed run must match it). ``variant = 'paper'`` is left out, so
@@ -303,7 +305,7 @@ def sample_command(args: Any) -> int:
     ):
         if value not in (default, None):
             raise InvalidValueError(f"{flag}: not available with campaign sample (only with table1)")
-    variant = getattr(args, "variant", None) or "paper"
+    variant = getattr(args, "variant", None) or SampleConfig().variant
     if variant == "all":
         raise InvalidValueError("--variant: 'all' is not available with campaign sample (name one variant)")
     cfg = SampleConfig(

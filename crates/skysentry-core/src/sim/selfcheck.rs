@@ -31,9 +31,9 @@
 //!    current bank with a first-order roll response of [`ROLL_TAU_S`]);
 //! 4. reverse when the reversal is predicted to avoid an NMAC that continuing does not, or both
 //!    predict the same NMAC outcome and the reversal keeps more separation — and in either case the
-//!    reversal's predicted separation is at least [`CHECK_MIN_SEP_M`] of that check (at the first
-//!    check, 1.5 NMAC radii: against close slow intruders an early reversal from full bank costs
-//!    more than the model says) — a floor that applies only within [`CHECK_FLOOR_RANGE_M`] of the
+//!    reversal's predicted separation is at least [`CHECK_MIN_SEP_M`] (one NMAC radius at both
+//!    checks: a reversal is flown only when it is predicted to clear the NMAC cylinder, not merely
+//!    to end closer to its edge) — a floor that applies only within [`CHECK_FLOOR_RANGE_M`] of the
 //!    fitted range. Near the own craft its own manoeuvre (the roll reversal, the ±80° bearing hold,
 //!    which the prediction flies only approximately) dominates the relative motion and the model
 //!    errs by tens of metres; a far intruder that is still predicted to come within the NMAC
@@ -47,8 +47,12 @@ use super::predict::{
 
 /// Check times after the C decision [s].
 pub const CHECK_DELAYS_S: [f64; 2] = [2.0, 3.0];
-/// Smallest predicted separation of the reversal that the check at the same index accepts [m].
-pub const CHECK_MIN_SEP_M: [f64; 2] = [1.5 * NMAC_H, 0.0];
+/// Smallest predicted separation of the reversal that the check at the same index accepts [m]:
+/// the NMAC radius at both (session 8; sessions 6–7: 1.5 NMAC radii at the first check and none at
+/// the second — with the perspective-corrected decision's later C the first refused reversals
+/// predicted to clear the cylinder by 20–60 m and the second took ones predicted to stay inside it,
+/// 4 induced NMACs on Table I; docs/campaign-table1.md, "The checks' floor, session 8").
+pub const CHECK_MIN_SEP_M: [f64; 2] = [NMAC_H, NMAC_H];
 /// A check's floor ([`CHECK_MIN_SEP_M`]) applies only when the fitted range at the check is below
 /// this [m]. Measured on Table I (docs/campaign-table1.md, "The check's floor"): with the floor
 /// dropped, the first check's reversal did worse than continuing on 13 of the 18 encounters whose
