@@ -85,3 +85,33 @@ def test_collision_courses_decided_as_the_paper(geom):
         simulate_encounter(_encounter("paper", *geom)),
     )
     assert new.decision == old.decision == "C"
+
+
+def test_simulate_flies_the_campaign_default_and_names_the_variant(capsys):
+    from skysentry.cli import main
+
+    geom = [
+        "--intruder-size",
+        "20",
+        "--speed",
+        "52",
+        "--cpa",
+        "120",
+        "--beta",
+        "-50",
+        "--alpha",
+        "0",
+        "--tau",
+        "180",
+    ]
+    out = {}
+    for variant in ("paper", "perspective", None):
+        extra = [] if variant is None else ["--variant", variant]
+        assert main(["simulate", *geom, *extra, "--json"]) == 0
+        out[variant] = json.loads(capsys.readouterr().out)
+    assert out["paper"]["decision"] == "C"  # the paper's false alarm
+    assert out["perspective"]["decision"] != "C"
+    assert out[None] == out["perspective"]  # the default is the campaigns' default
+    assert main(["simulate", *geom, "--variant", "all"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("skysentry: error: argument --variant")

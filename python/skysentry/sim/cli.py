@@ -102,6 +102,13 @@ def register(subparsers: Any) -> None:
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--turbulence", default="none", choices=["none", "light", "moderate"])
     s.add_argument("--seed", type=seed, default=0)
+    s.add_argument(
+        "--variant",
+        default="perspective",
+        choices=["perspective", "paper", "fixed-attitude", "rectangle", "size-compensated"],
+        help="camera, intruder shape and size rule as the campaign variant of that name (default perspective, "
+        "the campaigns' default; paper = Section VI as printed)",
+    )
     s.add_argument("--no-avoidance", action="store_true")
     s.add_argument("--avoidance", default="safe", choices=["paper", "checked", "bearing_rate", "safe"], help="avoidance profile: safe (default), paper (Section V as printed), checked or bearing_rate (docs/simulator.md)")
     s.add_argument("--both-equipped", action="store_true", help="the intruder decides and avoids too (both turn right)")
@@ -158,11 +165,16 @@ def _campaign_run(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from .core import AvoidanceConfig, EncounterConfig, simulate_encounter
+    from .campaign import variant_settings
+    from .core import AvoidanceConfig, CameraConfig, EncounterConfig, simulate_encounter
     from .daa import encounter_scenario, read_daa, write_daa
     from .plots import plot_encounter
 
+    camera, shape, decision = variant_settings(args.variant)
     common = dict(
+        camera=CameraConfig(**camera),
+        intruder_shape=shape,
+        decision=decision,
         turbulence=args.turbulence,
         seed=args.seed,
         record=args.plot is not None,
