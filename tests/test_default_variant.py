@@ -115,3 +115,46 @@ def test_simulate_flies_the_campaign_default_and_names_the_variant(capsys):
     assert main(["simulate", *geom, "--variant", "all"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("skysentry: error: argument --variant")
+
+
+def test_vision_campaign_variant(tmp_path, capsys):
+    from skysentry.cli import main
+    from skysentry.errors import InvalidValueError
+    from skysentry.sim.vision_campaign import (
+        VisionCampaignConfig,
+        build_vision_grid,
+        load_vision_campaign_config,
+    )
+
+    new, old = VisionCampaignConfig(), VisionCampaignConfig(variant="paper")
+    assert new.variant == "perspective"
+    enc_new = new.encounter(index=0, r=5.0, vi=25.0, cpa=0.0, beta=0.0, alpha=0.0)
+    enc_old = old.encounter(index=0, r=5.0, vi=25.0, cpa=0.0, beta=0.0, alpha=0.0)
+    assert enc_new.decision == {"size_rates": "min"} and enc_old.decision == {}
+    assert json.loads(build_vision_grid(new)[0]["vision_json"])["compensate_size"] is True
+    assert json.loads(build_vision_grid(old)[0]["vision_json"])["compensate_size"] is False
+    # a configuration saved before the fields existed flew the paper's turn, camera and size rule, and
+    # keeps the fingerprint it was saved with
+    legacy = {k: v for k, v in old.to_dict().items() if k not in ("variant", "avoidance")}
+    p = tmp_path / "old.json"
+    p.write_text(json.dumps(legacy))
+    cfg = load_vision_campaign_config(p)
+    assert cfg.variant == "paper" and cfg.avoidance == "paper"
+    assert cfg.fingerprint() == VisionCampaignConfig(variant="paper", avoidance="paper").fingerprint()
+    with pytest.raises(InvalidValueError, match="variant: unknown value"):
+        VisionCampaignConfig(variant="rectangle")
+    out = tmp_path / "x"
+    argv = [
+        "campaign",
+        "table1",
+        "--perception",
+        "vision",
+        "--variant",
+        "size-compensated",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--variant: only 'paper' or 'perspective'" in err[0]
+    assert not out.exists()

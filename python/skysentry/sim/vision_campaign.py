@@ -106,6 +106,12 @@ class VisionCampaignConfig:
         Avoidance profile (:data:`skysentry.sim.core.AVOIDANCE_PROFILES`; default ``"safe"``, the
         simulator's default since session 7). A saved configuration without it predates the field and
         was flown with ``"paper"`` (:func:`load_vision_campaign_config` reads it so).
+    variant : str
+        ``"perspective"`` (default since session 8, as Table I's: the blob's outline compensated for the
+        own attitude, ``vision.compensate_size``, and the size rule on the image and perspective-corrected
+        rates, ``decision.size_rates = "min"``) or ``"paper"`` (the measured sizes as they are, the size
+        rule on the image rates). A saved configuration without it predates the field and flew
+        ``"paper"`` (:func:`load_vision_campaign_config` reads it so).
     """
 
     sizes: tuple[float, ...] = DEFAULT_GRID["sizes"]
@@ -125,8 +131,13 @@ class VisionCampaignConfig:
     vision: VisionConfig = field(default_factory=VisionConfig)
     batch_size: int = 2
     avoidance: str = "safe"
+    variant: str = "perspective"
 
     def __post_init__(self) -> None:
+        if self.variant not in ("paper", "perspective"):
+            raise InvalidValueError(
+                f"variant: unknown value {self.variant!r} (expected 'paper' or 'perspective' with vision)"
+            )
         if self.perception not in PERCEPTIONS:
             raise InvalidValueError(
                 f"perception: unknown value {self.perception!r} (expected 'ideal' or 'vision')"
@@ -173,8 +184,12 @@ class VisionCampaignConfig:
         return cls(**kw)
 
     def fingerprint(self) -> str:
-        """Hash of the configuration (a resumed run must match it)."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+        """Hash of the configuration (a resumed run must match it); ``variant = 'paper'`` is left out, so
+        a campaign saved before the field existed still resumes."""
+        d = self.to_dict()
+        if d["variant"] == "paper":
+            del d["variant"]
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
     def t_before_for(self, r: float, vi: float, beta: float, alpha: float) -> float:
         """Seconds before the crossing for one grid point (``"auto"``: module docstring)."""
@@ -200,14 +215,21 @@ class VisionCampaignConfig:
             t_after=self.t_after,
             seed=(self.seed * 1_000_003 + index) % 2**64,
             avoidance=AvoidanceConfig(profile=self.avoidance),
+            decision={"size_rates": "min"} if self.variant == "perspective" else {},
         )
+
+    def effective_vision(self) -> VisionConfig:
+        """The vision chain as flown: ``vision``, with the sizes compensated under ``perspective``."""
+        if self.variant == "perspective":
+            return dataclasses.replace(self.vision, compensate_size=True)
+        return self.vision
 
 
 def build_vision_grid(cfg: VisionCampaignConfig) -> list[dict[str, Any]]:
     """Grid points in the counter order (R, V_i, CPA, β, α) — the Table I campaign's
     :func:`~skysentry.sim.campaign.build_grid` over this grid — each with the perception and the vision
     configuration as JSON."""
-    vis_json = json.dumps(cfg.vision.to_dict())
+    vis_json = json.dumps(cfg.effective_vision().to_dict())
     rows = build_grid(cfg)
     for row in rows:
         row["perception"] = cfg.perception
@@ -536,8 +558,8 @@ def load_vision_campaign_config(path: str | os.PathLike[str]) -> VisionCampaignC
         data = data["campaign"]
     if not isinstance(data, dict):
         raise InputError(f"{p}: expected a JSON object")
-    # saved before the field existed: those campaigns flew the paper's turn
-    data = {"avoidance": "paper", **data}
+    # saved before the fields existed: those campaigns flew the paper's turn, camera and size rule
+    data = {"avoidance": "paper", "variant": "paper", **data}
     return VisionCampaignConfig.from_dict(data)
 
 
@@ -549,8 +571,9 @@ def campaign_command(args: Any) -> int:
     with every frame rendered: 4–6 s of one core per encounter) and writes the Parquet parts,
     ``campaign.json``, ``summary.csv``/``.md``, the two figures and ``report.html`` into ``--out``.
     """
-    if getattr(args, "variant", "paper") not in ("paper", None):
-        raise InvalidValueError("--variant: only 'paper' is available with --perception vision")
+    variant = getattr(args, "variant", None)
+    if variant not in ("paper", "perspective", None):
+        raise InvalidValueError("--variant: only 'paper' or 'perspective' is available with --perception vision")
     if getattr(args, "turbulence", "none") not in ("none", None):
         raise InvalidValueError("--turbulence: not available with --perception vision (calm air only)")
     if getattr(args, "both_equipped", False):
@@ -561,8 +584,12 @@ def campaign_command(args: Any) -> int:
         cfg = load_vision_campaign_config(path)  # the file's avoidance profile unless --avoidance is given
         if avoidance:
             cfg = dataclasses.replace(cfg, avoidance=avoidance)
+        if variant:
+            cfg = dataclasses.replace(cfg, variant=variant)
     else:
-        cfg = VisionCampaignConfig(seed=int(args.seed), avoidance=avoidance or "safe")
+        cfg = VisionCampaignConfig(
+            seed=int(args.seed), avoidance=avoidance or "safe", variant=variant or VisionCampaignConfig.variant
+        )
     out = Path(args.out)
     info = run_vision_campaign(
         cfg,
