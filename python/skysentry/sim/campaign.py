@@ -75,9 +75,10 @@ TAUS = (0.0, 90.0, 180.0, -90.0)
 #: ``perspective`` (attitude-compensated sizes, size rule on image and perspective-corrected rates).
 VARIANTS = ("paper", "fixed-attitude", "rectangle", "size-compensated", "perspective")
 
+
 def variant_settings(variant: str) -> tuple[dict[str, Any], str, dict[str, Any]]:
     """The camera keyword arguments, intruder shape and decision defaults of a campaign ``variant``
-    (:data:`VARIANTS`; shared by Table I and ``campaign sample``)."""
+    (:data:`VARIANTS`; shared by Table I, ``campaign sample`` and ``simulate``)."""
     if variant not in VARIANTS:
         opts = ", ".join(f"'{v}'" for v in VARIANTS)
         raise InvalidValueError(f"variant: unknown value {variant!r} (expected {opts})")
