@@ -69,15 +69,15 @@ pub enum SizeRates {
     /// The rates of the image sizes, as the paper (eq. (1)'s plate facing the camera axis; default).
     Image,
     /// The image rates corrected for perspective ([`perspective_size_rates`]): the rates of the
-    /// intruder's angular extent, in pixels at its present image position (the campaign variant
-    /// `perspective`; not the default: with the `safe` avoidance it induces NMACs on Table I,
-    /// docs/campaign-table1.md).
+    /// intruder's angular extent, in pixels at its present image position (alone it leaves 5.7 %
+    /// false alarms at CPA 120 in the worst Table I cell, docs/campaign-table1.md).
     Perspective,
     /// The smaller of the two per axis: the growth must exceed `S_LIM` under both models of the
     /// intruder's extent — eq. (1)'s plate facing the camera ([`SizeRates::Image`]) and its bounding
     /// sphere ([`SizeRates::Perspective`]); a real body's box lies between them, and growth one of
     /// them explains by the drift across the image is not evidence of closing. Both equal the image
-    /// rate on a fixed line of sight (a collision course).
+    /// rate on a fixed line of sight (a collision course). The campaign variant `perspective`, the
+    /// campaigns' default (0 % false alarms at CPA 120 on Table I).
     Min,
 }
 
@@ -623,17 +623,21 @@ mod tests {
         assert_eq!(img.decision_size_rates.unwrap(), [r[2], r[3]]);
     }
 
+    fn decider_with(size_rates: SizeRates) -> Decider {
+        Decider::new(DecisionConfig {
+            size_rates,
+            ..DecisionConfig::default()
+        })
+        .unwrap()
+    }
+
     #[test]
     fn min_size_rates_are_the_smaller_of_image_and_perspective() {
         // an inward drift (the perspective rates exceed the image rates) and an outward one (the reverse)
         for w in [-0.02, 0.02] {
             let run = |sr| {
                 let (f, rho) = (600.0_f64, 0.01);
-                let mut d = Decider::new(DecisionConfig {
-                    size_rates: sr,
-                    ..DecisionConfig::default()
-                })
-                .unwrap();
+                let mut d = decider_with(sr);
                 let mut last = None;
                 for i in 0..60 {
                     let s = i as f64 * 0.07;
@@ -659,11 +663,7 @@ mod tests {
     fn perspective_size_rates_keep_collision_courses() {
         // a fixed line of sight off the axis: the corrected rates equal the image rates
         for sr in [SizeRates::Image, SizeRates::Perspective, SizeRates::Min] {
-            let mut d = Decider::new(DecisionConfig {
-                size_rates: sr,
-                ..DecisionConfig::default()
-            })
-            .unwrap();
+            let mut d = decider_with(sr);
             let mut first = None;
             for i in 0..280 {
                 let s = i as f64 * 0.07;
@@ -671,6 +671,7 @@ mod tests {
                 let st = d.step(s, 300.0, -120.0, 600.0 / z, 600.0 / z).unwrap();
                 if let (Some(r), Some(u)) = (st.rates, st.decision_size_rates) {
                     assert!((u[0] - r[2]).abs() < 1e-6 * r[2].abs().max(1.0));
+                    assert!((u[1] - r[3]).abs() < 1e-6 * r[3].abs().max(1.0));
                 }
                 first = st.first_decision;
             }

@@ -54,7 +54,8 @@ pub const CHECK_DELAYS_S: [f64; 2] = [2.0, 3.0];
 /// 4 induced NMACs on Table I; docs/campaign-table1.md, "The checks' floor, session 8").
 pub const CHECK_MIN_SEP_M: [f64; 2] = [NMAC_H, NMAC_H];
 /// A check's floor ([`CHECK_MIN_SEP_M`]) applies only when the fitted range at the check is below
-/// this [m]. Measured on Table I (docs/campaign-table1.md, "The check's floor"): with the floor
+/// this [m]. Measured on Table I in session 7 (docs/campaign-table1.md, "The check's floor"; with
+/// the paper variant and the first check's floor then at 1.5 NMAC radii): with the floor
 /// dropped, the first check's reversal did worse than continuing on 13 of the 18 encounters whose
 /// fitted range was ≤ 1023 m (intruders of 5–10 m at 10–64 m/s; 7 of them into an NMAC) and better
 /// on all 10 at ≥ 1064 m (3 of them out of an NMAC: 20 m intruders at 256 m/s, fitted at
