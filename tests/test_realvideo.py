@@ -271,16 +271,25 @@ def test_confirmation_needs_m_consistent_frames() -> None:
     assert out[4] == -math.inf  # a jump: only itself is consistent
 
 
+def test_confirmation_never_exceeds_the_current_frame() -> None:
+    # the re-pointing camera of V_AIRPLANE_037: two strong frames, then the peak stays where the
+    # target was with a weak statistic of its own — it must not declare on the frames before it
+    seq = [(0.99, (10, 10)), (0.98, (10, 10)), (0.30, (10, 11))]
+    out = _confirm(seq, m=2, n=3)
+    assert out[1] == 0.98  # min(0.98, 2nd largest of {0.99, 0.98})
+    assert out[2] == 0.30  # the 2nd largest is 0.98, but the frame itself is 0.30
+
+
 def test_confirmation_equals_m_of_n_rule_at_every_threshold() -> None:
     rng = np.random.default_rng(11)
     seq = [(float(rng.random()), (int(rng.integers(0, 3)), int(rng.integers(0, 3)))) for _ in range(200)]
     conf = _confirm(seq, m=3, n=6, radius=1.0)
     for h in (0.2, 0.5, 0.8):
         for k in range(len(seq)):
-            pk = seq[k][1]
+            sk, pk = seq[k]
             window = seq[max(0, k - 5) : k + 1]
             count = sum(1 for s, p in window if s >= h and max(abs(p[0] - pk[0]), abs(p[1] - pk[1])) <= 1.0)
-            assert (conf[k] >= h) == (count >= 3), (h, k)
+            assert (conf[k] >= h) == (sk >= h and count >= 3), (h, k)
 
 
 def test_confirmation_accepts_a_peak_still_in_the_scene() -> None:
@@ -318,6 +327,10 @@ def test_confirmation_bad_parameters() -> None:
         {"confirm": (4, 3)},
         {"confirm": (0, 3)},
         {"confirm": "3of5"},
+        {"confirm": "35"},
+        {"confirm": {"greedy3": (1, 1)}},
+        {"confirm": {"isd": (3, 2)}},
+        {"confirm": {"baseline": (True, 2)}},
         {"confirm_radius": -1.0},
         {"p_stay": "sometimes"},
     ],
@@ -337,6 +350,29 @@ def test_profiles_resolve_their_own_defaults_and_round_trip() -> None:
     assert (real.profile, real.patch, real.p_stay) == ("real", "full", None)
     for cfg in (paper, real, DetectorConfig(confirm=(2, 4), bank="scene", clutter_alpha=None)):
         assert DetectorConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_confirmation_is_set_per_rule() -> None:
+    from skysentry.detect.config import CONFIRM_RULES, DEFAULT_CONFIRM
+
+    assert DetectorConfig().confirm == dict(DEFAULT_CONFIRM)
+    assert DEFAULT_CONFIRM["greedy1"] == DEFAULT_CONFIRM["greedy2"] == (1, 1)
+    assert DEFAULT_CONFIRM["isd_log10"] == DEFAULT_CONFIRM["baseline"] == (2, 3)
+    assert DetectorConfig(confirm=(3, 5)).confirm == dict.fromkeys(CONFIRM_RULES, (3, 5))
+    # a mapping overrides the rules it names ("isd" is the ISD's short name), the rest keep the defaults
+    c = DetectorConfig(confirm={"isd": (3, 5), "greedy1": [2, 2]})
+    assert c.confirm == {**DEFAULT_CONFIRM, "isd_log10": (3, 5), "greedy1": (2, 2)}
+    # a configuration saved before session 9 ("confirm": [2, 3]) loads as 2 of 3 for every rule
+    old = DetectorConfig().to_dict()
+    old["confirm"] = [2, 3]
+    assert DetectorConfig.from_dict(old).confirm == dict.fromkeys(CONFIRM_RULES, (2, 3))
+    # the front end confirms each rule with its own M and N: a single strong frame declares for
+    # Greedy 1 (unconfirmed) and not for the baseline (2 of 3), on the same frames
+    frames, _truth = _panning_sequence(6, (0.0, 0.0))
+    det = Detector(frames[0].shape, DetectorConfig(clutter_alpha=None))
+    r = det.step(frames[0])
+    assert r.greedy1 == r.raw["greedy1"]
+    assert r.evidence_max == 0.0 and r.raw["baseline"] > 0.0  # the baseline's floor: not confirmed yet
 
 
 def test_real_profile_declares_on_the_confirmed_statistic() -> None:

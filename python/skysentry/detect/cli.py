@@ -155,7 +155,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="real profile: learning rate of the clutter background (default 0.05; off = no clutter model)",
     )
     p.add_argument(
-        "--confirm", metavar="M/N", help="real profile: M-of-N confirmation (default 2/3; 1/1 = off)"
+        "--confirm", metavar="M/N", help="real profile: M-of-N confirmation, M/N for every rule or RULE=M/N,… "
+        "(rules greedy1, greedy2, isd, baseline; default greedy1=1/1,greedy2=1/1,isd=2/3,baseline=2/3; 1/1 = off)"
     )
     p.add_argument(
         "--scales",
@@ -253,15 +254,29 @@ def parse_clutter_alpha(text: str) -> float | None:
         ) from None
 
 
-def parse_confirm(text: str) -> tuple[int, int]:
-    """``--confirm`` value ``M/N``."""
+def parse_confirm(text: str) -> tuple[int, int] | dict[str, tuple[int, int]]:
+    """``--confirm`` value: ``M/N`` for every rule, or ``RULE=M/N[,RULE=M/N…]`` (the rules left out keep
+    their defaults; checked by :class:`~skysentry.detect.DetectorConfig`)."""
     from ..errors import InvalidValueError
 
-    try:
-        m, n = (int(x) for x in text.split("/"))
-    except ValueError:
-        raise InvalidValueError(f"--confirm: expected M/N (e.g. 3/5), got '{text}'") from None
-    return m, n
+    def pair(part: str) -> tuple[int, int]:
+        try:
+            m, n = (int(x) for x in part.split("/"))
+        except ValueError:
+            raise InvalidValueError(
+                f"--confirm: expected M/N (e.g. 2/3) or RULE=M/N,… (e.g. isd=2/3,greedy1=1/1), got '{text}'"
+            ) from None
+        return m, n
+
+    if "=" not in text:
+        return pair(text)
+    out: dict[str, tuple[int, int]] = {}
+    for part in text.split(","):
+        rule, sep, value = part.partition("=")
+        if not sep or not rule.strip():
+            pair("")  # the error above
+        out[rule.strip()] = pair(value)
+    return out
 
 
 def parse_scales(text: str) -> tuple[int, ...]:

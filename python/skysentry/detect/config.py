@@ -18,6 +18,8 @@ from ..errors import InputError, InvalidValueError, ShapeError
 
 __all__ = [
     "BANKS",
+    "CONFIRM_RULES",
+    "DEFAULT_CONFIRM",
     "DEFAULT_THRESHOLDS",
     "MOTIONS",
     "PROFILES",
@@ -40,6 +42,21 @@ MOTIONS = ("ground", "phase", "off")
 BANKS = ("both", "scene", "image")
 #: Valid polarities of the morphological pre-processing.
 POLARITIES = ("dark", "bright", "both")
+#: The real profile's confirmed statistics (keys of ``DetectorConfig.confirm``; ``'isd'`` is accepted for
+#: ``'isd_log10'``).
+CONFIRM_RULES = ("greedy1", "greedy2", "isd_log10", "baseline")
+#: Default M-of-N confirmation per rule (session 9, docs/evaluation.md "Confirmation"): Greedy 1 and 2
+#: read the filtered posterior at their own peak window, which is already a temporal filter of that
+#: position — confirming it again only asks a flickering target for a second frame above the line
+#: (Greedy 1 107 → 102 of 131 with 2 of 3); the ISD's value says nothing about where the mass is and
+#: the single-frame baseline has no memory, so for them 2 of 3 adds the missing position check
+#: (ISD 57 → 82, baseline 10 → 58).
+DEFAULT_CONFIRM: Mapping[str, tuple[int, int]] = {
+    "greedy1": (1, 1),
+    "greedy2": (1, 1),
+    "isd_log10": (2, 3),
+    "baseline": (2, 3),
+}
 #: Rule names (thresholds keys): eq. (8), eq. (9), ISD on 1 − X̂^{N+1}, ISD on −log10 X̂^{N+1}.
 RULES = ("greedy1", "greedy2", "isd", "isd_log10")
 #: The paper's Fig. 3 patch: stay, left, right and the three pixels above (row −1 = up), equal weights.
@@ -70,6 +87,36 @@ _SE_RE = re.compile(r"^(rect:\d+(x\d+)?|disk:\d+)$")
 
 def _finite(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _confirm_pair(v: Any, where: str) -> tuple[int, int]:
+    try:
+        m, n = (int(x) for x in v)
+        if isinstance(v, str | bytes) or any(isinstance(x, bool) or float(x) != int(x) for x in v):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"{where}: expected (M, N) integers, got {v!r}") from None
+    if not 1 <= m <= n <= 1000:
+        raise InvalidValueError(f"{where}: need 1 ≤ M ≤ N ≤ 1000, got ({m}, {n})")
+    return m, n
+
+
+def _normalise_confirm(v: Any) -> dict[str, tuple[int, int]]:
+    """``DetectorConfig.confirm`` as the full ``{rule: (M, N)}`` mapping (see its docstring)."""
+    if v is None:
+        return dict(DEFAULT_CONFIRM)
+    if isinstance(v, Mapping):
+        out = dict(DEFAULT_CONFIRM)
+        for key, pair in v.items():
+            rule = "isd_log10" if key == "isd" else key
+            if rule not in CONFIRM_RULES:
+                raise InvalidValueError(
+                    f"confirm: unknown rule {key!r} (expected one of {', '.join(CONFIRM_RULES)})"
+                )
+            out[rule] = _confirm_pair(pair, f"confirm[{key}]")
+        return out
+    pair = _confirm_pair(v, "confirm")
+    return dict.fromkeys(CONFIRM_RULES, pair)
 
 
 def real_thresholds(config: DetectorConfig | None = None) -> dict[str, float]:
@@ -308,9 +355,13 @@ class DetectorConfig:
         around it (eq. (9) at the window's scale: the paper's ζ is negative on any target spread over
         two or more pixels). 0 = eqs. (8) and (9) per pixel. Default 3 (7×7).
     confirm, confirm_radius
-        Real profile: M-of-N confirmation ``(M, N)`` of every rule and the radius (px) of a consistent
-        peak (:mod:`skysentry.detect.confirm`); ``(1, 1)`` switches it off. Default (2, 3), 3 px (3 of 5 confirmed later and cost
-        detections at zero false alarms on the dev set: docs/evaluation.md).
+        Real profile: M-of-N confirmation and the radius (px) of a consistent peak
+        (:mod:`skysentry.detect.confirm`). ``confirm`` is one ``(M, N)`` for every rule, or a mapping
+        ``{rule: (M, N)}`` over :data:`CONFIRM_RULES` (rules it leaves out take
+        :data:`DEFAULT_CONFIRM`'s); ``(1, 1)`` switches it off. Normalised to the full mapping. Default
+        (None) :data:`DEFAULT_CONFIRM`: none for Greedy 1 and 2, 2 of 3 for the ISD and the
+        single-frame baseline; 3 px. Until session 9 every rule took 2 of 3 (3 of 5 confirmed later
+        and cost detections at zero false alarms on the dev set: docs/evaluation.md).
     scales
         Real profile: pyramid factors of the evidence (:func:`skysentry.detect.evidence.add_coarse_evidence`):
         besides the evidence of the frame itself (factor 1, always first), the frame averaged down
@@ -348,7 +399,7 @@ class DetectorConfig:
     evidence_cap: float = 16.0
     evidence_floor: float = 3.0
     pool: int = 3
-    confirm: tuple[int, int] = (2, 3)
+    confirm: Any = None
     confirm_radius: float = 3.0
     scales: tuple[int, ...] = (1,)
 
@@ -486,17 +537,7 @@ class DetectorConfig:
             )
         if not _finite(self.evidence_floor) or not 0 <= self.evidence_floor <= 1000:
             raise InvalidValueError(f"evidence_floor: must be in [0, 1000], got {self.evidence_floor!r}")
-        try:
-            m, n = (int(v) for v in self.confirm)
-            if any(isinstance(v, bool) or float(v) != int(v) for v in self.confirm):
-                raise ValueError
-        except (TypeError, ValueError):
-            raise InvalidValueError(f"confirm: expected (M, N) integers, got {self.confirm!r}") from None
-        if not 1 <= m <= n <= 1000:
-            raise InvalidValueError(
-                f"confirm: need 1 ≤ M ≤ N ≤ 1000, got ({self.confirm[0]}, {self.confirm[1]})"
-            )
-        object.__setattr__(self, "confirm", (m, n))
+        object.__setattr__(self, "confirm", _normalise_confirm(self.confirm))
         if not _finite(self.confirm_radius) or self.confirm_radius < 0:
             raise InvalidValueError(f"confirm_radius: must be finite and ≥ 0, got {self.confirm_radius!r}")
 
@@ -509,7 +550,7 @@ class DetectorConfig:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["patch"] = _patch_to_json(self.patch)
         d["thresholds"] = dict(self.thresholds)
-        d["confirm"] = list(self.confirm)
+        d["confirm"] = {r: list(v) for r, v in self.confirm.items()}
         d["scales"] = list(self.scales)
         for name in ("mask", "search_mask"):
             m = getattr(self, name)

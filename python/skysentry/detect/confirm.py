@@ -2,19 +2,28 @@
 
 A rule of seed 000 declares when its statistic crosses ``h`` in one frame. A clutter peak that flickers
 from place to place crosses it for a frame here and there; a target holds its position. Confirmation
-declares only once the rule's peak has held a **consistent position** in ``M`` of the last ``N``
-frames (the current one included) with the statistic above ``h`` in each; the declaration is the
-frame of confirmation, so latency is counted honestly.
+declares at frame k only once the rule's statistic is above ``h`` in frame k itself **and** its peak
+has held a **consistent position** in ``M`` of the last ``N`` frames (the current one included) with
+the statistic above ``h`` in each; the declaration is the frame of confirmation, so latency is
+counted honestly.
 
 It is computed exactly, for every threshold at once, as one number per frame — the **confirmed
 statistic**
 
-``c_k = the M-th largest of { s_j : k − N < j ≤ k, peak_j consistent with peak_k }``
+``c_k = min(s_k, the M-th largest of { s_j : k − N < j ≤ k, peak_j consistent with peak_k })``
 
-(``floor`` — the lowest value the statistic can take — when fewer than M frames are consistent), because ``c_k ≥ h`` ⟺ at least M of the last N
-frames have ``s_j ≥ h`` at a position consistent with the current peak. So the zero-false-alarm and
-fixed-threshold machinery of ``skysentry.evaluate`` applies unchanged, and a declaration at threshold
-``h`` is ``c_k ≥ h``.
+(``floor`` — the lowest value the statistic can take — when fewer than M frames are consistent),
+because ``c_k ≥ h`` ⟺ ``s_k ≥ h`` and at least M of the last N frames have ``s_j ≥ h`` at a position
+consistent with the current peak. So the zero-false-alarm and fixed-threshold machinery of
+``skysentry.evaluate`` applies unchanged, and a declaration at threshold ``h`` is ``c_k ≥ h``.
+
+Why the current frame must itself cross ``h`` (session 9; until then ``c_k`` was the M-th largest
+alone): without it a frame whose own statistic has fallen declares on the strength of the frames
+before it. On V_AIRPLANE_037 the camera re-points by 270 px between two frames; the posterior stays
+where the target was, its peak is consistent with the target's last two peaks, and the M-th largest
+of those carried the target's statistic to a frame where the peak is on empty sky — the clip's
+limiting false alarm. Measured on dev + real (docs/evaluation.md, "Confirmation"): 2 of 3, ISD
+66 → 82 of 131, Greedy 1 101 → 102, Greedy 2 and the single-frame baseline unchanged.
 
 **Consistent position**: within ``radius`` pixels (Chebyshev) of the current peak either in image
 coordinates or in scene coordinates (the image position minus the camera motion accumulated since
@@ -84,4 +93,4 @@ class Confirmation:
         if len(vals) < self.m:
             return self.floor
         vals.sort(reverse=True)
-        return vals[self.m - 1]
+        return min(entry[0], vals[self.m - 1])

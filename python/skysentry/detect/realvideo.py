@@ -20,8 +20,10 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
    posterior (a real aircraft spreads over its extent), ISD (−log10 X̂^{N+1}) unchanged, and the
    single-frame baseline on the same evidence ``e`` (so it is a fair comparison: does the temporal
    filter add anything over the frame's own evidence?);
-8. M-of-N confirmation (:mod:`.confirm`) of each rule: the statistic reported and thresholded is the
-   confirmed statistic, so the declaration frame is the confirmation frame.
+8. M-of-N confirmation (:mod:`.confirm`), per rule (``config.confirm``; by default none for Greedy 1
+   and 2, whose statistic is already the filtered posterior at their peak, and 2 of 3 for the ISD and
+   the baseline): the statistic reported and thresholded is the confirmed statistic, so the
+   declaration frame is the confirmation frame.
 """
 
 from __future__ import annotations
@@ -92,9 +94,8 @@ class RealVideoFrontEnd:
             if cfg.clutter_alpha
             else None
         )
-        m, n = cfg.confirm
         self.confirm = {
-            r: Confirmation(m, n, radius=cfg.confirm_radius, floor=STAT_FLOOR[r]) for r in STAT_RULES
+            r: Confirmation(*cfg.confirm[r], radius=cfg.confirm_radius, floor=STAT_FLOOR[r]) for r in STAT_RULES
         }
         searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
         self._searched = None if searched is None else np.ascontiguousarray(searched, dtype=bool)

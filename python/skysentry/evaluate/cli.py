@@ -116,7 +116,12 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--pool", type=nonneg_int(64), default=None, help="real profile: Greedy 1 pooling radius (px)"
     )
-    p.add_argument("--confirm", default=None, metavar="M/N", help="real profile: M-of-N confirmation")
+    p.add_argument(
+        "--confirm",
+        default=None,
+        metavar="M/N",
+        help="real profile: M-of-N confirmation, M/N for every rule or RULE=M/N,… (as detect --confirm)",
+    )
     p.add_argument(
         "--scales",
         default=None,
