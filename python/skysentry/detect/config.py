@@ -9,6 +9,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -50,13 +51,10 @@ CONFIRM_RULES = ("greedy1", "greedy2", "isd_log10", "baseline")
 #: position — confirming it again only asks a flickering target for a second frame above the line
 #: (Greedy 1 107 → 102 of 131 with 2 of 3); the ISD's value says nothing about where the mass is and
 #: the single-frame baseline has no memory, so for them 2 of 3 adds the missing position check
-#: (ISD 57 → 82, baseline 10 → 58).
-DEFAULT_CONFIRM: Mapping[str, tuple[int, int]] = {
-    "greedy1": (1, 1),
-    "greedy2": (1, 1),
-    "isd_log10": (2, 3),
-    "baseline": (2, 3),
-}
+#: (ISD 57 → 83, baseline 10 → 58). Read-only; a configuration holds its own copy.
+DEFAULT_CONFIRM: Mapping[str, tuple[int, int]] = MappingProxyType(
+    {"greedy1": (1, 1), "greedy2": (1, 1), "isd_log10": (2, 3), "baseline": (2, 3)}
+)
 #: Rule names (thresholds keys): eq. (8), eq. (9), ISD on 1 − X̂^{N+1}, ISD on −log10 X̂^{N+1}.
 RULES = ("greedy1", "greedy2", "isd", "isd_log10")
 #: The paper's Fig. 3 patch: stay, left, right and the three pixels above (row −1 = up), equal weights.
