@@ -1,0 +1,89 @@
+"""benchmarks/study_scale.py: the re-sampled data sets behind docs/evaluation.md's robustness tables
+(image scale and frame rate) keep frames, truth and meta consistent with the original."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from skysentry.evaluate.dataset import load_dataset
+from skysentry.video import read_frames
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def study():
+    spec = importlib.util.spec_from_file_location("study_scale", ROOT / "benchmarks" / "study_scale.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _dataset(root: Path, n: int = 10) -> list[np.ndarray]:
+    """One sequence of ``n`` distinct 24×32 frames; the target box moves 1 px a frame from frame 2."""
+    seq = root / "SEQ"
+    (seq / "frames").mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 256, (24, 32), dtype=np.uint8) for _ in range(n)]
+    for k, f in enumerate(frames):
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), f)
+    rows = ["frame,present,x,y,w,h,range_m"]
+    rows += [f"{k},0,,,,," if k < 2 else f"{k},1,{4.0 + k:.2f},7.50,3.00,2.00,{900 - k}" for k in range(n)]
+    (seq / "truth.csv").write_text("\n".join(rows) + "\n")
+    meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
+    (seq / "meta.json").write_text(json.dumps(meta))
+    return frames
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_every_k_keeps_frames_truth_and_fps_in_step(tmp_path, study):
+    frames = _dataset(tmp_path / "in")
+    assert study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--every", "3"]) == 0
+    out = tmp_path / "out" / "SEQ"
+    got = list(read_frames(out / "video.mkv"))
+    assert len(got) == 4  # frames 0, 3, 6, 9
+    for g, k in zip(got, (0, 3, 6, 9), strict=True):
+        np.testing.assert_array_equal(g, frames[k])  # FFV1: lossless
+    rows = _rows(out / "truth.csv")
+    assert [r["frame"] for r in rows] == ["0", "1", "2", "3"]
+    assert [r["present"] for r in rows] == ["0", "1", "1", "1"]
+    assert [float(r["x"]) for r in rows[1:]] == [7.0, 10.0, 13.0]  # the original frames 3, 6, 9
+    assert [r["range_m"] for r in rows] == ["", "897", "894", "891"]
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["fps"] == 10.0 and "one frame in 3" in meta["note"]
+    # and the result is a valid data set of the documented layout
+    ds = load_dataset(tmp_path / "out")
+    assert [s.name for s in ds.sequences] == ["SEQ"]
+
+
+def test_factor_scales_boxes_about_pixel_centres(tmp_path, study):
+    _dataset(tmp_path / "in", n=4)
+    assert study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--factor", "0.5"]) == 0
+    out = tmp_path / "out" / "SEQ"
+    got = list(read_frames(out / "video.mkv"))
+    assert len(got) == 4 and got[0].shape == (12, 16)
+    rows = _rows(out / "truth.csv")
+    x3, w3 = float(rows[3]["x"]), float(rows[3]["w"])
+    assert x3 == pytest.approx((7.0 + 0.5) * 0.5 - 0.5, abs=0.005) and w3 == pytest.approx(1.5)
+    assert json.loads((out / "meta.json").read_text())["fps"] == 30.0
+
+
+@pytest.mark.parametrize("args", [["--every", "0"], ["--factor", "0.01"]])
+def test_bad_options_are_refused(tmp_path, study, args, capsys):
+    _dataset(tmp_path / "in", n=2)
+    with pytest.raises(SystemExit) as e:
+        study.main([str(tmp_path / "in"), str(tmp_path / "out"), *args])
+    assert e.value.code == 2
+    assert not (tmp_path / "out").exists()
