@@ -2139,4 +2139,107 @@ mod tests {
         x[600] = -1e8;
         assert_eq!(sum_f64(&x).to_bits(), sum_f64_blocks(&x).to_bits());
     }
+
+    /// Every pixel of the fixed kernels is the term-by-term formula of eq. (1)–(2) in the kernel's
+    /// order, and the sum and maximum they return are [`sum_f64`] and [`row_max`] of the run they
+    /// write, bit for bit: 6 and 9 cells, equal, stay-first and unequal weights, with and without a mask, u8 and
+    /// f32 measurements, runs of every length around the block (64), lane (8) and wide (16) sizes,
+    /// and a wide dynamic range (so another summation order would round differently).
+    #[test]
+    fn fixed_kernels_equal_the_term_by_term_formula_bit_for_bit() {
+        let mut seed = 5u64;
+        let mut rnd = move || {
+            let u = lcg(&mut seed);
+            let e = (lcg(&mut seed) * 30.0) as i32 - 15;
+            (u as f32) * 2f32.powi(e)
+        };
+        for cells in [6usize, 9] {
+            for weights in 0..3 {
+                let coef: Vec<f32> = (0..cells)
+                    .map(|k| match weights {
+                        0 => 0.11,
+                        1 => {
+                            if k == 0 {
+                                0.5
+                            } else {
+                                0.07
+                            }
+                        }
+                        _ => 0.03 + 0.01 * k as f32,
+                    })
+                    .collect();
+                for masked in [false, true] {
+                    for n in [
+                        1usize, 7, 8, 15, 16, 17, 63, 64, 65, 127, 128, 129, 300, 636, 638,
+                    ] {
+                        let srcs: Vec<Vec<f32>> = (0..cells)
+                            .map(|_| (0..n).map(|_| rnd()).collect())
+                            .collect();
+                        let refs: Vec<&[f32]> = srcs.iter().map(|v| v.as_slice()).collect();
+                        let yu: Vec<u8> =
+                            (0..n).map(|_| (rnd() * 255.0).min(255.0) as u8).collect();
+                        let yf: Vec<f32> = (0..n).map(|_| rnd() * 10.0).collect();
+                        let m: Vec<f32> =
+                            (0..n).map(|c| if c % 3 == 0 { 0.0 } else { 1.0 }).collect();
+                        let mask = masked.then_some(m.as_slice());
+                        let (beta, scale) = (1.5e-7f32, 0.7f32);
+                        let check = |out: &[f32], got: (f64, f32), y: &dyn Fn(usize) -> f32| {
+                            for c in 0..n {
+                                let v = |k: usize| refs[k][c];
+                                let acc = match weights {
+                                    0 => beta + coef[0] * (1..cells).fold(v(0), |a, k| a + v(k)),
+                                    1 => {
+                                        beta + coef[0] * v(0)
+                                            + coef[1] * (2..cells).fold(v(1), |a, k| a + v(k))
+                                    }
+                                    _ => (1..cells)
+                                        .fold(beta + coef[0] * v(0), |a, k| a + coef[k] * v(k)),
+                                };
+                                let b = match mask {
+                                    Some(m) => scale * y(c) * m[c] + 1.0,
+                                    None => scale * y(c) + 1.0,
+                                };
+                                assert_eq!(
+                                    out[c].to_bits(),
+                                    (acc * b).to_bits(),
+                                    "pixel {c} n {n}"
+                                );
+                            }
+                            assert_eq!(got.0.to_bits(), sum_f64(out).to_bits(), "sum, n {n}");
+                            assert_eq!(got.1.to_bits(), row_max(out).to_bits(), "max, n {n}");
+                        };
+                        let run = |out: &mut [f32], a_u8: Option<&[u8]>| match a_u8 {
+                            Some(yu) => {
+                                let a = KernelArgs {
+                                    srcs: &refs,
+                                    coef: &coef,
+                                    beta,
+                                    scale,
+                                    y: yu,
+                                    mask,
+                                };
+                                fused_kernel(&a, out)
+                            }
+                            None => {
+                                let a = KernelArgs {
+                                    srcs: &refs,
+                                    coef: &coef,
+                                    beta,
+                                    scale,
+                                    y: &yf[..],
+                                    mask,
+                                };
+                                fused_kernel(&a, out)
+                            }
+                        };
+                        let mut out = vec![0.0f32; n];
+                        let got = run(&mut out, Some(&yu));
+                        check(&out, got, &|c| yu[c] as f32);
+                        let got = run(&mut out, None);
+                        check(&out, got, &|c| yf[c]);
+                    }
+                }
+            }
+        }
+    }
 }
