@@ -11,8 +11,10 @@ of the worker pool (``SKYSENTRY_JOIN_POOL=0``: what running the caller's share i
 likelihood, the scene/image filter bank with the posterior shift, rules, M-of-N confirmation) on a
 panning textured scene, so that the motion estimate and the shifts run every frame; the
 memory-bandwidth bound of the HMM step (bytes it must move per frame ÷ this machine's measured copy
-bandwidth); and the peak memory of a detector process at the largest size. Speed is never asserted:
-this prints (and optionally saves) a table.
+bandwidth); and the peak memory of a detector process at the largest size. The speed-up's two
+sides, the paper front end and the numpy whole, are timed in alternating rounds
+(:func:`_time_interleaved`), and the range of the rounds' ratios is printed beside it. Speed is never
+asserted: this prints (and optionally saves) a table.
 """
 
 from __future__ import annotations
@@ -106,7 +108,9 @@ def _pan_frames(h: int, w: int, n: int = 8, seed: int = 0) -> list[np.ndarray]:
     ]
 
 
-def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200) -> tuple[float, float]:
+def _time(
+    fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: int = 200
+) -> tuple[float, float]:
     """(best, median) seconds per call of ``fn(i)`` over repetitions filling ``budget`` seconds. The
     machine is shared, so the best repetition is the least disturbed one (as ``timeit`` reports)."""
     fn(0)  # warm-up
@@ -119,6 +123,47 @@ def _time(fn: Callable[[int], Any], budget: float, min_reps: int = 3, max_reps: 
         times.append(time.perf_counter() - t)
         i += 1
     return min(times), statistics.median(times)
+
+
+def _time_interleaved(
+    fns: dict[str, Callable[[int], Any]], budget: float, rounds: int = 5, max_reps: int = 200
+) -> dict[str, dict[str, Any]]:
+    """Time several ``fn(i)`` in ``rounds`` alternating rounds (a, b, a, b, …), each round giving
+    every function ``budget / rounds / len(fns)`` seconds and at most ``max_reps / rounds``
+    repetitions (at least one). Returns per name the best and median seconds per call over all
+    rounds and the best of each round (``round_best``).
+
+    The speed-up of ``skysentry bench detect`` is a ratio of two such timings. Timed one after the
+    other, the two sides sampled different seconds of a shared machine whose speed drifts within
+    minutes, and the faster side's repetitions filled only a few tens of milliseconds; alternated,
+    both sample the same stretch of time, and the per-round ratios show how much the machine moved.
+    The ratio of two overall bests lies within the range of the rounds' ratios (min n / min o is at
+    least n_a / o_a for numpy's best round a and at most n_b / o_b for ours, b).
+    """
+    if rounds < 1 or not fns:
+        raise ValueError("_time_interleaved: needs at least one round and one function")
+    per = budget / rounds / len(fns)
+    reps = max(1, max_reps // rounds)
+    out: dict[str, dict[str, Any]] = {k: {"times": [], "round_best": []} for k in fns}
+    for fn in fns.values():
+        fn(0)  # warm-up
+    i = 0
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            times: list[float] = []
+            start = time.perf_counter()
+            while len(times) < reps and (not times or time.perf_counter() - start < per):
+                t = time.perf_counter()
+                fn(i)
+                times.append(time.perf_counter() - t)
+                i += 1
+            out[name]["times"] += times
+            out[name]["round_best"].append(min(times))
+    for v in out.values():
+        v["best"] = min(v["times"])
+        v["median"] = statistics.median(v["times"])
+        del v["times"]
+    return out
 
 
 def copy_bandwidth(nbytes: int = 256 * 2**20, reps: int = 5) -> float:
@@ -220,7 +265,20 @@ def run_bench(
         y = _core.morphology(frames[0])
         t_morph, _ = _time(lambda i: _core.morphology(frames[i % 2]), budget)  # noqa: B023
         t_hmm, _ = _time(lambda i: hf.step(y), budget)  # noqa: B023
-        t_full, t_full_med = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
+        ref = NumpyFrontEnd((h, w))
+        # the two sides of the speed-up in alternating rounds (see _time_interleaved)
+        pair = _time_interleaved(
+            {
+                "ours": lambda i: det.step(frames[i % 2]),  # noqa: B023
+                "numpy": lambda i: ref.step(frames[i % 2]),  # noqa: B023
+            },
+            budget + numpy_budget,
+        )
+        t_full, t_full_med = pair["ours"]["best"], pair["ours"]["median"]
+        t_np_full = pair["numpy"]["best"]
+        round_ratios = [
+            n / o for o, n in zip(pair["ours"]["round_best"], pair["numpy"]["round_best"], strict=True)
+        ]
         _core.set_simd_level("baseline")
         try:
             t_base, _ = _time(lambda i: det.step(frames[i % 2]), budget)  # noqa: B023
@@ -230,11 +288,9 @@ def run_bench(
         pan = _pan_frames(h, w)
         real = Detector((h, w))
         t_real, t_real_med = _time(lambda i: real.step(pan[i % len(pan)]), budget)  # noqa: B023
-        ref = NumpyFrontEnd((h, w))
         t_np_morph, _ = _time(lambda i: ref.morphology(frames[i % 2]), numpy_budget)  # noqa: B023
         t_np_hmm, _ = _time(lambda i: ref.hmm(y), numpy_budget)  # noqa: B023
         t_np_rules, _ = _time(lambda i: ref.rules(), numpy_budget)  # noqa: B023
-        t_np_full, _ = _time(lambda i: ref.step(frames[i % 2]), numpy_budget)  # noqa: B023
         hmm_bytes = 12 * h * w  # read previous state + read y + write next state, f32
         bound_fps = bw / hmm_bytes
         rows.append(
@@ -254,6 +310,7 @@ def run_bench(
                 "np_rules_fps": 1 / t_np_rules,
                 "np_full_fps": 1 / t_np_full,
                 "speedup": t_np_full / t_full,
+                "speedup_rounds": [min(round_ratios), max(round_ratios)],
                 "hmm_bytes_per_frame": hmm_bytes,
                 "hmm_bound_fps": bound_fps,
                 "hmm_vs_bound": bound_fps * t_hmm,
@@ -272,6 +329,12 @@ def run_bench(
     }
 
 
+def _rounds(row: dict[str, Any]) -> str:
+    """`` (a–b×)``: the range of the speed-up over the alternating rounds (absent in older JSON)."""
+    r = row.get("speedup_rounds")
+    return f" ({r[0]:.1f}–{r[1]:.1f}×)" if r else ""
+
+
 def format_table(res: dict[str, Any]) -> str:
     lines = [
         f"copy bandwidth (numpy.copyto, read+write): {res['copy_bandwidth_gbs']:.1f} GB/s; RAYON_NUM_THREADS={res['rayon_threads']}; "
@@ -281,7 +344,8 @@ def format_table(res: dict[str, Any]) -> str:
         f"worker pool: {res.get('pool', {}).get('threads', '?')} threads, the calling thread "
         f"{'one of them' if res.get('pool', {}).get('caller_in_pool') else 'outside'}"
         " ('paper, outside pool' = a fresh process with SKYSENTRY_JOIN_POOL=0)",
-        "fps = best repetition (median of the whole front ends in brackets); speed-up = paper front end ÷ numpy whole",
+        "fps = best repetition (median of the whole front ends in brackets); speed-up = paper front end ÷ numpy whole, "
+        "the two timed in 5 alternating rounds (the range of the rounds' ratios in brackets)",
         "",
         "| size | morphology | HMM+rules | paper front end | paper, baseline | paper, outside pool | numpy morph | numpy HMM | numpy rules | numpy whole | speed-up | real front end | HMM bound | HMM / bound |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -292,7 +356,7 @@ def format_table(res: dict[str, Any]) -> str:
             f"{r['full_baseline_simd_fps']:.0f} | {r.get('full_outside_pool_fps', float('nan')):.0f} "
             f"({r.get('full_outside_pool_fps_median', float('nan')):.0f}) | "
             f"{r['np_morph_fps']:.0f} | "
-            f"{r['np_hmm_fps']:.1f} | {r['np_rules_fps']:.1f} | {r['np_full_fps']:.1f} | {r['speedup']:.1f}× | "
+            f"{r['np_hmm_fps']:.1f} | {r['np_rules_fps']:.1f} | {r['np_full_fps']:.1f} | {r['speedup']:.1f}×{_rounds(r)} | "
             f"{r['real_fps']:.0f} ({r['real_fps_median']:.0f}) | {r['hmm_bound_fps']:.0f} | {r['hmm_vs_bound']:.2f}× |"
         )
     m = res["memory"]
