@@ -7,7 +7,7 @@ with its attitude. Seed 000's filter assumes a still image, so its posterior sta
 correlation (Kuglin & Hines) of Hanning-windowed copies reduced by ``reduce`` with area averaging
 (OpenCV), the integer peak refined to sub-pixel by the side-peak ratio of Foroosh, Zerubia & Berthod
 (IEEE TIP 11(3), 2002): ``δ = C(±1) / (C(±1) + C(0))`` toward the larger neighbour. On a textured
-640×512 scene reduced to 160×128 it measures sub-pixel shifts to ≈ 0.03 px (tests/test_motion.py);
+640×512 scene reduced to 160×128 it measures sub-pixel shifts to ≈ 0.03 px (tests/test_realvideo.py checks 0.1 px);
 ``cv2.phaseCorrelate``'s own sub-pixel step was tried first and is biased toward the integer (a
 0.5-px shift read as 0.05 px), which would let a clutter background drift off the scene. The
 detector then moves the HMM posterior with it before the prediction step (the core's
