@@ -803,6 +803,9 @@ def test_watch_on_a_video_uses_the_real_profile_with_the_shipped_thresholds(
     assert main(["watch", str(video), "--camera", str(camera_file), "--events", str(ev)]) == 0
     err = capsys.readouterr().err
     assert "watch: detector: real profile" in err and "thresholds_real.json" in err
+    # a 10 fps video against thresholds calibrated at 30 fps: one warning line (docs/evaluation.md)
+    warn = [x for x in err.splitlines() if x.startswith("skysentry: warning:")]
+    assert len(warn) == 1 and "calibrated on 30 fps footage, this source is 10 fps" in warn[0]
     start = json.loads(ev.read_text().splitlines()[0])
     det = start["vision"]["detector"]
     assert det["profile"] == "real" and det["polarity"] in shipped["polarities"]

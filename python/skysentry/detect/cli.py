@@ -326,6 +326,7 @@ def _build_config(args: argparse.Namespace) -> Any:
 
         th_file = load_thresholds(args.thresholds)
         over["thresholds"] = th_file.detector_thresholds()
+        args._thresholds_file = th_file
     if args.mask is not None:
         over["mask"] = _load_mask(args.mask)
     try:
@@ -382,6 +383,39 @@ def _build_config(args: argparse.Namespace) -> Any:
     return cfg
 
 
+def source_fps(src: Path) -> float | None:
+    """The frame rate of a source: its ``meta.json``'s ``fps`` (docs/datasets.md), else a video file's
+    own (OpenCV), else None (a frames folder without meta.json)."""
+    from ..video import source_meta
+
+    v = source_meta(src).get("fps") if src.exists() else None
+    if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
+        return float(v)
+    if src.is_file():
+        import cv2
+
+        cap = cv2.VideoCapture(str(src))
+        f = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        cap.release()
+        if math.isfinite(f) and f > 0:
+            return f
+    return None
+
+
+def _warn_frame_rate(args: argparse.Namespace, cfg: Any, src: Path) -> None:
+    """Warn (stderr) when the thresholds in use — a ``--thresholds`` file, or the shipped ones of the
+    default real profile — were calibrated at frame rates far from the source's
+    (:meth:`~skysentry.detect.thresholds_file.ThresholdsFile.frame_rate_mismatch`)."""
+    import sys
+
+    from .thresholds_file import thresholds_in_use
+
+    th_file = thresholds_in_use(getattr(args, "_thresholds_file", None), cfg)
+    msg = th_file.frame_rate_mismatch(source_fps(src)) if th_file is not None else None
+    if msg:
+        print(f"skysentry: warning: {msg}", file=sys.stderr)
+
+
 def run_detect(args: argparse.Namespace) -> int:
     from .._io import atomic_open, atomic_path, commit_outputs, progress
     from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
@@ -419,6 +453,7 @@ def run_detect(args: argparse.Namespace) -> int:
         if sky is not None:
             cfg = dataclasses.replace(cfg, mask=sky)
             print(f"sky mask: automatic, {100.0 * float(sky.mean()):.1f} % of the frame searched")
+    _warn_frame_rate(args, cfg, src)
     total = frame_count(src)
     frames = read_frames(src)
     extras = _Extras(args, src, cfg)
@@ -502,14 +537,7 @@ class _Extras:
         if args.record:
             from ..onboard.record import DetectionRecorder
 
-            fps = 10.0
-            if src.is_file():
-                import cv2
-
-                cap = cv2.VideoCapture(str(src))
-                v = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
-                cap.release()
-                fps = v if math.isfinite(v) and v > 0 else fps
+            fps = source_fps(src) or 10.0
             self.recorder = DetectionRecorder(
                 args.record, fps=fps, se=cfg.se, thresholds=cfg.thresholds, fourcc=args.record_fourcc
             )

@@ -11,7 +11,7 @@ A thresholds file is JSON (strict: ``-inf`` is written as the string ``"-inf"``)
      "detector": {DetectorConfig.to_dict() without thresholds, mask, search_mask, polarity},
      "evaluate": {"polarity": "auto", "sky": "auto", "sky_margin": 4, "sky_ground": "auto", "border": 4,
                   "evidence_border": 2, "mask": null},
-     "polarities": ["both", "bright"],
+     "polarities": ["both", "bright"], "frame_rates": [30.0],
      "thresholds": {"greedy1": 0.61, "greedy2": 0.0123, "isd": 5.2, "baseline": 41.0},
      "in_sample": {...}, "cross_validation": {...} or null}
 
@@ -24,6 +24,15 @@ configuration in use differs from the file's ``detector``, when the detector's p
 file's ``polarities``, and (for ``evaluate``) when an evaluate option that changes the statistics differs
 from the file's ``evaluate``; ``force=True`` (``--force-thresholds``) uses it anyway and returns the
 differences so the caller can warn.
+
+**Frame rate.** The detector's parameters count frames (the transition patch moves ≤ 1 px a frame,
+the clutter background learns per frame, confirmation counts frames), so the same thresholds mean a
+different false-alarm rate at another frame rate: the dev + real clips at 15 and 10 fps gave ≈ 8
+false-alarm events an hour at the thresholds calibrated at 30 fps (docs/evaluation.md, "Robustness
+to frame rate"). ``frame_rates`` (files from session 11 on) lists the calibration data's rates, and
+:meth:`ThresholdsFile.frame_rate_mismatch` says when a source's rate is outside
+:data:`FRAME_RATE_TOLERANCE` of all of them — a warning, not a refusal: the file is still the best
+guess until the sensor is calibrated.
 """
 
 from __future__ import annotations
@@ -43,6 +52,7 @@ from ..errors import InputError, InvalidValueError
 __all__ = [
     "EVALUATE_STAT_OPTIONS",
     "FORMAT",
+    "FRAME_RATE_TOLERANCE",
     "FORMAT_VERSION",
     "SHIPPED_REAL",
     "ThresholdsFile",
@@ -50,9 +60,12 @@ __all__ = [
     "load_shipped_thresholds",
     "load_thresholds",
     "shipped_thresholds_path",
+    "thresholds_in_use",
     "write_thresholds",
 ]
 
+#: A source's frame rate fits a file's when their ratio is within this factor (either way).
+FRAME_RATE_TOLERANCE = 4.0 / 3.0
 FORMAT = "skysentry-thresholds"
 FORMAT_VERSION = 1
 #: The shipped thresholds of the real-video profile (package data, re-made by scripts/calibrate_defaults.sh).
@@ -133,6 +146,26 @@ class ThresholdsFile:
                 out[key] = h if math.isfinite(h) else _STAT_LOW[key]
         return out
 
+    @property
+    def frame_rates(self) -> tuple[float, ...]:
+        """Frame rates (fps) of the calibration data; () for a file that does not record them."""
+        return tuple(self.record.get("frame_rates") or ())
+
+    def frame_rate_mismatch(self, fps: float | None) -> str | None:
+        """A one-line warning when ``fps`` is outside :data:`FRAME_RATE_TOLERANCE` of every
+        calibration frame rate; None when it fits, or when either side does not know its rate."""
+        rates = self.frame_rates
+        if fps is None or not rates or not (math.isfinite(fps) and fps > 0):
+            return None
+        if any(1.0 / FRAME_RATE_TOLERANCE <= fps / r <= FRAME_RATE_TOLERANCE for r in rates):
+            return None
+        shown = ", ".join(f"{r:g}" for r in rates)
+        return (
+            f"{self.path.name}: thresholds calibrated on {shown} fps footage, this source is {fps:g} fps: "
+            "the detector counts frames, so its false-alarm rate changes with the frame rate "
+            "(docs/evaluation.md, Robustness to frame rate); calibrate on footage of this sensor"
+        )
+
     def differences(
         self, detector: Any, *, polarity: str | None = None, evaluate: Mapping[str, Any] | None = None
     ) -> list[str]:
@@ -200,6 +233,14 @@ def _from_record(data: Any, p: Path) -> ThresholdsFile:
         raise InputError(f"{p}: 'far_per_hour' must be a number >= 0, got {far!r}")
     if not all(isinstance(x, str) for x in data["polarities"]):
         raise InputError(f"{p}: 'polarities' must be a list of strings")
+    rates = data.get("frame_rates")
+    if rates is not None and (
+        not isinstance(rates, list)
+        or not all(
+            isinstance(r, int | float) and not isinstance(r, bool) and math.isfinite(r) and r > 0 for r in rates
+        )
+    ):
+        raise InputError(f"{p}: 'frame_rates' must be a list of positive numbers (fps), got {rates!r}")
     return ThresholdsFile(
         path=p,
         thresholds=th,
@@ -237,6 +278,23 @@ def write_thresholds(path: str | os.PathLike[str], record: Mapping[str, Any]) ->
 def shipped_thresholds_path() -> Path:
     """Path of the shipped real-video thresholds (package data; it may not exist in a development tree)."""
     return Path(str(resources.files("skysentry.detect").joinpath(SHIPPED_REAL)))
+
+
+def thresholds_in_use(explicit: ThresholdsFile | None, detector: Any) -> ThresholdsFile | None:
+    """The thresholds file behind a detector configuration: ``explicit`` (``--thresholds FILE``) when
+    given, else the shipped file when the configuration is the real profile with exactly the shipped
+    thresholds, else None (thresholds set by hand, or the paper profile's)."""
+    if explicit is not None:
+        return explicit
+    if getattr(detector, "profile", None) != "real" or not getattr(detector, "thresholds", None):
+        return None
+    try:
+        shipped = load_shipped_thresholds()
+    except InputError:
+        return None
+    if shipped is None or dict(detector.thresholds) != shipped.detector_thresholds():
+        return None
+    return shipped
 
 
 def load_shipped_thresholds() -> ThresholdsFile | None:

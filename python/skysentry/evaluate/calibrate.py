@@ -194,6 +194,7 @@ def calibration_record(
             "mask": cfg.mask,
         },
         "polarities": sorted(set(st.polarities.values())),
+        "frame_rates": sorted({float(st.fps[n]) for n in st.truths}),
         "thresholds": {r: c.threshold for r, c in cal.items()},
         "threshold_scale": {"isd": "-log10 X^{N+1} (the detector's isd_log10)"},
         "calibration": {r: c.to_dict() for r, c in cal.items()},

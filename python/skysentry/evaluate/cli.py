@@ -350,6 +350,12 @@ def _run(args: argparse.Namespace) -> int:
     if th is not None:
         from .fixed import score_thresholds
 
+        for fps in sorted(set(ev.fps.values())):
+            msg = th.frame_rate_mismatch(fps)
+            if msg:
+                n = sum(1 for v in ev.fps.values() if v == fps)
+                print(f"skysentry: warning: {msg} ({n} sequence{'s' if n != 1 else ''})", file=sys.stderr)
+
         fixed = score_thresholds(
             ev.tracks,
             ev.truths,

@@ -279,6 +279,7 @@ def _watch(args: argparse.Namespace) -> int:
         raise InvalidValueError(f"--max-frames: must be >= 1, got {args.max_frames}")
     camera = load_camera(args.camera) if args.camera else None
     vision, why = load_vision(args.config, camera, args.rule, source=args.source)
+    th = None
     if args.thresholds is not None:
         import dataclasses
 
@@ -313,6 +314,14 @@ def _watch(args: argparse.Namespace) -> int:
         )
     source = open_source(args.source, vision=vision, speed=speed, realtime=args.realtime)
     print(f"watch: {why}", file=sys.stderr, flush=True)
+    from ..detect.thresholds_file import thresholds_in_use
+
+    th_file = thresholds_in_use(th, vision.detector)
+    if th_file is not None and not simulated_source(args.source):
+        # the detector counts frames: thresholds from another frame rate mean another false-alarm rate
+        msg = th_file.frame_rate_mismatch((camera.fps if camera is not None else None) or source.fps)
+        if msg:
+            print(f"skysentry: warning: {msg}", file=sys.stderr, flush=True)
     outputs: list[Any] = []
     link = None
     try:
