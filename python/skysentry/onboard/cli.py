@@ -314,14 +314,6 @@ def _watch(args: argparse.Namespace) -> int:
         )
     source = open_source(args.source, vision=vision, speed=speed, realtime=args.realtime)
     print(f"watch: {why}", file=sys.stderr, flush=True)
-    from ..detect.thresholds_file import thresholds_in_use
-
-    th_file = thresholds_in_use(th, vision.detector)
-    if th_file is not None and not simulated_source(args.source):
-        # the detector counts frames: thresholds from another frame rate mean another false-alarm rate
-        msg = th_file.frame_rate_mismatch((camera.fps if camera is not None else None) or source.fps)
-        if msg:
-            print(f"skysentry: warning: {msg}", file=sys.stderr, flush=True)
     outputs: list[Any] = []
     link = None
     try:
@@ -381,6 +373,15 @@ def _watch(args: argparse.Namespace) -> int:
                 detector_profile=why,
                 vision=vision.to_dict(),
             )
+        # after every start-up check (a failure there stays the run's one error line): the detector
+        # counts frames, so thresholds from another frame rate mean another false-alarm rate
+        from ..detect.thresholds_file import thresholds_in_use
+
+        th_file = thresholds_in_use(th, vision.detector)
+        if th_file is not None and not simulated_source(args.source):
+            msg = th_file.frame_rate_mismatch((camera.fps if camera is not None else None) or source.fps)
+            if msg:
+                print(f"skysentry: warning: {msg}", file=sys.stderr, flush=True)
         summary = watch.run()
         if events is not None:
             events.write("stop", **summary)
