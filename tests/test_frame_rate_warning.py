@@ -135,3 +135,19 @@ def test_evaluate_warns_once_per_rate(calibrated, tmp_path, capsys):
     assert rc == 0 and "at fixed thresholds" in text
     warn = [x for x in err.splitlines() if "warning" in x]
     assert len(warn) == 1 and "this source is 30 fps" in warn[0] and warn[0].endswith("(2 sequences)")
+
+
+def test_a_run_that_fails_keeps_its_one_error_line(calibrated, tmp_path, capsys):
+    _, ds, out = calibrated
+    fast = _with_fps(ds / "a_target", tmp_path / "fast", 30.0)
+    import cv2
+    import numpy as np
+
+    cv2.imwrite(str(fast / "frames" / "000020.png"), np.zeros((10, 12), np.uint8))  # shape changes mid-stream
+    stats = tmp_path / "s.csv"
+    rc, _, err = _run(
+        capsys, "detect", fast / "frames", "--thresholds", out, "--no-progress", "--sky", "off", "--stats", stats
+    )
+    lines = [x for x in err.splitlines() if x]
+    assert rc == 2 and len(lines) == 1 and lines[0].startswith("skysentry: error:"), err
+    assert not stats.exists()

@@ -453,7 +453,6 @@ def run_detect(args: argparse.Namespace) -> int:
         if sky is not None:
             cfg = dataclasses.replace(cfg, mask=sky)
             print(f"sky mask: automatic, {100.0 * float(sky.mean()):.1f} % of the frame searched")
-    _warn_frame_rate(args, cfg, src)
     total = frame_count(src)
     frames = read_frames(src)
     extras = _Extras(args, src, cfg)
@@ -482,6 +481,8 @@ def run_detect(args: argparse.Namespace) -> int:
             if det is None:
                 raise InputError(f"{src}: no frames")
             extras.close()
+            # after the run (an input that fails mid-stream keeps its one error line)
+            _warn_frame_rate(args, cfg, src)
         except BaseException:
             extras.abort()
             raise
