@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skysentry._io import atomic_dir, atomic_open, atomic_path, commit_outputs, public_message
+from skysentry._io import atomic_dir, atomic_open, atomic_path, commit_outputs, public_message, read_json
 from skysentry.detect import Detector, DetectorConfig, HmmFilter
 from skysentry.errors import InputError, InvalidValueError, StateError
 
@@ -152,3 +152,29 @@ def test_nested_output_sets_commit_with_the_outer_one(tmp_path: Path) -> None:
                 fh.write("b")
             raise RuntimeError("later failure")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_read_json_fails_only_as_oserror_or_valueerror(tmp_path: Path) -> None:
+    """Every way a JSON input can fail is an OSError or a ValueError, so one ``except`` at each reader
+    names the file (a deep nesting used to escape as RecursionError, a traceback)."""
+    good = tmp_path / "good.json"
+    good.write_text('{"fps": 30, "deep": [[[1]]]}')
+    assert read_json(good) == {"fps": 30, "deep": [[[1]]]}
+    with pytest.raises(FileNotFoundError):
+        read_json(tmp_path / "missing.json")
+    with pytest.raises(OSError):
+        read_json(tmp_path)  # a folder
+    cases = {
+        "syntax.json": b"{fps: 30}",
+        "bytes.json": b"\xff\xfe\x00\x9c",
+        "deep.json": b"[" * 100_000 + b"]" * 100_000,
+        "deep_object.json": b'{"a": ' * 50_000 + b"1" + b"}" * 50_000,
+        "long_int.json": b'{"fps": ' + b"9" * 5001 + b"}",
+    }
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError) as info:
+            read_json(tmp_path / name)
+        assert type(info.value) is not RecursionError and "\n" not in str(info.value), name
+    with pytest.raises(ValueError, match="nested too deeply"):
+        read_json(tmp_path / "deep.json")

@@ -128,6 +128,10 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "json_unknown_field": lambda p: p.write_text('{"polarity": "dark", "colour": "red"}\n'),
     "json_scale_overflow": lambda p: p.write_text('{"scale": 1e39}\n'),
     "json_bad_threshold": lambda p: p.write_text('{"thresholds": {"greedy1": 7}}\n'),
+    # valid JSON the parser cannot take: nested deeper than its recursion limit, an integer longer
+    # than Python converts (both used to escape as RecursionError / a message naming no file)
+    "json_deep": lambda p: p.write_text("[" * 100_000 + "]" * 100_000 + "\n"),
+    "json_huge_int": lambda p: p.write_text('{"fps": ' + "9" * 5001 + "}\n"),
     "track": lambda p: p.write_text(TRACK),
     "track_missing_column": lambda p: p.write_text("t,x,y,sx\n0,1,2,3\n"),
     "track_not_number": lambda p: p.write_text("t,x,y,sx,sy\n0,1,2,3,4\n0.07,one,2,3,4\n"),
@@ -153,6 +157,8 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     ),
     "dataset_truth_binary": lambda p: _dataset(p, truth_bytes=BINARY),
     "dataset_meta_binary": lambda p: _dataset(p, meta=BINARY),
+    "dataset_meta_deep": lambda p: _dataset(p, meta=("[" * 100_000 + "]" * 100_000).encode()),
+    "dataset_meta_huge_int": lambda p: _dataset(p, meta=('{"fps": ' + "9" * 5001 + "}").encode()),
 }
 
 

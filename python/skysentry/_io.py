@@ -3,6 +3,8 @@
 * :func:`atomic_path` / :func:`atomic_open`: one output file, written under a hidden temporary name
   beside it and renamed onto it only when the block succeeds.
 * :func:`atomic_dir`: one output folder, written under a hidden temporary name and renamed at the end.
+* :func:`read_json`: a JSON input file parsed with every way it can fail as ``OSError`` or
+  ``ValueError`` (so a caller's one ``except`` names the file for each of them).
 * :class:`OutputSet` (``with commit_outputs():``): every output of one command together. Inside it,
   the renames of :func:`atomic_path` and :func:`atomic_dir` are deferred until the block ends without an
   error, so a command's outputs appear together or not at all (docs/errors.md). Writes into a folder
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import json
 import os
 import shutil
 import sys
@@ -35,6 +38,7 @@ __all__ = [
     "discard_new_dir_on_error",
     "progress",
     "public_message",
+    "read_json",
 ]
 
 T = TypeVar("T")
@@ -44,6 +48,22 @@ _CURRENT: contextvars.ContextVar[OutputSet | None] = contextvars.ContextVar("sky
 _TEMP_NAMES: dict[str, str] = {}
 #: temporary folders being written (writes inside them are renamed at once)
 _STAGING_DIRS: set[str] = set()
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """The JSON document in the file ``path`` (UTF-8).
+
+    Every failure is one of two kinds, each with a one-line message for the caller to put after the
+    file's name: ``OSError`` (``FileNotFoundError`` when it does not exist) or ``ValueError`` — bad
+    syntax (``json.JSONDecodeError``), undecodable bytes (``UnicodeDecodeError``), an integer longer
+    than Python converts (``int_max_str_digits``), or arrays/objects nested too deeply for the parser
+    (``RecursionError`` in ``json``, raised here as ``ValueError``).
+    """
+    text = Path(path).read_text(encoding="utf-8")
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError("arrays or objects nested too deeply") from None
 
 
 def _remember(tmp: Path, target: Path) -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_path
+from ._io import atomic_path, read_json
 from .errors import DtypeError, InputError, InvalidValueError, ShapeError
 
 __all__ = ["IMAGE_SUFFIXES", "frame_count", "image_files", "read_frames", "write_frames", "write_video"]
@@ -151,15 +151,14 @@ def source_meta(source: str | os.PathLike[str]) -> dict:
     """The ``meta.json`` that describes a frame source (docs/datasets.md): the one in the folder itself
     (a frames folder) or beside it (``SEQ/video.mp4``, ``SEQ/frames``), as a dict; ``{}`` when there is
     none. An unreadable or non-object ``meta.json`` is an InputError naming it."""
-    import json
 
     p = Path(source)
     for folder in ([p] if p.is_dir() else []) + [p.parent]:
         meta = folder / "meta.json"
         if meta.is_file():
             try:
-                data = json.loads(meta.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                data = read_json(meta)
+            except (OSError, ValueError) as exc:
                 raise InputError(f"{meta}: not a readable JSON file ({exc})") from None
             if not isinstance(data, dict):
                 raise InputError(f"{meta}: expected a JSON object")

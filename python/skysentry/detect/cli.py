@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -53,14 +52,15 @@ def _threshold(text: str) -> tuple[str, float]:
 def load_patch_file(path: str | Path) -> Any:
     """Read ``--patch FILE``: a JSON object ``{"offsets": [[dr, dc], ...], "weights": [...]}``, a list
     of ``[dr, dc, weight]`` triples (one patch), or a list of either (a filter bank)."""
+    from .._io import read_json
     from ..errors import InputError, InvalidValueError
 
     p = Path(path)
     try:
-        data = json.loads(p.read_text())
+        data = read_json(p)
     except FileNotFoundError:
         raise InputError(f"--patch: {p}: no such file (expected 'paper', 'full' or a JSON file)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:
         raise InputError(f"--patch: {p}: not readable JSON ({exc})") from None
 
     def is_triples(x: Any) -> bool:

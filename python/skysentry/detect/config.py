@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_open
+from .._io import atomic_open, read_json
 from ..errors import InputError, InvalidValueError, ShapeError
 
 __all__ = [
@@ -581,10 +581,10 @@ class DetectorConfig:
         """Read a config written by :meth:`save`."""
         p = Path(path)
         try:
-            data = json.loads(p.read_text())
+            data = read_json(p)
         except FileNotFoundError:
             raise InputError(f"{p}: no such file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:
             raise InputError(f"{p}: not a readable JSON config ({exc})") from None
         if not isinstance(data, dict):
             raise InputError(f"{p}: expected a JSON object")

@@ -46,7 +46,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_open
+from .._io import atomic_open, read_json
 from ..errors import InputError, InvalidValueError
 
 __all__ = [
@@ -203,10 +203,10 @@ def load_thresholds(path: str | os.PathLike[str]) -> ThresholdsFile:
     """Read and validate a thresholds file (InputError naming the file on any problem)."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = read_json(p)
     except FileNotFoundError:
         raise InputError(f"{p}: no such thresholds file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:
         raise InputError(f"{p}: not a readable JSON thresholds file ({exc})") from None
     return _from_record(data, p)
 

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._io import atomic_open
+from .._io import atomic_open, read_json
 from ..errors import InputError
 from .tables import read_statistics, write_statistics
 
@@ -101,7 +101,7 @@ def load_cached(
     key = cache_key(seq, cfg)
     csv_path, key_path = _paths(Path(root), seq, key)
     try:
-        stored = json.loads(key_path.read_text())
+        stored = read_json(key_path)  # (a corrupt key of any kind is a cache miss)
     except (OSError, ValueError):
         return None
     if not isinstance(stored, dict) or stored.get("key") != key or not csv_path.is_file():

@@ -14,7 +14,6 @@ for ``truth.csv``).
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .._io import read_json
 from ..errors import InputError
 
 __all__ = [
@@ -186,10 +186,10 @@ def read_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Parse and validate ``meta.json`` (keys :data:`META_KEYS`; extra keys are kept)."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = read_json(p)
     except OSError as exc:
         raise InputError(f"{p}: cannot read: {exc.strerror or exc}") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except ValueError as exc:
         raise InputError(f"{p}: invalid JSON: {exc}") from exc
     if not isinstance(data, dict):
         raise InputError(f"{p}: expected a JSON object")

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._io import read_json
 from ..errors import InputError, InvalidValueError
 from ..imageparams import CAMERA_TO_BODY, Camera, euler_to_rotation
 
@@ -152,9 +153,9 @@ def load_camera(path: str | os.PathLike[str]) -> CameraMount:
     """Read ``--camera FILE.json`` (module docstring); errors name the file."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text())
+        data = read_json(p)
     except FileNotFoundError:
         raise InputError(f"--camera: {p}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:
         raise InputError(f"--camera: {p}: not readable JSON ({exc})") from None
     return CameraMount.from_dict(data, source=f"--camera: {p}")

@@ -49,7 +49,8 @@ def _float(text: str, option: str, *, minimum: float | None = None) -> float:
     except ValueError:
         raise InvalidValueError(f"{option}: expected a number, got {text!r}") from None
     if not math.isfinite(v) or (minimum is not None and v < minimum):
-        raise InvalidValueError(f"{option}: must be a finite number >= {minimum:g}, got {text!r}")
+        bound = "" if minimum is None else f" >= {minimum:g}"
+        raise InvalidValueError(f"{option}: must be a finite number{bound}, got {text!r}")
     return v
 
 
@@ -117,6 +118,7 @@ def load_vision(
     """:func:`load_vision_config` and the startup log line that says which detector profile and why."""
     import dataclasses
 
+    from .._io import read_json
     from ..detect import DetectorConfig
     from ..errors import InputError, InvalidValueError
     from ..sim.vision import VisionConfig
@@ -128,10 +130,10 @@ def load_vision(
     if path is not None:
         p = Path(path)
         try:
-            data = json.loads(p.read_text())
+            data = read_json(p)
         except FileNotFoundError:
             raise InputError(f"--config: {p}: no such file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:
             raise InputError(f"--config: {p}: not readable JSON ({exc})") from None
         try:
             if isinstance(data, dict) and isinstance(data.get("vision"), dict):
@@ -293,15 +295,16 @@ def _watch(args: argparse.Namespace) -> int:
         why = f"detector: {det.profile} profile, thresholds {Path(args.thresholds).name} (--thresholds)"
     decision = None
     if args.decision:
+        from .._io import read_json
         from ..decide import DecisionConfig
 
         p = Path(args.decision)
         try:
-            decision = DecisionConfig.from_dict(json.loads(p.read_text()))
+            decision = DecisionConfig.from_dict(read_json(p))
             decision.validate()
         except FileNotFoundError:
             raise InputError(f"--decision: {p}: no such file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, TypeError, InvalidValueError) as exc:
+        except (OSError, ValueError, TypeError, InvalidValueError) as exc:
             raise InputError(f"--decision: {p}: {exc}") from None
     if args.mavlink:
         _need_pymavlink()

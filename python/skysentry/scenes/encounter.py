@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import progress
+from .._io import progress, read_json
 from ..errors import InputError, InvalidValueError
 from ..video import write_frames, write_video
 from .config import EncounterConfig, SequenceConfig
@@ -166,11 +166,11 @@ def scene_from_json(path: str | os.PathLike[str]) -> SequenceConfig:
     """Read a :class:`SequenceConfig` from a JSON file (as written to ``render.json``)."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{p}: cannot read render config: {exc}") from exc
+        data = read_json(p)
     except UnicodeDecodeError:
         raise InputError(f"{p}: not a text JSON file (undecodable bytes)") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read render config: {exc}") from exc
     try:
         return SequenceConfig.from_dict(data)
     except (InvalidValueError, TypeError, KeyError, AttributeError) as exc:

@@ -29,7 +29,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_open, atomic_path, progress
+from .._io import atomic_open, atomic_path, progress, read_json
 from ..errors import InputError, InvalidValueError
 from .core import (
     AVOIDANCE_PROFILES,
@@ -356,8 +356,8 @@ def _prepare_out(out: Path, cfg: Any, n: int, *, kind: str | None = None) -> Non
         meta["kind"] = kind
     if cfg_path.exists():
         try:
-            old = json.loads(cfg_path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            old = read_json(cfg_path)
+        except (OSError, ValueError) as exc:
             raise InputError(f"out: cannot read {cfg_path}: {exc}") from None
         if old.get("fingerprint") != meta["fingerprint"]:
             raise InputError(f"out: {out} holds a different campaign (fingerprint {old.get('fingerprint')}); use a new directory")

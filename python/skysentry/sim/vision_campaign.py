@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_open, progress
+from .._io import atomic_open, progress, read_json
 from ..errors import InputError, InvalidValueError
 from .campaign import (
     TABLE1_SPEEDS,
@@ -549,10 +549,10 @@ def load_vision_campaign_config(path: str | os.PathLike[str]) -> VisionCampaignC
     campaign's ``campaign.json`` (which holds it under ``"campaign"``) to repeat that campaign."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text())
+        data = read_json(p)
     except FileNotFoundError:
         raise InputError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:
         raise InputError(f"{p}: not a readable JSON configuration ({exc})") from None
     if isinstance(data, dict) and isinstance(data.get("campaign"), dict):
         data = data["campaign"]
