@@ -91,6 +91,13 @@ VALUE_FAMILIES: list[tuple[str, dict[str, str], str, tuple[str, ...], str]] = [
     ("detect frames", FRAMES, "--plot", ("out.xyz", "out", "out.png/", "out.gif"), "--plot"),
     # thresholds
     ("thresholds", {}, "--focal-px", POS_BAD, "--focal-px"),
+    # beyond the physical ranges the derivation fails inside, where the error could not name the option
+    ("thresholds", {}, "--focal-px", ("1e7", "1e300"), "--focal-px"),
+    ("thresholds", {}, "--dt", ("1e-320", "1e-5", "61"), "--dt"),
+    ("thresholds", {}, "--uav-speed", ("1001", "1e26"), "--uav-speed"),
+    ("thresholds", {}, "--kb-exponent", ("-1", "11", "1e26"), "--kb-exponent"),
+    ("thresholds", {}, "--t-xdel-t0", ("0", "1e26"), "--t-xdel-t0"),
+    ("decide track.csv", TRACK, "--kb-exponent", ("-1", "11"), "--kb-exponent"),
     ("thresholds", {}, "--dt", POS_BAD, "--dt"),
     ("thresholds", {}, "--uav-size", POS_BAD, "--uav-size"),
     ("thresholds", {}, "--ga-size", POS_BAD, "--ga-size"),
@@ -357,6 +364,10 @@ ONE_OFF: list[Case] = [
     C("evaluate far", "truth", far_D="dataset_truth_far"),
     C("evaluate bintruth", "truth.csv", bintruth_D="dataset_truth_binary"),
     C("evaluate badmeta", "meta.json", badmeta_D="dataset_meta_binary"),
+    # valid inputs one by one whose combination has no solution: said so, with the derivation's reason
+    C("thresholds --s-lim0-round 1", "no solution: s_lim0_round: S_LIM0"),
+    C("thresholds --r-max 1000", "no solution: r_max: eq. (10)"),
+    C("thresholds --own-speed 1 1000", "the threshold inputs have no solution"),
     # JSON inputs the parser cannot take (nested too deeply, an integer too long): one line naming the file
     C("evaluate badmeta", "meta.json", badmeta_D="dataset_meta_deep"),
     C("evaluate badmeta", "meta.json", badmeta_D="dataset_meta_huge_int"),

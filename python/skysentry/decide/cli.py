@@ -16,6 +16,17 @@ from .._args import check_grid, check_pair, finite_float, int_range, output_path
 _POS = positive_float()
 _NONNEG = finite_float(0.0)
 _FINITE = finite_float()
+# physical ranges of the threshold inputs: beyond them the derivation of Section V overflows or
+# divides by a vanishing step somewhere inside, and the error could no longer name the option
+_FOCAL = positive_float(1e6)  # px
+_DT = finite_float(1e-4, 60.0)  # s: a camera's sampling interval
+_SPEED = positive_float(1000.0)  # m/s
+_SIZE = positive_float(1000.0)  # m
+_SEPARATION = finite_float(0.0, 1e5)  # m
+_SECONDS = positive_float(3600.0)
+_ROUND = finite_float(0.0, 1000.0)
+_LARGE = positive_float(1e6)
+_EXPONENT = finite_float(0.0, 10.0)
 _HORIZON = int_range(3, 100_000)  # a quadratic fit needs three samples
 
 
@@ -26,7 +37,7 @@ def _speed(text: str) -> float | None:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a speed in m/s or 'curve', got {text!r}") from None
-    return _POS(str(v))
+    return _SPEED(str(v))
 
 
 def _add_threshold_args(p: argparse.ArgumentParser) -> None:
@@ -34,38 +45,67 @@ def _add_threshold_args(p: argparse.ArgumentParser) -> None:
 
     d = ThresholdInputs()
     g = p.add_argument_group("threshold inputs (defaults: the paper's)")
-    g.add_argument("--focal-px", type=_POS, default=d.focal_px, help="focal length f [px] (%(default)s)")
-    g.add_argument("--dt", type=_POS, default=d.dt, help="sampling interval Δt [s] (%(default)s)")
-    g.add_argument("--own-speed", type=_POS, nargs=2, metavar=("MIN", "MAX"), default=list(d.own_speed),
+    g.add_argument("--focal-px", type=_FOCAL, default=d.focal_px, help="focal length f [px] (%(default)s)")
+    g.add_argument("--dt", type=_DT, default=d.dt, help="sampling interval Δt [s] (%(default)s)")
+    g.add_argument("--own-speed", type=_SPEED, nargs=2, metavar=("MIN", "MAX"), default=list(d.own_speed),
                    help="own-craft speed range [m/s] (17 23)")
     g.add_argument("--size-sweep", type=_FINITE, nargs=3, metavar=("START", "STEP", "STOP"),
                    default=list(d.size_sweep), help="intruder size sweep R [m] (0.5 0.5 80)")
-    g.add_argument("--uav-size", type=_POS, default=d.uav.size_min, help="UAV design size R [m] (%(default)s)")
+    g.add_argument("--uav-size", type=_SIZE, default=d.uav.size_min, help="UAV design size R [m] (%(default)s)")
     g.add_argument("--uav-speed", type=_speed, default=d.uav.speed_max,
                    help="UAV max speed [m/s] or 'curve' (default: curve = 40)")
-    g.add_argument("--uav-separation", type=_NONNEG, default=d.uav.separation, help="UAV separation [m] (%(default)s)")
-    g.add_argument("--ga-size", type=_POS, default=d.ga.size_min, help="GA design size R [m] (%(default)s)")
+    g.add_argument("--uav-separation", type=_SEPARATION, default=d.uav.separation, help="UAV separation [m] (%(default)s)")
+    g.add_argument("--ga-size", type=_SIZE, default=d.ga.size_min, help="GA design size R [m] (%(default)s)")
     g.add_argument("--ga-speed", type=_speed, default=d.ga.speed_max, help="GA max speed [m/s] or 'curve' (%(default)s)")
-    g.add_argument("--ga-separation", type=_NONNEG, default=d.ga.separation, help="GA separation [m] (%(default)s)")
-    g.add_argument("--turn-time", type=_POS, default=d.turn_time, help="90° turn time [s] (%(default)s)")
-    g.add_argument("--t-cdec-round", type=_NONNEG, default=d.t_cdec_round,
+    g.add_argument("--ga-separation", type=_SEPARATION, default=d.ga.separation, help="GA separation [m] (%(default)s)")
+    g.add_argument("--turn-time", type=_SECONDS, default=d.turn_time, help="90° turn time [s] (%(default)s)")
+    g.add_argument("--t-cdec-round", type=_ROUND, default=d.t_cdec_round,
                    help="rounding step of the t_Cdec increments [s], 0 = none (%(default)s)")
-    g.add_argument("--s-lim0-round", type=_NONNEG, default=d.s_lim0_round,
+    g.add_argument("--s-lim0-round", type=_ROUND, default=d.s_lim0_round,
                    help="S_LIM0 rounded down to this step, 0 = none (%(default)s)")
-    g.add_argument("--cpa-c", type=_POS, default=d.cpa_c, help="CPA_C of eq. (10) (%(default)s)")
-    g.add_argument("--cpa-c-modified", type=_POS, default=d.cpa_c_modified,
+    g.add_argument("--cpa-c", type=_LARGE, default=d.cpa_c, help="CPA_C of eq. (10) (%(default)s)")
+    g.add_argument("--cpa-c-modified", type=_LARGE, default=d.cpa_c_modified,
                    help="CPA_C of the modified rule (%(default)s)")
     g.add_argument("--horizon", type=_HORIZON, default=d.horizon, help="fit horizon N (%(default)s)")
-    g.add_argument("--t-xdel-t0", type=_NONNEG, default=d.t_xdel_t0, help="t_TC of the t_xdel computation [s] (%(default)s)")
+    g.add_argument("--t-xdel-t0", type=_SECONDS, default=d.t_xdel_t0, help="t_TC of the t_xdel computation [s] (%(default)s)")
     for name, val in (("alpha-grid", d.alpha_grid), ("beta-grid", d.beta_grid),
                       ("kb-alpha-grid", d.kb_alpha_grid), ("kb-beta-grid", d.kb_beta_grid)):
         g.add_argument(f"--{name}", type=_FINITE, nargs=3, metavar=("START", "STEP", "STOP"), default=list(val),
                        help=f"angle grid [deg] ({' '.join(str(x) for x in val)})")
-    g.add_argument("--kb-own-speeds", type=_POS, nargs="*", default=list(d.kb_own_speeds),
+    g.add_argument("--kb-own-speeds", type=_SPEED, nargs="*", default=list(d.kb_own_speeds),
                    help="own speeds of the k_b range sweep [m/s] (20; none = --own-speed)")
-    g.add_argument("--kb-exponent", type=_FINITE, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
-    g.add_argument("--r-max", type=_POS, default=None, help="override max(r) of eq. (9) (paper: 0.766)")
-    g.add_argument("--kb-max", type=_POS, default=None, help="override the upper end of the k_b range")
+    g.add_argument("--kb-exponent", type=_EXPONENT, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
+    g.add_argument("--r-max", type=_LARGE, default=None, help="override max(r) of eq. (9) (paper: 0.766)")
+    g.add_argument("--kb-max", type=_LARGE, default=None, help="override the upper end of the k_b range")
+
+
+#: ThresholdInputs fields whose option is not ``--`` + the field name with dashes
+_FIELD_OPTIONS = {
+    "uav.size_min": "--uav-size",
+    "uav.speed_max": "--uav-speed",
+    "uav.separation": "--uav-separation",
+    "ga.size_min": "--ga-size",
+    "ga.speed_max": "--ga-speed",
+    "ga.separation": "--ga-separation",
+}
+
+
+def _option_error(exc: Exception, *, derived: bool) -> Exception:
+    """An error of the threshold inputs, worded for the command line: a check of one input that names
+    its field (``kb_exponent: …``) names its option instead (``--kb-exponent: …``); an error of the
+    derivation itself (``derived``: eq. (10) without a solution, S_LIM0 rounded to 0 — inputs valid
+    one by one, their combination not) says so before the derivation's own message."""
+    import dataclasses
+
+    from ..errors import InvalidValueError
+    from .thresholds import ThresholdInputs
+
+    name, sep, rest = str(exc).partition(": ")
+    fields = {f.name for f in dataclasses.fields(ThresholdInputs)}
+    option = _FIELD_OPTIONS.get(name) or (f"--{name.replace('_', '-')}" if name in fields else None)
+    if sep and option is not None and not derived:
+        return InvalidValueError(f"{option}: {rest}")
+    return InvalidValueError(f"the threshold inputs have no solution: {exc}")
 
 
 def _inputs_from_args(a: argparse.Namespace) -> Any:
@@ -104,7 +144,18 @@ def _cmd_thresholds(a: argparse.Namespace) -> int:
     from .._io import atomic_open
     from .thresholds import derive_thresholds
 
-    th = derive_thresholds(_inputs_from_args(a))
+    from ..errors import InvalidValueError
+
+    inputs = _inputs_from_args(a)
+    try:
+        inputs.validate()
+    except InvalidValueError as exc:
+        raise _option_error(exc, derived=False) from None
+    try:
+        th = derive_thresholds(inputs)
+    except InvalidValueError as exc:
+        # the inputs are each valid (above): what fails is their combination, or a derived quantity
+        raise _option_error(exc, derived=True) from None
     text = th.to_json(indent=2) if a.json else th.table()
     if a.out:
         with atomic_open(a.out, "w") as fh:
@@ -129,7 +180,7 @@ def _add_decision_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cpa-c", type=_POS, default=d.cpa_c, help="CPA_C (%(default)s)")
     g.add_argument("--r-max", type=_POS, default=None, help="max(r) for --rule original (paper: 0.766)")
     g.add_argument("--x-lim", type=_NONNEG, default=None, help="fixed x_LIM [px/s] for --rule fixed")
-    g.add_argument("--kb-exponent", type=_FINITE, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
+    g.add_argument("--kb-exponent", type=_EXPONENT, default=d.kb_exponent, help="exponent of eq. (7) (%(default)s)")
     g.add_argument("--no-kb", action="store_true", help="use k_b = 1 (no scaling of the limits)")
     g.add_argument("--fixed-s-lim", type=_POS, default=None, help="fixed S_LIM [px/s]")
     g.add_argument("--size-rule", choices=SIZE_RULES, default=d.size_rule, help="size rates needed for C (%(default)s)")

@@ -410,8 +410,19 @@ pub fn derive_thresholds(inp: &ThresholdInputs) -> CoreResult<Thresholds> {
     let r_v0_ga = r_v0_eq6(inp.ga.size_min, vo_max, v_ga)?;
     let s_lim0_uav = s_lim0_from_tcdec(f, r_v0_uav, t_cdec_uav)?;
     let s_lim0_ga = s_lim0_from_tcdec(f, r_v0_ga, t_cdec_ga)?;
-    let s_lim0 = floor_to(s_lim0_uav.min(s_lim0_ga), inp.s_lim0_round);
-    let s_lim0 = positive("s_lim0_round", s_lim0)?;
+    let s_lim0_raw = s_lim0_uav.min(s_lim0_ga);
+    let s_lim0 = floor_to(s_lim0_raw, inp.s_lim0_round);
+    if !(s_lim0 > 0.0 && s_lim0.is_finite()) {
+        // the rounded value, not the step, is what is not positive: say which and why
+        return Err(CoreError::value(
+            "s_lim0_round",
+            format!(
+                "S_LIM0 = f·min(R_V0)/t_Cdec² = {s_lim0_raw} px/s rounds down to {s_lim0} at a step of {}; \
+                 use a smaller step (0 = no rounding)",
+                inp.s_lim0_round
+            ),
+        ));
+    }
 
     // min √(k f R_V0) over R, V_o ∈ {min, max}, V_i ∈ {min, max}(R), α, β grids (eq. (6), (10)).
     let alphas = grid("alpha_grid", inp.alpha_grid)?;
