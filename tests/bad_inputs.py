@@ -385,6 +385,10 @@ ONE_OFF: list[Case] = [
     C("watch 0 --config c.json", "c.json", c__json="json_deep"),
     C("watch 0 --decision d.json", "d.json", d__json="json_deep"),
     C("watch 0 --intruder-size nan", "--intruder-size"),
+    C("watch 0 --system-id 256", "--system-id"),
+    C("watch 0 --system-id 0", "--system-id"),
+    C("watch 0 --system-id -5", "--system-id"),
+    C("watch 0 --component-id 99999999999", "--component-id"),
     C("watch 0 --intruder-size inf", "--intruder-size"),
     C("evaluate ds --out afile", "afile", ds_D="dataset", afile="text"),
     # demo

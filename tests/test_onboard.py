@@ -186,6 +186,16 @@ def test_unreachable_or_bad_mavlink_endpoint_one_error_line(
     assert not (tmp_path / "e.jsonl").exists()  # no partial output
 
 
+@pytest.mark.parametrize("ids", [{"system": 0}, {"system": 256}, {"component": -5}, {"component": True}])
+def test_mavlink_ids_outside_one_byte_are_refused_before_opening(ids: dict[str, Any]) -> None:
+    """MAVLink packs both ids into one byte: 256 used to fail inside pymavlink's struct.pack at the
+    first message (a traceback); 0 is the broadcast address, not a sender."""
+    from skysentry.errors import InvalidValueError
+
+    with pytest.raises(InvalidValueError, match=next(iter(ids))):
+        MavlinkLink(f"udpin:127.0.0.1:{_free_port(socket.SOCK_DGRAM)}", heartbeat_hz=0, **ids)
+
+
 def test_malformed_mavlink_is_counted_and_skipped() -> None:
     port = _free_port(socket.SOCK_DGRAM)
     link = MavlinkLink(f"udpin:127.0.0.1:{port}", system=1, component=191, heartbeat_hz=0)

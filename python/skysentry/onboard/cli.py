@@ -154,6 +154,8 @@ def load_vision(
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from .._args import int_range
+
     w = subparsers.add_parser(
         "watch",
         help="onboard: run detection → image parameters → decision on a live camera, alert over MAVLink",
@@ -186,12 +188,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "for any larger intruder; docs/onboard.md §2)")  # fmt: skip
     w.add_argument("--mavlink", metavar="URL", help="udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or a serial "
                    "device[,BAUD]; MAVLink 2, common dialect")  # fmt: skip
+    # MAVLink ids are one byte; 0 addresses every system / component (a broadcast), not a sender
     w.add_argument(
-        "--system-id", type=int, default=1, help="our MAVLink system id (default 1, the vehicle's)"
-    )
+        "--system-id", type=int_range(1, 255), default=1,
+        help="our MAVLink system id, 1–255 (default 1, the vehicle's)",
+    )  # fmt: skip
     w.add_argument(
-        "--component-id", type=int, default=191, help="our component id (default 191, onboard computer)"
-    )
+        "--component-id", type=int_range(1, 255), default=191,
+        help="our component id, 1–255 (default 191, onboard computer)",
+    )  # fmt: skip
     w.add_argument("--events", metavar="FILE|-", help="JSON Lines events (detection, track, decision, …)")
     w.add_argument(
         "--record", metavar="FILE", help="annotated video (.mkv FFV1 lossless, .avi MJPG, .webm VP8)"

@@ -183,6 +183,9 @@ class MavlinkLink:
         self.url = check_url(url, option=option)
         self.option = option
         self.mavutil = _mavutil()
+        for what, v in (("system", system), ("component", component)):
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 255:
+                raise InvalidValueError(f"{what}: a MAVLink {what} id is an integer in 1–255, got {v!r}")
         self.system, self.component = int(system), int(component)
         self.baud = baud
         if "," in url and _URL.match(url) is None:
