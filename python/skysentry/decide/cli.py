@@ -142,9 +142,8 @@ def _inputs_from_args(a: argparse.Namespace) -> Any:
 
 def _cmd_thresholds(a: argparse.Namespace) -> int:
     from .._io import atomic_open
-    from .thresholds import derive_thresholds
-
     from ..errors import InvalidValueError
+    from .thresholds import derive_thresholds
 
     inputs = _inputs_from_args(a)
     try:

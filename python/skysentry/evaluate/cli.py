@@ -155,6 +155,9 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from .._args import int_range, seed
+    from .folds import MAX_FOLDS
+
     p = subparsers.add_parser(
         "evaluate",
         help="score the detector's rules at their zero-false-alarm thresholds (or fixed ones) on a data set",
@@ -213,8 +216,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     c.add_argument("datasets", metavar="DATASET", nargs="+", help="data set folder(s), pooled")
     c.add_argument("--far", type=float, required=True, metavar="R", help="false-alarm events per hour (>= 0)")
     c.add_argument("--out", required=True, metavar="FILE.json", help="thresholds file to write")
-    c.add_argument("--folds", type=int, default=None, metavar="K", help="K-fold cross-validation by sequence")
-    c.add_argument("--seed", type=int, default=0, help="seed of the fold assignment (default 0)")
+    c.add_argument("--folds", type=int_range(2, MAX_FOLDS), default=None, metavar="K",
+                   help=f"K-fold cross-validation by sequence (2 ≤ K ≤ {MAX_FOLDS:,}, at most the sequences)")
+    c.add_argument("--seed", type=seed, default=0, help="seed of the fold assignment (default 0)")
     _add_statistics_options(c)
     c.set_defaults(func=_run_calibrate)
 

@@ -28,6 +28,11 @@ from .zfa import RuleTrack
 __all__ = ["cross_validate", "split_folds"]
 
 
+#: the most folds ``calibrate --folds`` takes (more than any data set's sequences in practice; the check
+#: of K against the sequences needs the data, this one is made before anything runs)
+MAX_FOLDS = 10_000
+
+
 def split_folds(names: Sequence[str], k: int, seed: int) -> list[list[str]]:
     """``k`` folds of the sequence names, shuffled by ``seed`` (reproducible; independent of input order)."""
     if isinstance(k, bool) or not isinstance(k, int) or k < 2:
