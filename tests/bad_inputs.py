@@ -371,6 +371,14 @@ ONE_OFF: list[Case] = [
     # JSON inputs the parser cannot take (nested too deeply, an integer too long): one line naming the file
     C("evaluate badmeta", "meta.json", badmeta_D="dataset_meta_deep"),
     C("evaluate badmeta", "meta.json", badmeta_D="dataset_meta_huge_int"),
+    # frame rates outside [0.001, 100000] frames/s: an integer float() cannot hold, 1e308 (an image of
+    # impossible size downstream), 1e-300 (300-digit latencies); `detect` reads meta.json too
+    C("evaluate badmeta", "'fps'", badmeta_D="dataset_meta_fps_huge_int"),
+    C("evaluate badmeta", "'fps'", badmeta_D="dataset_meta_fps_1e308"),
+    C("evaluate badmeta", "'fps'", badmeta_D="dataset_meta_fps_tiny"),
+    C("detect frames --stats s.csv", "meta.json", frames_D="frames", **{"frames/meta.json": "json_fps_zero"}),
+    C("detect frames --stats s.csv", "meta.json", frames_D="frames", **{"frames/meta.json": "json_fps_string"}),
+    C("detect frames --stats s.csv", "meta.json", frames_D="frames", **{"frames/meta.json": "json_fps_huge_int"}),
     C("calibrate badmeta --far 1 --out t.json", "meta.json", badmeta_D="dataset_meta_deep"),
     C("detect frames --patch p.json", "p.json", frames_D="frames", p__json="json_deep"),
     C("detect frames --config c.json", "c.json", frames_D="frames", c__json="json_deep"),

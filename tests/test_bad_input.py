@@ -157,6 +157,12 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     ),
     "dataset_truth_binary": lambda p: _dataset(p, truth_bytes=BINARY),
     "dataset_meta_binary": lambda p: _dataset(p, meta=BINARY),
+    "dataset_meta_fps_huge_int": lambda p: _dataset(p, meta=json.dumps({**META, "fps": 10**400}).encode()),
+    "dataset_meta_fps_1e308": lambda p: _dataset(p, meta=json.dumps({**META, "fps": 1e308}).encode()),
+    "dataset_meta_fps_tiny": lambda p: _dataset(p, meta=json.dumps({**META, "fps": 1e-300}).encode()),
+    "json_fps_zero": lambda p: p.write_text('{"fps": 0}\n'),
+    "json_fps_string": lambda p: p.write_text('{"fps": "10"}\n'),
+    "json_fps_huge_int": lambda p: p.write_text('{"fps": 1' + "0" * 400 + "}\n"),
     "dataset_meta_deep": lambda p: _dataset(p, meta=("[" * 100_000 + "]" * 100_000).encode()),
     "dataset_meta_huge_int": lambda p: _dataset(p, meta=('{"fps": ' + "9" * 5001 + "}").encode()),
 }

@@ -20,6 +20,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -29,7 +30,7 @@ import numpy as np
 from ._io import atomic_path, read_json
 from .errors import DtypeError, InputError, InvalidValueError, ShapeError
 
-__all__ = ["IMAGE_SUFFIXES", "frame_count", "image_files", "read_frames", "write_frames", "write_video"]
+__all__ = ["FPS_RANGE", "IMAGE_SUFFIXES", "check_fps", "frame_count", "image_files", "read_frames", "write_frames", "write_video"]
 
 #: File suffixes treated as images when INPUT is a folder.
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm")
@@ -147,6 +148,27 @@ def _read_video(path: Path) -> Iterator[np.ndarray]:
         cap.release()
 
 
+#: the frame rates a ``meta.json`` may state [frames/s]: from one frame in 1000 s (a time-lapse) to a
+#: 100 kHz high-speed camera; beyond them a latency in seconds or a frame-rate ratio is meaningless
+FPS_RANGE = (1e-3, 1e5)
+
+
+def check_fps(value: object, where: str | os.PathLike[str]) -> float:
+    """``meta.json``'s ``fps`` as a float, or an InputError naming ``where`` (the file): a number in
+    :data:`FPS_RANGE` — not a bool, a string, NaN, or an integer too large for a float."""
+    lo, hi = FPS_RANGE
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if ok and isinstance(value, int) and not lo <= value <= hi:
+        ok = False  # (compared as an integer: float() of a 400-digit integer overflows)
+    v = float(value) if ok else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(v) and lo <= v <= hi):
+        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+        raise InputError(
+            f"{where}: 'fps' must be a positive number of frames per second in [{lo:g}, {hi:g}], got {shown}"
+        )
+    return v
+
+
 def source_meta(source: str | os.PathLike[str]) -> dict:
     """The ``meta.json`` that describes a frame source (docs/datasets.md): the one in the folder itself
     (a frames folder) or beside it (``SEQ/video.mp4``, ``SEQ/frames``), as a dict; ``{}`` when there is
@@ -162,6 +184,8 @@ def source_meta(source: str | os.PathLike[str]) -> dict:
                 raise InputError(f"{meta}: not a readable JSON file ({exc})") from None
             if not isinstance(data, dict):
                 raise InputError(f"{meta}: expected a JSON object")
+            if "fps" in data:
+                data["fps"] = check_fps(data["fps"], meta)
             return data
     return {}
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from .._io import read_json
 from ..errors import InputError
+from ..video import check_fps
 
 __all__ = [
     "Dataset",
@@ -196,9 +197,7 @@ def read_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
     missing = [k for k in META_KEYS if k not in data]
     if missing:
         raise InputError(f"{p}: missing key(s) {', '.join(missing)}")
-    fps = data["fps"]
-    if isinstance(fps, bool) or not isinstance(fps, int | float) or not math.isfinite(fps) or fps <= 0:
-        raise InputError(f"{p}: 'fps' must be a positive number, got {fps!r}")
+    data["fps"] = check_fps(data["fps"], p)
     if data["polarity"] not in POLARITIES:
         raise InputError(f"{p}: 'polarity' must be one of {', '.join(POLARITIES)}, got {data['polarity']!r}")
     for k in ("sensor", "source", "licence"):
