@@ -383,6 +383,12 @@ ONE_OFF: list[Case] = [
     C("detect frames --patch p.json", "p.json", frames_D="frames", p__json="json_deep"),
     C("detect frames --config c.json", "c.json", frames_D="frames", c__json="json_deep"),
     C("detect frames --config c.json", "c.json", frames_D="frames", c__json="json_huge_int"),
+    # a bad value inside a config file names the file as well as the field
+    C("detect frames --config c.json", "c.json: p_enter", frames_D="frames", c__json="json_config_p_enter_nan"),
+    C("detect frames --config c.json", "c.json: mask", frames_D="frames", c__json="json_config_mask_string"),
+    C("detect frames --config c.json", "c.json: clutter_alpha", frames_D="frames", c__json="json_config_alpha_tiny"),
+    C("detect frames --clutter-alpha 1e-320", "--clutter-alpha", frames_D="frames"),
+    C("evaluate ds --clutter-alpha 0", "--clutter-alpha", ds_D="dataset"),
     C("detect frames --stats s.csv", "meta.json", frames_D="frames", **{"frames/meta.json": "json_deep"}),
     C("evaluate ds --thresholds t.json", "t.json", ds_D="dataset", t__json="json_deep"),
     C("render d.json --out r", "d.json", d__json="json_deep"),

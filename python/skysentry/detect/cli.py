@@ -243,15 +243,19 @@ def parse_p_stay(text: str) -> float | None:
 def parse_clutter_alpha(text: str) -> float | None:
     """``--clutter-alpha`` value: a learning rate, or ``off`` (None)."""
     from ..errors import InvalidValueError
+    from .clutter import MIN_ALPHA
 
     if text.strip().lower() in ("off", "none"):
         return None
     try:
-        return float(text)
+        v = float(text)
     except ValueError:
+        v = math.nan
+    if not MIN_ALPHA <= v <= 1:  # (NaN fails too)
         raise InvalidValueError(
-            f"--clutter-alpha: expected a number in (0, 1] or 'off', got '{text}'"
-        ) from None
+            f"--clutter-alpha: expected a number in [{MIN_ALPHA:g}, 1] or 'off', got '{text}'"
+        )
+    return v
 
 
 def parse_confirm(text: str) -> tuple[int, int] | dict[str, tuple[int, int]]:

@@ -38,7 +38,11 @@ from .. import _core
 from ..errors import InvalidValueError, ShapeError
 from .registration import MAX_RADIUS, align_offset
 
-__all__ = ["ClutterBackground", "shift_integer"]
+__all__ = ["MIN_ALPHA", "ClutterBackground", "shift_integer"]
+
+#: the smallest learning rate: a time constant of 10⁶ frames (9 h at 30 fps); below it the float32
+#: update ``(1 − α)·B + α·z`` no longer changes ``B`` (1 − α rounds to 1) and the background is frozen
+MIN_ALPHA = 1e-6
 
 
 def shift_integer(img: np.ndarray, dy: int, dx: int, fill: np.ndarray | float = 0.0) -> np.ndarray:
@@ -116,8 +120,8 @@ class ClutterBackground:
             raise InvalidValueError(f"clutter_radius: must be an integer in [0, 16], got {radius!r}")
         self.radius = radius
         self._kernel = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8) if radius else None
-        if not (isinstance(alpha, int | float) and 0.0 < float(alpha) <= 1.0):
-            raise InvalidValueError(f"clutter_alpha: must be in (0, 1], got {alpha!r}")
+        if not (isinstance(alpha, int | float) and MIN_ALPHA <= float(alpha) <= 1.0):
+            raise InvalidValueError(f"clutter_alpha: must be in [{MIN_ALPHA:g}, 1], got {alpha!r}")
         if not (isinstance(gain, int | float) and math.isfinite(gain) and gain >= 0):
             raise InvalidValueError(f"clutter_gain: must be finite and ≥ 0, got {gain!r}")
         if isinstance(register, bool) or not isinstance(register, int) or not 0 <= register <= MAX_RADIUS:

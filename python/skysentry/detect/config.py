@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_open, read_json
-from ..errors import InputError, InvalidValueError, ShapeError
+from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
 
 __all__ = [
     "BANKS",
@@ -511,9 +511,11 @@ class DetectorConfig:
             raise InvalidValueError(f"norm_box: must be an odd integer in [3, 1001], got {nb!r}")
         if not _finite(self.norm_floor) or not 0 <= self.norm_floor <= 100:
             raise InvalidValueError(f"norm_floor: must be in [0, 100], got {self.norm_floor!r}")
+        from .clutter import MIN_ALPHA
+
         ca = self.clutter_alpha
-        if ca is not None and (not _finite(ca) or not 0 < ca <= 1):
-            raise InvalidValueError(f"clutter_alpha: must be in (0, 1] or None (off), got {ca!r}")
+        if ca is not None and (not _finite(ca) or not MIN_ALPHA <= ca <= 1):
+            raise InvalidValueError(f"clutter_alpha: must be in [{MIN_ALPHA:g}, 1] or None (off), got {ca!r}")
         cr = self.clutter_radius
         if isinstance(cr, bool) or not isinstance(cr, int) or not 0 <= cr <= 16:
             raise InvalidValueError(f"clutter_radius: must be an integer in [0, 16], got {cr!r}")
@@ -588,7 +590,11 @@ class DetectorConfig:
             raise InputError(f"{p}: not a readable JSON config ({exc})") from None
         if not isinstance(data, dict):
             raise InputError(f"{p}: expected a JSON object")
-        return cls.from_dict(data)
+        try:
+            return cls.from_dict(data)
+        except (InvalidValueError, ShapeError, DtypeError) as exc:
+            # a bad value in the file: the same error type, its message led by the file's name
+            raise type(exc)(f"{p}: {exc}") from None
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, DetectorConfig):
