@@ -855,3 +855,54 @@ def test_attitude_drives_the_real_profile_detectors_camera_motion() -> None:
         Frame(index=3, t=0.3, image=img), None
     )  # image-only: the detector's own (flat: rejected) estimate
     assert ch.detector._real.last_motion == (0.0, 0.0)  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize("option", ["--summary", "--aot", "--events"])
+def test_an_unwritable_output_fails_at_start_up_and_leaves_no_output(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path, option: str
+) -> None:
+    """Every output of ``watch`` opens its temporary file before the first frame and they all appear
+    together at the end: an unwritable --summary used to fail after the whole run, with --events
+    already renamed into place; an unwritable --aot named its hidden temporary file."""
+    from skysentry.video import write_video
+
+    video = tmp_path / "v.mkv"
+    write_video(video, [_blob_frame(np.random.default_rng(0), 20, 30) for _ in range(4)], fps=10.0)
+    blocker = tmp_path / "afile"
+    blocker.write_text("a file where a folder should be\n")
+    outs = {"--summary": tmp_path / "s.json", "--aot": tmp_path / "a.json", "--events": tmp_path / "e.jsonl"}
+    outs[option] = blocker / "x.json"
+    argv = ["watch", str(video), "--camera", str(camera_file)]
+    for opt, path in outs.items():
+        argv += [opt, str(path)]
+    assert main(argv) == 2
+    line = _one_error_line(capsys, option, str(blocker / "x.json"))
+    assert ".tmp" not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "cam.json", "v.mkv"]
+    # and written, they appear together
+    outs[option] = tmp_path / "ok.json"
+    argv = ["watch", str(video), "--camera", str(camera_file)]
+    for opt, path in outs.items():
+        argv += [opt, str(path)]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert all(p.is_file() for p in outs.values())
+    assert json.loads(outs["--summary"].read_text())["frames_processed"] == 4
+
+
+def test_a_camera_without_decision_thresholds_is_one_error_line_before_any_frame(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Seed 001's threshold derivation has no solution for a short focal length (eq. (10)): the error
+    names the camera file and the way out, at start-up (it used to come from the first frame, naming
+    only ``r_max``)."""
+    from skysentry.video import write_video
+
+    video = tmp_path / "v.mkv"
+    write_video(video, [_blob_frame(np.random.default_rng(0), 20, 30) for _ in range(4)], fps=10.0)
+    cam = tmp_path / "short.json"
+    cam.write_text(json.dumps({**CAM, "focal_px": 60.0}))
+    ev = tmp_path / "e.jsonl"
+    assert main(["watch", str(video), "--camera", str(cam), "--events", str(ev)]) == 2
+    _one_error_line(capsys, "--camera", "short.json", "eq. (10)", "--decision")
+    assert not ev.exists()

@@ -5,6 +5,8 @@
 * :func:`atomic_dir`: one output folder, written under a hidden temporary name and renamed at the end.
 * :func:`read_json`: a JSON input file parsed with every way it can fail as ``OSError`` or
   ``ValueError`` (so a caller's one ``except`` names the file for each of them).
+* :func:`commit_file`: a writer's own finished temporary file onto its target, deferred like the
+  others inside an output set.
 * :class:`OutputSet` (``with commit_outputs():``): every output of one command together. Inside it,
   the renames of :func:`atomic_path` and :func:`atomic_dir` are deferred until the block ends without an
   error, so a command's outputs appear together or not at all (docs/errors.md). Writes into a folder
@@ -34,6 +36,7 @@ __all__ = [
     "atomic_dir",
     "atomic_open",
     "atomic_path",
+    "commit_file",
     "commit_outputs",
     "discard_new_dir_on_error",
     "progress",
@@ -172,6 +175,18 @@ class OutputSet:
             shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(self._created)
         self._files, self._dirs, self._created = [], [], []
+
+
+def commit_file(tmp: str | os.PathLike[str], target: str | os.PathLike[str]) -> None:
+    """Put the finished temporary file ``tmp`` onto ``target``: at once, or — inside
+    :func:`commit_outputs` — together with the set's other outputs when the set ends (for writers that
+    keep their own temporary file open for a whole run, e.g. ``watch``'s event log)."""
+    tmp_path, target_path = Path(tmp), Path(target)
+    outs = _CURRENT.get()
+    if outs is not None and not _inside_staging_dir(target_path):
+        outs._stage_file(tmp_path, target_path)
+    else:
+        os.replace(tmp_path, target_path)
 
 
 def commit_outputs() -> OutputSet:

@@ -100,23 +100,25 @@ def check_aot(data: Any) -> int:
 class AotWriter:
     """Collect detections per image and write the AOT JSON list on :meth:`close` (atomically)."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, option: str | None = "--aot") -> None:
         self.path = str(path)
         self.entries: list[dict[str, Any]] = []
+        # opened now (its temporary file beside the target): an unwritable place fails at start-up
+        self._out = AtomicStream(self.path, option=option)
 
     def add(self, img_name: str, detections: list[dict[str, Any]]) -> None:
         if detections:
             self.entries.append({"img_name": str(img_name), "detections": list(detections)})
 
     def close(self) -> None:
-        out = AtomicStream(self.path)
         try:
-            json.dump(self.entries, out.fh)
-            out.fh.write("\n")
+            json.dump(self.entries, self._out.fh)
+            self._out.fh.write("\n")
         except BaseException:
-            out.abort()
+            self._out.abort()
             raise
-        out.close()
+        self._out.close()
 
     def abort(self) -> None:
         self.entries.clear()
+        self._out.abort()

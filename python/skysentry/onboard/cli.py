@@ -320,100 +320,112 @@ def _watch(args: argparse.Namespace) -> int:
         raise InvalidValueError(
             f"--record: unsupported suffix {Path(args.record).suffix!r} (.mkv, .avi or .webm)"
         )
+    from .._io import commit_outputs
+    from .events import AtomicStream, clean
+
     source = open_source(args.source, vision=vision, speed=speed, realtime=args.realtime)
     print(f"watch: {why}", file=sys.stderr, flush=True)
     outputs: list[Any] = []
     link = None
-    try:
-        if args.mavlink:
-            from .mavlink import MavlinkLink
+    # --events, --aot, --record and --summary appear together at the end of the run, or none of them;
+    # each opens its temporary file here, so an unwritable place fails before the first frame
+    with commit_outputs():
+        try:
+            if args.mavlink:
+                from .mavlink import MavlinkLink
 
-            link = MavlinkLink(args.mavlink, system=args.system_id, component=args.component_id)
-        events = recorder = aot = None
-        if args.events:
-            from .events import EventWriter
+                link = MavlinkLink(args.mavlink, system=args.system_id, component=args.component_id)
+            events = recorder = aot = summary_out = None
+            if args.summary:
+                summary_out = AtomicStream(args.summary, option="--summary")
+                outputs.append(summary_out)
+            if args.events:
+                from .events import EventWriter
 
-            events = EventWriter(args.events)
-            outputs.append(events)
-        if args.aot:
-            from .aot import AotWriter
+                events = EventWriter(args.events)
+                outputs.append(events)
+            if args.aot:
+                from .aot import AotWriter
 
-            aot = AotWriter(args.aot)
-            outputs.append(aot)
-        fps = source.fps or 1.0 / 0.07
-        if args.record:
-            from ..report.video import OverlayVideoWriter
+                aot = AotWriter(args.aot)
+                outputs.append(aot)
+            fps = source.fps or 1.0 / 0.07
+            if args.record:
+                from ..report.video import OverlayVideoWriter
 
-            recorder = OverlayVideoWriter(args.record, fps=fps)
-            outputs.append(recorder)
+                recorder = OverlayVideoWriter(args.record, fps=fps)
+                outputs.append(recorder)
 
-        def chain_factory(frame: Any) -> Chain:
-            cam = camera
-            if cam is None:
-                h, w = frame.image.shape
-                cam = CameraMount(width=int(w), height=int(h), focal_px=float(vision.focal_px))
-                if not args.source.startswith("sim:"):
-                    print(f"watch: no --camera: assuming {w}x{h}, f = {cam.focal_px:g} px, looking along the nose",
-                          file=sys.stderr)  # fmt: skip
-            return Chain(
-                cam,
-                vision,
-                decision_config_for(cam, vision, 1.0 / fps, decision),
-                intruder_size=intruder_size,
+            if camera is not None:
+                # the decision thresholds of the camera's optics, before the first frame
+                try:
+                    decision_config_for(camera, vision, 1.0 / fps, decision)
+                except InvalidValueError as exc:
+                    raise InvalidValueError(f"--camera: {args.camera}: {exc}") from None
+
+            def chain_factory(frame: Any) -> Chain:
+                cam = camera
+                if cam is None:
+                    h, w = frame.image.shape
+                    cam = CameraMount(width=int(w), height=int(h), focal_px=float(vision.focal_px))
+                    if not args.source.startswith("sim:"):
+                        print(f"watch: no --camera: assuming {w}x{h}, f = {cam.focal_px:g} px, looking along the nose",
+                              file=sys.stderr)  # fmt: skip
+                return Chain(
+                    cam,
+                    vision,
+                    decision_config_for(cam, vision, 1.0 / fps, decision),
+                    intruder_size=intruder_size,
+                )
+
+            watch = Watch(
+                source,
+                chain_factory,
+                link=link,
+                events=events,
+                recorder=recorder,
+                aot=aot,
+                options=WatchOptions(frame_timeout=frame_timeout, los_hz=los_hz, max_frames=args.max_frames),
             )
+            if events is not None:
+                events.write(
+                    "start",
+                    source=args.source,
+                    speed=speed,
+                    mavlink=args.mavlink,
+                    intruder_size_m=intruder_size,
+                    detector_profile=why,
+                    vision=vision.to_dict(),
+                )
+            # after every start-up check (a failure there stays the run's one error line): the detector
+            # counts frames, so thresholds from another frame rate mean another false-alarm rate
+            from ..detect.thresholds_file import thresholds_in_use
 
-        watch = Watch(
-            source,
-            chain_factory,
-            link=link,
-            events=events,
-            recorder=recorder,
-            aot=aot,
-            options=WatchOptions(frame_timeout=frame_timeout, los_hz=los_hz, max_frames=args.max_frames),
-        )
-        if events is not None:
-            events.write(
-                "start",
-                source=args.source,
-                speed=speed,
-                mavlink=args.mavlink,
-                intruder_size_m=intruder_size,
-                detector_profile=why,
-                vision=vision.to_dict(),
-            )
-        # after every start-up check (a failure there stays the run's one error line): the detector
-        # counts frames, so thresholds from another frame rate mean another false-alarm rate
-        from ..detect.thresholds_file import thresholds_in_use
-
-        th_file = thresholds_in_use(th, vision.detector)
-        if th_file is not None and not simulated_source(args.source):
-            msg = th_file.frame_rate_mismatch((camera.fps if camera is not None else None) or source.fps)
-            if msg:
-                print(f"skysentry: warning: {msg}", file=sys.stderr, flush=True)
-        summary = watch.run()
-        if events is not None:
-            events.write("stop", **summary)
-        for o in outputs:
-            if o is recorder and recorder.frames == 0:
-                recorder.abort()
-                continue
-            o.close()
-        outputs.clear()
-    except BaseException:
-        for o in outputs:
-            o.abort()
-        raise
-    finally:
-        if link is not None:
-            link.close()
-        source.close()
-    if args.summary:
-        from .._io import atomic_open
-        from .events import clean
-
-        with atomic_open(args.summary, "w") as fh:
-            json.dump(clean(summary), fh, indent=2)
-            fh.write("\n")
+            th_file = thresholds_in_use(th, vision.detector)
+            if th_file is not None and not simulated_source(args.source):
+                msg = th_file.frame_rate_mismatch((camera.fps if camera is not None else None) or source.fps)
+                if msg:
+                    print(f"skysentry: warning: {msg}", file=sys.stderr, flush=True)
+            summary = watch.run()
+            if events is not None:
+                events.write("stop", **summary)
+            if summary_out is not None:
+                json.dump(clean(summary), summary_out.fh, indent=2)
+                summary_out.fh.write("\n")
+            for o in outputs:
+                if o is recorder and recorder.frames == 0:
+                    recorder.abort()
+                    continue
+                o.close()
+            outputs.clear()
+        except BaseException:
+            for o in outputs:
+                o.abort()
+            raise
+        finally:
+            if link is not None:
+                link.close()
+            source.close()
     lat = summary["latency_collision_s"]
     print(
         f"watch: {summary['frames_processed']} frames processed, {summary['frames_dropped']} dropped, "

@@ -19,6 +19,9 @@ import tempfile
 from pathlib import Path
 from typing import IO, Any
 
+from .._io import commit_file
+from ..errors import InputError
+
 __all__ = ["AtomicStream", "EventWriter", "clean"]
 
 
@@ -39,17 +42,25 @@ class AtomicStream:
     """A text file written under a temporary name beside ``path``, renamed on :meth:`close` and removed
     on :meth:`abort`; ``path="-"`` is stdout (never closed)."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, option: str | None = None) -> None:
         self.path = str(path)
         self._tmp: Path | None = None
         if self.path == "-":
             self.fh: IO[str] = sys.stdout
             return
         target = Path(self.path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent
-        )
+        label = f"{option}: {target}" if option else str(target)
+        if target.is_dir():
+            raise InputError(f"{label}: is a folder, expected a file name")
+        # the temporary file is made now, at start-up: an unwritable place fails before any work,
+        # naming the user's path (never the temporary name)
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent
+            )
+        except OSError as exc:
+            raise InputError(f"{label}: cannot write ({exc.strerror or exc})") from None
         self._tmp = Path(tmp)
         self.fh = os.fdopen(fd, "w")
 
@@ -62,7 +73,7 @@ class AtomicStream:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(self._tmp, 0o666 & ~umask)
-        os.replace(self._tmp, self.path)
+        commit_file(self._tmp, self.path)  # (inside commit_outputs: with the command's other outputs)
         self._tmp = None
 
     def abort(self) -> None:
@@ -78,8 +89,8 @@ class AtomicStream:
 class EventWriter:
     """Write events as JSON Lines (module docstring); ``counts`` tallies them by type."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
-        self._out = AtomicStream(path)
+    def __init__(self, path: str | os.PathLike[str], *, option: str | None = "--events") -> None:
+        self._out = AtomicStream(path, option=option)
         self.counts: dict[str, int] = {}
 
     def write(self, event: str, **fields: Any) -> None:
