@@ -106,6 +106,33 @@ def test_ctrl_c_of_demo_leaves_nothing(tmp_path: Path) -> None:
     assert sorted(os.listdir(tmp_path)) == [], os.listdir(tmp_path)
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_termination_of_demo_leaves_nothing(tmp_path: Path, sig: signal.Signals) -> None:
+    """The same for SIGTERM (``timeout``, a scheduler, systemd) and SIGHUP (a closed terminal): they
+    used to end the process at once and leave the hidden staging folder behind. Now they clean up as
+    Ctrl-C does and exit with 128 + the signal's number, as a process killed by it would."""
+    p = subprocess.Popen(
+        _cmd("demo", "--out", "demo", "--size", "320x240", "--no-video"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        cwd=tmp_path,
+    )
+    end = time.monotonic() + 120
+    while time.monotonic() < end and p.poll() is None:
+        if any((d / "config.json").exists() for d in tmp_path.glob(".demo.*.tmp")):
+            break
+        time.sleep(0.005)
+    assert p.poll() is None, "the demo ended before it could be terminated"
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + sig, err
+    assert err.strip().splitlines()[-1] == f"skysentry: error: terminated ({sig.name})", err
+    assert "Traceback" not in err
+    assert sorted(os.listdir(tmp_path)) == [], os.listdir(tmp_path)
+
+
 def test_closed_stdout_ends_quietly() -> None:
     # `skysentry thresholds | head -3`
     p = subprocess.Popen(_cmd("thresholds"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)

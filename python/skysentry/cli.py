@@ -7,17 +7,19 @@ on) through a ``register(subparsers)`` function; handlers import their heavy dep
 One error path for every command (docs/errors.md): a bad argument (argparse) and a bad input found
 while running both print exactly one line ``skysentry: error: ...`` on stderr and exit with status 2;
 Ctrl-C (also while the modules are still loading) prints ``skysentry: error: interrupted`` and exits
-with 130; a closed stdout (``skysentry thresholds | head -3``) ends the command quietly. OpenCV's and
-FFmpeg's own log lines are silenced, so the one line is all the user sees.
+with 130 (SIGTERM and SIGHUP clean up the same way and exit with 143 and 129); a closed stdout
+(``skysentry thresholds | head -3``) ends the command quietly. OpenCV's and FFmpeg's own log lines are
+silenced, so the one line is all the user sees.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
-from collections.abc import Sequence
-from typing import NoReturn
+from collections.abc import Iterator, Sequence
+from typing import Any, NoReturn
 
 from . import _sigint
 
@@ -129,6 +131,40 @@ def _stdout_closed() -> None:
         pass
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP during a command: raised like Ctrl-C's ``KeyboardInterrupt`` (a subclass, so
+    every clean-up that Ctrl-C runs — staged outputs removed, workers stopped — runs for it too), and
+    :func:`main` exits with ``128 + signum`` (143, 129) as a process killed by it would."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _termination_as_interrupt() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` while a command runs (main thread only; the
+    previous handlers come back afterwards, and a handler someone else installed is left alone)."""
+    import signal
+    import threading
+
+    sigs = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    old: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in sigs:
+            if signal.getsignal(sig) in (signal.SIG_DFL, None):
+                old[sig] = signal.signal(sig, _terminate)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``skysentry ARGV``; returns the exit status (0 ok, 1 finished with errors listed, 2 bad input,
     130 interrupted); ``--help`` and ``--version`` exit through ``SystemExit(0)`` as argparse does."""
@@ -143,10 +179,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ._parallel import ensure_pool
 
         ensure_pool()  # before any kernel: a command's frames run on this (main) thread
-        rc = args.func(args)
+        with _termination_as_interrupt():
+            rc = args.func(args)
         sys.stdout.flush()
     except UsageError:
         return 2
+    except Terminated as exc:
+        import signal
+
+        _print_error(f"terminated ({signal.Signals(exc.signum).name})")
+        return 128 + exc.signum
     except KeyboardInterrupt:
         _print_error("interrupted")
         return 130

@@ -60,9 +60,8 @@ def decision_config_for(camera: CameraMount, vision: Any, dt: float, base: Any =
     horizon ``vision.horizon``, S_LIM0 and min √(k f R_V0) derived for the camera's focal length
     (eq. 8, eq. 6; :func:`skysentry.sim.vision.decision_thresholds`)."""
     from ..decide import DecisionConfig
-    from ..sim.vision import decision_thresholds
-
     from ..errors import InvalidValueError
+    from ..sim.vision import decision_thresholds
 
     if base is not None:
         return base
