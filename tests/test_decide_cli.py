@@ -84,6 +84,28 @@ def test_decide_timeline_out_and_plot(track, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_decide_outputs_have_no_nan(track, tmp_path):
+    """Before the fit has N samples the rates are undefined: null in --json (strict JSON: Python's bare
+    NaN token is rejected by other readers), an empty cell in --out, "–" in the table — never "nan"."""
+
+    def refuse(token):
+        raise AssertionError(f"non-standard JSON constant {token}")
+
+    r = run("decide", str(track), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout, parse_constant=refuse)
+    assert d["rows"][0]["dx"] is None and isinstance(d["rows"][-1]["dx"], float)
+    out = tmp_path / "tl.csv"
+    r = run("decide", str(track), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "nan" not in r.stdout.lower() and "–" in r.stdout
+    text = out.read_text()
+    assert "nan" not in text.lower()
+    with out.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows[0]["dx"] == "" and float(rows[-1]["dx"]) == float(rows[-1]["dx"])
+
+
 def test_decide_json_and_options(track):
     r = run("decide", str(track), "--json", "--rule", "fixed", "--x-lim", "1e6", "--fixed-s-lim", "1e6")
     assert r.returncode == 0, r.stderr

@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import json
+import math
 import os
 import shutil
 import sys
@@ -39,6 +40,7 @@ __all__ = [
     "commit_file",
     "commit_outputs",
     "discard_new_dir_on_error",
+    "json_ready",
     "progress",
     "public_message",
     "read_json",
@@ -51,6 +53,21 @@ _CURRENT: contextvars.ContextVar[OutputSet | None] = contextvars.ContextVar("sky
 _TEMP_NAMES: dict[str, str] = {}
 #: temporary folders being written (writes inside them are renamed at once)
 _STAGING_DIRS: set[str] = set()
+
+
+def json_ready(v: Any) -> Any:
+    """JSON-ready copy of ``v`` for a strict writer (``allow_nan=False``): NaN/inf → None (``null``:
+    JSON has no NaN, and Python's bare ``NaN`` token is invalid JSON for every other reader), tuples →
+    lists, numpy scalars and arrays → Python, dict keys → strings."""
+    if isinstance(v, dict):
+        return {str(k): json_ready(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [json_ready(x) for x in v]
+    if hasattr(v, "tolist") and not isinstance(v, str | bytes):
+        return json_ready(v.tolist())
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:

@@ -215,7 +215,7 @@ def _config_from_args(a: argparse.Namespace) -> Any:
 
 
 def _fmt(v: float) -> str:
-    return "nan" if not math.isfinite(v) else f"{v:.4g}"
+    return "–" if not math.isfinite(v) else f"{v:.4g}"  # (no value yet: the fit needs N samples)
 
 
 def _cmd_decide(a: argparse.Namespace) -> int:
@@ -239,7 +239,11 @@ def _cmd_decide(a: argparse.Namespace) -> int:
 
             plot_timeline(tl, a.plot, title=str(a.track))
     if a.json:
-        json.dump({"first_decision": tl.first_decision, "config": cfg.to_dict(), "rows": tl.rows()}, sys.stdout)
+        from .._io import json_ready
+
+        # strict JSON: a rate not yet fitted (the first N − 1 samples) is null, never a bare NaN token
+        doc = {"first_decision": tl.first_decision, "config": cfg.to_dict(), "rows": tl.rows()}
+        json.dump(json_ready(doc), sys.stdout, allow_nan=False)
         print()
         return 0
     if not a.quiet:

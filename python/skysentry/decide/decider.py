@@ -311,7 +311,9 @@ class DecisionTimeline:
             w = csv.writer(fh)
             w.writerow(self.COLUMN_ORDER)
             for i in range(len(self)):
-                w.writerow([repr(float(self.columns[k][i])) for k in self.COLUMN_ORDER[:-1]] + [names[i]])
+                # a quantity not yet defined (before the fit has N samples) is an empty cell, not "nan"
+                vals = (float(self.columns[k][i]) for k in self.COLUMN_ORDER[:-1])
+                w.writerow([repr(v) if math.isfinite(v) else "" for v in vals] + [names[i]])
         cfg_path = os.fspath(path) + ".config.json"
         with atomic_open(cfg_path, "w") as fh:
             json.dump({"decision_config": self.config.to_dict(), "first_decision": self.first_decision}, fh, indent=2)

@@ -12,30 +12,20 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import sys
 import tempfile
 from pathlib import Path
 from typing import IO, Any
 
-from .._io import commit_file
+from .._io import commit_file, json_ready
 from ..errors import InputError
 
 __all__ = ["AtomicStream", "EventWriter", "clean"]
 
 
-def clean(v: Any) -> Any:
-    """JSON-ready copy of ``v``: NaN/inf → None, tuples → lists, numpy scalars → Python."""
-    if isinstance(v, dict):
-        return {str(k): clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [clean(x) for x in v]
-    if hasattr(v, "item") and not isinstance(v, str | bytes):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
+#: JSON-ready copy of a value (NaN/inf → None, …): :func:`skysentry._io.json_ready`, every stage's
+clean = json_ready
 
 
 class AtomicStream:
