@@ -9,7 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skysentry._io import atomic_dir, atomic_open, atomic_path, commit_outputs, public_message, read_json
+from skysentry._io import (
+    atomic_dir,
+    atomic_open,
+    atomic_path,
+    commit_outputs,
+    csv_ready,
+    public_message,
+    read_json,
+)
 from skysentry.detect import Detector, DetectorConfig, HmmFilter
 from skysentry.errors import InputError, InvalidValueError, StateError
 
@@ -178,3 +186,8 @@ def test_read_json_fails_only_as_oserror_or_valueerror(tmp_path: Path) -> None:
         assert type(info.value) is not RecursionError and "\n" not in str(info.value), name
     with pytest.raises(ValueError, match="nested too deeply"):
         read_json(tmp_path / "deep.json")
+
+
+def test_csv_ready_blanks_nan_only() -> None:
+    row = {"a": float("nan"), "b": np.float32("nan"), "c": np.float64(2.5), "d": float("-inf"), "e": "x", "f": 3}
+    assert csv_ready(row) == {"a": "", "b": "", "c": 2.5, "d": float("-inf"), "e": "x", "f": 3}

@@ -111,6 +111,9 @@ def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, borde
         "fig5_a_target.png",
     ):
         assert (out / f).is_file(), f
+    # one target sequence: its range has no standard error — an empty cell, never "nan"
+    for f in ("summary.csv", "per_sequence.csv", "curve.csv"):
+        assert "nan" not in (out / f).read_text().lower(), f
     saved = json.loads((out / "config.json").read_text())
     assert saved["evaluate"]["border"] == border and saved["evaluate"]["evidence_border"] == evidence_border
 

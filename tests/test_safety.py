@@ -146,6 +146,13 @@ def test_cells_markdown_plot_and_files(tmp_path):
     md2 = write_safety(tmp_path, recs, title="t")
     assert md2 == md
     assert (tmp_path / "safety.csv").read_text().count("\n") == 3
+    # a cell without NMAC without avoidance has no risk ratio (0 / 0): empty cells, never "nan"
+    no_nmac = [r for r in recs if not r.get("nmac_no_avoid")]
+    write_safety(tmp_path / "none", no_nmac, title="t")
+    text = (tmp_path / "none" / "safety.csv").read_text()
+    assert "nan" not in text.lower()
+    head, first = text.splitlines()[:2]
+    assert dict(zip(head.split(","), first.split(","), strict=True))["risk_ratio"] == ""
     png = (tmp_path / "safety.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     plot_separation([], tmp_path / "empty.png")

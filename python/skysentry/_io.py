@@ -26,7 +26,7 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any, TypeVar
 
@@ -39,6 +39,7 @@ __all__ = [
     "atomic_path",
     "commit_file",
     "commit_outputs",
+    "csv_ready",
     "discard_new_dir_on_error",
     "json_ready",
     "progress",
@@ -68,6 +69,20 @@ def json_ready(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
     return v
+
+
+def csv_ready(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A CSV row with every NaN (a quantity not defined here: a standard error of one value, a rate
+    without targets) as an empty cell, the way the per-sequence tables leave a missing range blank;
+    infinities stay (they are values: the threshold at the end of an operating curve)."""
+    return {k: "" if _is_nan(v) else v for k, v in row.items()}
+
+
+def _is_nan(v: Any) -> bool:
+    """NaN as a Python float or a numpy floating scalar (without importing numpy here)."""
+    if isinstance(v, float) or getattr(getattr(v, "dtype", None), "kind", "") == "f":
+        return math.isnan(float(v))
+    return False
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_open, atomic_path
+from .._io import atomic_open, atomic_path, csv_ready
 from .calibrate import pooled_bounds
 from .dataset import Truth
 from .events import DEFAULT_GAP_S
@@ -111,7 +111,7 @@ def write_curves(path: Path, curves: Mapping[str, Sequence[Mapping[str, Any]]]) 
         wr.writeheader()
         for rows in curves.values():
             for r in rows:
-                wr.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+                wr.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in csv_ready(r).items()})
 
 
 def _zfa_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:

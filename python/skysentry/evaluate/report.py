@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._io import atomic_open, atomic_path
+from .._io import atomic_open, atomic_path, csv_ready
 from .rules import rule_label
 
 if TYPE_CHECKING:
@@ -171,7 +171,7 @@ def _write_csv(path: Path, rows: list[dict[str, object]]) -> None:
             return
         wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
         wr.writeheader()
-        wr.writerows(rows)
+        wr.writerows(csv_ready(r) for r in rows)  # (NaN: an empty cell)
 
 
 def fig5(ev: Evaluation, sequence: str, path: Path) -> None:

@@ -35,7 +35,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_open, atomic_path
+from .._io import atomic_open, atomic_path, csv_ready
 from ..errors import InvalidValueError
 
 __all__ = [
@@ -360,6 +360,6 @@ def write_safety(out: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]],
     with atomic_open(out / "safety.csv", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
-        w.writerows(cells)
+        w.writerows(csv_ready(c) for c in cells)  # (an undefined ratio, 0 / 0: an empty cell)
     plot_separation(rows, out / "safety.png", title=title)
     return safety_markdown(rows)

@@ -318,10 +318,16 @@ def sample_command(args: Any) -> int:
     )  # fmt: skip
     write_sample_summary(args.out)
     m = safety_metrics(load_results(args.out).to_pylist())
+    rr = m["risk_ratio"]
+    # no NMAC without avoidance among the encounters: the ratio is 0 / 0, undefined (said, not "nan")
+    ratio = (
+        f"{rr:.3f} [{m['risk_ratio_ci'][0]:.3f}, {m['risk_ratio_ci'][1]:.3f}]"
+        if math.isfinite(rr)
+        else "undefined (no NMAC without avoidance)"
+    )
     print(
         f"sample: {info['n_encounters']} encounters ({info['n_run']} run, {info['n_resumed']} resumed) in "
-        f"{info['wall_s']:.1f} s; risk ratio {m['risk_ratio']:.3f} [{m['risk_ratio_ci'][0]:.3f}, "
-        f"{m['risk_ratio_ci'][1]:.3f}], induced NMAC {m['induced_nmac']} of {m['n']}; summary in "
+        f"{info['wall_s']:.1f} s; risk ratio {ratio}, induced NMAC {m['induced_nmac']} of {m['n']}; summary in "
         f"{Path(args.out) / 'summary.md'}"
     )
     return 0
