@@ -299,3 +299,32 @@ def test_statistics_cache_reuses_only_identical_runs(sets, tmp_path, monkeypatch
     calls.clear()
     evaluate_dataset(a, EvaluateConfig(border=3), stats_cache=cache)
     assert calls == ["a_target"]  # configurations live side by side; only the changed frames rerun
+
+
+def test_thresholds_file_values_checked_and_a_far_threshold_still_reviews(sets, tmp_path, capsys):
+    """A hand-edited file: a threshold outside its statistic's range, or a NaN/negative ``gap_s`` or
+    ``margin``, is one error line naming the file (1e308 for Greedy 1 used to end in 'cannot convert
+    float infinity to integer' from a plot); a single-frame threshold of 1e308 is in range (it never
+    declares) and the review page is drawn without it (its axis used to overflow matplotlib)."""
+    root, a, b = sets
+    out = tmp_path / "th.json"
+    assert _run(capsys, "calibrate", a, "--far", 0, "--out", out, "--border", 2)[0] == 0
+    base = json.loads(out.read_text())
+    for edit, needle in (
+        ({"thresholds": {**base["thresholds"], "greedy1": 1e308}}, "thresholds[greedy1]"),
+        ({"thresholds": {**base["thresholds"], "greedy2": -2.0}}, "thresholds[greedy2]"),
+        ({"gap_s": float("nan")}, "'gap_s'"),
+        ({"margin": -1}, "'margin'"),
+    ):
+        bad = tmp_path / "bad.json"
+        bad.write_text(json.dumps({**base, **edit}))
+        rc, _, err = _run(capsys, "evaluate", a, "--border", 2, "--thresholds", bad, "--out", tmp_path / "x")
+        assert rc == 2 and err.count("\n") == 1 and "bad.json" in err and needle in err, err
+        assert not (tmp_path / "x").exists()
+        rc, _, err = _run(capsys, "detect", a / "a_target" / "frames", "--thresholds", bad, "--stats", tmp_path / "s.csv")
+        assert rc == 2 and "bad.json" in err and needle in err, err
+    far = tmp_path / "far.json"
+    far.write_text(json.dumps({**base, "thresholds": {**base["thresholds"], "baseline": 1e308}}))
+    rc, _, err = _run(capsys, "evaluate", a, "--border", 2, "--thresholds", far, "--out", tmp_path / "ev")
+    assert rc == 0 and err == "", err
+    assert (tmp_path / "ev" / "review.html").is_file()

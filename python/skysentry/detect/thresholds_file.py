@@ -73,6 +73,15 @@ SHIPPED_REAL = "data/thresholds_real.json"
 #: Options of ``skysentry evaluate`` that change the per-frame statistics (checked by ``evaluate``).
 EVALUATE_STAT_OPTIONS = ("polarity", "sky", "sky_margin", "sky_ground", "border", "evidence_border", "mask")
 _RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
+#: the values a file's threshold can take, per rule (the statistic's range; the file's "isd" is the
+#: ISD's −log10 form, "baseline" the single-frame evidence maximum)
+_FILE_RANGES = {
+    "greedy1": (0.0, 1.0),
+    "greedy2": (-1.0, 1.0),
+    "isd": (0.0, math.inf),
+    "isd_log10": (0.0, math.inf),
+    "baseline": (0.0, math.inf),
+}
 _DETECTOR_RULE = {"greedy1": "greedy1", "greedy2": "greedy2", "isd": "isd_log10", "isd_log10": "isd_log10"}
 #: lowest value of each detector statistic (DetectorConfig's threshold ranges): where a -inf threshold goes
 _STAT_LOW = {"greedy1": 0.0, "greedy2": -1.0, "isd_log10": 0.0}
@@ -226,8 +235,19 @@ def _from_record(data: Any, p: Path) -> ThresholdsFile:
         if rule not in _RULES:
             raise InputError(f"{p}: thresholds: unknown rule {rule!r} (expected {', '.join(_RULES)})")
         th[rule] = _decode(v, f"{p}: thresholds[{rule}]")
+        lo, hi = _FILE_RANGES[rule]
+        if math.isfinite(th[rule]) and not lo <= th[rule] <= hi:
+            # (±inf stay: a rule that never, or always, declares at the calibrated rate)
+            raise InputError(
+                f"{p}: thresholds[{rule}]: {th[rule]:g} is outside [{lo:g}, {hi:g}], the range of the "
+                f"{rule} statistic"
+            )
     if not th:
         raise InputError(f"{p}: thresholds: no rule")
+    for key in ("gap_s", "margin"):  # the scoring options a file carries (evaluate --thresholds reads them)
+        v = data.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0):
+            raise InputError(f"{p}: {key!r} must be a finite number >= 0, got {v!r}")
     far = data.get("far_per_hour")
     if isinstance(far, bool) or not isinstance(far, int | float) or not math.isfinite(far) or far < 0:
         raise InputError(f"{p}: 'far_per_hour' must be a number >= 0, got {far!r}")

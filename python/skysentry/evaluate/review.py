@@ -185,13 +185,16 @@ def _strip(ax_fig: Any, stat: np.ndarray, present: np.ndarray, item: ReviewItem)
     a, b = max(0, item.frame - STRIP), min(n, item.frame + STRIP + 1)
     k = np.arange(a, b)
     ax.plot(k, stat[a:b], lw=0.8, color="k")
-    if math.isfinite(item.threshold):
+    seg = stat[a:b][np.isfinite(stat[a:b])]
+    span = max(float(np.abs(seg).max()) if seg.size else 1.0, 1.0)
+    if math.isfinite(item.threshold) and abs(item.threshold) <= 1e6 * span:
+        # (a threshold far beyond the data, e.g. 1e308 from a hand-edited file, is not drawn: its axis
+        # range would overflow matplotlib's tick formatter)
         ax.axhline(item.threshold, color="tab:red", ls="--", lw=0.8)
     ax.axvline(item.frame, color="tab:blue", lw=0.8)
     if present[a:b].any():
         ax.fill_between(k, 0, 1, where=present[a:b], transform=ax.get_xaxis_transform(),
                         color="tab:green", alpha=0.12, lw=0)  # fmt: skip
-    seg = stat[a:b][np.isfinite(stat[a:b])]
     t = abs(item.threshold)
     if math.isfinite(t) and t > 0 and seg.size and t < 1e-3 * float(np.abs(seg).max()):
         # keep a tiny threshold visible (Greedy 2); floored so a one-ulp threshold cannot overflow it
