@@ -160,6 +160,12 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "dataset_meta_fps_huge_int": lambda p: _dataset(p, meta=json.dumps({**META, "fps": 10**400}).encode()),
     "dataset_meta_fps_1e308": lambda p: _dataset(p, meta=json.dumps({**META, "fps": 1e308}).encode()),
     "dataset_meta_fps_tiny": lambda p: _dataset(p, meta=json.dumps({**META, "fps": 1e-300}).encode()),
+    "frames_tiny": lambda p: _frames(p, 3, (5, 5)),
+    "dataset_tiny": lambda p: (_dataset(p), [_frames(p / "seq01" / "frames", 3, (5, 5))]),
+    "dataset_mixed_depth": lambda p: (
+        _dataset(p),
+        cv2.imwrite(str(p / "seq01" / "frames" / "000002.png"), np.full((24, 32), 40000, np.uint16)),
+    ),
     "json_config_p_enter_nan": lambda p: p.write_text('{"p_enter": NaN}\n'),
     "json_config_mask_string": lambda p: p.write_text('{"mask": "nosuch.png"}\n'),
     "json_config_alpha_tiny": lambda p: p.write_text('{"clutter_alpha": 1e-320}\n'),

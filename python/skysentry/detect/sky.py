@@ -545,7 +545,10 @@ def sky_mask_for_source(
     sample = [f for k, f in enumerate(read_frames(source)) if k in want]
     if not sample:
         raise ShapeError(f"{source}: no frames")
-    mask = estimate_sky_mask(sample, margin=margin, max_frames=max_frames, **kwargs)
+    try:
+        mask = estimate_sky_mask(sample, margin=margin, max_frames=max_frames, **kwargs)
+    except ShapeError as exc:  # (frames too small to segment, …): name the source
+        raise ShapeError(f"{source}: {exc}") from None
     if mask is not None and not mask.any():
         # A detector restricted to no pixel cannot run: say so instead of failing later on the mask.
         raise InputError(

@@ -155,7 +155,7 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    from .._args import int_range, seed
+    from .._args import finite_float, int_range, seed
     from .folds import MAX_FOLDS
 
     p = subparsers.add_parser(
@@ -189,11 +189,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="use --thresholds even if the file was calibrated with another configuration (warns)",
     )
     p.add_argument(
-        "--review-worst", type=int, default=10, metavar="N", help="false alarms per rule on review.html (10)"
+        "--review-worst", type=int_range(0, 10_000), default=10, metavar="N",
+        help="false alarms per rule on review.html (10)",
     )
     p.add_argument(
         "--late",
-        type=float,
+        type=finite_float(0.0, 1e6),
         default=2.0,
         metavar="S",
         help="review.html shows targets first declared more than S s after they appear (default 2)",
@@ -259,6 +260,13 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         raise InvalidValueError(
             "--scale: the measurement scale of the paper profile; the real profile's evidence is "
             "scale-free (add --profile paper)"
+        )
+    if args.evidence_border is not None and args.border is not None and args.evidence_border > args.border:
+        from ..errors import InvalidValueError
+
+        raise InvalidValueError(
+            f"--evidence-border: {args.evidence_border} must not exceed --border ({args.border}): the rows "
+            "that lose their evidence are a band inside the searched-out border"
         )
     cfg = EvaluateConfig(
         rules=tuple(r.strip() for r in args.rules.split(",") if r.strip()),

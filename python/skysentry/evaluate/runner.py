@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from .._io import progress
-from ..errors import InputError, InvalidValueError
+from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
 from .dataset import Dataset, SequenceInfo, Truth, load_dataset
 from .events import DEFAULT_GAP_S
 from .rules import ALL_RULES, DEFAULT_RULES, RULE_COLUMN, RULE_LABEL
@@ -380,7 +380,13 @@ def collect_statistics(
         key = prefix + seq.name
         hit = load_cached(cache, seq, cfg) if cache is not None else None
         try:
-            table, kind = hit if hit is not None else extract_statistics(seq, cfg)
+            try:
+                table, kind = hit if hit is not None else extract_statistics(seq, cfg)
+            except (ShapeError, DtypeError) as exc:
+                # the frames themselves (too small, a dtype or size that changes mid-stream): a bad input
+                # file like any other, named, and skipped with --keep-going
+                msg = str(exc)
+                raise InputError(msg if msg.startswith(str(seq.source)) else f"{seq.source}: {msg}") from None
         except InputError as exc:
             if not cfg.keep_going:
                 raise

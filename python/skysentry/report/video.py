@@ -206,7 +206,7 @@ class OverlayVideoWriter:
         suffix = self.path.suffix.lower()
         if suffix not in CODECS:
             raise InvalidValueError(
-                f"unsupported video suffix {self.path.suffix!r} (expected one of {', '.join(CODECS)})"
+                f"{self.path}: unsupported video suffix {self.path.suffix!r} (expected one of {', '.join(CODECS)})"
             )
         if (
             isinstance(fps, bool)
