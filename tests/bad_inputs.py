@@ -400,6 +400,13 @@ ONE_OFF: list[Case] = [
     C("watch 0 --decision d.json", "d.json", d__json="json_deep"),
     C("watch 0 --intruder-size nan", "--intruder-size"),
     C("watch 0 --system-id 256", "--system-id"),
+    # a FIFO (or socket, device) as an input blocked the read until a writer came: a hang
+    C("evaluate ds", "truth.csv", ds_D="dataset_truth_fifo"),
+    C("evaluate ds", "meta.json", ds_D="dataset_meta_fifo"),
+    C("decide f.csv", "f.csv", f__csv="fifo"),
+    C("simulate f.daa", "f.daa", f__daa="fifo"),
+    C("detect frames --config f.json", "f.json", frames_D="frames", f__json="fifo"),
+    C("watch 0 --camera f.json", "f.json", f__json="fifo"),
     C("evaluate ds --review-worst -1", "--review-worst", ds_D="dataset"),
     C("evaluate ds --late -1", "--late", ds_D="dataset"),
     C("evaluate ds --late nan", "--late", ds_D="dataset"),

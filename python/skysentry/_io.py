@@ -37,6 +37,7 @@ __all__ = [
     "atomic_dir",
     "atomic_open",
     "atomic_path",
+    "check_regular_file",
     "commit_file",
     "commit_outputs",
     "csv_ready",
@@ -85,6 +86,15 @@ def _is_nan(v: Any) -> bool:
     return False
 
 
+def check_regular_file(path: str | os.PathLike[str]) -> None:
+    """``OSError`` unless ``path`` is missing (the caller's open says so) or a regular file: reading a
+    FIFO, a socket or a device as an input would block until someone writes to it — a hang, not an
+    error (``/dev/null`` and friends are refused the same way)."""
+    p = Path(path)
+    if p.exists() and not p.is_file():
+        raise OSError("a folder, not a file" if p.is_dir() else "not a regular file (a FIFO, socket or device)")
+
+
 def read_json(path: str | os.PathLike[str]) -> Any:
     """The JSON document in the file ``path`` (UTF-8).
 
@@ -94,7 +104,9 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     than Python converts (``int_max_str_digits``), or arrays/objects nested too deeply for the parser
     (``RecursionError`` in ``json``, raised here as ``ValueError``).
     """
-    text = Path(path).read_text(encoding="utf-8")
+    p = Path(path)
+    check_regular_file(p)
+    text = p.read_text(encoding="utf-8")
     try:
         return json.loads(text)
     except RecursionError:

@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 
+from .._io import check_regular_file
 from ..errors import InputError
 
 __all__ = ["TRACK_COLUMNS", "read_track_csv", "write_track_csv"]
@@ -27,6 +28,7 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """
     p = os.fspath(path)
     try:
+        check_regular_file(p)  # (a FIFO would block the open: a hang)
         with open(p, newline="") as f:
             fh = io.StringIO(f.read(), newline="")  # read whole: a binary file fails here, named
     except OSError as exc:

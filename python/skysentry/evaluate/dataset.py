@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import read_json
+from .._io import check_regular_file, read_json
 from ..errors import InputError
 from ..video import check_fps
 
@@ -126,6 +126,7 @@ def read_truth(path: str | os.PathLike[str]) -> Truth:
     """
     p = Path(path)
     try:
+        check_regular_file(p)  # (a FIFO would block the open: a hang)
         fh = open(p, newline="", encoding="utf-8-sig")
     except OSError as exc:
         raise InputError(f"{p}: cannot open truth file: {exc.strerror or exc}") from exc

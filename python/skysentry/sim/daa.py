@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import _core
-from .._io import atomic_open
+from .._io import atomic_open, check_regular_file
 from ..errors import InputError
 from .core import EncounterConfig, ExplicitStates
 
@@ -49,6 +49,7 @@ def read_daa(path: str | os.PathLike[str]) -> DaaScenario:
     """Read the first time step of a ``.daa`` file (own craft = first row)."""
     p = Path(path)
     try:
+        check_regular_file(p)  # (a FIFO would block the read: a hang)
         text = p.read_text()
     except OSError as exc:
         raise InputError(f"{p}: cannot read: {exc.strerror or exc}") from None
