@@ -67,6 +67,13 @@ class ArgumentParser(argparse.ArgumentParser):
         _print_error(message)
         raise UsageError()
 
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
+        # an empty option value is never meant: `--out ''` used to write into the current folder,
+        # `evaluate --out ''`, `detect --record ''` and `--aot ''` were silently ignored
+        if action.option_strings and any(s == "" for s in arg_strings):
+            self.error(f"argument {'/'.join(action.option_strings)}: must not be empty")
+        return super()._get_values(action, arg_strings)
+
 
 def _choices(parser: argparse.ArgumentParser) -> list[str]:
     for action in parser._actions:
