@@ -415,6 +415,11 @@ ONE_OFF: list[Case] = [
     C("detect frames --aot ''", "--aot", frames_D="frames"),
     C("detect frames --aot-rule ''", "--aot-rule", frames_D="frames"),
     C("watch 0 --events ''", "--events"),
+    # optics for which seed 001's thresholds have no solution, said before any work with the option
+    C("demo --out d --focal-px 10", "--focal-px: no decision thresholds"),
+    C("demo --out d --focal-px 1e-320", "--focal-px"),
+    C("decide track.csv --s-lim0 0", "--s-lim0", track__csv="track"),
+    C("decide track.csv --rule fixed --x-lim 0", "--x-lim", track__csv="track"),
     C("evaluate ds --review-worst -1", "--review-worst", ds_D="dataset"),
     C("evaluate ds --late -1", "--late", ds_D="dataset"),
     C("evaluate ds --late nan", "--late", ds_D="dataset"),

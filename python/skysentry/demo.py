@@ -402,7 +402,7 @@ def register(subparsers: Any) -> None:
         help="frame size (default 640x480)",
     )
     p.add_argument(
-        "--focal-px", type=positive_float(1e5), default=600.0, help="focal length in pixels (default 600)"
+        "--focal-px", type=finite_float(1.0, 1e5), default=600.0, help="focal length in pixels (default 600)"
     )
     p.add_argument(
         "--intruder-size", type=positive_float(1000.0), default=10.0, help="intruder size R [m] (default 10)"
@@ -456,6 +456,12 @@ def _demo(args: argparse.Namespace) -> int:
         frame_dt=args.frame_dt,
         video=not args.no_video,
     )
+    from .sim.vision import decision_thresholds
+
+    try:  # before any work: seed 001's thresholds exist for this optics
+        decision_thresholds(cfg.focal_px, cfg.frame_dt)
+    except InvalidValueError as exc:
+        raise InvalidValueError(str(exc).replace("focal_px:", "--focal-px:", 1)) from None
     s = run_demo(cfg, args.out)
     cleared = "cleared" if not s["nmac"] else "NOT cleared"
     print(f"report: {s['report']}")

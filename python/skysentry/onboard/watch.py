@@ -70,10 +70,7 @@ def decision_config_for(camera: CameraMount, vision: Any, dt: float, base: Any =
     except InvalidValueError as exc:
         # Section V's derivation has no solution for this optics (e.g. a short focal length whose
         # largest line-of-sight rate exceeds eq. (10)'s bound): say which camera, and the way out
-        raise InvalidValueError(
-            f"camera: no decision thresholds for f = {float(camera.focal_px):g} px at Δt = {float(dt):g} s "
-            f"({exc}); give them with --decision FILE.json"
-        ) from None
+        raise InvalidValueError(f"camera {exc}; give the decision with --decision FILE.json") from None
     return DecisionConfig(
         focal_px=float(camera.focal_px),
         horizon=int(vision.horizon),

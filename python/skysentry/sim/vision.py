@@ -329,8 +329,16 @@ def decision_thresholds(focal_px: float, dt: float = 0.07) -> dict[str, float]:
     key = (f, float(dt))
     if key not in _THRESHOLD_CACHE:
         from ..decide import ThresholdInputs, derive_thresholds
+        from ..errors import InvalidValueError
 
-        th = derive_thresholds(ThresholdInputs(focal_px=f, dt=float(dt)))
+        try:
+            th = derive_thresholds(ThresholdInputs(focal_px=f, dt=float(dt)))
+        except InvalidValueError as exc:
+            # Section V has no solution for this optics (a short focal length: eq. (10), or S_LIM0
+            # rounding to 0): name the input that decides it
+            raise InvalidValueError(
+                f"focal_px: no decision thresholds of seed 001 for f = {f:g} px at Δt = {float(dt):g} s ({exc})"
+            ) from None
         _THRESHOLD_CACHE[key] = {"s_lim0": float(th["S_LIM0"]), "sqrt_kfrv0_min": float(th["min_sqrt_kfRV0"])}
     return dict(_THRESHOLD_CACHE[key])
 
