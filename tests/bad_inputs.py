@@ -420,6 +420,8 @@ ONE_OFF: list[Case] = [
     C("demo --out d --focal-px 1e-320", "--focal-px"),
     C("decide track.csv --s-lim0 0", "--s-lim0", track__csv="track"),
     C("decide track.csv --rule fixed --x-lim 0", "--x-lim", track__csv="track"),
+    C("simulate f.daa", "f.daa: line 4: sy = 1e+300 is beyond", f__daa="daa_far"),
+    C("simulate f.daa", "f.daa: states", f__daa="daa_still"),
     C("evaluate ds --review-worst -1", "--review-worst", ds_D="dataset"),
     C("evaluate ds --late -1", "--late", ds_D="dataset"),
     C("evaluate ds --late nan", "--late", ds_D="dataset"),

@@ -148,6 +148,8 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "daa_fast": lambda p: p.write_text(
         DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -1e9, 0, 0\n"
     ),
+    "daa_far": lambda p: p.write_text(DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 1e300, 1000, 0, -40, 0, 0\n"),
+    "daa_still": lambda p: p.write_text(DAA_HEAD + "own, 0, 0, 1000, 0, 0, 0, 0\nintr, 0, 3000, 1000, 0, 0, 0, 0\n"),
     "daa_nan": lambda p: p.write_text(
         DAA_HEAD + "own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, nan, 1000, 0, -40, 0, 0\n"
     ),

@@ -165,6 +165,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from ..errors import InvalidValueError
     from .campaign import variant_settings
     from .core import AvoidanceConfig, CameraConfig, EncounterConfig, simulate_encounter
     from .daa import encounter_scenario, read_daa, write_daa
@@ -192,7 +193,12 @@ def _simulate(args: argparse.Namespace) -> int:
         cfg = EncounterConfig(intruder_size=size, intruder_speed=args.speed, cpa=args.cpa, beta_h_deg=args.beta,
                               alpha_v_deg=args.alpha, tau_deg=args.tau, **common)
         title = f"R={size:g} m, V_i={args.speed:g} m/s, CPA={args.cpa:g}, beta={args.beta:g}, alpha={args.alpha:g}, tau={args.tau:g}"
-    r = simulate_encounter(cfg)
+    try:
+        r = simulate_encounter(cfg)
+    except InvalidValueError as exc:  # the file's aircraft states (a still own craft, …): name the file
+        if args.file is not None and str(exc).startswith("states"):
+            raise InvalidValueError(f"{args.file}: {exc}") from None
+        raise
     from .._io import commit_outputs
 
     with commit_outputs():  # --save-daa and --plot together, or none

@@ -45,6 +45,11 @@ def _unit(table: dict[str, float], u: str, col: str, path: Path) -> float:
     return table[u]
 
 
+#: magnitudes a .daa row may hold, in SI units after the units row: positions [m], velocities [m/s],
+#: time [s]
+_LIMITS = {"s": 1e7, "v": 1e4, "t": 1e6}
+
+
 def read_daa(path: str | os.PathLike[str]) -> DaaScenario:
     """Read the first time step of a ``.daa`` file (own craft = first row)."""
     p = Path(path)
@@ -87,6 +92,11 @@ def read_daa(path: str | os.PathLike[str]) -> DaaScenario:
         for c, v in vals.items():
             if v != v or v in (float("inf"), float("-inf")):
                 raise InputError(f"{p}: line {line_no}: {c} is not finite")
+            # an encounter of this simulator: within 10⁷ m (beyond, a 300-digit closest approach, not a
+            # scenario), speeds below 10⁴ m/s, times within 10⁶ s
+            lim = _LIMITS[c[0] if c != "time" else "t"]
+            if abs(v) > lim:
+                raise InputError(f"{p}: line {line_no}: {c} = {v:.3g} is beyond ±{lim:g} (SI units)")
         data.append((r[idx["name"]].strip(), vals))
     t0 = data[0][1]["time"]
     first = [d for d in data if d[1]["time"] == t0]
