@@ -72,6 +72,9 @@ def test_missing_columns(tmp_path):
         ("0.5,0,,,,,\n", r"line 2: column 'frame'"),
         ("0,1,5,nan,,,\n", r"line 2: column 'y'.*not finite"),
         ("0,1,5\n", r"line 2: 3 cells"),
+        ("0,1,5,6,,,,7\n", r"line 2: 8 cells, header has 7"),  # extra cells with something in them
+        ("0,1,1_8,6,,,\n", r"line 2: column 'x': non-numeric value '1_8'"),  # float() would read 18
+        ("0,1,5,6,1e300,,\n", r"line 2: column 'w': 1e300 is beyond"),
         ("", r"no data rows"),
     ],
 )
@@ -80,6 +83,30 @@ def test_truth_errors(tmp_path, body, pattern):
     p.write_text(HEADER + body)
     with pytest.raises(InputError, match=pattern):
         read_truth(p)
+
+
+def test_trailing_empty_cells_and_byte_order_marks_are_accepted(tmp_path):
+    """What exporters write and means nothing: empty cells after the last column, a UTF-8 byte-order
+    mark at the start of truth.csv, meta.json, a track CSV or a .daa file."""
+    from skysentry.decide.io import read_track_csv
+    from skysentry.evaluate.dataset import read_meta
+    from skysentry.sim.daa import read_daa
+
+    p = tmp_path / "truth.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + (HEADER + "0,1,5,6,,,,,\n").encode())
+    assert read_truth(p).x[0] == 5.0
+    m = tmp_path / "meta.json"
+    m.write_bytes(b"\xef\xbb\xbf" + json.dumps(META).encode())
+    assert read_meta(m)["fps"] == META["fps"]
+    t = tmp_path / "track.csv"
+    t.write_bytes(b"\xef\xbb\xbft,x,y,sx,sy\n0,1,2,3,4\n0.1,1,2,3,4\n0.2,1,2,3,4\n")
+    assert list(read_track_csv(t)["t"]) == [0.0, 0.1, 0.2]
+    d = tmp_path / "e.daa"
+    d.write_bytes(
+        b"\xef\xbb\xbfNAME, sx, sy, sz, vx, vy, vz, time\nunitless, [m], [m], [m], [m/s], [m/s], [m/s], [s]\n"
+        b"own, 0, 0, 1000, 0, 20, 0, 0\nintr, 0, 3000, 1000, 0, -40, 0, 0\n"
+    )
+    assert read_daa(d).own_name == "own"
 
 
 def test_empty_truth_file(tmp_path):

@@ -106,7 +106,7 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     """
     p = Path(path)
     check_regular_file(p)
-    text = p.read_text(encoding="utf-8")
+    text = p.read_text(encoding="utf-8-sig")  # (a byte-order mark, as some editors write, is not JSON)
     try:
         return json.loads(text)
     except RecursionError:

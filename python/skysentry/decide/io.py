@@ -29,7 +29,7 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     p = os.fspath(path)
     try:
         check_regular_file(p)  # (a FIFO would block the open: a hang)
-        with open(p, newline="") as f:
+        with open(p, newline="", encoding="utf-8-sig") as f:
             fh = io.StringIO(f.read(), newline="")  # read whole: a binary file fails here, named
     except OSError as exc:
         raise InputError(f"{p}: cannot read track file ({exc.strerror or exc})") from exc

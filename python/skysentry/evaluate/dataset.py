@@ -102,6 +102,11 @@ class Dataset:
     errors: dict[str, str] = field(default_factory=dict)
 
 
+#: the largest magnitude a truth cell may hold (pixels, frames, metres): beyond it a value is not a
+#: coordinate or a range of any camera — a box of 1e300 px would cover every peak of every frame
+MAX_TRUTH_VALUE = 1e9
+
+
 def _num(text: str, path: Path, line: int, col: str, *, blank_ok: bool) -> float:
     t = text.strip()
     if t == "":
@@ -109,11 +114,15 @@ def _num(text: str, path: Path, line: int, col: str, *, blank_ok: bool) -> float
             return math.nan
         raise InputError(f"{path}: line {line}: column {col!r} is blank")
     try:
+        if "_" in t:  # (Python's float() reads "1_8" as 18: no CSV writer means that)
+            raise ValueError(t)
         v = float(t)
     except ValueError:
         raise InputError(f"{path}: line {line}: column {col!r}: non-numeric value {t!r}") from None
     if not math.isfinite(v):
         raise InputError(f"{path}: line {line}: column {col!r}: value {t!r} is not finite")
+    if abs(v) > MAX_TRUTH_VALUE:
+        raise InputError(f"{path}: line {line}: column {col!r}: {t} is beyond ±{MAX_TRUTH_VALUE:g}")
     return v
 
 
@@ -153,6 +162,9 @@ def read_truth(path: str | os.PathLike[str]) -> Truth:
                 if not row or all(not c.strip() for c in row):
                     continue
                 if len(row) < len(names):
+                    raise InputError(f"{p}: line {line}: {len(row)} cells, header has {len(names)}")
+                if any(c.strip() for c in row[len(names) :]):
+                    # (trailing empty cells, as some exporters write, are harmless)
                     raise InputError(f"{p}: line {line}: {len(row)} cells, header has {len(names)}")
                 frame = _num(row[idx["frame"]], p, line, "frame", blank_ok=False)
                 if frame != int(frame):

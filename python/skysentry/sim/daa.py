@@ -55,7 +55,7 @@ def read_daa(path: str | os.PathLike[str]) -> DaaScenario:
     p = Path(path)
     try:
         check_regular_file(p)  # (a FIFO would block the read: a hang)
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise InputError(f"{p}: cannot read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
