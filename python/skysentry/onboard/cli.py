@@ -155,6 +155,7 @@ def load_vision(
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from .._args import int_range
+    from .._args import seed as seed_type
 
     w = subparsers.add_parser(
         "watch",
@@ -245,7 +246,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--speed", default="1", help="multiple of real time (default 1; 0: as fast as it renders)")
     v.add_argument("--intruder-size", default="10", help="intruder size R [m] (default 10)")
     v.add_argument("--t-after", default="4", help="seconds flown after the closest approach (default 4)")
-    v.add_argument("--seed", type=int, default=1, help="seed of the renderer and the sampling phase")
+    v.add_argument("--seed", type=seed_type, default=1, help="seed of the renderer and the sampling phase")
     v.add_argument(
         "--wait", default="30", help="seconds to wait for watch to connect to --video (default 30)"
     )

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from .events import clean
+from .events import AtomicStream, clean
 
 __all__ = ["HOME", "ned_to_geodetic", "run_vehicle"]
 
@@ -118,6 +118,9 @@ def run_vehicle(
     if speed == 0:
         speed = math.inf
     host, port = parse_hostport(video, option="--video")
+    if summary:
+        # an unwritable --summary fails now, not after the flight (its file is written at the end)
+        AtomicStream(summary, option="--summary").abort()
     setup = sim_setup(
         daa, vision=vision, intruder_size=intruder_size, t_after=t_after, seed=seed, avoidance=True,
         decision={"horizon": 3},
