@@ -57,6 +57,26 @@ def test_unreadable_video_gives_one_line_without_native_logs(tmp_path: Path, kin
     _one_error_line(r.stderr, name)
 
 
+@pytest.mark.parametrize("fourcc", ["abcd", "0x10"])
+def test_unknown_record_fourcc_is_one_line_without_ffmpegs_message(tmp_path: Path, fourcc: str) -> None:
+    """FFmpeg prints "OpenCV: FFMPEG: tag … is not found" from C when asked for a codec it does not
+    know; the one error line names the option instead, and no video is left."""
+    import cv2
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for k in range(3):
+        cv2.imwrite(str(frames / f"{k:06d}.png"), np.full((24, 32), 100 + k, np.uint8))
+    out = tmp_path / "r.avi"
+    r = subprocess.run(
+        _cmd("detect", str(frames), "--record", str(out), "--record-fourcc", fourcc, "--threshold", "greedy1=0.5"),
+        capture_output=True, text=True, env=ENV, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 2
+    _one_error_line(r.stderr, f"--record-fourcc {fourcc}")
+    assert "FFMPEG" not in r.stderr and not out.exists()
+
+
 def _wait_for_import(pid: int, marker: str, timeout: float = 20.0) -> None:
     """Until the process has mapped ``marker`` (a shared library loaded by an import under way)."""
     end = time.monotonic() + timeout

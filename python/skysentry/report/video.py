@@ -19,7 +19,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from collections.abc import Iterable, Sequence
+import sys
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -169,6 +170,20 @@ def draw_overlay(
     return np.asarray(img, dtype=np.uint8)
 
 
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """File descriptor 2 sent to /dev/null for the block (native libraries print there directly)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 class OverlayVideoWriter:
     """Write a camera-view video with overlays, atomically: the file appears only on a clean close.
 
@@ -248,10 +263,15 @@ class OverlayVideoWriter:
         if self._writer is None:
             tmp = self._stack.enter_context(atomic_path(self.path))
             self._tmp = tmp
-            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*self.fourcc), self.fps, size, True)
+            custom = self.fourcc != CODECS.get(self.path.suffix.lower())
+            # a codec the caller chose (detect --record-fourcc) that FFmpeg does not know makes OpenCV print
+            # "OpenCV: FFMPEG: tag … is not found" from C: keep it off the one error line
+            with _quiet_stderr() if custom else contextlib.nullcontext():
+                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*self.fourcc), self.fps, size, True)
             if not writer.isOpened():
                 self.abort()
-                raise InputError(f"OpenCV cannot open a {self.fourcc} video writer for {self.path}")
+                what = f"--record-fourcc {self.fourcc}: " if custom else ""
+                raise InputError(f"{what}OpenCV cannot open a {self.fourcc} video writer for {self.path}")
             self._writer = writer
             self._size = size
         elif size != self._size:
