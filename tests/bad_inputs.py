@@ -425,6 +425,7 @@ ONE_OFF: list[Case] = [
     C("sim-vehicle enc.daa --mavlink udpout:127.0.0.1:14550 --seed -1", "--seed", enc__daa="daa"),
     C("sim-vehicle enc.daa --mavlink udpout:127.0.0.1:14550 --summary afile/s.json", "--summary: afile/s.json",
       enc__daa="daa", afile="text"),
+    C("simulate --speed 1e-320", "--speed"),
     C("evaluate ds --review-worst -1", "--review-worst", ds_D="dataset"),
     C("evaluate ds --late -1", "--late", ds_D="dataset"),
     C("evaluate ds --late nan", "--late", ds_D="dataset"),

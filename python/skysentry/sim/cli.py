@@ -92,7 +92,9 @@ def register(subparsers: Any) -> None:
                         "without it the Section IV encounter of --cpa/--beta/--alpha/--tau/--speed is run")
     s.add_argument("--intruder-size", type=positive_float(1000.0), default=None,
                    help="intruder size R [m] (not in .daa files; default 10 for a file, 1.2 otherwise)")
-    s.add_argument("--speed", type=positive_float(MAX_SPEED_MPS), default=20.0, help="Section IV: intruder speed V_i [m/s]")
+    # (from 0.1 m/s: a speed that rounds to 0 in the simulator, 1e-320, failed there as intruder_speed)
+    s.add_argument("--speed", type=finite_float(0.1, MAX_SPEED_MPS), default=20.0,
+                   help="Section IV: intruder speed V_i [m/s], 0.1–1000")  # fmt: skip
     s.add_argument("--cpa", type=finite_float(0.0), default=0.0, help="Section IV: relative miss distance CPA")
     s.add_argument("--beta", type=finite_float(-180.0, 180.0), default=0.0, help="Section IV: horizontal direction angle [deg]")
     s.add_argument("--alpha", type=finite_float(-90.0, 90.0), default=0.0, help="Section IV: vertical direction angle [deg]")
