@@ -174,6 +174,9 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "json_config_p_enter_nan": lambda p: p.write_text('{"p_enter": NaN}\n'),
     "json_config_mask_string": lambda p: p.write_text('{"mask": "nosuch.png"}\n'),
     "json_config_alpha_tiny": lambda p: p.write_text('{"clutter_alpha": 1e-320}\n'),
+    "render_config_long": lambda p: p.write_text(
+        json.dumps({"n_frames": 10**9, "fmt": "png", "polarity": "dark", "encounter": None})
+    ),
     "json_fps_zero": lambda p: p.write_text('{"fps": 0}\n'),
     "json_fps_string": lambda p: p.write_text('{"fps": "10"}\n'),
     "json_fps_huge_int": lambda p: p.write_text('{"fps": 1' + "0" * 400 + "}\n"),

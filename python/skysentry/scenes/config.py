@@ -399,6 +399,18 @@ class SequenceConfig(_Serialisable):
             "n_frames",
             f"must be a positive integer, got {self.n_frames!r}",
         )
+        # the cloud drift alone must stay on the canvas for the whole sequence (the renderer refused it
+        # only at the frame that crossed, after rendering every frame before it)
+        if isinstance(self.scene, SceneConfig):
+            drift = max(abs(float(v)) for v in self.scene.clouds.drift_px_per_frame)
+            travel = drift * (self.n_frames - 1)
+            _check(
+                travel <= self.scene.max_shift_px,
+                "n_frames",
+                f"{self.n_frames} frames of a cloud drift of {drift:g} px a frame move the background "
+                f"{travel:.3g} px, beyond scene.max_shift_px = {self.scene.max_shift_px:g}: render fewer "
+                "frames or raise max_shift_px",
+            )
         _check(self.fmt in ("png", "mkv"), "fmt", f"must be 'png' or 'mkv', got {self.fmt!r}")
         _check(
             self.polarity in ("dark", "bright", "both"),
