@@ -118,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="skysentry",
         description="Vision-based detect-and-avoid: detect dim aircraft, decide collision, simulate avoidance.",
-        epilog="Errors: one line 'skysentry: error: ...', exit status 2; interrupted: 130 (docs/errors.md).",
+        epilog="Errors: one line 'skysentry: error: ...', exit status 2; interrupted: 130, terminated (SIGTERM/SIGHUP): 143/129 (docs/errors.md).",
     )
     parser.add_argument("--version", action="version", version=f"skysentry {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
