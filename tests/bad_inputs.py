@@ -426,6 +426,7 @@ ONE_OFF: list[Case] = [
     C("sim-vehicle enc.daa --mavlink udpout:127.0.0.1:14550 --summary afile/s.json", "--summary: afile/s.json",
       enc__daa="daa", afile="text"),
     C("simulate --speed 1e-320", "--speed"),
+    C("render single --out r --size 65x49 --format mkv --frames 3", "even frame sizes"),
     # refused before the first frame (it failed at frame 961, the first whose drift left the canvas)
     C("render long.json --out r", "long.json: n_frames", long__json="render_config_long"),
     C("render single --out r --frames 2000", "n_frames"),

@@ -191,3 +191,50 @@ def test_read_json_fails_only_as_oserror_or_valueerror(tmp_path: Path) -> None:
 def test_csv_ready_blanks_nan_only() -> None:
     row = {"a": float("nan"), "b": np.float32("nan"), "c": np.float64(2.5), "d": float("-inf"), "e": "x", "f": 3}
     assert csv_ready(row) == {"a": "", "b": "", "c": 2.5, "d": float("-inf"), "e": "x", "f": 3}
+
+
+def test_sizes_that_would_abort_the_process_are_typed_errors() -> None:
+    """A failed allocation aborts the process (SIGABRT, nothing to catch), and an overflowing capacity
+    panics: every size the core allocates by is bounded first (fuzzing found each of these)."""
+    from skysentry import _core
+    from skysentry.decide import Decider, DecisionConfig
+    from skysentry.errors import ShapeError
+    from skysentry.sim import EncounterConfig, simulate_encounter
+
+    with pytest.raises(ShapeError, match="states"):
+        Detector((40000, 40000), profile="paper")
+    with pytest.raises(ShapeError, match="states"):
+        HmmFilter((1, 2**31 - 1))
+    for horizon in (10**9, 2**63):
+        with pytest.raises(InvalidValueError, match="horizon: at most"):
+            Decider(DecisionConfig(horizon=horizon))
+    with pytest.raises(InvalidValueError, match="pool"):
+        _core.pooled_max(np.ones((10, 10), np.float32), 2**62)
+    with pytest.raises(InvalidValueError, match="pool"):
+        _core.pooled_rules(np.ones((10, 10), np.float32), 10**9)
+    with pytest.raises(InvalidValueError, match="norm_box"):
+        _core.normalised_evidence(np.ones((30, 30), np.float32), box_size=10**9 + 1, floor_fraction=0.5, floor_min=0.1)
+    # and the run lengths that hung or ran out of memory
+    with pytest.raises(InvalidValueError, match="dt"):
+        simulate_encounter(EncounterConfig(dt=1e-7))
+    with pytest.raises(InvalidValueError, match="t_max"):
+        _core.level_turn(20.0, 90.0, t_max=1e6)
+    with pytest.raises(InvalidValueError, match="dt"):
+        _core.level_turn(20.0, 90.0, dt=1e-300)
+    assert _core.join_pool(10**6) is False  # (refused, like a pool that cannot be built)
+
+
+def test_write_video_refuses_odd_sizes_instead_of_cropping(tmp_path: Path) -> None:
+    """OpenCV's FFV1 writer crops an odd row or column silently (3×5 read back as 2×4)."""
+    from skysentry.errors import ShapeError
+    from skysentry.video import read_frames, write_video
+
+    for shape in ((3, 5), (49, 64), (48, 65)):
+        p = tmp_path / "odd.mkv"
+        with pytest.raises(ShapeError, match="even sizes"):
+            write_video(p, [np.zeros(shape, np.uint8)] * 2, 30.0)
+        assert not p.exists()
+    frame = (np.arange(48 * 64).reshape(48, 64) % 251).astype(np.uint8)
+    write_video(tmp_path / "even.mkv", [frame] * 2, 30.0)
+    back = list(read_frames(tmp_path / "even.mkv"))
+    assert back[0].shape == (48, 64) and np.array_equal(back[0], frame)  # lossless, uncropped

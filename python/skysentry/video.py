@@ -246,6 +246,13 @@ def write_video(path: str | os.PathLike[str], frames: Iterable[np.ndarray], fps:
                 _check_frame(k, f, shape, (np.uint8,))
                 if writer is None:
                     shape = f.shape
+                    if f.shape[0] % 2 or f.shape[1] % 2:
+                        # OpenCV's FFmpeg writer crops an odd row or column without a word (a 3x5 frame
+                        # reads back 2x4): refuse instead of corrupting the data
+                        raise ShapeError(
+                            f"frame 0: {f.shape[0]}x{f.shape[1]}: an FFV1 video keeps even sizes only "
+                            "(OpenCV would crop the last row or column); write PNG frames instead"
+                        )
                     writer = cv2.VideoWriter(
                         str(tmp), cv2.VideoWriter_fourcc(*"FFV1"), float(fps), (f.shape[1], f.shape[0]), isColor=False
                     )

@@ -54,8 +54,11 @@ use rayon::prelude::*;
 pub(crate) type BandFill<'a, T> =
     dyn Fn(usize, usize, &mut crate::morphology::MorphScratch, &mut [T]) -> bool + Sync + 'a;
 
-/// Largest accepted number of pixel states (pixels × filters): 2^31, i.e. 8 GiB of float32 state.
-pub const MAX_STATES: usize = 1 << 31;
+/// Largest accepted number of pixel states (pixels × filters): 2^28, i.e. 1 GiB of float32 state —
+/// an 8K frame (7680 × 4320) with a bank of eight filters. Beyond it the allocations of a step
+/// (state, rings, measurement buffers) outgrow a machine's memory, and a failed allocation aborts the
+/// process instead of returning an error (2^31 let 40000 × 40000 through to that abort).
+pub const MAX_STATES: usize = 1 << 28;
 
 /// Largest accepted patch offset (rows or columns).
 pub const MAX_PATCH_OFFSET: i64 = 64;

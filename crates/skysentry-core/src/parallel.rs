@@ -10,11 +10,15 @@
 //! woken. Calls from any other thread are injected as before; the results are the same either way
 //! (every kernel's partial results are combined in a fixed order, whatever thread computed them).
 
+/// Most workers [`join_from_current_thread`] builds a pool of.
+pub const MAX_THREADS: usize = 1024;
+
 /// Build rayon's global pool with `threads` workers (0 = rayon's default: `RAYON_NUM_THREADS`,
 /// else the logical CPU count), the calling thread being one of them.
 ///
 /// Returns `true` when this call built the pool, `false` (changing nothing) when it did not: fewer
-/// than two workers asked for (the calling thread alone could not serve other threads), the
+/// than two workers asked for (the calling thread alone could not serve other threads) or more than
+/// [`MAX_THREADS`], the
 /// global pool exists already — built by an earlier call or by a first parallel kernel — or a
 /// worker could not be started (the default pool is then built on first use, as without this
 /// call). The calling thread should live as long as the process (a program's main thread): while
@@ -32,6 +36,11 @@ pub fn join_from_current_thread(threads: usize) -> bool {
     // is busy outside it (one worker per process is how campaigns and Dask workers run): deadlock.
     // At least one other worker, or no join.
     if n < 2 {
+        return false;
+    }
+    // A million workers (a typo, or an overflowing count) would be started one by one before any
+    // work: refused like a pool that cannot be built.
+    if n > MAX_THREADS {
         return false;
     }
     rayon::ThreadPoolBuilder::new()

@@ -54,6 +54,23 @@ fn reflect(p: isize, n: usize) -> usize {
     p as usize
 }
 
+/// Largest box of the local noise level (`norm_box`; the configuration's limit too).
+pub const MAX_BOX: usize = 1001;
+/// Largest pooling radius of the window-mass rules (`pool`: a (2·64+1)² window; the configuration's
+/// limit too).
+pub const MAX_POOL: usize = 64;
+
+fn check_pool(pool: usize) -> CoreResult<()> {
+    if pool > MAX_POOL {
+        // (the window's buffers are sized by it: 2⁶² panicked on capacity overflow, 10⁹ aborted)
+        return Err(CoreError::value(
+            "pool",
+            format!("must be in 0 ..= {MAX_POOL}, got {pool}"),
+        ));
+    }
+    Ok(())
+}
+
 /// `out = y / max(box_mean(y), max(floor_fraction·mean(y), floor_min))` (f32), `box_size` odd ≥ 1.
 /// `y` is `h × w`, row-major, finite.
 pub fn normalised_evidence(
@@ -67,8 +84,12 @@ pub fn normalised_evidence(
 ) -> CoreResult<()> {
     check_len("hat", y.len(), h, w)?;
     check_len("out", out.len(), h, w)?;
-    if box_size == 0 || box_size.is_multiple_of(2) {
-        return Err(CoreError::value("norm_box", "must be odd and ≥ 1"));
+    if box_size == 0 || box_size.is_multiple_of(2) || box_size > MAX_BOX {
+        // (a box of 10⁹ allocated its running sums and aborted the process)
+        return Err(CoreError::value(
+            "norm_box",
+            format!("must be odd, in 1 ..= {MAX_BOX}, got {box_size}"),
+        ));
     }
     if !(floor_fraction.is_finite() && floor_fraction >= 0.0) {
         return Err(CoreError::value("floor_fraction", "must be finite and ≥ 0"));
@@ -783,6 +804,7 @@ pub fn pooled_max(
     search: Option<&[bool]>,
 ) -> CoreResult<(f32, usize)> {
     check_len("posterior", post.len(), h, w)?;
+    check_pool(rad)?;
     if let Some(m) = search {
         check_len("search_mask", m.len(), h, w)?;
         if !m.iter().any(|&b| b) {
@@ -856,6 +878,7 @@ pub fn pooled_rules(
     search: Option<&[bool]>,
 ) -> CoreResult<((f32, usize), (f32, usize))> {
     check_len("posterior", post.len(), h, w)?;
+    check_pool(rad)?;
     if let Some(m) = search {
         check_len("search_mask", m.len(), h, w)?;
         if !m.iter().any(|&b| b) {
@@ -1055,6 +1078,23 @@ fn box_sum_band(
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pools_and_boxes_beyond_the_limit_are_errors_not_aborts() {
+        let x = vec![1.0f32; 100];
+        assert!(pooled_max(&x, 10, 10, MAX_POOL, None).is_ok());
+        for pool in [MAX_POOL + 1, 1 << 40, usize::MAX] {
+            assert!(pooled_max(&x, 10, 10, pool, None).is_err(), "{pool}");
+            assert!(pooled_rules(&x, 10, 10, pool, None).is_err(), "{pool}");
+        }
+        let mut out = vec![0.0f32; 100];
+        for b in [MAX_BOX + 2, 1_000_000_001] {
+            assert!(
+                normalised_evidence(&x, 10, 10, b, 0.5, 0.1, &mut out).is_err(),
+                "{b}"
+            );
+        }
+    }
 
     fn lcg(s: &mut u64) -> f32 {
         *s = s

@@ -412,6 +412,14 @@ class SequenceConfig(_Serialisable):
                 "frames or raise max_shift_px",
             )
         _check(self.fmt in ("png", "mkv"), "fmt", f"must be 'png' or 'mkv', got {self.fmt!r}")
+        if self.fmt == "mkv" and isinstance(self.scene, SceneConfig):
+            w, h = self.scene.camera.width, self.scene.camera.height
+            _check(
+                w % 2 == 0 and h % 2 == 0,
+                "fmt",
+                f"'mkv' (FFV1 through OpenCV) keeps even frame sizes only, the camera is {w}x{h}: "
+                "use 'png' or an even size",
+            )
         _check(
             self.polarity in ("dark", "bright", "both"),
             "polarity",

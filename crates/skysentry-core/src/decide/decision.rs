@@ -207,6 +207,16 @@ impl DecisionConfig {
                 ),
             ));
         }
+        if self.horizon > crate::decide::rates::MAX_HORIZON {
+            return Err(CoreError::value(
+                "horizon",
+                format!(
+                    "at most {} samples, got {}",
+                    crate::decide::rates::MAX_HORIZON,
+                    self.horizon
+                ),
+            ));
+        }
         positive("s_lim0", self.s_lim0)?;
         positive("sqrt_kfrv0_min", self.sqrt_kfrv0_min)?;
         ensure_finite("kb_exponent", self.kb_exponent)?;

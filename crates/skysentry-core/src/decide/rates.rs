@@ -100,6 +100,9 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
     }
 }
 
+/// Longest fit window \[samples\]: 100 000 (≈ 2 h at the paper's Δt = 0.07 s; the CLI's limit too).
+pub const MAX_HORIZON: usize = 100_000;
+
 impl QuadraticRate {
     /// New estimator over the last `horizon` samples (`horizon >= 3`), without gap reset.
     pub fn new(horizon: usize) -> CoreResult<Self> {
@@ -113,6 +116,13 @@ impl QuadraticRate {
             return Err(CoreError::value(
                 "horizon",
                 format!("the quadratic fit needs at least 3 samples, got {horizon}"),
+            ));
+        }
+        if horizon > MAX_HORIZON {
+            // (the window is allocated up front: 10⁹ samples aborted the process, 2⁶³ panicked)
+            return Err(CoreError::value(
+                "horizon",
+                format!("at most {MAX_HORIZON} samples, got {horizon}"),
             ));
         }
         if let Some(g) = max_gap {
@@ -376,6 +386,18 @@ pub fn quadratic_fit_at_last(s: &[f64], v: &[f64]) -> CoreResult<QuadraticFit> {
 mod tests {
     use super::*;
     use crate::sim::wind::SplitMix64;
+
+    #[test]
+    fn horizons_beyond_the_limit_are_errors_not_aborts() {
+        assert!(QuadraticRate::new(MAX_HORIZON).is_ok());
+        for h in [MAX_HORIZON + 1, 1_000_000_000, usize::MAX] {
+            let err = QuadraticRate::new(h).err().map(|e| e.to_string());
+            assert!(
+                err.is_some_and(|m| m.starts_with("horizon: at most")),
+                "{h}"
+            );
+        }
+    }
 
     /// One window of a track with known truth (quadratic x(t), S(t): the fit model is exact) plus
     /// white Gaussian noise of known σ; returns (CPA estimate, its se, rate_x, se_x) at the last sample.

@@ -418,13 +418,20 @@ fn norm3(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
+/// Smallest integration step \[s\]: 0.1 ms (the paper's autopilot runs at 0.01 s; below this a run's
+/// step count, not its physics, is what changes).
+pub const MIN_DT: f64 = 1e-4;
+/// Longest `level_turn` \[s\]: an hour of flight (a 90° turn takes ≈ 10 s).
+pub const MAX_TURN_S: f64 = 3600.0;
+
 impl Simulation {
     /// Validate the configuration and set the encounter up (trimmed own craft on its path).
     pub fn new(cfg: EncounterConfig) -> CoreResult<Self> {
-        if !(cfg.dt.is_finite() && cfg.dt > 0.0 && cfg.dt <= 0.05) {
+        if !(cfg.dt.is_finite() && cfg.dt >= MIN_DT && cfg.dt <= 0.05) {
+            // (the run's steps grow as 1/dt: 1e-7 ran for minutes, 1e-300 never ended)
             return Err(CoreError::value(
                 "dt",
-                format!("must be in (0, 0.05] s, got {}", cfg.dt),
+                format!("must be in [{MIN_DT}, 0.05] s, got {}", cfg.dt),
             ));
         }
         cfg.camera.validate()?;
@@ -1171,10 +1178,17 @@ pub fn level_turn(
             format!("must be inside (0, 180), got {delta_deg}"),
         ));
     }
-    if !(dt.is_finite() && dt > 0.0 && dt <= 0.05 && t_max.is_finite() && t_max > 0.0) {
+    if !(dt.is_finite() && (MIN_DT..=0.05).contains(&dt)) {
         return Err(CoreError::value(
             "dt",
-            "dt must be in (0, 0.05] and t_max positive",
+            format!("must be in [{MIN_DT}, 0.05] s, got {dt}"),
+        ));
+    }
+    if !(t_max.is_finite() && t_max > 0.0 && t_max <= MAX_TURN_S) {
+        // (the path is kept: 1e6 s ran out of memory, 1e308 never ended)
+        return Err(CoreError::value(
+            "t_max",
+            format!("must be in (0, {MAX_TURN_S}] s, got {t_max}"),
         ));
     }
     let trim = trim_level(&AEROSONDE, va)?;
