@@ -238,3 +238,18 @@ def test_write_video_refuses_odd_sizes_instead_of_cropping(tmp_path: Path) -> No
     write_video(tmp_path / "even.mkv", [frame] * 2, 30.0)
     back = list(read_frames(tmp_path / "even.mkv"))
     assert back[0].shape == (48, 64) and np.array_equal(back[0], frame)  # lossless, uncropped
+
+
+def test_numpy_scalars_are_the_numbers_they_hold() -> None:
+    """np.float32(0.01) as p_enter was refused with "must be a probability in [0, 1], got 0.0099…",
+    np.int64(47) as norm_box with "must be an odd integer in [3, 1001], got np.int64(47)"."""
+    from skysentry.detect.clutter import ClutterBackground
+
+    c = DetectorConfig(p_enter=np.float32(0.01), norm_box=np.int64(47), scale=np.float32(1.0))
+    assert type(c.p_enter) is float and c.p_enter == float(np.float32(0.01))
+    assert type(c.norm_box) is int and c.norm_box == 47
+    assert c.to_dict() == DetectorConfig(p_enter=float(np.float32(0.01)), norm_box=47, scale=1.0).to_dict()
+    b = ClutterBackground((8, 8), alpha=np.float32(0.5), radius=np.int64(1), register=np.int32(0))
+    assert (b.alpha, b.radius, b.register) == (0.5, 1, 0)
+    with pytest.raises(InvalidValueError, match="p_enter"):  # the checks still apply to the value
+        DetectorConfig(p_enter=np.float32(1.5))

@@ -107,6 +107,10 @@ class ClutterBackground:
         register: int = 0,
         first_row: int = 0,
     ) -> None:
+        # numpy scalars are the numbers they hold (np.float32(0.5) was refused as "not in (0, 1]")
+        alpha, gain, radius, register, first_row = (
+            v.item() if isinstance(v, np.generic) else v for v in (alpha, gain, radius, register, first_row)
+        )
         if backend not in ("rust", "numpy"):
             raise InvalidValueError(
                 f"clutter backend: unknown value '{backend}' (expected 'rust' or 'numpy')"

@@ -402,6 +402,12 @@ class DetectorConfig:
     scales: tuple[int, ...] = (1,)
 
     def __post_init__(self) -> None:
+        # numpy scalars (np.float32(0.01), np.int64(47)) are the numbers they hold: as Python scalars,
+        # so that the checks below take them (they were refused with messages that showed a valid value)
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.generic):
+                object.__setattr__(self, f.name, v.item())
         if self.profile not in PROFILES:
             raise InvalidValueError(f"profile: unknown value '{self.profile}' (expected 'real' or 'paper')")
         paper = self.profile == "paper"
