@@ -253,3 +253,17 @@ def test_numpy_scalars_are_the_numbers_they_hold() -> None:
     assert (b.alpha, b.radius, b.register) == (0.5, 1, 0)
     with pytest.raises(InvalidValueError, match="p_enter"):  # the checks still apply to the value
         DetectorConfig(p_enter=np.float32(1.5))
+
+
+def test_write_frames_stays_in_its_folder(tmp_path: Path) -> None:
+    from skysentry.video import write_frames
+
+    frames = [np.zeros((4, 6), np.uint8)]
+    for prefix in ("../x_", "a/b_", None):
+        with pytest.raises(InvalidValueError, match="prefix"):
+            write_frames(tmp_path / "f", frames, prefix=prefix)  # type: ignore[arg-type]
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="not a folder"):
+        write_frames(tmp_path / "file", frames)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+    assert [p.name for p in write_frames(tmp_path / "f", frames, prefix="k")] == ["k000000.png"]

@@ -270,10 +270,15 @@ def write_video(path: str | os.PathLike[str], frames: Iterable[np.ndarray], fps:
 def write_frames(folder: str | os.PathLike[str], frames: Iterable[np.ndarray], *, prefix: str = "frame_") -> list[Path]:
     """Write frames as PNG images ``{prefix}{k:06d}.png`` (8- or 16-bit grey), each atomically.
 
-    Returns the written paths.
+    Returns the written paths. ``prefix`` is part of a file name: a string without path separators
+    (``'../x_'`` wrote outside ``folder``).
     """
+    if not isinstance(prefix, str) or "/" in prefix or os.sep in prefix or (os.altsep or "/") in prefix:
+        raise InvalidValueError(f"prefix: a file-name prefix without path separators, got {prefix!r}")
     cv2 = _cv2()
     out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     shape = None
