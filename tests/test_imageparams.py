@@ -653,3 +653,19 @@ def test_tracker_configuration_roundtrip() -> None:
     assert again.to_dict() == trk.to_dict() and again.camera == cam and again.config.fraction == 0.2
     with pytest.raises(InvalidValueError, match="tracker configuration"):
         ImageParamsTracker.from_dict({**data, "speed": 3})
+
+
+def test_tracker_failed_update_leaves_its_time_stamp_free() -> None:
+    """A frame that raises (a bad image, a declared pixel outside it) is not a frame seen: a retry
+    with the same time stamp is measured (it used to fail: "t must increase … 0.0 after 0.0")."""
+    from skysentry.errors import SkysentryError
+    from skysentry.imageparams import ImageParamsTracker
+
+    cam = Camera.for_image(40, 40, focal_px=F)
+    trk = ImageParamsTracker(cam)
+    blob = render_box((40, 40), 20.0, 20.0, 3.0, 3.0)
+    for bad in ({"image": None, "declared": (20, 20)}, {"image": blob, "declared": (400, 20)}):
+        with pytest.raises(SkysentryError):
+            trk.update(bad["image"], t=0.0, declared=bad["declared"])  # type: ignore[arg-type]
+    m = trk.update(blob, t=0.0, declared=(20, 20))
+    assert m is not None and m.frame == 0 and abs(m.measured.x - 20.0) < 0.05

@@ -256,8 +256,27 @@ class ImageParamsTracker:
             raise InvalidValueError(f"t must increase from frame to frame: {t} after {self._last_t}")
         if declared is not None and (not isinstance(declared, tuple | list) or len(declared) != 2):
             raise InvalidValueError(f"declared must be a (row, col) pair, got {declared!r}")
+        prev = (self._last_t, self._frame)
         self._last_t = float(t)
         self._frame += 1
+        try:
+            return self._measure(image, t=float(t), rotation=rotation, declared=declared, raw=raw)
+        except BaseException:
+            # a frame that fails (a bad image, a seed outside it) is not a frame seen: its time stamp
+            # stays free for a retry (it used to be used up: "t must increase … 0.0 after 0.0")
+            self._last_t, self._frame = prev
+            raise
+
+    def _measure(
+        self,
+        image: NDArray[Any],
+        *,
+        t: float,
+        rotation: ArrayLike | None,
+        declared: tuple[int, int] | None,
+        raw: NDArray[Any] | None,
+    ) -> Measurement | None:
+        """The body of :meth:`update` once ``t`` is accepted (no state changes before it returns)."""
         rot = np.eye(3) if rotation is None else rotation
         if declared is not None and (self._last is None or self.prefer == "declaration"):
             seed, cfg, how = (declared[0], declared[1]), self.config, "declaration"
