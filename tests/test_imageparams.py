@@ -669,3 +669,16 @@ def test_tracker_failed_update_leaves_its_time_stamp_free() -> None:
             trk.update(bad["image"], t=0.0, declared=bad["declared"])  # type: ignore[arg-type]
     m = trk.update(blob, t=0.0, declared=(20, 20))
     assert m is not None and m.frame == 0 and abs(m.measured.x - 20.0) < 0.05
+
+
+@pytest.mark.parametrize("scale", [1e306, 1e307])
+def test_values_that_overflow_the_moments_are_refused(scale: float) -> None:
+    """1e307 gave x = y = NaN with ok = True, 1e306 x = y = inf: eq. (1)'s moments overflowed."""
+    from skysentry.errors import InvalidValueError
+
+    img = np.zeros((15, 15))
+    img[6:9, 5:10] = 4.0
+    with pytest.raises(InvalidValueError, match="overflow"):
+        extract_image_params(img * scale, 7, 7)
+    p = extract_image_params(img * 1e99, 7, 7)  # large but safe: the same centroid
+    assert p.ok and abs(p.x - 7.0) < 1e-9 and abs(p.y - 7.0) < 1e-9

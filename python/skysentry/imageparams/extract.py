@@ -450,6 +450,12 @@ def _fit_background(
     return coef[0] + offset + coef[1] * gr + coef[2] * gc, sigma
 
 
+#: the largest pixel magnitude the moments of eq. (1) take without overflowing float64 (the weighted
+#: second moments multiply a value by squared coordinates: 1e307 gave x = NaN with ok = True)
+MAX_IMAGE_VALUE = 1e100
+_TOO_LARGE = f"image values beyond ±{MAX_IMAGE_VALUE:g}: the moments of eq. (1) would overflow; scale the image"
+
+
 def segment(
     image: NDArray[Any], row: int, col: int, *, config: ExtractionConfig | None = None
 ) -> Segmentation:
@@ -500,6 +506,8 @@ def segment(
     patch = sign * np.asarray(img[sr0:sr1, sc0:sc1], dtype=np.float64)
     if not np.all(np.isfinite(patch)):
         raise InvalidValueError("image contains NaN or infinite values near the declared pixel")
+    if patch.size and float(np.abs(patch).max()) > MAX_IMAGE_VALUE:
+        raise InvalidValueError(_TOO_LARGE)
     # ties (a flat-topped target) go to the pixel nearest the declared one, then row-major order
     pr, pc = np.nonzero(patch == patch.max())
     dist = np.maximum(np.abs(pr + sr0 - r_decl), np.abs(pc + sc0 - c_decl))
@@ -514,6 +522,8 @@ def segment(
         values = sign * np.asarray(img[r0:r1, c0:c1], dtype=np.float64)
         if not np.all(np.isfinite(values)):
             raise InvalidValueError("image contains NaN or infinite values in the analysis window")
+        if values.size and float(np.abs(values).max()) > MAX_IMAGE_VALUE:
+            raise InvalidValueError(_TOO_LARGE)
         ring_mask = np.zeros(values.shape, dtype=bool)
         ring_w = cfg.ring
         ring_mask[:ring_w, :] = True
