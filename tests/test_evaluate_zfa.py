@@ -152,6 +152,30 @@ def test_bad_inputs():
         RuleTrack(stat=np.zeros(3), row=np.zeros(2), col=np.zeros(3))
 
 
+def test_scoring_inputs_checked_before_any_work():
+    """A frame rate of 0 ended in ZeroDivisionError, a missing truth in KeyError, a NaN threshold gave
+    a summary with `zfa_threshold: nan`: each is now an InvalidValueError naming the argument."""
+    from skysentry.evaluate.calibrate import calibrate_rule
+
+    name = next(iter(TRACKS))
+    cases = [
+        (dict(fps={**FPS, name: 0.0}), "fps"),
+        (dict(fps={k: v for k, v in FPS.items() if k != name}), "fps: no frame rate"),
+        (dict(truths={k: v for k, v in TRUTHS.items() if k != name}), "truths: no truth"),
+        (dict(margin=float("nan")), "margin"),
+        (dict(margin="2"), "margin"),
+        (dict(threshold=float("nan")), "threshold"),
+    ]
+    for over, needle in cases:
+        kw = {"tracks": TRACKS, "truths": TRUTHS, "fps": FPS, "margin": 0.0, **over}
+        with pytest.raises(InvalidValueError, match=needle):
+            score_rule("greedy1", kw.pop("tracks"), kw.pop("truths"), kw.pop("fps"), view="paper", **kw)
+        if "threshold" not in over:
+            kw = {"tracks": TRACKS, "truths": TRUTHS, "fps": FPS, "margin": 0.0, **over}
+            with pytest.raises(InvalidValueError, match=needle):
+                calibrate_rule("greedy1", kw.pop("tracks"), kw.pop("truths"), kw.pop("fps"), far=1.0, **kw)
+
+
 def test_on_target_fraction():
     r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
     # A: frames 3, 4, 5 correct (3 of 3 present); C: frames 0, 1, 3 correct (3 of 4)

@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import InvalidValueError
 from .dataset import Truth
 from .events import DEFAULT_GAP_S, EventBounds, event_bounds, gap_frames, off_target_statistics
-from .zfa import RuleTrack
+from .zfa import RuleTrack, check_scoring_inputs
 
 if TYPE_CHECKING:
     from .runner import EvaluateConfig, StatisticsSet
@@ -107,6 +107,7 @@ def calibrate_rule(
 ) -> RuleCalibration:
     """Calibrate one rule (``tracks[seq]``) at ``far`` events per hour (see the module docstring)."""
     far = check_far(far)
+    check_scoring_inputs(tracks, truths, fps, margin=margin)
     if not tracks:
         raise InvalidValueError("calibrate: no sequence")
     hours = sum(truths[n].n_frames / fps[n] for n in tracks) / 3600.0

@@ -36,6 +36,7 @@ from .dataset import Truth
 
 __all__ = [
     "RuleTrack",
+    "check_scoring_inputs",
     "SequenceScore",
     "VIEWS",
     "ZfaResult",
@@ -247,6 +248,32 @@ def zfa_threshold(tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin
     return float(np.nextafter(lim.statistic, np.inf)) if lim is not None else -math.inf
 
 
+def check_scoring_inputs(
+    tracks: Any, truths: Any, fps: Any, *, margin: Any, view: str | None = None
+) -> None:
+    """InvalidValueError naming the argument unless every sequence of ``tracks`` has a truth and a
+    frame rate (finite, > 0), ``margin`` is a finite number ≥ 0 and ``view`` (if given) is one of the
+    two views — the checks the scoring functions make before any work (a frame rate of 0 used to end
+    in a ZeroDivisionError, a missing truth in a KeyError)."""
+    for name, what in ((tracks, "tracks"), (truths, "truths"), (fps, "fps")):
+        if not hasattr(name, "keys"):
+            raise InvalidValueError(f"{what}: expected a mapping of sequence names, got {type(name).__name__}")
+    for seq in tracks:
+        if seq not in truths:
+            raise InvalidValueError(f"truths: no truth for sequence {seq!r}")
+        if seq not in fps:
+            raise InvalidValueError(f"fps: no frame rate for sequence {seq!r}")
+        f = fps[seq]
+        if isinstance(f, bool) or not isinstance(f, int | float | np.number) or not (math.isfinite(f) and f > 0):
+            raise InvalidValueError(f"fps[{seq!r}]: must be a finite number > 0, got {f!r}")
+    if isinstance(margin, bool) or not isinstance(margin, int | float | np.number) or not (
+        math.isfinite(margin) and margin >= 0
+    ):
+        raise InvalidValueError(f"margin: must be a finite number >= 0, got {margin!r}")
+    if view is not None and view not in ("paper", "continuous"):
+        raise InvalidValueError(f"view: expected 'paper' or 'continuous', got {view!r}")
+
+
 def score_rule(
     rule: str,
     tracks: dict[str, RuleTrack],
@@ -258,6 +285,11 @@ def score_rule(
     threshold: float | None = None,
 ) -> ZfaResult:
     """Score one rule on a data set at its ZFA threshold (or at ``threshold`` if given)."""
+    check_scoring_inputs(tracks, truths, fps, margin=margin, view=view)
+    if threshold is not None and (
+        isinstance(threshold, bool) or not isinstance(threshold, int | float | np.number) or math.isnan(threshold)
+    ):
+        raise InvalidValueError(f"threshold: must be a number (±inf allowed), got {threshold!r}")
     lim = limiting_false_alarm(tracks, truths, margin, view)
     if threshold is None:
         h = float(np.nextafter(lim.statistic, np.inf)) if lim is not None else -math.inf
