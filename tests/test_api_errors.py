@@ -267,3 +267,14 @@ def test_write_frames_stays_in_its_folder(tmp_path: Path) -> None:
         write_frames(tmp_path / "file", frames)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
     assert [p.name for p in write_frames(tmp_path / "f", frames, prefix="k")] == ["k000000.png"]
+
+
+@pytest.mark.parametrize("shape", [(float("inf"), 5), (30.7, 40.2), (True, 5), (24, 32, 1), "ab", None])
+def test_shapes_are_two_integers(shape: object) -> None:
+    """(inf, 5) was an OverflowError from int(), (30.7, 40.2) a silent (30, 40)."""
+    from skysentry.errors import ShapeError
+
+    for cls in (Detector, HmmFilter):
+        with pytest.raises(ShapeError, match="shape"):
+            cls(shape)  # type: ignore[arg-type]
+    assert Detector((np.int64(24), 32), profile="paper").shape == (24, 32)

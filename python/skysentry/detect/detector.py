@@ -120,10 +120,14 @@ def _check_index(index: Any, n: int) -> int:
 
 
 def _check_shape(shape: Any) -> tuple[int, int]:
+    # integers only (numpy's too): int(inf) was an OverflowError, int(30.7) a silent 30
     try:
-        h, w = (int(x) for x in shape)
-    except (TypeError, ValueError):
+        vals = tuple(shape)
+    except TypeError:
         raise ShapeError(f"shape: expected (height, width), got {shape!r}") from None
+    if len(vals) != 2 or not all(isinstance(x, int | np.integer) and not isinstance(x, bool) for x in vals):
+        raise ShapeError(f"shape: expected (height, width) as two integers, got {shape!r}")
+    h, w = (int(x) for x in vals)
     if h < 1 or w < 1:
         raise ShapeError(f"shape: sizes must be positive, got {(h, w)}")
     return h, w
