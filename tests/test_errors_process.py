@@ -102,9 +102,21 @@ def test_ctrl_c_while_modules_load(marker: str) -> None:
     assert err.strip() == "skysentry: error: interrupted", err
 
 
-def test_ctrl_c_of_demo_leaves_nothing(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("sig", "rc", "line"),
+    [
+        (signal.SIGINT, 130, "interrupted"),
+        (signal.SIGTERM, 143, "terminated (SIGTERM)"),
+        (signal.SIGHUP, 129, "terminated (SIGHUP)"),
+    ],
+    ids=["SIGINT", "SIGTERM", "SIGHUP"],
+)
+def test_signal_during_demo_leaves_nothing(tmp_path: Path, sig: signal.Signals, rc: int, line: str) -> None:
     """The issue's case: Ctrl-C once stats.csv, timeline.csv and config.json are written, while the
-    report is being made. Nothing may be left: no files, no temporary folder."""
+    report is being made. Nothing may be left: no files, no temporary folder. The same for SIGTERM
+    (``timeout``, a scheduler, systemd) and SIGHUP (a closed terminal), which used to end the process
+    at once and leave the hidden staging folder: they clean up as Ctrl-C does and exit with 128 + the
+    signal's number, as a process killed by it would."""
     p = subprocess.Popen(
         _cmd("demo", "--out", "demo", "--size", "320x240", "--no-video"),
         stdout=subprocess.PIPE,
@@ -118,38 +130,11 @@ def test_ctrl_c_of_demo_leaves_nothing(tmp_path: Path) -> None:
         if any((d / "config.json").exists() for d in tmp_path.glob(".demo.*.tmp")):
             break
         time.sleep(0.005)
-    assert p.poll() is None, "the demo ended before it could be interrupted"
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err
-    assert err.strip().splitlines()[-1] == "skysentry: error: interrupted" and "Traceback" not in err
-    assert sorted(os.listdir(tmp_path)) == [], os.listdir(tmp_path)
-
-
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
-def test_termination_of_demo_leaves_nothing(tmp_path: Path, sig: signal.Signals) -> None:
-    """The same for SIGTERM (``timeout``, a scheduler, systemd) and SIGHUP (a closed terminal): they
-    used to end the process at once and leave the hidden staging folder behind. Now they clean up as
-    Ctrl-C does and exit with 128 + the signal's number, as a process killed by it would."""
-    p = subprocess.Popen(
-        _cmd("demo", "--out", "demo", "--size", "320x240", "--no-video"),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=ENV,
-        cwd=tmp_path,
-    )
-    end = time.monotonic() + 120
-    while time.monotonic() < end and p.poll() is None:
-        if any((d / "config.json").exists() for d in tmp_path.glob(".demo.*.tmp")):
-            break
-        time.sleep(0.005)
-    assert p.poll() is None, "the demo ended before it could be terminated"
+    assert p.poll() is None, "the demo ended before the signal could be sent"
     p.send_signal(sig)
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 128 + sig, err
-    assert err.strip().splitlines()[-1] == f"skysentry: error: terminated ({sig.name})", err
-    assert "Traceback" not in err
+    assert p.returncode == rc, err
+    assert err.strip().splitlines()[-1] == f"skysentry: error: {line}" and "Traceback" not in err
     assert sorted(os.listdir(tmp_path)) == [], os.listdir(tmp_path)
 
 
