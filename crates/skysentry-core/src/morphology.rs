@@ -200,48 +200,34 @@ impl HatStore {
     }
 }
 
-impl Pixel for u8 {
-    #[inline(always)]
-    fn to_f32(self) -> f32 {
-        self as f32
-    }
-    #[inline(always)]
-    fn is_finite_px(self) -> bool {
-        true
-    }
-    #[inline(always)]
-    fn diff(a: Self, b: Self) -> Self {
-        a.saturating_sub(b)
-    }
-    fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
-        &mut s.u8
-    }
-    fn hat_buf(h: &mut HatStore) -> &mut Vec<Self> {
-        &mut h.u8
-    }
-    const KIND: PixelKind = PixelKind::U8;
+/// The unsigned grey levels: exact in f32, always finite, a hat that cannot go below zero.
+macro_rules! unsigned_pixel {
+    ($t:ty, $field:ident, $kind:ident) => {
+        impl Pixel for $t {
+            #[inline(always)]
+            fn to_f32(self) -> f32 {
+                self as f32
+            }
+            #[inline(always)]
+            fn is_finite_px(self) -> bool {
+                true
+            }
+            #[inline(always)]
+            fn diff(a: Self, b: Self) -> Self {
+                a.saturating_sub(b)
+            }
+            fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
+                &mut s.$field
+            }
+            fn hat_buf(h: &mut HatStore) -> &mut Vec<Self> {
+                &mut h.$field
+            }
+            const KIND: PixelKind = PixelKind::$kind;
+        }
+    };
 }
-impl Pixel for u16 {
-    #[inline(always)]
-    fn to_f32(self) -> f32 {
-        self as f32
-    }
-    #[inline(always)]
-    fn is_finite_px(self) -> bool {
-        true
-    }
-    #[inline(always)]
-    fn diff(a: Self, b: Self) -> Self {
-        a.saturating_sub(b)
-    }
-    fn scratch(s: &mut MorphScratch) -> &mut TypedScratch<Self> {
-        &mut s.u16
-    }
-    fn hat_buf(h: &mut HatStore) -> &mut Vec<Self> {
-        &mut h.u16
-    }
-    const KIND: PixelKind = PixelKind::U16;
-}
+unsigned_pixel!(u8, u8, U8);
+unsigned_pixel!(u16, u16, U16);
 impl Pixel for f32 {
     #[inline(always)]
     fn to_f32(self) -> f32 {

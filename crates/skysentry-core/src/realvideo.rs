@@ -792,17 +792,15 @@ pub fn expm1_pos(x: f32) -> f32 {
     scale * p + (scale - 1.0)
 }
 
-/// Greedy 1 on the pooled posterior: the maximum over the searched pixels of the `(2·rad+1)²` box
-/// sum of `post` (zero outside the image, as `cv2.boxFilter(normalize=False, BORDER_CONSTANT)`),
-/// and its first pixel in row-major order. Sums in f64, compared as f32 (the type OpenCV returns).
-/// `search` (`true` = searched) must select at least one pixel. Returns `(max, index)`.
-pub fn pooled_max(
+/// The checks [`pooled_max`] and [`pooled_rules`] share: `post` is `h × w` and non-empty, the
+/// pooling radius within [`MAX_POOL`], `search` (if any) of the same size and selecting a pixel.
+fn check_pooled_inputs(
     post: &[f32],
     h: usize,
     w: usize,
     rad: usize,
     search: Option<&[bool]>,
-) -> CoreResult<(f32, usize)> {
+) -> CoreResult<()> {
     check_len("posterior", post.len(), h, w)?;
     check_pool(rad)?;
     if let Some(m) = search {
@@ -814,6 +812,21 @@ pub fn pooled_max(
     if h == 0 || w == 0 {
         return Err(CoreError::shape("posterior", "must be non-empty"));
     }
+    Ok(())
+}
+
+/// Greedy 1 on the pooled posterior: the maximum over the searched pixels of the `(2·rad+1)²` box
+/// sum of `post` (zero outside the image, as `cv2.boxFilter(normalize=False, BORDER_CONSTANT)`),
+/// and its first pixel in row-major order. Sums in f64, compared as f32 (the type OpenCV returns).
+/// `search` (`true` = searched) must select at least one pixel. Returns `(max, index)`.
+pub fn pooled_max(
+    post: &[f32],
+    h: usize,
+    w: usize,
+    rad: usize,
+    search: Option<&[bool]>,
+) -> CoreResult<(f32, usize)> {
+    check_pooled_inputs(post, h, w, rad, search)?;
     let rows = band_rows(h, 8);
     let level = crate::simd::active();
     let k = 2 * rad + 1;
@@ -851,16 +864,7 @@ pub fn pooled_max(
                 )
             },
         )
-        .reduce(
-            || (f32::NEG_INFINITY, usize::MAX),
-            |a, b| {
-                if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                    b
-                } else {
-                    a
-                }
-            },
-        );
+        .reduce(|| (f32::NEG_INFINITY, usize::MAX), first_max);
     Ok((best.0, if best.1 == usize::MAX { 0 } else { best.1 }))
 }
 
@@ -877,29 +881,12 @@ pub fn pooled_rules(
     rad: usize,
     search: Option<&[bool]>,
 ) -> CoreResult<((f32, usize), (f32, usize))> {
-    check_len("posterior", post.len(), h, w)?;
-    check_pool(rad)?;
-    if let Some(m) = search {
-        check_len("search_mask", m.len(), h, w)?;
-        if !m.iter().any(|&b| b) {
-            return Err(CoreError::value("search_mask", "selects no pixel"));
-        }
-    }
-    if h == 0 || w == 0 {
-        return Err(CoreError::shape("posterior", "must be non-empty"));
-    }
+    check_pooled_inputs(post, h, w, rad, search)?;
     let rows = band_rows(h, 8);
     let level = crate::simd::active();
     let k = 2 * rad + 1;
     let mut pooled = vec![0.0f32; h * w];
     let none = (f32::NEG_INFINITY, usize::MAX);
-    let first = |a: (f32, usize), b: (f32, usize)| {
-        if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-            b
-        } else {
-            a
-        }
-    };
     // pass 1: P (box sums, as in `pooled_max`) and its maximum
     let g1 = pooled
         .par_chunks_mut(rows * w)
@@ -920,7 +907,7 @@ pub fn pooled_rules(
                 )
             },
         )
-        .reduce(|| none, first);
+        .reduce(|| none, first_max);
     // pass 2: ζ from P and its maximum
     let pooled = &pooled;
     let g2 = (0..h.div_ceil(rows))
@@ -967,7 +954,7 @@ pub fn pooled_rules(
                 )
             },
         )
-        .reduce(|| none, first);
+        .reduce(|| none, first_max);
     let fix = |g: (f32, usize)| (g.0, if g.1 == usize::MAX { 0 } else { g.1 });
     Ok((fix(g1), fix(g2)))
 }
