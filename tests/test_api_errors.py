@@ -4,6 +4,7 @@ detector's threading rule, and the output-commit helpers of ``skysentry._io``.""
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from skysentry._io import (
     read_json,
 )
 from skysentry.detect import Detector, DetectorConfig, HmmFilter
-from skysentry.errors import InputError, InvalidValueError, StateError
+from skysentry.errors import InputError, InvalidValueError, ShapeError, StateError
 
 
 @pytest.mark.parametrize("profile", ["paper", "real"])
@@ -278,3 +279,51 @@ def test_shapes_are_two_integers(shape: object) -> None:
         with pytest.raises(ShapeError, match="shape"):
             cls(shape)  # type: ignore[arg-type]
     assert Detector((np.int64(24), 32), profile="paper").shape == (24, 32)
+
+
+def _step_with_motion(profile: str, motion: object) -> None:
+    Detector((20, 20), profile=profile).step(np.zeros((20, 20), np.uint8), motion=motion)  # type: ignore[arg-type]
+
+
+def _clutter(shape: object) -> None:
+    from skysentry.detect.clutter import ClutterBackground
+
+    ClutterBackground(shape)  # type: ignore[arg-type]
+
+
+#: Wrong-typed arguments of the public API (found by fuzzing): each was an untyped TypeError,
+#: ValueError, OverflowError, IndexError or AttributeError from deep inside. Rows: id, call,
+#: expected error class, substring of its message.
+WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
+    ("mask ragged", lambda: DetectorConfig(mask=[[1, 0], [1]]), ShapeError, "mask: expected a non-empty 2-D"),
+    ("search_mask ragged", lambda: DetectorConfig(search_mask=[[1], [1, 0]]), ShapeError, "search_mask"),
+    ("Detector mask ragged", lambda: Detector((2, 2), mask=[[1, 0], [1]]), ShapeError, "ragged"),
+    ("from_dict mask ragged", lambda: DetectorConfig.from_dict({"mask": [[1, 0], [1]]}), ShapeError, "mask"),
+    ("confirm (inf, 1)", lambda: DetectorConfig(confirm=(float("inf"), 1)), InvalidValueError, "confirm"),
+    ("confirm {rule: (inf, 1)}", lambda: DetectorConfig(confirm={"isd": (1, float("inf"))}), InvalidValueError, "confirm[isd]"),
+    ("DetectorConfig.from_dict None", lambda: DetectorConfig.from_dict(None), InvalidValueError, "config: expected a mapping"),  # type: ignore[arg-type]
+    ("DetectorConfig.from_dict list", lambda: DetectorConfig.from_dict([("profile", "paper")]), InvalidValueError, "config: expected a mapping"),  # type: ignore[arg-type]
+    ("DetectorConfig.from_dict int keys", lambda: DetectorConfig.from_dict({1: 2, "a": 3}), InvalidValueError, "unknown field(s) 1, a"),  # type: ignore[dict-item]
+    *(
+        (f"step motion {m!r} ({p})", lambda m=m, p=p: _step_with_motion(p, m), InvalidValueError, "motion")
+        for p in ("real", "paper")
+        for m in ("ab", 5, (1.0,), (1.0, 2.0, 3.0), (None, None), {"a": 1}, (1j, 0), (True, 0))
+    ),
+    ("ClutterBackground(None)", lambda: _clutter(None), ShapeError, "shape"),
+    ("ClutterBackground((inf, 5))", lambda: _clutter((float("inf"), 5)), ShapeError, "shape"),
+    ("ClutterBackground('ab')", lambda: _clutter("ab"), ShapeError, "shape"),
+]
+
+
+@pytest.mark.parametrize(("call", "exc", "needle"), [r[1:] for r in WRONG_TYPED], ids=[r[0] for r in WRONG_TYPED])
+def test_wrong_typed_arguments_are_typed_errors(call: Callable[[], object], exc: type[Exception], needle: str) -> None:
+    with pytest.raises(exc) as info:
+        call()
+    assert needle in str(info.value)
+
+
+def test_motion_takes_two_numbers_of_any_numeric_type() -> None:
+    det = Detector((20, 20))
+    frame = np.zeros((20, 20), np.uint8)
+    assert det.step(frame, motion=np.array([1.5, 0.5])).motion == (1.5, 0.5)  # type: ignore[arg-type]
+    assert det.step(frame, motion=(np.float32(1.0), np.int64(2))).motion == (1.0, 2.0)

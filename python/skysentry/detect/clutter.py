@@ -36,6 +36,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import InvalidValueError, ShapeError
+from .config import check_shape
 from .registration import MAX_RADIUS, align_offset
 
 __all__ = ["MIN_ALPHA", "ClutterBackground", "shift_integer"]
@@ -138,7 +139,7 @@ class ClutterBackground:
         self.first_row = first_row
         #: frames whose shift the registration corrected (diagnostics)
         self.corrections = 0
-        self.shape = (int(shape[0]), int(shape[1]))
+        self.shape = check_shape(shape)  # None was a TypeError, (inf, 5) an OverflowError
         self.alpha = float(alpha)
         self.gain = float(gain)
         self._bg: np.ndarray | None = None

@@ -92,11 +92,22 @@ def _confirm_pair(v: Any, where: str) -> tuple[int, int]:
         m, n = (int(x) for x in v)
         if isinstance(v, str | bytes) or any(isinstance(x, bool) or float(x) != int(x) for x in v):
             raise ValueError
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
         raise InvalidValueError(f"{where}: expected (M, N) integers, got {v!r}") from None
     if not 1 <= m <= n <= 1000:
         raise InvalidValueError(f"{where}: need 1 ≤ M ≤ N ≤ 1000, got ({m}, {n})")
     return m, n
+
+
+def _mask_array(v: Any, name: str, dtype: Any = None) -> np.ndarray:
+    """``v`` as an array; a ragged (non-rectangular) nesting is a :class:`ShapeError` naming ``name``
+    (numpy's own ValueError said "inhomogeneous shape after 1 dimensions")."""
+    try:
+        return np.asarray(v, dtype=dtype)
+    except (TypeError, ValueError):
+        raise ShapeError(
+            f"{name}: expected a non-empty 2-D array, got a ragged (non-rectangular) {type(v).__name__}"
+        ) from None
 
 
 def _normalise_confirm(v: Any) -> dict[str, tuple[int, int]]:
@@ -144,6 +155,21 @@ def check_scale(scale: float, y_max: float, what: str) -> None:
             f"scale: {scale:g} × {y_max:g} ({what}) overflows float32 (b = s·y + 1 must stay below "
             f"{FLOAT32_MAX / 2:.3g}); use a smaller scale"
         )
+
+
+def check_shape(shape: Any) -> tuple[int, int]:
+    """A frame shape ``(H, W)``: two positive integers (numpy's too), else :class:`ShapeError`."""
+    # integers only (numpy's too): int(inf) was an OverflowError, int(30.7) a silent 30
+    try:
+        vals = tuple(shape)
+    except TypeError:
+        raise ShapeError(f"shape: expected (height, width), got {shape!r}") from None
+    if len(vals) != 2 or not all(isinstance(x, int | np.integer) and not isinstance(x, bool) for x in vals):
+        raise ShapeError(f"shape: expected (height, width) as two integers, got {shape!r}")
+    h, w = (int(x) for x in vals)
+    if h < 1 or w < 1:
+        raise ShapeError(f"shape: sizes must be positive, got {(h, w)}")
+    return h, w
 
 
 def named_patch_weights(offsets: Sequence[tuple[int, int]], p_stay: float | None) -> list[float]:
@@ -468,7 +494,7 @@ class DetectorConfig:
         for name in ("mask", "search_mask"):
             if getattr(self, name) is None:
                 continue
-            m = np.asarray(getattr(self, name))
+            m = _mask_array(getattr(self, name), name)
             if m.ndim != 2 or m.size == 0:
                 raise ShapeError(f"{name}: expected a non-empty 2-D array, got shape {m.shape}")
             m = np.ascontiguousarray(m != 0)
@@ -566,14 +592,16 @@ class DetectorConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> DetectorConfig:
         """Inverse of :meth:`to_dict` (unknown keys are an error)."""
+        if not isinstance(d, Mapping):
+            raise InvalidValueError(f"config: expected a mapping of field → value, got {type(d).__name__}")
         names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
+        unknown = sorted(map(str, set(d) - names))  # str: a non-string key (1) is unknown too
         if unknown:
             raise InvalidValueError(f"config: unknown field(s) {', '.join(unknown)}")
         kw = dict(d)
         for name in ("mask", "search_mask"):
             if kw.get(name) is not None:
-                kw[name] = np.asarray(kw[name], dtype=bool)
+                kw[name] = _mask_array(kw[name], name, bool)
         return cls(**kw)
 
     def to_json(self) -> str:

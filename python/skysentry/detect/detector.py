@@ -21,7 +21,7 @@ import contextlib
 import dataclasses
 import math
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +30,7 @@ import numpy as np
 from .. import _core
 from .._parallel import ensure_pool
 from ..errors import DtypeError, InvalidValueError, ShapeError, StateError
-from .config import FLOAT32_MAX, DetectorConfig, check_scale
+from .config import FLOAT32_MAX, DetectorConfig, check_scale, check_shape
 from .realvideo import RealVideoFrontEnd
 
 __all__ = ["Declaration", "Detector", "FrameResult", "HmmFilter", "morphology", "structuring_element"]
@@ -119,18 +119,28 @@ def _check_index(index: Any, n: int) -> int:
     return int(index)
 
 
-def _check_shape(shape: Any) -> tuple[int, int]:
-    # integers only (numpy's too): int(inf) was an OverflowError, int(30.7) a silent 30
+def _check_motion(motion: Any) -> tuple[float, float] | None:
+    """``motion`` of :meth:`Detector.step`: None or a pair ``(dy, dx)`` of finite real numbers (numpy's
+    too). 'ab' was a ValueError from float('a'), 5 a TypeError, (1.0,) an IndexError, (1, 2, 3) a
+    silent (1, 2)."""
+    if motion is None:
+        return None
     try:
-        vals = tuple(shape)
+        vals = tuple(motion)
     except TypeError:
-        raise ShapeError(f"shape: expected (height, width), got {shape!r}") from None
-    if len(vals) != 2 or not all(isinstance(x, int | np.integer) and not isinstance(x, bool) for x in vals):
-        raise ShapeError(f"shape: expected (height, width) as two integers, got {shape!r}")
-    h, w = (int(x) for x in vals)
-    if h < 1 or w < 1:
-        raise ShapeError(f"shape: sizes must be positive, got {(h, w)}")
-    return h, w
+        vals = ()
+    if (
+        isinstance(motion, str | bytes | Mapping)
+        or len(vals) != 2
+        or not all(
+            isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool) for v in vals
+        )
+    ):
+        raise InvalidValueError(f"motion: expected None or (dy, dx) as two numbers, got {motion!r}")
+    dy, dx = float(vals[0]), float(vals[1])
+    if not (math.isfinite(dy) and math.isfinite(dx)):
+        raise InvalidValueError(f"motion: must be finite, got {motion!r}")
+    return dy, dx
 
 
 def _check_mask_shapes(cfg: DetectorConfig, shape: tuple[int, int]) -> None:
@@ -194,7 +204,7 @@ class Detector:
             cfg = DetectorConfig(**overrides)
         else:
             cfg = dataclasses.replace(config, **overrides) if overrides else config
-        h, w = _check_shape(shape)
+        h, w = check_shape(shape)
         _check_mask_shapes(cfg, (h, w))
         self._config = cfg
         self._shape = (h, w)
@@ -258,12 +268,14 @@ class Detector:
             Unsupported dtype, not C-contiguous, or a dtype different from the first frame's.
         InvalidValueError
             NaN or infinite pixels, or pixels so large that ``scale·y + 1`` overflows float32 (the
-            detector state is then unchanged).
+            detector state is then unchanged); a ``motion`` that is not two finite numbers.
         StateError
             Another thread is inside :meth:`step` of this detector. A detector is a stream: one
             thread steps it (or serialise the calls yourself); use one detector per thread otherwise.
         """
         _check_frame(frame)
+        if motion is not None:
+            motion = _check_motion(motion)
         if frame.shape != self._shape:
             raise ShapeError(
                 f"frame: shape {frame.shape} differs from the detector's {self._shape} (changed mid-stream?)"
@@ -301,8 +313,6 @@ class Detector:
         assert self._real is not None
         if frame.dtype == np.float32 and not np.isfinite(frame).all():
             raise InvalidValueError("frame: contains NaN or infinite pixels")
-        if motion is not None and not all(math.isfinite(float(v)) for v in motion):
-            raise InvalidValueError(f"motion: must be finite, got {motion!r}")
         out = self._real.step(frame, motion)
         self._dtype = frame.dtype
         self._frame += 1
@@ -430,7 +440,7 @@ class HmmFilter:
             search_mask=search_mask,
             se="rect:1",
         )
-        h, w = _check_shape(shape)
+        h, w = check_shape(shape)
         _check_mask_shapes(cfg, (h, w))
         self._shape = (h, w)
         self._core = _core.HmmFilter(
