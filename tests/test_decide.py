@@ -247,3 +247,50 @@ def test_decisions_are_mirror_symmetric(enc):
     b = decide_track(s, -x, y, sx, sy)  # intruder passing on the other side
     c = decide_track(s, y, x, sx, sy)  # the miss in the vertical instead of the horizontal
     assert a.state_names == b.state_names == c.state_names
+
+
+def test_from_dict_of_a_non_mapping_or_int_keys():
+    """None was a TypeError ('NoneType' object is not iterable), int and str keys one from sorting them."""
+    for d in (None, [("horizon", 20)]):
+        with pytest.raises(InvalidValueError, match="DecisionConfig: expected a mapping"):
+            DecisionConfig.from_dict(d)
+    with pytest.raises(InvalidValueError, match="1: unknown DecisionConfig field"):
+        DecisionConfig.from_dict({1: 2, "a": 3})
+
+
+@pytest.mark.parametrize(
+    ("call", "needle"),
+    [
+        (lambda: Decider().x_lim(1e308), r"k_b: x_LIM\(1e\+308\) = inf is not finite"),
+        (lambda: Decider().x_lim(5e-324), r"k_b: x_LIM\(5e-324\) = inf"),
+        (lambda: Decider(DecisionConfig(s_lim0=1e308)).s_lim(10.0), r"k_b: S_LIM\(10.0\) = inf"),
+        (lambda: Decider(DecisionConfig(kb_exponent=2.0)).k_b(0.0, 1e308), r"x, y: k_b\(0.0, 1e\+308\)"),
+    ],
+)
+def test_limits_that_overflow_are_refused(call, needle):
+    """Finite but extreme arguments overflowed to a silent inf."""
+    with pytest.raises(InvalidValueError, match=needle):
+        call()
+    assert math.isfinite(Decider().x_lim(1.0))
+
+
+@pytest.mark.parametrize(
+    ("t", "x", "needle"),
+    [
+        (np.arange(30.0) * 1e-300, np.zeros(30), "t: the rate fit of the 20 samples at t = 0.0 … 1.9e-299"),
+        (1e300 + np.arange(30.0) * 1e290, np.zeros(30), "t: the rate fit .* too close together or too large"),
+        (np.arange(30.0), 1e308 * (-1.0) ** np.arange(30), "x: the rate fit of the 20 samples at index 0–19"),
+    ],
+)
+def test_track_whose_rate_fit_fails_is_refused(t, x, needle):
+    """Time stamps 1e-300 apart made the fit singular: every rate NaN and the track silently undecided."""
+    with pytest.raises(InvalidValueError, match=needle):
+        decide_track(t, x, np.zeros(30), 1.0 + t, 1.0 + t)
+
+
+def test_rates_undefined_after_a_gap_are_not_a_failed_fit():
+    t = np.array([0.0, 1.0, 2.0, 100.0, 101.0])
+    tl = decide_track(t, 0 * t, 0 * t, 1 + t, 1 + t, config=DecisionConfig(horizon=3, max_gap=5.0))
+    assert np.isnan(tl["dsx"][3:]).all() and tl["dsx"][2] == pytest.approx(1.0)
+    tl = decide_track(1e-20 * np.arange(30.0), np.zeros(30), np.zeros(30), 1 + np.arange(30.0), np.ones(30))
+    assert np.isfinite(tl["dsx"][19:]).all()

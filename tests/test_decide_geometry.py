@@ -10,12 +10,18 @@ import pytest
 from skysentry import InvalidValueError
 from skysentry.decide import (
     cpa_eq3,
+    cpa_nc_eq12,
     eq2_params,
     k_b_eq7,
     k_eq6,
+    m_max_txdel,
     pinhole_eq1,
+    r_eq9,
     r_v0_eq6,
+    speed_bounds,
     time_to_collision,
+    vi0,
+    x_lim_modified,
 )
 
 F = 600.0
@@ -85,6 +91,23 @@ def test_kb_is_a_lower_bound_of_k_for_moderate_angles():
         (cpa_eq3, (1.0, 0.0), "dS"),
         (time_to_collision, (1.0, -1.0), "dS"),
         (k_b_eq7, (F, float("inf"), 0.0), "x"),
+        # finite but extreme inputs overflowed to a silent inf or NaN result
+        (speed_bounds, (1e308,), r"speed_bounds: the result \(nan, nan, nan\) is not finite at r=1e\+308"),
+        (vi0, (1e308,), "vi0: the result nan is not finite"),
+        (pinhole_eq1, (1e308, (1e308, 1e308, 1e-308), (1.0, 1.0)), "pinhole_eq1: the result .* focal_px=1e"),
+        (cpa_eq3, (1e308, 1e-308), "cpa_eq3: the result inf is not finite at dx=1e\\+308, ds=1e-308"),
+        (time_to_collision, (1e308, 1e-308), "time_to_collision: the result inf"),
+        (k_b_eq7, (F, 1e308, 1e308), "k_b_eq7: the result inf .* x=1e\\+308"),
+        (k_b_eq7, (5e-324, 1.0, 1.0), "k_b_eq7: the result inf .* focal_px=5e-324"),
+        (r_eq9, (1e308, 1e-308, 1e-308), "r_eq9: the result nan"),
+        (x_lim_modified, (20.0, 1e-320, 0.51, 1e-320), "x_lim_modified: the result inf"),
+        (cpa_nc_eq12, (1e308, 1e308, 1e-308, 1e308), "cpa_nc_eq12: the result inf"),
+        # arguments the core could not convert: a TypeError, a ValueError, an OverflowError
+        (pinhole_eq1, (F, None, (1.0, 1.0)), "pinhole_eq1: .*arguments: focal_px, xyz, size"),
+        (pinhole_eq1, (F, (1.0, 1.0), (1.0, 1.0)), "pinhole_eq1: expected tuple of length 3"),
+        (m_max_txdel, (4.0, 0.07, -1), "horizon"),
+        (m_max_txdel, (4.0, 0.07, 20, -1), "m_max_txdel: .*max_steps"),
+        (m_max_txdel, (4.0, 0.07, 10**9), "horizon: at most 100000"),  # aborted the process (SIGABRT)
     ],
 )
 def test_bad_inputs(fn, args, arg):

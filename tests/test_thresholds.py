@@ -253,6 +253,17 @@ def test_inputs_change_results():
         ({"uav": IntruderClass(-1.0, None, 20.0)}, "uav.size_min"),
         ({"alpha_grid": (30.0, 10.0, -30.0)}, "alpha_grid"),
         ({"kb_max": -1.0}, "kb_max"),
+        # wrong types were an AttributeError ('validate') or a TypeError from len() / iteration
+        ({"uav": None}, "uav: expected an IntruderClass, got NoneType"),
+        ({"ga": {"size_min": 7.5, "speed_max": 72.0, "separation": 150.0}}, "ga: expected an IntruderClass"),
+        ({"own_speed": None}, "own_speed: expected .min, max., got None"),
+        ({"own_speed": 5}, "own_speed: expected .min, max., got 5"),
+        ({"kb_own_speeds": None}, "kb_own_speeds: expected a tuple"),
+        # the core allocates by the horizon: 10**9 aborted the process (SIGABRT), 2**64 an OverflowError
+        ({"horizon": 10**9}, "horizon: at most 100000 samples"),
+        ({"horizon": 2**64}, "horizon: at most 100000 samples"),
+        # finite but extreme: x_LIM of eq. (10) overflowed to inf
+        ({"cpa_c": 1e308}, "x_LIM_orig_min = inf is not finite"),
     ],
 )
 def test_bad_inputs(change, arg):
@@ -272,3 +283,26 @@ def test_bad_inputs_rust_rechecks():
 def test_unknown_field():
     with pytest.raises(InvalidValueError, match="bogus"):
         ThresholdInputs.from_dict({"bogus": 1})
+
+
+@pytest.mark.parametrize(
+    ("d", "needle"),
+    [
+        (None, "ThresholdInputs: expected a mapping of field → value, got NoneType"),
+        ([("dt", 0.07)], "expected a mapping"),
+        ({1: 2, "a": 1}, "1: unknown ThresholdInputs field"),  # sorting int and str keys was a TypeError
+        ({"uav": {"foo": 1}}, "uav: expected the keys separation, size_min, speed_max"),
+    ],
+)
+def test_from_dict_of_a_non_mapping_or_bad_keys(d, needle):
+    with pytest.raises(InvalidValueError) as exc:
+        ThresholdInputs.from_dict(d)
+    assert needle in str(exc.value)
+
+
+def test_from_dict_leaves_bad_values_to_validate():
+    with pytest.raises(InvalidValueError, match="own_speed: expected"):
+        derive_thresholds(ThresholdInputs.from_dict({"own_speed": 5}))  # tuple(5) was a TypeError
+    with pytest.raises(InvalidValueError, match="uav: expected an IntruderClass, got list"):
+        derive_thresholds(ThresholdInputs.from_dict({"uav": [1.0, None, 20.0]}))
+    assert derive_thresholds(ThresholdInputs.from_dict(ThresholdInputs().to_dict()))["S_LIM0"] == 0.51

@@ -36,13 +36,20 @@ def non_negative(name: str, value: Any) -> float:
     return v
 
 
+#: Longest fit window [samples], as the core's ``decide::rates::MAX_HORIZON``: the core allocates by
+#: the horizon, and a failed allocation aborts the process.
+MAX_HORIZON = 100_000
+
+
 def horizon(name: str, value: Any) -> int:
-    """An integer fit horizon >= 3."""
+    """An integer fit horizon in [3, :data:`MAX_HORIZON`]."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise InvalidValueError(f"{name}: expected an integer, got {type(value).__name__}")
     n = int(value)
     if n < 3:
         raise InvalidValueError(f"{name}: the quadratic fit needs at least 3 samples, got {n}")
+    if n > MAX_HORIZON:
+        raise InvalidValueError(f"{name}: at most {MAX_HORIZON} samples, got {n}")
     return n
 
 

@@ -145,8 +145,10 @@ class DecisionConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> DecisionConfig:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        if not isinstance(d, Mapping):
+            raise InvalidValueError(f"DecisionConfig: expected a mapping of field → value, got {type(d).__name__}")
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
+        unknown = sorted(map(str, set(d) - known))  # str: a non-string key (1) is unknown too
         if unknown:
             raise InvalidValueError(f"{unknown[0]}: unknown DecisionConfig field")
         return cls(**dict(d))
@@ -338,6 +340,46 @@ def _native(cfg: DecisionConfig) -> Any:
     )
 
 
+def _finite_result(args: str, what: str, value: float) -> float:
+    """``value`` as a float, or :class:`InvalidValueError` naming ``args`` when it is not finite: finite
+    but extreme inputs (``x_lim(1e308)``, ``x_lim(5e-324)``) overflowed to inf."""
+    out = float(value)
+    if not math.isfinite(out):
+        raise InvalidValueError(f"{args}: {what} = {out} is not finite (too large or too small)")
+    return out
+
+
+def _check_rates(cols: dict[str, np.ndarray], horizon: int, max_gap: float | None) -> None:
+    """Refuse a timeline whose rate fit failed where its window was full: time stamps too close together
+    (1e-300 s apart) or too large, or values too large, make the fit singular and its rates NaN —
+    silently, for the whole track. Names the argument: the fit of each input alone tells which."""
+    t = cols["t"]
+    starts = np.zeros(t.size, np.int64)  # index of the first sample of each row's window segment
+    if max_gap is not None and t.size > 1:
+        cut = np.flatnonzero(np.diff(t) > max_gap) + 1
+        starts[cut] = cut
+        starts = np.maximum.accumulate(starts)
+    full = np.arange(t.size) - starts + 1 >= horizon
+    rates = np.stack([cols[k] for k in ("dx", "dy", "dsx", "dsy")])
+    bad = full & ~np.isfinite(rates).all(axis=0)
+    if not bad.any():
+        return
+    i = int(np.argmax(bad))
+    j = i - horizon + 1
+    for name in ("t", "x", "y", "sx", "sy"):
+        values = np.zeros_like(t) if name == "t" else cols[name]
+        if not np.isfinite(_core.QuadraticRate(horizon, max_gap).push_many(t, values)[i]):
+            if name == "t":
+                raise InvalidValueError(
+                    f"t: the rate fit of the {horizon} samples at t = {float(t[j])!r} … {float(t[i])!r} (index {j}–{i}) is "
+                    "singular: time stamps too close together or too large"
+                )
+            raise InvalidValueError(
+                f"{name}: the rate fit of the {horizon} samples at index {j}–{i} is singular: values too large"
+            )
+    raise InvalidValueError(f"t: the rate fit of the {horizon} samples at index {j}–{i} is not finite")
+
+
 class Decider:
     """Streaming collision / non-collision decider (Sections II, V, VII).
 
@@ -383,15 +425,18 @@ class Decider:
 
     def x_lim(self, k_b: float) -> float:
         """``x_LIM(k_b)`` of this configuration."""
-        return float(self._inner.x_lim(v.positive("k_b", k_b)))
+        kb = v.positive("k_b", k_b)
+        return _finite_result("k_b", f"x_LIM({kb!r})", self._inner.x_lim(kb))
 
     def s_lim(self, k_b: float) -> float:
         """``S_LIM(k_b)`` of this configuration."""
-        return float(self._inner.s_lim(v.positive("k_b", k_b)))
+        kb = v.positive("k_b", k_b)
+        return _finite_result("k_b", f"S_LIM({kb!r})", self._inner.s_lim(kb))
 
     def k_b(self, x: float, y: float) -> float:
         """``k_b`` of eq. (7) at image position ``(x, y)``."""
-        return float(self._inner.k_b(v.finite("x", x), v.finite("y", y)))
+        xx, yy = v.finite("x", x), v.finite("y", y)
+        return _finite_result("x, y", f"k_b({xx!r}, {yy!r})", self._inner.k_b(xx, yy))
 
     def reset(self) -> None:
         """Forget all samples and the latched decision."""
@@ -433,4 +478,5 @@ def decide_track(
     cols = {"t": ta, "x": xa, "y": ya, "sx": sxa, "sy": sya}
     for k in ("dx", "dy", "dsx", "dsy", "dsx_decision", "dsy_decision", "k_b", "s_lim", "x_lim", "t_tc", "cpa_x", "cpa_y", "state"):
         cols[k] = np.asarray(res[k])
+    _check_rates(cols, int(cfg.horizon), None if cfg.max_gap is None else float(cfg.max_gap))
     return DecisionTimeline(columns=cols, first_decision=res["first_decision"], config=cfg)

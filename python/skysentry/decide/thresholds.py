@@ -11,14 +11,16 @@ The equations themselves are re-exported one function each (``k_b_eq7``, ``x_lim
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import json
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from .. import _core
-from ..errors import InvalidValueError
+from ..errors import InvalidValueError, SkysentryError
 from . import _validate as v
 
 __all__ = [
@@ -51,27 +53,60 @@ __all__ = [
     "m_max_txdel",
 ]
 
+def _checked(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Equation ``fn`` of the Rust core with the package's error contract: an argument the core cannot
+    convert (None for a tuple, −1 for a count) is an :class:`InvalidValueError` (was a TypeError or an
+    OverflowError), and so is a result that is not finite — finite but extreme inputs (1e308, 5e-324)
+    overflowed to inf or NaN; the message names the arguments."""
+    name = fn.__name__
+    params = tuple(inspect.signature(fn).parameters)
+
+    @functools.wraps(fn)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        try:
+            out = fn(*args, **kwargs)
+        except SkysentryError:
+            raise
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise InvalidValueError(f"{name}: {exc} (arguments: {', '.join(params)})") from None
+        vals = out if isinstance(out, tuple) else (out,)
+        if not all(math.isfinite(x) for x in vals if isinstance(x, float)):
+            given = ", ".join([*(f"{p}={a!r}" for p, a in zip(params, args, strict=False)), *(f"{k}={a!r}" for k, a in kwargs.items())])
+            raise InvalidValueError(
+                f"{name}: the result {out!r} is not finite at {given}: an argument is too large or too small"
+            )
+        return out
+
+    return call
+
+
 # Equations, implemented in the Rust core (crates/skysentry-core/src/decide/).
-speed_bounds = _core.speed_bounds
-vi0 = _core.vi0
-dv_plus = _core.dv_plus
-dv_minus = _core.dv_minus
-pinhole_eq1 = _core.pinhole_eq1
-eq2_params = _core.eq2_params
-cpa_eq3 = _core.cpa_eq3
-time_to_collision = _core.time_to_collision
-r_v0_eq6 = _core.r_v0_eq6
-k_eq6 = _core.k_eq6
-k_b_eq7 = _core.k_b_eq7
-t_cdec_eq8 = _core.t_cdec_eq8
-delta_t_pixel_eq9 = _core.delta_t_pixel_eq9
-r_eq9 = _core.r_eq9
-x_lim_eq10 = _core.x_lim_eq10
-cpa_c_eq10 = _core.cpa_c_eq10
-x_lim_modified = _core.x_lim_modified
-cpa_nc_coefficient_eq12 = _core.cpa_nc_coefficient_eq12
-cpa_nc_eq12 = _core.cpa_nc_eq12
-m_max_txdel = _core.m_max_txdel
+speed_bounds = _checked(_core.speed_bounds)
+vi0 = _checked(_core.vi0)
+dv_plus = _checked(_core.dv_plus)
+dv_minus = _checked(_core.dv_minus)
+pinhole_eq1 = _checked(_core.pinhole_eq1)
+eq2_params = _checked(_core.eq2_params)
+cpa_eq3 = _checked(_core.cpa_eq3)
+time_to_collision = _checked(_core.time_to_collision)
+r_v0_eq6 = _checked(_core.r_v0_eq6)
+k_eq6 = _checked(_core.k_eq6)
+k_b_eq7 = _checked(_core.k_b_eq7)
+t_cdec_eq8 = _checked(_core.t_cdec_eq8)
+delta_t_pixel_eq9 = _checked(_core.delta_t_pixel_eq9)
+r_eq9 = _checked(_core.r_eq9)
+x_lim_eq10 = _checked(_core.x_lim_eq10)
+cpa_c_eq10 = _checked(_core.cpa_c_eq10)
+x_lim_modified = _checked(_core.x_lim_modified)
+cpa_nc_coefficient_eq12 = _checked(_core.cpa_nc_coefficient_eq12)
+cpa_nc_eq12 = _checked(_core.cpa_nc_eq12)
+_m_max_txdel = _checked(_core.m_max_txdel)
+
+
+@functools.wraps(_core.m_max_txdel)
+def m_max_txdel(t0: float, dt: float, horizon: int, max_steps: int = 10000) -> int:
+    # the horizon bounded first: the core allocates by it (10**9 aborted the process)
+    return int(_m_max_txdel(t0, dt, v.horizon("horizon", horizon), max_steps))
 
 
 @dataclass(frozen=True)
@@ -96,6 +131,14 @@ class IntruderClass:
         v.positive(f"{name}.size_min", self.size_min)
         v.optional_positive(f"{name}.speed_max", self.speed_max)
         v.positive(f"{name}.separation", self.separation)
+
+
+def _length(x: Any) -> int:
+    """``len(x)``, or −1 for what has none (None, a number)."""
+    try:
+        return len(x)
+    except TypeError:
+        return -1
 
 
 def _grid3(name: str, g: Any) -> tuple[float, float, float]:
@@ -179,7 +222,7 @@ class ThresholdInputs:
         """Raise :class:`~skysentry.errors.InvalidValueError` naming the first bad field."""
         v.positive("focal_px", self.focal_px)
         v.positive("dt", self.dt)
-        if len(self.own_speed) != 2:
+        if isinstance(self.own_speed, str) or _length(self.own_speed) != 2:  # None: a TypeError from len()
             raise InvalidValueError(f"own_speed: expected (min, max), got {self.own_speed!r}")
         lo, hi = (v.positive("own_speed", s) for s in self.own_speed)
         if hi < lo:
@@ -187,8 +230,11 @@ class ThresholdInputs:
         a, _, _ = _grid3("size_sweep", self.size_sweep)
         if a <= 0:
             raise InvalidValueError(f"size_sweep: sizes must be > 0, got start {a}")
-        self.uav.validate("uav")
-        self.ga.validate("ga")
+        for name in ("uav", "ga"):
+            cls = getattr(self, name)
+            if not isinstance(cls, IntruderClass):  # None was an AttributeError ('validate')
+                raise InvalidValueError(f"{name}: expected an IntruderClass, got {type(cls).__name__}")
+            cls.validate(name)
         v.positive("turn_time", self.turn_time)
         v.non_negative("t_cdec_round", self.t_cdec_round)
         v.non_negative("s_lim0_round", self.s_lim0_round)
@@ -198,6 +244,8 @@ class ThresholdInputs:
         v.positive("t_xdel_t0", self.t_xdel_t0)
         for name in ("alpha_grid", "beta_grid", "kb_alpha_grid", "kb_beta_grid"):
             _grid3(name, getattr(self, name))
+        if isinstance(self.kb_own_speeds, str) or _length(self.kb_own_speeds) < 0:
+            raise InvalidValueError(f"kb_own_speeds: expected a tuple of speeds, got {self.kb_own_speeds!r}")
         for s in self.kb_own_speeds:
             v.positive("kb_own_speeds", s)
         v.non_negative("kb_exponent", self.kb_exponent)
@@ -212,16 +260,21 @@ class ThresholdInputs:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ThresholdInputs:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        if not isinstance(d, Mapping):
+            raise InvalidValueError(f"ThresholdInputs: expected a mapping of field → value, got {type(d).__name__}")
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
+        unknown = sorted(map(str, set(d) - known))  # str: a non-string key (1) is unknown too
         if unknown:
             raise InvalidValueError(f"{unknown[0]}: unknown ThresholdInputs field")
         kw: dict[str, Any] = dict(d)
+        intruder = {f.name for f in dataclasses.fields(IntruderClass)}
         for k in ("uav", "ga"):
             if k in kw and isinstance(kw[k], Mapping):
+                if set(kw[k]) != intruder:
+                    raise InvalidValueError(f"{k}: expected the keys {', '.join(sorted(intruder))}, got {sorted(map(str, kw[k]))}")
                 kw[k] = IntruderClass(**kw[k])
         for k in ("own_speed", "size_sweep", "alpha_grid", "beta_grid", "kb_alpha_grid", "kb_beta_grid", "kb_own_speeds"):
-            if k in kw:
+            if k in kw and isinstance(kw[k], list | tuple):  # anything else is left to validate() to refuse
                 kw[k] = tuple(kw[k])
         return cls(**kw)
 
@@ -319,6 +372,11 @@ def derive_thresholds(inputs: ThresholdInputs | None = None) -> Thresholds:
         r_max=None if inp.r_max is None else float(inp.r_max),
         kb_max=None if inp.kb_max is None else float(inp.kb_max),
     )
+    bad = [(k, val) for k, val, _, _ in items if not math.isfinite(val)]
+    if bad:  # finite but extreme inputs (cpa_c=1e308) overflowed
+        raise InvalidValueError(
+            f"inputs: {bad[0][0]} = {bad[0][1]} is not finite; an input is too large or too small"
+        )
     return Thresholds(
         data={k: val for k, val, _, _ in items},
         equations={k: e for k, _, e, _ in items},
