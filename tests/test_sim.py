@@ -154,3 +154,17 @@ def test_unknown_parameters_rejected():
         simulate_encounter(EncounterConfig(own_speed=5.0))  # below stall: no trim
     with pytest.raises(InvalidValueError):
         _core.simulate_encounter_json(json.dumps({"cpa": "zero"}))
+
+
+def test_compensate_refuses_a_centroid_it_cannot_compensate():
+    """A NaN centroid was compensated into (nan, nan), 1e308 into (inf, inf); 'a' was a ValueError."""
+    sim = Simulation(EncounterConfig(cpa=0.0))
+    sim.next_sample()
+    for x, needle in ((float("nan"), "raw_x: must be finite"), (math.inf, "raw_x: must be finite"), ("a", "raw_x: must be a number")):
+        with pytest.raises(InvalidValueError, match=needle):
+            sim.compensate(x, 2.0)
+    with pytest.raises(InvalidValueError, match="raw_y: must be finite"):
+        sim.compensate(2.0, float("nan"))
+    with pytest.raises(InvalidValueError, match=r"raw_x, raw_y: the compensated centroid .* is not finite"):
+        sim.compensate(1e308, 1e308)
+    assert all(math.isfinite(v) for v in sim.compensate(np.float32(10.0), 2))

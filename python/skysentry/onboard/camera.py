@@ -121,7 +121,7 @@ class CameraMount:
             missing.append("focal_px (or hfov_deg)")
         if missing:
             raise InputError(f"{source}: missing key(s) {', '.join(missing)}")
-        unknown = sorted(set(d) - set(_REQUIRED) - set(_OPTIONAL))
+        unknown = sorted(map(str, set(d) - set(_REQUIRED) - set(_OPTIONAL)))  # str: an int key too
         if unknown:
             raise InputError(f"{source}: unknown key(s) {', '.join(unknown)}")
         if "focal_px" in d and "hfov_deg" in d:

@@ -40,7 +40,7 @@ def _from_dict(cls: type[T], data: dict[str, Any], where: str) -> T:
     names = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = set(data) - set(names)
     if unknown:
-        raise InvalidValueError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}")
+        raise InvalidValueError(f"{where}: unknown field(s) {', '.join(sorted(map(str, unknown)))}")
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         sub = _NESTED.get((cls.__name__, key))

@@ -192,8 +192,10 @@ def _check_avoidance(profile: str) -> None:
 def grid_kwargs_from_dict(cls: type, d: Mapping[str, Any], what: str) -> dict[str, Any]:
     """Keyword arguments of a grid config dataclass ``cls`` from its JSON form ``d``: unknown keys are
     an error naming ``what``; ``speeds`` keys and the grid axes become floats and tuples again."""
+    if not isinstance(d, Mapping):
+        raise InvalidValueError(f"{what}: expected a mapping of parameter → value, got {type(d).__name__}")
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(d) - names)
+    unknown = sorted(map(str, set(d) - names))  # str: a non-string key (1) is unknown too
     if unknown:
         raise InvalidValueError(f"{what}: unknown parameter(s) {', '.join(unknown)}")
     kw = dict(d)

@@ -232,8 +232,10 @@ class EncounterConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> EncounterConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise :class:`InvalidValueError`."""
+        if not isinstance(d, Mapping):
+            raise InvalidValueError(f"config: expected a mapping of parameter → value, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
+        unknown = sorted(map(str, set(d) - names))  # str: a non-string key (1) is unknown too
         if unknown:
             raise InvalidValueError(f"config: unknown parameter(s) {', '.join(unknown)}")
         kw = dict(d)
@@ -248,9 +250,16 @@ class EncounterConfig:
 
 def _sub(cls: Any, name: str, d: Mapping[str, Any]) -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(d) - names)
+    unknown = sorted(map(str, set(d) - names))
     if unknown:
         raise InvalidValueError(f"{name}: unknown parameter(s) {', '.join(unknown)}")
+    required = [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and f.name not in d
+    ]
+    if required:  # was a TypeError from __init__ ("missing 3 required keyword-only arguments")
+        raise InvalidValueError(f"{name}: missing parameter(s) {', '.join(required)}")
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
     return cls(**kw)
 
@@ -374,19 +383,35 @@ class Simulation:
             raise StateError("feed: no pending camera sample: call next_sample() first")
         m = None
         if measurement is not None:
-            vals = [float(v) for v in measurement]
+            try:
+                vals = list(measurement)
+            except TypeError:  # 5 was a TypeError ('int' object is not iterable)
+                vals = None
+            if vals is None or isinstance(measurement, str | bytes):
+                raise InvalidValueError(f"measurement: expected [x, y, sx, sy] or None, got {measurement!r}")
             if len(vals) != 4:
                 raise InvalidValueError(f"measurement: expected [x, y, sx, sy], got {len(vals)} values")
-            for n, v in zip(("x", "y", "sx", "sy"), vals, strict=True):
+            m = [
                 _finite(f"measurement.{n}", v, positive=n in ("sx", "sy"))
-            m = vals
+                for n, v in zip(("x", "y", "sx", "sy"), vals, strict=True)
+            ]
         out = self._sim.feed(m)
         self._pending = False
         return out
 
     def compensate(self, raw_x: float, raw_y: float) -> tuple[float, float] | None:
-        """Ego-motion compensate a raw pixel centroid with the pending sample's attitude."""
-        return self._sim.compensate(float(raw_x), float(raw_y))
+        """Ego-motion compensate a raw pixel centroid with the pending sample's attitude.
+
+        Raises :class:`InvalidValueError` for a NaN or infinite centroid (a NaN was propagated into the
+        result) and for one so far out (1e308) that the compensated centroid is not finite."""
+        x, y = _finite("raw_x", raw_x), _finite("raw_y", raw_y)
+        out = self._sim.compensate(x, y)
+        if out is not None and not all(math.isfinite(v) for v in out):
+            raise InvalidValueError(
+                f"raw_x, raw_y: the compensated centroid of ({x!r}, {y!r}) is not finite {tuple(out)!r}: "
+                "too far from the image"
+            )
+        return out
 
     @property
     def time(self) -> float:

@@ -111,8 +111,10 @@ class SampleConfig:
     def from_dict(cls, d: Mapping[str, Any]) -> SampleConfig:
         """From the JSON form; a configuration saved before ``variant`` existed flew the paper's camera
         and decision, so it reads as ``variant = 'paper'``."""
+        if not isinstance(d, Mapping):
+            raise InvalidValueError(f"sample config: expected a mapping of parameter → value, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
+        unknown = sorted(map(str, set(d) - names))  # str: a non-string key (1) is unknown too
         if unknown:
             raise InvalidValueError(f"sample config: unknown parameter(s) {', '.join(unknown)}")
         return cls(**{"variant": "paper", **dict(d)})

@@ -285,7 +285,7 @@ class VisionConfig:
         if not isinstance(d, Mapping):
             raise InvalidValueError(f"vision config: expected a mapping, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
+        unknown = sorted(map(str, set(d) - names))  # str: a non-string key (1) is unknown too
         if unknown:
             raise InvalidValueError(f"vision config: unknown parameter(s) {', '.join(unknown)}")
         kw = dict(d)
@@ -296,7 +296,7 @@ class VisionConfig:
         if isinstance(kw.get("extraction"), Mapping):
             ex = dict(kw["extraction"])
             known = {f.name for f in dataclasses.fields(ExtractionConfig)}
-            bad = sorted(set(ex) - known)
+            bad = sorted(map(str, set(ex) - known))
             if bad:
                 raise InvalidValueError(f"vision config: unknown extraction parameter(s) {', '.join(bad)}")
             kw["extraction"] = ExtractionConfig(**ex)
