@@ -302,6 +302,8 @@ def test_bad_pixel(row: object, col: object, match: str) -> None:
         ({"ring": 0}, "ring"),
         ({"ring": 10}, "ring"),
         ({"grow": -1}, "grow"),
+        ({"grow": 65}, "grow must be <= 64"),
+        ({"grow": 10**6}, "grow must be <= 64"),  # a (2·10⁶+1)² kernel: numpy's MemoryError (3.6 TiB)
         ({"polarity": "both"}, "polarity"),
         ({"size_method": "fwhm"}, "size_method"),
         ({"size_level": 1.0}, "size_level"),

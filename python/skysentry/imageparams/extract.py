@@ -132,6 +132,11 @@ class ImageParams:
         return dataclasses.asdict(self)
 
 
+#: Largest ``ExtractionConfig.grow``: a tail of a blurred target is a few pixels wide (grow = 2 leaves
+#: under 0.05 px of centroid bias), and the dilation kernel is ``(2·grow + 1)²`` bytes.
+MAX_GROW = 64
+
+
 @dataclass(frozen=True, kw_only=True)
 class ExtractionConfig:
     """Parameters of the segmentation in :func:`segment` (see the module docstring for the method).
@@ -157,9 +162,9 @@ class ExtractionConfig:
         Clearance in pixels the component must keep from the background ring, else the window grows;
         ≥ 0. It keeps the blurred tail of the target out of the background estimate.
     grow : int
-        Dilation radius of the component for the centroid weights, ≥ 0. The weights are then not cut
-        at the threshold, which would bias a sub-pixel centroid of a small blurred target (grow = 1:
-        up to 0.18 px on 3-px blobs; grow = 2: under 0.05 px).
+        Dilation radius of the component for the centroid weights, in [0, :data:`MAX_GROW`]. The
+        weights are then not cut at the threshold, which would bias a sub-pixel centroid of a small
+        blurred target (grow = 1: up to 0.18 px on 3-px blobs; grow = 2: under 0.05 px).
     polarity : str
         ``"bright"`` (target above background: morphology output, thermal) or ``"dark"`` (target below
         background: raw visible frame of an aircraft against the sky; the image is negated).
@@ -211,6 +216,8 @@ class ExtractionConfig:
                 raise InvalidValueError(f"{name} must be an integer, got {value!r}")
             if value < lo:
                 raise InvalidValueError(f"{name} must be >= {lo}, got {value!r}")
+        if self.grow > MAX_GROW:  # the dilation kernel is (2·grow + 1)² bytes: 10**6 asked for 3.6 TiB
+            raise InvalidValueError(f"grow must be <= {MAX_GROW}, got {self.grow!r}")
         if self.max_window < self.window:
             raise InvalidValueError(f"max_window ({self.max_window}) must be >= window ({self.window})")
         if self.ring >= self.window:
@@ -234,11 +241,14 @@ class ExtractionConfig:
     @classmethod
     def from_json(cls, text: str) -> ExtractionConfig:
         """Build from the JSON written by :meth:`to_json`; unknown keys are an error."""
-        data = json.loads(text)
+        try:
+            data = json.loads(text)
+        except (TypeError, ValueError) as exc:  # None: TypeError; not JSON: JSONDecodeError
+            raise InvalidValueError(f"ExtractionConfig JSON: not readable ({exc})") from None
         if not isinstance(data, dict):
             raise InvalidValueError("ExtractionConfig JSON must be an object")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
+        unknown = sorted(map(str, set(data) - names))
         if unknown:
             raise InvalidValueError(f"unknown ExtractionConfig field(s): {', '.join(unknown)}")
         return cls(**data)

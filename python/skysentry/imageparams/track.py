@@ -198,6 +198,16 @@ class ImageParamsTracker:
         }
         if not isinstance(data, dict) or not {"camera", "extraction"} <= set(data) or set(data) - known:
             raise InvalidValueError(f"tracker configuration must have keys {sorted(known)}, got {data!r}")
+        for key, sub in (("camera", Camera), ("extraction", ExtractionConfig)):
+            fs = dataclasses.fields(sub)
+            names = {f.name for f in fs}
+            required = {f.name for f in fs if f.default is dataclasses.MISSING}
+            value = data[key]
+            # a non-mapping, unknown or missing keys were a TypeError from sub(**value)
+            if not isinstance(value, dict) or set(value) - names or required - set(value):
+                raise InvalidValueError(
+                    f"tracker configuration: {key} must be a mapping of {sorted(names)}, got {value!r}"
+                )
         rest = {k: v for k, v in data.items() if k not in ("camera", "extraction")}
         return cls(Camera(**data["camera"]), config=ExtractionConfig(**data["extraction"]), **rest)
 
