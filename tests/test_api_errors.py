@@ -6,6 +6,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from skysentry._io import (
     read_json,
 )
 from skysentry.detect import Detector, DetectorConfig, HmmFilter
-from skysentry.errors import InputError, InvalidValueError, ShapeError, StateError
+from skysentry.errors import DtypeError, InputError, InvalidValueError, ShapeError, StateError
 
 
 @pytest.mark.parametrize("profile", ["paper", "real"])
@@ -291,6 +292,74 @@ def _clutter(shape: object) -> None:
     ClutterBackground(shape)  # type: ignore[arg-type]
 
 
+def _sim() -> Any:
+    import skysentry.sim
+
+    return skysentry.sim
+
+
+def _from_dict_rows() -> list[tuple[str, Callable[[], object], type[Exception], str]]:
+    """``from_dict`` of a non-mapping was a TypeError ('NoneType' object is not iterable), of a mapping
+    with an int and a str key one from sorting the unknown keys; every from_dict classmethod."""
+    from skysentry.decide import DecisionConfig, ThresholdInputs
+    from skysentry.scenes.config import SceneConfig, SequenceConfig
+    from skysentry.sim import CampaignConfig, EncounterConfig
+    from skysentry.sim.sample import SampleConfig
+    from skysentry.sim.vision import VisionConfig
+    from skysentry.sim.vision_campaign import VisionCampaignConfig
+
+    classes = (
+        (DetectorConfig, "config: unknown field(s) 1, a"),
+        (DecisionConfig, "1: unknown DecisionConfig field"),
+        (ThresholdInputs, "1: unknown ThresholdInputs field"),
+        (EncounterConfig, "config: unknown parameter(s) 1, a"),
+        (SampleConfig, "sample config: unknown parameter(s) 1, a"),
+        (CampaignConfig, "campaign config: unknown parameter(s) 1, a"),
+        (VisionConfig, "vision config: unknown parameter(s) 1, a"),
+        (VisionCampaignConfig, "vision campaign config: unknown parameter(s) 1, a"),
+        (SceneConfig, "SceneConfig: unknown field(s) 1, a"),
+        (SequenceConfig, "SequenceConfig: unknown field(s) 1, a"),
+    )
+    rows: list[tuple[str, Callable[[], object], type[Exception], str]] = []
+    for cls, unknown in classes:
+        for bad in (None, [("a", 1)], 5):
+            rows.append((f"{cls.__name__}.from_dict({bad!r})", lambda c=cls, b=bad: c.from_dict(b), InvalidValueError, "expected a"))
+        rows.append((f"{cls.__name__}.from_dict(int key)", lambda c=cls: c.from_dict({1: 2, "a": 3}), InvalidValueError, unknown))
+    return rows
+
+
+def _camera_mount(extra: dict) -> None:
+    from skysentry.onboard.camera import CameraMount
+
+    CameraMount.from_dict({**CameraMount().to_dict(), **extra})
+
+
+def _tracker(change: dict) -> None:
+    from skysentry.imageparams import Camera, ImageParamsTracker
+
+    ImageParamsTracker.from_dict({**ImageParamsTracker(Camera(focal_px=600.0, cx=1.0, cy=1.0)).to_dict(), **change})
+
+
+def _extraction_json(text: object) -> None:
+    from skysentry.imageparams import ExtractionConfig
+
+    ExtractionConfig.from_json(text)  # type: ignore[arg-type]
+
+
+def _rule_track(stat: object) -> None:
+    from skysentry.evaluate import RuleTrack
+
+    RuleTrack(stat, np.zeros(3), np.zeros(3))  # type: ignore[arg-type]
+
+
+def _feed(measurement: object) -> None:
+    from skysentry.sim import EncounterConfig, Simulation
+
+    sim = Simulation(EncounterConfig(cpa=0.0))
+    sim.next_sample()
+    sim.feed(measurement)
+
+
 #: Wrong-typed arguments of the public API (found by fuzzing): each was an untyped TypeError,
 #: ValueError, OverflowError, IndexError or AttributeError from deep inside. Rows: id, call,
 #: expected error class, substring of its message.
@@ -312,6 +381,20 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("ClutterBackground(None)", lambda: _clutter(None), ShapeError, "shape"),
     ("ClutterBackground((inf, 5))", lambda: _clutter((float("inf"), 5)), ShapeError, "shape"),
     ("ClutterBackground('ab')", lambda: _clutter("ab"), ShapeError, "shape"),
+    *_from_dict_rows(),
+    ("EncounterConfig states missing", lambda: _sim().EncounterConfig.from_dict({"states": {"own_pos": (0, 0, 0)}}), InvalidValueError, "states: missing parameter(s) own_vel, intruder_pos, intruder_vel"),
+    ("CameraMount int key", lambda: _camera_mount({1: 2}), InputError, "unknown key(s) 1"),
+    ("tracker from_dict camera None", lambda: _tracker({"camera": None}), InvalidValueError, "camera must be a mapping"),
+    ("tracker from_dict camera keys", lambda: _tracker({"camera": {"f": 1.0}}), InvalidValueError, "camera must be a mapping"),
+    ("tracker from_dict extraction keys", lambda: _tracker({"extraction": {"zz": 1}}), InvalidValueError, "extraction must be a mapping"),
+    ("ExtractionConfig.from_json('x')", lambda: _extraction_json("x"), InvalidValueError, "ExtractionConfig JSON: not readable"),
+    ("ExtractionConfig.from_json(None)", lambda: _extraction_json(None), InvalidValueError, "ExtractionConfig JSON: not readable"),
+    ("RuleTrack(None, ...)", lambda: _rule_track(None), DtypeError, "RuleTrack: stat must be a numeric array, got NoneType"),
+    ("RuleTrack('abc', ...)", lambda: _rule_track("abc"), DtypeError, "RuleTrack: stat must be a numeric array, got str"),
+    ("RuleTrack(object array, ...)", lambda: _rule_track(np.array([None] * 3)), DtypeError, "dtype object"),
+    ("Simulation.feed('abcd')", lambda: _feed("abcd"), InvalidValueError, "measurement: expected [x, y, sx, sy] or None"),
+    ("Simulation.feed(5)", lambda: _feed(5), InvalidValueError, "measurement: expected [x, y, sx, sy] or None"),
+    ("Simulation.feed(['a', 1, 1, 1])", lambda: _feed(["a", 1, 1, 1]), InvalidValueError, "measurement.x: must be a number"),
 ]
 
 

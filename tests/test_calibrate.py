@@ -174,6 +174,37 @@ def test_bad_rate():
         calibrate({n: {"g": t} for n, t in TRACKS.items()}, TRUTHS, FPSS, ["g"], far=-0.5, margin=3.0)
 
 
+def test_numpy_scalars_are_the_numbers_they_hold():
+    """far=np.float32(1) was refused ("--far: ... got np.float32(1.0)"), and so was gap_s=np.float32(1)."""
+    want = calibrate_rule("g", TRACKS, TRUTHS, FPSS, far=1.0, margin=3.0, gap_s=0.5)
+    got = calibrate_rule(
+        "g",
+        TRACKS,
+        TRUTHS,
+        {n: np.float32(f) for n, f in FPSS.items()},
+        far=np.float32(1),
+        margin=np.int64(3),
+        gap_s=np.float32(0.5),
+    )
+    assert got == want and type(got.far_per_hour) is float
+    assert check_far(np.int64(2)) == 2.0 and type(check_far(np.float32(1))) is float
+    with pytest.raises(InvalidValueError, match="--far"):
+        check_far(np.bool_(True))
+
+
+def test_absurd_gaps_do_not_ask_numpy_for_absurd_windows():
+    """gap_s=1e300 was "Maximum allowed dimension exceeded", a frame rate of 1e9 a MemoryError (7 GiB
+    for a window of 10⁹ frames), 1e300 × 1e300 an OverflowError from int(inf): a gap longer than a
+    sequence joins all of it, as the sequence's own length does."""
+    whole = calibrate_rule("g", TRACKS, TRUTHS, FPSS, far=1.0, margin=3.0, gap_s=1e6)
+    assert calibrate_rule("g", TRACKS, TRUTHS, FPSS, far=1.0, margin=3.0, gap_s=1e300) == whole
+    assert (
+        calibrate_rule("g", TRACKS, TRUTHS, {n: 1e9 for n in FPSS}, far=1.0, margin=3.0).events
+        == whole.events
+    )
+    assert gap_frames(1e300, 1e300) == 2**62
+
+
 # S: target present from frame 0, on target, statistic 0.95 from frame 3 (0.1 before); no range.
 S = _track([0.1, 0.1, 0.1] + [0.95] * 7, [True] * 10)
 TS = _truth([1] * 10)

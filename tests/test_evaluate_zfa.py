@@ -176,6 +176,36 @@ def test_scoring_inputs_checked_before_any_work():
                 calibrate_rule("greedy1", kw.pop("tracks"), kw.pop("truths"), kw.pop("fps"), far=1.0, **kw)
 
 
+def test_numpy_scalars_are_the_numbers_they_hold():
+    """An np.float32 frame rate made np.float32 latencies (json could not write them); np.complex128
+    passed the check (np.number) with a ComplexWarning; np.bool_ was a margin."""
+    import json
+
+    want = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
+    got = score_rule(
+        "greedy1",
+        TRACKS,
+        TRUTHS,
+        {k: np.float32(v) for k, v in FPS.items()},
+        margin=np.float32(0.0),
+        view="paper",
+    )
+    assert got == want
+    assert all(type(s.latency_s) is float for s in got.sequences if s.latency_s is not None)
+    json.dumps([s.to_dict() for s in got.sequences])
+    at = score_rule(
+        "greedy1", TRACKS, TRUTHS, FPS, margin=np.int64(0), view="paper", threshold=np.float32(0.5)
+    )
+    assert at.threshold == 0.5 and type(at.threshold) is float
+    for over, needle in (
+        (dict(fps={**FPS, "A": np.complex128(10.0)}), "fps"),
+        (dict(margin=np.bool_(True)), "margin"),
+    ):
+        kw = {"fps": FPS, "margin": 0.0, **over}
+        with pytest.raises(InvalidValueError, match=needle):
+            score_rule("greedy1", TRACKS, TRUTHS, kw.pop("fps"), view="paper", **kw)
+
+
 def test_on_target_fraction():
     r = score_rule("greedy1", TRACKS, TRUTHS, FPS, margin=0.0, view="paper")
     # A: frames 3, 4, 5 correct (3 of 3 present); C: frames 0, 1, 3 correct (3 of 4)

@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import InvalidValueError
 from .dataset import Truth
 from .events import DEFAULT_GAP_S, EventBounds, event_bounds, gap_frames, off_target_statistics
-from .zfa import RuleTrack, check_scoring_inputs
+from .zfa import RuleTrack, check_scoring_inputs, number
 
 if TYPE_CHECKING:
     from .runner import EvaluateConfig, StatisticsSet
@@ -47,12 +47,13 @@ __all__ = [
 
 
 def check_far(far: Any) -> float:
-    """R must be a finite number ≥ 0 (events per hour)."""
-    if isinstance(far, bool) or not isinstance(far, int | float) or not math.isfinite(far) or far < 0:
+    """R must be a finite number ≥ 0 (events per hour); numpy's too (``np.float32(1)`` was refused)."""
+    r = number(far)
+    if r is None or not math.isfinite(r) or r < 0:
         raise InvalidValueError(
             f"--far: false-alarm rate must be a finite number >= 0 events/hour, got {far!r}"
         )
-    return float(far)
+    return r
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,7 @@ def calibrate_rule(
 ) -> RuleCalibration:
     """Calibrate one rule (``tracks[seq]``) at ``far`` events per hour (see the module docstring)."""
     far = check_far(far)
-    check_scoring_inputs(tracks, truths, fps, margin=margin)
+    fps, margin = check_scoring_inputs(tracks, truths, fps, margin=margin)
     if not tracks:
         raise InvalidValueError("calibrate: no sequence")
     hours = sum(truths[n].n_frames / fps[n] for n in tracks) / 3600.0

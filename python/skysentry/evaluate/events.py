@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import InvalidValueError
 from .dataset import Truth
-from .zfa import RuleTrack, correct_frames
+from .zfa import RuleTrack, correct_frames, number
 
 __all__ = [
     "DEFAULT_GAP_S",
@@ -46,13 +46,18 @@ __all__ = [
 
 #: Default tolerance (seconds) of a gap inside one false-alarm event.
 DEFAULT_GAP_S = 1.0
+#: Largest gap :func:`gap_frames` returns (frames): longer than any sequence.
+MAX_GAP_FRAMES = 2**62
 
 
 def gap_frames(gap_s: float, fps: float) -> int:
-    """Frames of tolerated gap inside one event: ``⌊gap_s · fps⌋`` (0: only consecutive frames join)."""
-    if not (isinstance(gap_s, int | float) and math.isfinite(gap_s) and gap_s >= 0):
+    """Frames of tolerated gap inside one event: ``⌊gap_s · fps⌋`` (0: only consecutive frames join);
+    at most :data:`MAX_GAP_FRAMES` (a gap longer than a sequence joins all of it alike)."""
+    g = number(gap_s)
+    if g is None or not (math.isfinite(g) and g >= 0):
         raise InvalidValueError(f"gap_s must be a finite number >= 0, got {gap_s!r}")
-    return int(math.floor(gap_s * fps + 1e-9))
+    frames = g * float(fps) + 1e-9  # finite × finite may overflow: int(inf) was an OverflowError
+    return int(math.floor(frames)) if frames < MAX_GAP_FRAMES else MAX_GAP_FRAMES
 
 
 def off_target_statistics(track: RuleTrack, truth: Truth, margin: float) -> np.ndarray:
@@ -100,7 +105,10 @@ def event_bounds(f: np.ndarray, max_gap: int) -> EventBounds:
     f = np.asarray(f, dtype=np.float64)
     if max_gap < 0:
         raise InvalidValueError(f"max_gap must be >= 0, got {max_gap}")
-    n, win = f.size, max_gap + 1
+    # a gap longer than the sequence joins all of it alike: the window never needs more than n + 1
+    # frames (gap_s = 1e12 asked numpy for a window of 3·10¹³ frames)
+    n = f.size
+    win = min(max_gap, n) + 1
     keep = np.isfinite(f) | (f == np.inf)
     if not n or not keep.any():
         return EventBounds(np.empty(0), np.empty(0))

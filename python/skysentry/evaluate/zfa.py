@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidValueError, ShapeError
+from ..errors import DtypeError, InvalidValueError, ShapeError
 from .dataset import Truth
 
 __all__ = [
@@ -51,6 +51,18 @@ __all__ = [
 VIEWS = ("paper", "continuous")
 
 
+def _describe(v: Any) -> str:
+    return f"an array of dtype {v.dtype}" if isinstance(v, np.ndarray) else type(v).__name__
+
+
+def number(v: Any) -> float | None:
+    """``v`` as a float if it is a real number — numpy's too (``np.float32(1)``, ``np.int64(30)``) — else
+    None (bools, strings, complex numbers)."""
+    if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
+        return None
+    return float(v)
+
+
 @dataclass(frozen=True)
 class RuleTrack:
     """Per-frame statistic of one rule on one sequence and its peak pixel (row, column)."""
@@ -60,6 +72,16 @@ class RuleTrack:
     col: np.ndarray
 
     def __post_init__(self) -> None:
+        for name in ("stat", "row", "col"):
+            # numeric arrays (array-likes taken as such): None or a list was an AttributeError ('shape')
+            v = getattr(self, name)
+            try:
+                a: np.ndarray | None = np.asarray(v)
+            except (TypeError, ValueError):  # ragged
+                a = None
+            if a is None or a.dtype.kind not in "iuf":
+                raise DtypeError(f"RuleTrack: {name} must be a numeric array, got {_describe(v)}")
+            object.__setattr__(self, name, a)
         n = self.stat.shape
         if self.stat.ndim != 1 or self.row.shape != n or self.col.shape != n:
             raise ShapeError(
@@ -250,28 +272,32 @@ def zfa_threshold(tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin
 
 def check_scoring_inputs(
     tracks: Any, truths: Any, fps: Any, *, margin: Any, view: str | None = None
-) -> None:
+) -> tuple[dict[Any, float], float]:
     """InvalidValueError naming the argument unless every sequence of ``tracks`` has a truth and a
     frame rate (finite, > 0), ``margin`` is a finite number ≥ 0 and ``view`` (if given) is one of the
     two views — the checks the scoring functions make before any work (a frame rate of 0 used to end
-    in a ZeroDivisionError, a missing truth in a KeyError)."""
+    in a ZeroDivisionError, a missing truth in a KeyError). Returns the frame rates of ``tracks``'
+    sequences and ``margin`` as Python floats (numpy scalars are the numbers they hold: an
+    ``np.float32`` frame rate made ``np.float32`` latencies, which JSON cannot write)."""
     for name, what in ((tracks, "tracks"), (truths, "truths"), (fps, "fps")):
         if not hasattr(name, "keys"):
             raise InvalidValueError(f"{what}: expected a mapping of sequence names, got {type(name).__name__}")
+    rates: dict[Any, float] = {}
     for seq in tracks:
         if seq not in truths:
             raise InvalidValueError(f"truths: no truth for sequence {seq!r}")
         if seq not in fps:
             raise InvalidValueError(f"fps: no frame rate for sequence {seq!r}")
-        f = fps[seq]
-        if isinstance(f, bool) or not isinstance(f, int | float | np.number) or not (math.isfinite(f) and f > 0):
-            raise InvalidValueError(f"fps[{seq!r}]: must be a finite number > 0, got {f!r}")
-    if isinstance(margin, bool) or not isinstance(margin, int | float | np.number) or not (
-        math.isfinite(margin) and margin >= 0
-    ):
+        f = number(fps[seq])
+        if f is None or not (math.isfinite(f) and f > 0):
+            raise InvalidValueError(f"fps[{seq!r}]: must be a finite number > 0, got {fps[seq]!r}")
+        rates[seq] = f
+    m = number(margin)
+    if m is None or not (math.isfinite(m) and m >= 0):
         raise InvalidValueError(f"margin: must be a finite number >= 0, got {margin!r}")
     if view is not None and view not in ("paper", "continuous"):
         raise InvalidValueError(f"view: expected 'paper' or 'continuous', got {view!r}")
+    return rates, m
 
 
 def score_rule(
@@ -285,10 +311,8 @@ def score_rule(
     threshold: float | None = None,
 ) -> ZfaResult:
     """Score one rule on a data set at its ZFA threshold (or at ``threshold`` if given)."""
-    check_scoring_inputs(tracks, truths, fps, margin=margin, view=view)
-    if threshold is not None and (
-        isinstance(threshold, bool) or not isinstance(threshold, int | float | np.number) or math.isnan(threshold)
-    ):
+    fps, margin = check_scoring_inputs(tracks, truths, fps, margin=margin, view=view)
+    if threshold is not None and ((th := number(threshold)) is None or math.isnan(th)):
         raise InvalidValueError(f"threshold: must be a number (±inf allowed), got {threshold!r}")
     lim = limiting_false_alarm(tracks, truths, margin, view)
     if threshold is None:
