@@ -479,6 +479,15 @@ impl MorphPlan {
         }
     }
 
+    /// Allocate scratch for bands of at most `band_rows` rows of one pixel type `P` only (the
+    /// others left empty): what a one-off call on a frame of known type needs — a third of
+    /// [`MorphPlan::scratch`]'s memory, and fewer fresh pages to fault in on every call.
+    pub fn scratch_for<P: Pixel>(&self, band_rows: usize) -> MorphScratch {
+        let mut s = MorphScratch::default();
+        *P::scratch(&mut s) = self.typed(band_rows);
+        s
+    }
+
     /// Allocate scratch for bands of at most `band_rows` rows (for every pixel type).
     pub fn scratch(&self, band_rows: usize) -> MorphScratch {
         MorphScratch {
@@ -772,7 +781,7 @@ pub fn morphology<P: Pixel>(
         .par_chunks_mut(band_rows * w)
         .enumerate()
         .map_init(
-            || plan.scratch(band_rows),
+            || plan.scratch_for::<P>(band_rows),
             |scratch, (bi, chunk)| {
                 let r0 = bi * band_rows;
                 let r1 = (r0 + band_rows).min(h);
@@ -1187,6 +1196,34 @@ mod tests {
                 let got = morphology(img.view(), se, pol).unwrap();
                 let want = naive(&img, se, pol);
                 assert_eq!(got, want, "{spec} {pol:?}");
+            }
+        }
+    }
+
+    /// The one-off [`morphology`] allocates scratch for the frame's pixel type only
+    /// ([`MorphPlan::scratch_for`]): u8 and u16 frames (integer grey levels, exact in f32) give
+    /// the naive reference of the same frame as f32, over several bands and every polarity.
+    #[test]
+    fn one_off_morphology_of_integer_frames_matches_naive() {
+        let se = StructuringElement::parse("rect:5").unwrap();
+        for (h, w) in [(300, 7), (41, 640), (9, 5)] {
+            let img = lcg_image(h, w, 11);
+            let img8 = img.mapv(|v| v as u8);
+            let img16 = img.mapv(|v| (v as u16) * 257);
+            let img16f = img16.mapv(|v| v as f32);
+            for pol in [Polarity::Dark, Polarity::Bright, Polarity::Both] {
+                let want8 = naive(&img, se, pol);
+                assert_eq!(
+                    morphology(img8.view(), se, pol).unwrap(),
+                    want8,
+                    "u8 {h}x{w} {pol:?}"
+                );
+                let want16 = naive(&img16f, se, pol);
+                assert_eq!(
+                    morphology(img16.view(), se, pol).unwrap(),
+                    want16,
+                    "u16 {h}x{w} {pol:?}"
+                );
             }
         }
     }
