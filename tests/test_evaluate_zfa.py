@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -154,7 +155,9 @@ def test_bad_inputs():
 
 def test_scoring_inputs_checked_before_any_work():
     """A frame rate of 0 ended in ZeroDivisionError, a missing truth in KeyError, a NaN threshold gave
-    a summary with `zfa_threshold: nan`: each is now an InvalidValueError naming the argument."""
+    a summary with `zfa_threshold: nan`: each is now an InvalidValueError naming the argument. So in
+    zfa_threshold, where a margin of None or '2' was a TypeError, a missing truth a KeyError and a
+    list of tracks an AttributeError."""
     from skysentry.evaluate.calibrate import calibrate_rule
 
     name = next(iter(TRACKS))
@@ -162,18 +165,41 @@ def test_scoring_inputs_checked_before_any_work():
         (dict(fps={**FPS, name: 0.0}), "fps"),
         (dict(fps={k: v for k, v in FPS.items() if k != name}), "fps: no frame rate"),
         (dict(truths={k: v for k, v in TRUTHS.items() if k != name}), "truths: no truth"),
+        (dict(truths={**TRUTHS, name: None}), f"truths[{name!r}]: expected a Truth, got NoneType"),
+        (dict(tracks=list(TRACKS.values())), "tracks: expected a mapping of sequence names, got list"),
+        (dict(tracks={**TRACKS, name: [0.1, 0.2]}), f"tracks[{name!r}]: expected a RuleTrack, got list"),
         (dict(margin=float("nan")), "margin"),
         (dict(margin="2"), "margin"),
+        (dict(margin=None), "margin"),
         (dict(threshold=float("nan")), "threshold"),
     ]
     for over, needle in cases:
         kw = {"tracks": TRACKS, "truths": TRUTHS, "fps": FPS, "margin": 0.0, **over}
-        with pytest.raises(InvalidValueError, match=needle):
+        with pytest.raises(InvalidValueError, match=re.escape(needle)):
             score_rule("greedy1", kw.pop("tracks"), kw.pop("truths"), kw.pop("fps"), view="paper", **kw)
         if "threshold" not in over:
             kw = {"tracks": TRACKS, "truths": TRUTHS, "fps": FPS, "margin": 0.0, **over}
-            with pytest.raises(InvalidValueError, match=needle):
+            with pytest.raises(InvalidValueError, match=re.escape(needle)):
                 calibrate_rule("greedy1", kw.pop("tracks"), kw.pop("truths"), kw.pop("fps"), far=1.0, **kw)
+        if "threshold" not in over and "fps" not in over:
+            kw = {"tracks": TRACKS, "truths": TRUTHS, "margin": 0.0, **over}
+            with pytest.raises(InvalidValueError, match=re.escape(needle)):
+                zfa_threshold(kw["tracks"], kw["truths"], kw["margin"], "paper")
+    with pytest.raises(InvalidValueError, match="margin"):
+        correct_frames(A, TA, margin=None)  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="expected a RuleTrack and a Truth, got RuleTrack, NoneType"):
+        correct_frames(A, None, margin=0.0)  # type: ignore[arg-type]
+
+
+def test_a_frame_that_can_declare_needs_its_peak_pixel():
+    """A NaN row where the statistic is a number was a ValueError (int(nan)) from zfa_threshold; a NaN
+    row where the statistic is NaN (no declaration possible) stays allowed."""
+    with pytest.raises(InvalidValueError, match="RuleTrack: row must be finite where stat is not NaN"):
+        _track([0.1, 0.5], [N, N], [N, N])
+    with pytest.raises(InvalidValueError, match="RuleTrack: col must be finite where stat is not NaN, got inf at frame 1"):
+        _track([N, math.inf], [1, 1], [N, math.inf])
+    t = _track([N, 0.5], [N, 3], [N, 4])
+    assert correct_frames(t, _truth([1, 1], [4, 4], [3, 3], [N, N], [N, N], [1, 1]), 0.0).tolist() == [False, True]
 
 
 def test_numpy_scalars_are_the_numbers_they_hold():

@@ -87,6 +87,13 @@ class RuleTrack:
             raise ShapeError(
                 f"RuleTrack: stat, row, col must be 1-D of one length, got {self.stat.shape}, {self.row.shape}, {self.col.shape}"
             )
+        for name in ("row", "col"):
+            # a frame that can declare needs its peak pixel (a NaN row was a ValueError from int())
+            bad = np.flatnonzero(~np.isfinite(getattr(self, name)) & ~np.isnan(self.stat))
+            if bad.size:
+                raise InvalidValueError(
+                    f"RuleTrack: {name} must be finite where stat is not NaN, got {getattr(self, name)[bad[0]]} at frame {bad[0]}"
+                )
 
 
 @dataclass(frozen=True)
@@ -186,8 +193,13 @@ class ZfaResult(DetectionCounts):
 
 def correct_frames(track: RuleTrack, truth: Truth, margin: float) -> np.ndarray:
     """Boolean per frame: would a declaration at the rule's peak pixel be correct?"""
-    if not margin >= 0:
+    m = number(margin)
+    if m is None or not m >= 0:  # None or a string was a TypeError from '>='
         raise InvalidValueError(f"margin must be >= 0, got {margin!r}")
+    if not isinstance(track, RuleTrack) or not isinstance(truth, Truth):  # None was an AttributeError
+        raise InvalidValueError(
+            f"correct_frames: expected a RuleTrack and a Truth, got {type(track).__name__}, {type(truth).__name__}"
+        )
     if track.stat.shape[0] != truth.n_frames:
         raise ShapeError(f"statistics have {track.stat.shape[0]} frames, truth has {truth.n_frames}")
     hw = np.where(np.isfinite(truth.w), truth.w / 2.0, 0.0) + margin
@@ -266,6 +278,7 @@ def limiting_false_alarm(
 
 def zfa_threshold(tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin: float, view: str) -> float:
     """Lowest threshold ``h`` such that every threshold ≥ ``h`` gives zero false alarms over the data set."""
+    _, margin = check_scoring_inputs(tracks, truths, None, margin=margin, view=view)
     lim = limiting_false_alarm(tracks, truths, margin, view)
     return float(np.nextafter(lim.statistic, np.inf)) if lim is not None else -math.inf
 
@@ -273,19 +286,27 @@ def zfa_threshold(tracks: dict[str, RuleTrack], truths: dict[str, Truth], margin
 def check_scoring_inputs(
     tracks: Any, truths: Any, fps: Any, *, margin: Any, view: str | None = None
 ) -> tuple[dict[Any, float], float]:
-    """InvalidValueError naming the argument unless every sequence of ``tracks`` has a truth and a
-    frame rate (finite, > 0), ``margin`` is a finite number ≥ 0 and ``view`` (if given) is one of the
-    two views — the checks the scoring functions make before any work (a frame rate of 0 used to end
-    in a ZeroDivisionError, a missing truth in a KeyError). Returns the frame rates of ``tracks``'
-    sequences and ``margin`` as Python floats (numpy scalars are the numbers they hold: an
-    ``np.float32`` frame rate made ``np.float32`` latencies, which JSON cannot write)."""
+    """InvalidValueError naming the argument unless every sequence of ``tracks`` is a
+    :class:`RuleTrack` with a :class:`Truth` and a frame rate (finite, > 0; not checked when ``fps``
+    is None, for :func:`zfa_threshold`, which takes none), ``margin`` is a finite number ≥ 0 and
+    ``view`` (if given) is one of the two views — the checks the scoring functions make before any
+    work (a frame rate of 0 used to end in a ZeroDivisionError, a missing truth in a KeyError, a list
+    of tracks in an AttributeError). Returns the frame rates of ``tracks``' sequences and ``margin``
+    as Python floats (numpy scalars are the numbers they hold: an ``np.float32`` frame rate made
+    ``np.float32`` latencies, which JSON cannot write)."""
     for name, what in ((tracks, "tracks"), (truths, "truths"), (fps, "fps")):
-        if not hasattr(name, "keys"):
+        if not hasattr(name, "keys") and not (name is None and what == "fps"):
             raise InvalidValueError(f"{what}: expected a mapping of sequence names, got {type(name).__name__}")
     rates: dict[Any, float] = {}
     for seq in tracks:
+        if not isinstance(tracks[seq], RuleTrack):
+            raise InvalidValueError(f"tracks[{seq!r}]: expected a RuleTrack, got {type(tracks[seq]).__name__}")
         if seq not in truths:
             raise InvalidValueError(f"truths: no truth for sequence {seq!r}")
+        if not isinstance(truths[seq], Truth):
+            raise InvalidValueError(f"truths[{seq!r}]: expected a Truth, got {type(truths[seq]).__name__}")
+        if fps is None:
+            continue
         if seq not in fps:
             raise InvalidValueError(f"fps: no frame rate for sequence {seq!r}")
         f = number(fps[seq])
