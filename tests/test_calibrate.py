@@ -174,6 +174,28 @@ def test_bad_rate():
         calibrate({n: {"g": t} for n, t in TRACKS.items()}, TRUTHS, FPSS, ["g"], far=-0.5, margin=3.0)
 
 
+@pytest.mark.parametrize(
+    ("tracks", "rules", "needle"),
+    [
+        ({"P": {"g": P}, "Q": {"g": Q}}, ["zz"], "rules: unknown rule(s) zz (expected g)"),
+        ({"P": {"g": P, "h": P}, "Q": {"g": Q}}, ["g", "h"], "rules: unknown rule(s) h (expected g)"),
+        ({"P": {"g": P}, "Q": {"h": Q}}, ["g"], "expected none: no rule is in every sequence"),
+        ({"P": {"g": P}, "Q": {"g": Q}}, [["g"]], "rules: unknown rule(s) ['g']"),
+        ({"P": {"g": P}, "Q": {"g": Q}}, "g", "rules: expected a sequence of rule names, got str"),
+        ({"P": {"g": P}, "Q": {"g": Q}}, None, "rules: expected a sequence of rule names, got NoneType"),
+        ({"P": P, "Q": Q}, ["g"], "tracks: expected a mapping of sequence names to mappings of rule names"),
+        ([P, Q], ["g"], "tracks: expected a mapping"),
+    ],
+)
+def test_calibrate_names_an_unknown_rule(tracks, rules, needle):
+    """A rule missing from the tracks was a KeyError ('zz'), a rule list given as a str was taken letter
+    by letter, tracks without the per-rule level an AttributeError."""
+    with pytest.raises(InvalidValueError) as info:
+        calibrate(tracks, TRUTHS, FPSS, rules, far=1.0, margin=3.0)
+    assert needle in str(info.value)
+    assert set(calibrate({"P": {"g": P}, "Q": {"g": Q}}, TRUTHS, FPSS, (r for r in ["g"]), far=1.0, margin=3.0)) == {"g"}
+
+
 def test_numpy_scalars_are_the_numbers_they_hold():
     """far=np.float32(1) was refused ("--far: ... got np.float32(1.0)"), and so was gap_s=np.float32(1)."""
     want = calibrate_rule("g", TRACKS, TRUTHS, FPSS, far=1.0, margin=3.0, gap_s=0.5)

@@ -22,7 +22,7 @@ events: on under ``1/R`` hours of video a calibration at ``R`` is a ZFA calibrat
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -148,6 +148,17 @@ def calibrate(
     gap_s: float = DEFAULT_GAP_S,
 ) -> dict[str, RuleCalibration]:
     """:func:`calibrate_rule` for every rule (``tracks[seq][rule]``)."""
+    if isinstance(rules, str) or not isinstance(rules, Iterable):  # a str was taken letter by letter
+        raise InvalidValueError(f"rules: expected a sequence of rule names, got {type(rules).__name__}")
+    if not isinstance(tracks, Mapping) or not all(isinstance(t, Mapping) for t in tracks.values()):
+        raise InvalidValueError("tracks: expected a mapping of sequence names to mappings of rule names")
+    rules = list(rules)
+    known = set.intersection(*(set(t) for t in tracks.values())) if tracks else set(rules)
+    if bad := [r for r in rules if not isinstance(r, str) or r not in known]:  # a KeyError (a list: TypeError)
+        raise InvalidValueError(
+            f"rules: unknown rule(s) {', '.join(map(str, bad))} "
+            f"(expected {', '.join(sorted(map(str, known))) or 'none: no rule is in every sequence'})"
+        )
     return {
         r: calibrate_rule(
             r, {n: t[r] for n, t in tracks.items()}, truths, fps, far=far, margin=margin, gap_s=gap_s
