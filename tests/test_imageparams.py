@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
+from typing import Any
 
 import cv2
 import numpy as np
@@ -475,6 +477,9 @@ def test_compensate_not_ok_keeps_nan_sizes() -> None:
         (np.diag([1.0, 1.0, -1.0]), InvalidValueError, "rotation"),
         (2.0 * np.eye(3), InvalidValueError, "rotation"),
         (np.full((3, 3), np.nan), InvalidValueError, "rotation"),
+        ("abc", InvalidValueError, "rotation must be real numbers, got str"),  # was numpy's ValueError
+        ([[1, 0, 0], [0, 1], [0, 0, 1]], InvalidValueError, "rotation must be real numbers, got list"),
+        (np.eye(3, dtype=complex), InvalidValueError, "rotation must be real numbers, got an array of dtype complex128"),
     ],
 )
 def test_bad_rotation(rotation: np.ndarray, exc: type[Exception], match: str) -> None:
@@ -506,6 +511,39 @@ def test_bad_compensation_inputs() -> None:
         camera_to_reference_rotation(float("inf"), 0.0, 0.0)
     with pytest.raises(ShapeError, match="camera_to_body"):
         camera_to_reference_rotation(0.0, 0.0, 0.0, camera_to_body=np.eye(4))
+
+
+def _ego(change: dict[str, object], **kw: Any) -> ImageParams:
+    p = ImageParams(x=3.0, y=4.0, sx=2.0, sy=2.0, row=4, col=3, area=4, peak=1.0, ok=True)
+    cam = Camera(focal_px=kw.pop("focal_px", F), cx=0.0, cy=0.0)
+    return compensate_ego_motion(dataclasses.replace(p, **change), cam, np.eye(3), **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("call", "exc", "match"),
+    [
+        # wrong-typed coordinates were numpy's ValueError ('a'), or taken silently ('1.5', 1j)
+        (lambda: compensate_points("a", "b", np.eye(3), focal_px=F), InvalidValueError, "x must be real numbers, got str"),
+        (lambda: compensate_points(1.0, "1.5", np.eye(3), focal_px=F), InvalidValueError, "y must be real numbers, got str"),
+        (lambda: compensate_points(1j, 1.0, np.eye(3), focal_px=F), InvalidValueError, "x must be real numbers, got complex"),
+        (lambda: compensate_points([[1.0, 2.0], [3.0]], 1.0, np.eye(3), focal_px=F), InvalidValueError, "x must be real numbers"),
+        (lambda: compensate_points([1.0, 2.0], [3.0, 4.0, 5.0], np.eye(3), focal_px=F), ShapeError, "x and y must be broadcastable"),
+        # an extreme point gave (inf, inf)
+        (lambda: compensate_points(1e308, 1e308, np.eye(3), focal_px=F), InvalidValueError, "too large to compensate"),
+        (lambda: camera_to_reference_rotation(0.0, 0.0, 0.0, camera_to_body="x"), InvalidValueError, "camera_to_body must be real numbers"),
+        (lambda: _ego({"x": "a"}), InvalidValueError, "params.x must be a real number, got 'a'"),  # was a TypeError
+        (lambda: _ego({"y": math.nan}), InvalidValueError, "params.y must be finite"),
+        (lambda: _ego({"sx": None}, compensate_size=True), InvalidValueError, "params.sx must be a real number"),
+        (lambda: _ego({}, compensate_size=True, edge_points="abc"), InvalidValueError, "edge_points must be real numbers, got str"),
+        (lambda: _ego({}, compensate_size=True, edge_points=[[1, 2], [3]]), InvalidValueError, "edge_points must be real numbers"),
+        # extents of ±1e308 re-projected at f = 1 are finite, their difference was inf
+        (lambda: _ego({}, compensate_size=True, edge_points=[[-1e308, 0.0], [1e308, 0.0]], focal_px=1.0), InvalidValueError, "compensated size is not finite"),
+    ],
+)
+def test_bad_compensation_arguments(call: Callable[[], object], exc: type[Exception], match: str) -> None:
+    with pytest.raises(exc) as info:
+        call()
+    assert match in str(info.value)
 
 
 # ---------------------------------------------------------------- tracker (per-frame measurement stream)

@@ -112,8 +112,21 @@ class Camera:
         return cls(**data)
 
 
+def _numbers(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    """``value`` as a float64 array; a typed error for what is not real numbers (a string, a ragged list:
+    numpy's ValueError; '1.5' or a complex array would have been taken silently)."""
+    try:
+        a = np.asarray(value)
+        if a.dtype.kind in "iufO":
+            return a.astype(np.float64)
+    except (TypeError, ValueError):
+        pass
+    got = f"an array of dtype {value.dtype}" if isinstance(value, np.ndarray) else type(value).__name__
+    raise InvalidValueError(f"{name} must be real numbers, got {got}")
+
+
 def _rotation(name: str, rotation: ArrayLike) -> NDArray[np.float64]:
-    r = np.asarray(rotation, dtype=np.float64)
+    r = _numbers(name, rotation)
     if r.shape != (3, 3):
         raise ShapeError(f"{name} must have shape (3, 3), got {r.shape}")
     if not np.all(np.isfinite(r)):
@@ -185,26 +198,35 @@ def compensate_points(
     Raises
     ------
     InvalidValueError
-        For non-finite inputs, a non-rotation, or a point that the rotation carries behind the reference
-        camera (``d_z <= 0``).
+        For inputs that are not finite real numbers, a non-rotation, a point that the rotation carries
+        behind the reference camera (``d_z <= 0``), or one whose re-projection is not finite.
+    ShapeError
+        When ``x`` and ``y`` do not broadcast.
     """
     f = _finite("focal_px", focal_px)
     if f <= 0:
         raise InvalidValueError(f"focal_px must be > 0, got {focal_px!r}")
     r = _rotation("rotation", rotation)
-    xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    xn, yn = _numbers("x", x), _numbers("y", y)
+    try:
+        xa, ya = np.broadcast_arrays(xn, yn)
+    except ValueError:
+        raise ShapeError(f"x and y must be broadcastable, got shapes {xn.shape} and {yn.shape}") from None
     if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
         raise InvalidValueError("x and y must be finite")
-    d = r @ np.stack([xa.ravel(), ya.ravel(), np.full(xa.size, f)])
-    if np.any(d[2] <= 0.0):
-        raise InvalidValueError("rotation carries the line of sight behind the reference camera (d_z <= 0)")
-    xo = (f * d[0] / d[2]).reshape(xa.shape)
-    yo = (f * d[1] / d[2]).reshape(xa.shape)
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = r @ np.stack([xa.ravel(), ya.ravel(), np.full(xa.size, f)])
+        if np.any(d[2] <= 0.0):
+            raise InvalidValueError("rotation carries the line of sight behind the reference camera (d_z <= 0)")
+        xo = (f * d[0] / d[2]).reshape(xa.shape)
+        yo = (f * d[1] / d[2]).reshape(xa.shape)
+    if not (np.all(np.isfinite(xo)) and np.all(np.isfinite(yo))):  # x = 1e308 gave inf
+        raise InvalidValueError("x, y: too large to compensate (the re-projected point is not finite)")
     return xo, yo
 
 
 def _points(name: str, a: ArrayLike) -> NDArray[np.float64]:
-    pts = np.asarray(a, dtype=np.float64)
+    pts = _numbers(name, a)
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
         raise ShapeError(f"{name} must have shape (n, 2) with n >= 1, got {pts.shape}")
     return pts
@@ -260,10 +282,11 @@ def compensate_ego_motion(
         raise InvalidValueError(f"params must be ImageParams, got {type(params).__name__}")
     if not isinstance(camera, Camera):
         raise InvalidValueError(f"camera must be a Camera, got {type(camera).__name__}")
+    px, py = _finite("params.x", params.x), _finite("params.y", params.y)  # 'a' was a TypeError
     if params.frame == "pixel":
-        xc, yc = params.x - camera.cx, params.y - camera.cy
+        xc, yc = px - camera.cx, py - camera.cy
     elif params.frame == "centred":
-        xc, yc = params.x, params.y
+        xc, yc = px, py
     else:
         raise InvalidValueError(
             f"params must be in the 'pixel' or 'centred' frame, got frame={params.frame!r}"
@@ -277,13 +300,13 @@ def compensate_ego_motion(
             else:
                 for_x = for_y = _points("edge_points", edge_points)
         else:
-            hx, hy = params.sx / 2.0, params.sy / 2.0
+            hx, hy = _finite("params.sx", params.sx) / 2.0, _finite("params.sy", params.sy) / 2.0
             for_x = for_y = np.array(
                 [
-                    [params.x - hx, params.y - hy],
-                    [params.x + hx, params.y - hy],
-                    [params.x - hx, params.y + hy],
-                    [params.x + hx, params.y + hy],
+                    [px - hx, py - hy],
+                    [px + hx, py - hy],
+                    [px - hx, py + hy],
+                    [px + hx, py + hy],
                 ]
             ) + ((camera.cx, camera.cy) if params.frame == "centred" else (0.0, 0.0))
         qx, _ = compensate_points(
@@ -292,6 +315,9 @@ def compensate_ego_motion(
         _, qy = compensate_points(
             for_y[:, 0] - camera.cx, for_y[:, 1] - camera.cy, rotation, focal_px=camera.focal_px
         )
-        sx = float(qx.max() - qx.min())
-        sy = float(qy.max() - qy.min())
+        with np.errstate(over="ignore"):
+            sx = float(qx.max() - qx.min())
+            sy = float(qy.max() - qy.min())
+        if not (math.isfinite(sx) and math.isfinite(sy)):  # extents of +-1e308 gave inf
+            raise InvalidValueError("compensate_size: the compensated size is not finite (the outline is too large)")
     return dataclasses.replace(params, x=float(xr), y=float(yr), sx=sx, sy=sy, frame="reference")
