@@ -360,6 +360,15 @@ def _feed(measurement: object) -> None:
     sim.feed(measurement)
 
 
+def _video() -> Any:
+    import skysentry.video
+
+    return skysentry.video
+
+
+_FRAME = np.zeros((4, 4), np.uint8)
+
+
 #: Wrong-typed arguments of the public API (found by fuzzing): each was an untyped TypeError,
 #: ValueError, OverflowError, IndexError or AttributeError from deep inside. Rows: id, call,
 #: expected error class, substring of its message.
@@ -395,6 +404,19 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("Simulation.feed('abcd')", lambda: _feed("abcd"), InvalidValueError, "measurement: expected [x, y, sx, sy] or None"),
     ("Simulation.feed(5)", lambda: _feed(5), InvalidValueError, "measurement: expected [x, y, sx, sy] or None"),
     ("Simulation.feed(['a', 1, 1, 1])", lambda: _feed(["a", 1, 1, 1]), InvalidValueError, "measurement.x: must be a number"),
+    # video: a path of None was a TypeError from Path(), fps '30' or None one from np.isfinite, frames
+    # None one from enumerate(); fps=True wrote a 1 fps video (each refused before anything is written)
+    ("read_frames(None)", lambda: list(_video().read_frames(None)), InvalidValueError, "path: expected a file or folder path, got NoneType"),
+    ("read_frames(123)", lambda: list(_video().read_frames(123)), InvalidValueError, "path: expected a file or folder path, got int"),
+    ("frame_count(None)", lambda: _video().frame_count(None), InvalidValueError, "path: expected a file or folder path"),
+    ("write_video(None, ...)", lambda: _video().write_video(None, [_FRAME], 30.0), InvalidValueError, "path: expected a file or folder path"),
+    *(
+        (f"write_video(fps={fps!r})", lambda fps=fps: _video().write_video("x.mkv", [_FRAME], fps), InvalidValueError, "fps: must be a positive finite number")
+        for fps in ("30", None, True, 10**400, float("nan"))
+    ),
+    ("write_video(frames=None)", lambda: _video().write_video("x.mkv", None, 30.0), InvalidValueError, "frames: expected an iterable of 2-D arrays, got NoneType"),
+    ("write_frames(None, ...)", lambda: _video().write_frames(None, [_FRAME]), InvalidValueError, "folder: expected a file or folder path"),
+    ("write_frames(frames=None)", lambda: _video().write_frames("f", None), InvalidValueError, "frames: expected an iterable"),
 ]
 
 

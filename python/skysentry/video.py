@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -49,6 +50,19 @@ def image_files(folder: str | os.PathLike[str]) -> list[Path]:
     if not files:
         raise InputError(f"{folder}: folder contains no images ({', '.join(IMAGE_SUFFIXES)})")
     return files
+
+
+def _path(path: object, name: str = "path") -> Path:
+    """``path`` as a Path; a typed error for what is not one (None was a TypeError from Path())."""
+    if not isinstance(path, str | os.PathLike):
+        raise InvalidValueError(f"{name}: expected a file or folder path, got {type(path).__name__}")
+    return Path(path)
+
+
+def _frames(frames: object) -> Iterable[np.ndarray]:
+    if not isinstance(frames, Iterable):  # None was a TypeError from enumerate()
+        raise InvalidValueError(f"frames: expected an iterable of 2-D arrays, got {type(frames).__name__}")
+    return frames
 
 
 def _check_exists(path: Path) -> None:
@@ -105,7 +119,7 @@ def read_frames(path: str | os.PathLike[str]) -> Iterator[np.ndarray]:
     InputError
         Missing/unreadable path, undecodable container or frame, truncated video, frame size change.
     """
-    p = Path(path)
+    p = _path(path)
     _check_exists(p)
     if p.is_dir():
         yield from _read_folder(p)
@@ -193,7 +207,7 @@ def source_meta(source: str | os.PathLike[str]) -> dict:
 def frame_count(path: str | os.PathLike[str]) -> int:
     """Number of frames of a video (as its header declares; counted by decoding if it declares none)
     or of a folder of images."""
-    p = Path(path)
+    p = _path(path)
     _check_exists(p)
     if p.is_dir():
         return len(image_files(p))
@@ -232,11 +246,16 @@ def write_video(path: str | os.PathLike[str], frames: Iterable[np.ndarray], fps:
         A frame that is not 2-D uint8 or whose shape differs from the first.
     """
     cv2 = _cv2()
-    target = Path(path)
+    target = _path(path)
     if target.suffix.lower() not in (".mkv", ".avi"):
         raise InvalidValueError(f"path: FFV1 video needs a .mkv or .avi suffix, got '{target.suffix}'")
-    if not (np.isfinite(fps) and fps > 0):
-        raise InvalidValueError(f"fps: must be positive, got {fps}")
+    # a number, not a bool ('30' and None were a TypeError from np.isfinite, True a 1 fps video)
+    rate = math.nan
+    if not isinstance(fps, bool | np.bool_) and isinstance(fps, int | float | np.integer | np.floating):
+        rate = float(fps) if abs(fps) <= sys.float_info.max else math.inf  # float(10**400): OverflowError
+    if not (math.isfinite(rate) and rate > 0):
+        raise InvalidValueError(f"fps: must be a positive finite number, got {fps!r}")
+    frames = _frames(frames)
     with atomic_path(target) as tmp:
         writer = None
         shape = None
@@ -254,7 +273,7 @@ def write_video(path: str | os.PathLike[str], frames: Iterable[np.ndarray], fps:
                             "(OpenCV would crop the last row or column); write PNG frames instead"
                         )
                     writer = cv2.VideoWriter(
-                        str(tmp), cv2.VideoWriter_fourcc(*"FFV1"), float(fps), (f.shape[1], f.shape[0]), isColor=False
+                        str(tmp), cv2.VideoWriter_fourcc(*"FFV1"), rate, (f.shape[1], f.shape[0]), isColor=False
                     )
                     if not writer.isOpened():
                         raise InputError(f"{target}: OpenCV cannot open an FFV1 writer")
@@ -276,7 +295,8 @@ def write_frames(folder: str | os.PathLike[str], frames: Iterable[np.ndarray], *
     if not isinstance(prefix, str) or "/" in prefix or os.sep in prefix or (os.altsep or "/") in prefix:
         raise InvalidValueError(f"prefix: a file-name prefix without path separators, got {prefix!r}")
     cv2 = _cv2()
-    out = Path(folder)
+    out = _path(folder, "folder")
+    frames = _frames(frames)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
