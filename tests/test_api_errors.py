@@ -360,6 +360,18 @@ def _feed(measurement: object) -> None:
     sim.feed(measurement)
 
 
+def _camera_json(text: object) -> None:
+    from skysentry.imageparams import Camera
+
+    Camera.from_json(text)  # type: ignore[arg-type]
+
+
+def _centred(camera: object) -> None:
+    from skysentry.imageparams import ImageParams, to_camera_centred
+
+    to_camera_centred(ImageParams(x=1.0, y=1.0, sx=1.0, sy=1.0, row=1, col=1, area=1, peak=1.0, ok=True), camera)  # type: ignore[arg-type]
+
+
 def _video() -> Any:
     import skysentry.video
 
@@ -417,6 +429,11 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("write_video(frames=None)", lambda: _video().write_video("x.mkv", None, 30.0), InvalidValueError, "frames: expected an iterable of 2-D arrays, got NoneType"),
     ("write_frames(None, ...)", lambda: _video().write_frames(None, [_FRAME]), InvalidValueError, "folder: expected a file or folder path"),
     ("write_frames(frames=None)", lambda: _video().write_frames("f", None), InvalidValueError, "frames: expected an iterable"),
+    # imageparams: Camera.from_json of non-JSON was a JSONDecodeError, of None a TypeError;
+    # to_camera_centred(params, None) an AttributeError
+    ("Camera.from_json('xx')", lambda: _camera_json("xx"), InvalidValueError, "Camera JSON: not readable"),
+    ("Camera.from_json(None)", lambda: _camera_json(None), InvalidValueError, "Camera JSON: not readable"),
+    ("to_camera_centred(p, None)", lambda: _centred(None), InvalidValueError, "camera must be a Camera, got NoneType"),
 ]
 
 

@@ -106,7 +106,10 @@ class Camera:
     @classmethod
     def from_json(cls, text: str) -> Camera:
         """Build from the JSON of :meth:`to_json`."""
-        data = json.loads(text)
+        try:
+            data = json.loads(text)
+        except (TypeError, ValueError) as exc:  # None: TypeError; not JSON: JSONDecodeError
+            raise InvalidValueError(f"Camera JSON: not readable ({exc})") from None
         if not isinstance(data, dict) or set(data) != {"focal_px", "cx", "cy"}:
             raise InvalidValueError("Camera JSON must be an object with keys focal_px, cx, cy")
         return cls(**data)
@@ -236,6 +239,8 @@ def to_camera_centred(params: ImageParams, camera: Camera) -> ImageParams:
     """Shift pixel-frame image parameters to the principal point: ``x - c_x``, ``y - c_y`` (sizes unchanged)."""
     if not isinstance(params, ImageParams):
         raise InvalidValueError(f"params must be ImageParams, got {type(params).__name__}")
+    if not isinstance(camera, Camera):  # None was an AttributeError
+        raise InvalidValueError(f"camera must be a Camera, got {type(camera).__name__}")
     if params.frame != "pixel":
         raise InvalidValueError(f"params must be in the 'pixel' frame, got frame={params.frame!r}")
     return dataclasses.replace(params, x=params.x - camera.cx, y=params.y - camera.cy, frame="centred")
