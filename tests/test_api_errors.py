@@ -372,6 +372,25 @@ def _centred(camera: object) -> None:
     to_camera_centred(ImageParams(x=1.0, y=1.0, sx=1.0, sy=1.0, row=1, col=1, area=1, peak=1.0, ok=True), camera)  # type: ignore[arg-type]
 
 
+def _make_sequence(shape: object, n: object, seed: object = 0) -> None:
+    from skysentry.detect import make_sequence
+
+    make_sequence(shape, n, seed=seed)  # type: ignore[arg-type]
+
+
+def _clutter_update(z: object, dy: object = 0.0, *, kappa: object = None, mask: object = None, warm: bool = True) -> None:
+    """``ClutterBackground.update`` of ``z`` after one frame (``warm``), or ``update_evidence`` with ``kappa``."""
+    from skysentry.detect.clutter import ClutterBackground
+
+    c = ClutterBackground((5, 5))
+    if warm:
+        c.update(np.ones((5, 5), np.float32))
+    if kappa is None:
+        c.update(z, dy)  # type: ignore[arg-type]
+    else:
+        c.update_evidence(z, dy, 0.0, kappa=kappa, cap=16.0, floor=0.0, mask=mask)  # type: ignore[arg-type]
+
+
 def _video() -> Any:
     import skysentry.video
 
@@ -434,6 +453,34 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("Camera.from_json('xx')", lambda: _camera_json("xx"), InvalidValueError, "Camera JSON: not readable"),
     ("Camera.from_json(None)", lambda: _camera_json(None), InvalidValueError, "Camera JSON: not readable"),
     ("to_camera_centred(p, None)", lambda: _centred(None), InvalidValueError, "camera must be a Camera, got NoneType"),
+    # detect: load(None) was a TypeError from Path(); a patch offset of 2**63 an OverflowError from the
+    # core, inf one from int(), -2**63 passed the core's abs() check; scales={1: 'a'} a KeyError
+    ("DetectorConfig.load(None)", lambda: DetectorConfig.load(None), InvalidValueError, "path: expected a file path, got NoneType"),  # type: ignore[arg-type]
+    ("DetectorConfig.save(None)", lambda: DetectorConfig().save(None), InvalidValueError, "path: expected a file path"),  # type: ignore[arg-type]
+    *(
+        (f"patch offset {o!r} ({p})", lambda o=o, p=p: Detector((20, 20), profile=p, patch={"offsets": [[o, 0]]}), InvalidValueError, needle)
+        for p in ("paper", "real")
+        for o, needle in ((2**63, "exceeds ±64"), (-(2**63), "exceeds ±64"), (65, "exceeds ±64"), (float("inf"), "integer [dr, dc] pairs"))
+    ),
+    ("scales={1: 'a'}", lambda: Detector((20, 20), scales={1: "a"}), InvalidValueError, "scales: expected increasing integer factors"),  # type: ignore[arg-type]
+    # make_sequence(None, ...) was a TypeError from len(), n_frames=1.5 one from numpy, seed='x' one from SeedSequence
+    ("make_sequence(None, 5)", lambda: _make_sequence(None, 5), ShapeError, "shape: expected (height, width)"),
+    ("make_sequence(n_frames=1.5)", lambda: _make_sequence((20, 20), 1.5), InvalidValueError, "n_frames: must be an integer ≥ 1, got 1.5"),
+    ("make_sequence(seed='x')", lambda: _make_sequence((20, 20), 3, seed="x"), InvalidValueError, "seed: expected a non-negative integer, got 'x'"),
+    # ClutterBackground: evidence 'abc' or ragged was numpy's ValueError (complex dropped its imaginary
+    # part), a motion of 'a' or None a TypeError, of 1e19 an OverflowError (i64), kappa='a' a
+    # ValueError, a wrong-shaped mask on the first frame numpy's broadcast ValueError
+    *(
+        (f"ClutterBackground.update({z!r:.20})", lambda z=z: _clutter_update(z), InvalidValueError, "evidence: expected a 2-D array of real numbers")
+        for z in ("abc", [[1.0], [1.0, 2.0]], np.ones((5, 5), complex))
+    ),
+    *(
+        (f"ClutterBackground.update(dy={dy!r})", lambda dy=dy: _clutter_update(np.ones((5, 5), np.float32), dy), InvalidValueError, needle)
+        for dy, needle in (("a", "motion: expected two numbers"), (None, "motion: expected two numbers"), (1e19, "motion: at most 1e+06 px"), (1e300, "motion: at most"))
+    ),
+    ("ClutterBackground.update_evidence(kappa='a')", lambda: _clutter_update(np.ones((5, 5), np.float32), kappa="a"), InvalidValueError, "kappa: must be a number, got 'a'"),
+    ("ClutterBackground.update_evidence(dy=1e300)", lambda: _clutter_update(np.ones((5, 5), np.float32), 1e300, kappa=0.5), InvalidValueError, "motion: at most"),
+    ("ClutterBackground.update_evidence first mask", lambda: _clutter_update(np.ones((5, 5), np.float32), kappa=0.5, mask=np.ones((3, 3), bool), warm=False), ShapeError, "mask: shape (3, 3) differs"),
 ]
 
 

@@ -61,6 +61,39 @@ def shift_integer(img: np.ndarray, dy: int, dx: int, fill: np.ndarray | float = 
     return out
 
 
+#: Largest scene motion per frame [px] :meth:`ClutterBackground.update` takes, as the core's
+#: ``motion::MAX_SHIFT`` (1e19 was an OverflowError converting the whole-pixel shift to i64).
+MAX_SHIFT = 1.0e6
+
+
+def _evidence(z: object, shape: tuple[int, int]) -> np.ndarray:
+    """``z`` as C-contiguous float32 of ``shape``; a typed error for what is not (a string or a
+    ragged list was numpy's ValueError, a complex array dropped its imaginary part)."""
+    try:
+        a = np.asarray(z)
+        ok = a.dtype.kind in "biuf"
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        got = f"an array of dtype {a.dtype}" if isinstance(z, np.ndarray) else type(z).__name__
+        raise InvalidValueError(f"evidence: expected a 2-D array of real numbers, got {got}")
+    if a.shape != shape:
+        raise ShapeError(f"evidence: shape {a.shape} differs from the background's {shape}")
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _motion(dy: object, dx: object) -> tuple[float, float]:
+    for v in (dy, dx):  # 'a' or None was a TypeError from math.isfinite
+        if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
+            raise InvalidValueError(f"motion: expected two numbers (dy, dx), got ({dy!r}, {dx!r})")
+    fy, fx = float(dy), float(dx)  # type: ignore[arg-type]
+    if not (math.isfinite(fy) and math.isfinite(fx)):
+        raise InvalidValueError(f"motion: must be finite, got ({dy}, {dx})")
+    if max(abs(fy), abs(fx)) > MAX_SHIFT:
+        raise InvalidValueError(f"motion: at most {MAX_SHIFT:g} px per frame, got ({dy}, {dx})")
+    return fy, fx
+
+
 class ClutterBackground:
     """Running-average background of the evidence in motion-compensated coordinates.
 
@@ -198,19 +231,19 @@ class ClutterBackground:
         stages, bit for bit (tests/test_realvideo_speed.py). ``y_out``: a float32 buffer to write
         ``y`` into (the new background goes into the previous frame's buffer: no allocation for
         either). The numpy backend and the first frame run the separate stages."""
-        from .evidence import bounded_likelihood  # (evidence imports nothing from here)
+        from .evidence import _check_likelihood, bounded_likelihood  # (evidence imports nothing from here)
 
-        z = np.ascontiguousarray(z, dtype=np.float32)
+        _check_likelihood(kappa, cap, floor)
+        z = _evidence(z, self.shape)
+        dy, dx = _motion(dy, dx)
+        if mask is not None and np.shape(mask) != self.shape:  # the first frame's was numpy's ValueError
+            raise ShapeError(f"mask: shape {np.shape(mask)} differs from the background's {self.shape}")
         if self.backend != "rust" or self._bg is None:
             e = self.update(z, dy, dx)
             if mask is not None:
                 e = e * mask.astype(np.float32)
             y = bounded_likelihood(e, kappa=kappa, cap=cap, floor=floor)
             return e, y, _core.argmax_masked(e, search_mask)
-        if z.shape != self.shape:
-            raise ShapeError(f"evidence: shape {z.shape} differs from the background's {self.shape}")
-        if not (math.isfinite(dy) and math.isfinite(dx)):
-            raise InvalidValueError(f"motion: must be finite, got ({dy}, {dx})")
         iy, ix = self._whole_shift(z, dy, dx)
         old = self._bg
         e, y, self._bg, new_image, base = _core.clutter_evidence(
@@ -238,11 +271,8 @@ class ClutterBackground:
     def update(self, z: np.ndarray, dy: float = 0.0, dx: float = 0.0) -> np.ndarray:
         """Feed the evidence of the next frame and the scene motion since the previous one; return
         the clutter-suppressed evidence ``e`` (float32, ≥ 0)."""
-        z = np.ascontiguousarray(z, dtype=np.float32)
-        if z.shape != self.shape:
-            raise ShapeError(f"evidence: shape {z.shape} differs from the background's {self.shape}")
-        if not (math.isfinite(dy) and math.isfinite(dx)):
-            raise InvalidValueError(f"motion: must be finite, got ({dy}, {dx})")
+        z = _evidence(z, self.shape)
+        dy, dx = _motion(dy, dx)
         a = np.float32(self.alpha)
         if self._bg is None:
             self._bg = z.copy()

@@ -61,6 +61,9 @@ RULES = ("greedy1", "greedy2", "isd", "isd_log10")
 PAPER_PATCH: tuple[tuple[int, int], ...] = ((0, 0), (0, -1), (0, 1), (-1, -1), (-1, 0), (-1, 1))
 #: The full 3×3 neighbourhood.
 FULL_PATCH: tuple[tuple[int, int], ...] = tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1))
+#: Largest patch offset (rows or columns), as the core's ``hmm::MAX_PATCH_OFFSET``; checked here too,
+#: before the core converts to i64 (2**63 was an OverflowError, and -2**63 passed its ``abs()`` check).
+MAX_PATCH_OFFSET = 64
 #: Default thresholds, chosen on the built-in synthetic example (no declaration before the target
 #: appears on seeds 1, 2, 4 and 5 of :func:`skysentry.detect.synthetic.make_sequence`); tune them per camera.
 DEFAULT_THRESHOLDS: Mapping[str, float] = {"greedy1": 0.3, "greedy2": 0.05, "isd_log10": 2.5}
@@ -157,6 +160,12 @@ def check_scale(scale: float, y_max: float, what: str) -> None:
         )
 
 
+def _check_path(path: Any) -> str | os.PathLike[str]:
+    if not isinstance(path, str | os.PathLike):  # None was a TypeError from Path()
+        raise InvalidValueError(f"path: expected a file path, got {type(path).__name__}")
+    return path
+
+
 def check_shape(shape: Any) -> tuple[int, int]:
     """A frame shape ``(H, W)``: two positive integers (numpy's too), else :class:`ShapeError`."""
     # integers only (numpy's too): int(inf) was an OverflowError, int(30.7) a silent 30
@@ -216,10 +225,12 @@ def _one_patch(
             float(o[0]) != int(o[0]) or float(o[1]) != int(o[1]) for o in raw
         ):
             raise ValueError
-    except (TypeError, ValueError, IndexError):
+    except (TypeError, ValueError, IndexError, OverflowError):  # int(inf): OverflowError
         raise InvalidValueError(f"{where}: offsets must be a list of integer [dr, dc] pairs") from None
     if not offs:
         raise InvalidValueError(f"{where}: a patch needs at least one offset")
+    if far := [o for o in offs if max(abs(o[0]), abs(o[1])) > MAX_PATCH_OFFSET]:
+        raise InvalidValueError(f"{where}: offset {far[0]} exceeds ±{MAX_PATCH_OFFSET}")
     if len(set(offs)) != len(offs):
         raise InvalidValueError(f"{where}: duplicate offsets")
     if weights is None:
@@ -523,7 +534,7 @@ class DetectorConfig:
                 and all(int(a) < int(b) for a, b in zip(sc, sc[1:], strict=False))
                 and int(sc[-1]) <= 16
             )
-        except TypeError:
+        except (TypeError, KeyError):  # a dict: KeyError 0
             ok = False
         if not ok:
             raise InvalidValueError(
@@ -609,13 +620,14 @@ class DetectorConfig:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the config as JSON (atomically)."""
+        _check_path(path)
         with atomic_open(path) as fh:
             fh.write(self.to_json() + "\n")
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> DetectorConfig:
         """Read a config written by :meth:`save`."""
-        p = Path(path)
+        p = Path(_check_path(path))
         try:
             data = read_json(p)
         except FileNotFoundError:

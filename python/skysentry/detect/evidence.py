@@ -234,6 +234,9 @@ def bounded_likelihood_reference(
 
 
 def _check_likelihood(kappa: float, cap: float, floor: float) -> None:
+    for name, v in (("kappa", kappa), ("cap", cap), ("evidence_floor", floor)):  # 'a': a TypeError
+        if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
+            raise InvalidValueError(f"{name}: must be a number, got {v!r}")
     if not (math.isfinite(kappa) and kappa > 0):
         raise InvalidValueError(f"kappa: must be finite and > 0, got {kappa}")
     if not (math.isfinite(cap) and cap > 0) or kappa * cap > 80:

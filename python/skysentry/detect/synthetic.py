@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidValueError, ShapeError
+from ..errors import InvalidValueError
+from .config import check_shape
 
 __all__ = ["TRUTH_DTYPE", "make_sequence"]
 
@@ -85,18 +86,19 @@ def make_sequence(
     frames : ndarray, shape (T, H, W)
     truth : ndarray, shape (T,), dtype :data:`TRUTH_DTYPE`
     """
-    if len(shape) != 2 or min(shape) < 1:
-        raise ShapeError(f"shape: expected (H, W) with positive sizes, got {shape}")
-    if n_frames < 1:
-        raise InvalidValueError(f"n_frames: must be ≥ 1, got {n_frames}")
+    h, w = check_shape(shape)  # None was a TypeError from len()
+    if isinstance(n_frames, bool) or not isinstance(n_frames, int | np.integer) or n_frames < 1:
+        raise InvalidValueError(f"n_frames: must be an integer ≥ 1, got {n_frames!r}")  # 1.5: TypeError
     if polarity not in ("dark", "bright"):
         raise InvalidValueError(f"polarity: unknown value '{polarity}' (expected 'dark' or 'bright')")
     if np.dtype(dtype) not in (np.dtype(np.uint8), np.dtype(np.uint16)):
         raise InvalidValueError(f"dtype: expected uint8 or uint16, got {np.dtype(dtype)}")
     if sigma <= 0:
         raise InvalidValueError(f"sigma: must be positive, got {sigma}")
-    h, w = int(shape[0]), int(shape[1])
-    rng = np.random.default_rng(seed)
+    try:
+        rng = np.random.default_rng(seed)
+    except (TypeError, ValueError):  # 'x': a TypeError from SeedSequence
+        raise InvalidValueError(f"seed: expected a non-negative integer, got {seed!r}") from None
     rows = np.arange(h, dtype=np.float64)[:, None]
     cols = np.arange(w, dtype=np.float64)[None, :]
     sky = sky_level + gradient * (rows / max(h - 1, 1) - 0.5) + 0.0 * cols
