@@ -391,6 +391,21 @@ def _clutter_update(z: object, dy: object = 0.0, *, kappa: object = None, mask: 
         c.update_evidence(z, dy, 0.0, kappa=kappa, cap=16.0, floor=0.0, mask=mask)  # type: ignore[arg-type]
 
 
+def _from_thresholds(th: object, **kw: Any) -> None:
+    from skysentry.decide import DecisionConfig, derive_thresholds
+
+    DecisionConfig.from_thresholds(derive_thresholds() if th is ... else th, **kw)  # type: ignore[arg-type]
+
+
+def _decide(kw: dict[str, float]) -> None:
+    from skysentry.decide import Decider, DecisionConfig, decide_track
+
+    config = DecisionConfig(**kw)  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="x_LIM"):
+        decide_track(np.arange(30.0), np.zeros(30), np.zeros(30), np.ones(30), np.ones(30), config=config)
+    Decider(config)
+
+
 def _video() -> Any:
     import skysentry.video
 
@@ -481,6 +496,17 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("ClutterBackground.update_evidence(kappa='a')", lambda: _clutter_update(np.ones((5, 5), np.float32), kappa="a"), InvalidValueError, "kappa: must be a number, got 'a'"),
     ("ClutterBackground.update_evidence(dy=1e300)", lambda: _clutter_update(np.ones((5, 5), np.float32), 1e300, kappa=0.5), InvalidValueError, "motion: at most"),
     ("ClutterBackground.update_evidence first mask", lambda: _clutter_update(np.ones((5, 5), np.float32), kappa=0.5, mask=np.ones((3, 3), bool), warm=False), ShapeError, "mask: shape (3, 3) differs"),
+    # decide: from_thresholds(None) was a TypeError, ({}) a KeyError, an unknown keyword a TypeError
+    # from __init__; s_lim0=1e308 or sqrt_kfrv0_min=5e-324 gave x_LIM = inf at every step (never NC)
+    ("from_thresholds(None)", lambda: _from_thresholds(None), InvalidValueError, "thresholds: expected a derive_thresholds() result, got NoneType"),
+    ("from_thresholds({})", lambda: _from_thresholds({}), InvalidValueError, "thresholds: missing S_LIM0, min_sqrt_kfRV0"),
+    ("from_thresholds(S_LIM0='a')", lambda: _from_thresholds({"S_LIM0": "a", "min_sqrt_kfRV0": 1.0}), InvalidValueError, "thresholds['S_LIM0']: expected a number"),
+    ("from_thresholds(foo=1)", lambda: _from_thresholds(..., foo=1), InvalidValueError, "foo: unknown DecisionConfig field"),
+    ("from_thresholds(rule='original') no max_r", lambda: _from_thresholds({"S_LIM0": 1.0, "min_sqrt_kfRV0": 1.0}, rule="original"), InvalidValueError, "thresholds: missing max_r"),
+    *(
+        (f"Decider({kw})", lambda kw=kw: _decide(kw), InvalidValueError, "config: x_LIM(k_b = 1) = inf is not finite")
+        for kw in ({"s_lim0": 1e308}, {"sqrt_kfrv0_min": 5e-324})
+    ),
 ]
 
 

@@ -263,7 +263,9 @@ def test_from_dict_of_a_non_mapping_or_int_keys():
     [
         (lambda: Decider().x_lim(1e308), r"k_b: x_LIM\(1e\+308\) = inf is not finite"),
         (lambda: Decider().x_lim(5e-324), r"k_b: x_LIM\(5e-324\) = inf"),
-        (lambda: Decider(DecisionConfig(s_lim0=1e308)).s_lim(10.0), r"k_b: S_LIM\(10.0\) = inf"),
+        (lambda: Decider(DecisionConfig(s_lim0=1e308, x_lim_rule="fixed", x_lim=30.0)).s_lim(10.0), r"k_b: S_LIM\(10.0\) = inf"),
+        # (with the modified rule x_LIM(1) of s_lim0=1e308 is already inf: refused by Decider() itself)
+        (lambda: Decider(DecisionConfig(s_lim0=1e308)), r"config: x_LIM\(k_b = 1\) = inf is not finite"),
         (lambda: Decider(DecisionConfig(kb_exponent=2.0)).k_b(0.0, 1e308), r"x, y: k_b\(0.0, 1e\+308\)"),
     ],
 )

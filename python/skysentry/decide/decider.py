@@ -159,11 +159,19 @@ class DecisionConfig:
 
         ``rule='modified'`` takes CPA_C of the modified rule, ``'original'`` CPA_C and ``max r`` of eq. (10).
         """
+        rule = v.choice("rule", rule, ("modified", "original"))
+        if not isinstance(thresholds, Mapping):  # None was a TypeError, {} a KeyError
+            raise InvalidValueError(
+                f"thresholds: expected a derive_thresholds() result, got {type(thresholds).__name__}"
+            )
+        need = ("S_LIM0", "min_sqrt_kfRV0") + (("max_r",) if rule == "original" else ())
+        if missing := [k for k in need if k not in thresholds]:
+            raise InvalidValueError(f"thresholds: missing {', '.join(missing)}")
         inp = getattr(thresholds, "inputs", None)
         base: dict[str, Any] = {
-            "s_lim0": float(thresholds["S_LIM0"]),
-            "sqrt_kfrv0_min": float(thresholds["min_sqrt_kfRV0"]),
-            "x_lim_rule": v.choice("rule", rule, ("modified", "original")),
+            "s_lim0": v.finite("thresholds['S_LIM0']", thresholds["S_LIM0"]),
+            "sqrt_kfrv0_min": v.finite("thresholds['min_sqrt_kfRV0']", thresholds["min_sqrt_kfRV0"]),
+            "x_lim_rule": rule,
         }
         if inp is not None:
             base["focal_px"] = float(inp.focal_px)
@@ -171,9 +179,8 @@ class DecisionConfig:
             base["kb_exponent"] = float(inp.kb_exponent)
             base["cpa_c"] = float(inp.cpa_c_modified if rule == "modified" else inp.cpa_c)
         if rule == "original":
-            base["r_max"] = float(thresholds["max_r"])
-        base.update(kw)
-        return cls(**base)
+            base["r_max"] = v.finite("thresholds['max_r']", thresholds["max_r"])
+        return cls.from_dict({**base, **kw})  # an unknown keyword was a TypeError from __init__
 
 
 @dataclass(frozen=True)
@@ -322,7 +329,7 @@ class DecisionTimeline:
 
 
 def _native(cfg: DecisionConfig) -> Any:
-    return _core.Decider(
+    inner = _core.Decider(
         focal_px=float(cfg.focal_px),
         horizon=int(cfg.horizon),
         s_lim0=float(cfg.s_lim0),
@@ -338,6 +345,15 @@ def _native(cfg: DecisionConfig) -> Any:
         max_gap=None if cfg.max_gap is None else float(cfg.max_gap),
         size_rates=cfg.size_rates,
     )
+    # finite but extreme fields whose limits overflow (s_lim0=1e308, sqrt_kfrv0_min=5e-324) gave
+    # x_LIM = inf at every step: NC could never be declared
+    for what, limit in (("x_LIM", inner.x_lim), ("S_LIM", inner.s_lim)):
+        if not math.isfinite(limit(1.0)):
+            raise InvalidValueError(
+                f"config: {what}(k_b = 1) = {limit(1.0)} is not finite "
+                "(s_lim0, sqrt_kfrv0_min or cpa_c too large or too small)"
+            )
+    return inner
 
 
 def _finite_result(args: str, what: str, value: float) -> float:
