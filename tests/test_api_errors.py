@@ -406,6 +406,12 @@ def _decide(kw: dict[str, float]) -> None:
     Decider(config)
 
 
+def _scenes() -> Any:
+    import skysentry.scenes
+
+    return skysentry.scenes
+
+
 def _video() -> Any:
     import skysentry.video
 
@@ -507,6 +513,19 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
         (f"Decider({kw})", lambda kw=kw: _decide(kw), InvalidValueError, "config: x_LIM(k_b = 1) = inf is not finite")
         for kw in ({"s_lim0": 1e308}, {"sqrt_kfrv0_min": 5e-324})
     ),
+    # scenes: koschmieder_transmission('a', …) was numpy's ValueError, (…, None) a TypeError, a NaN
+    # range gave NaN and -1e308 inf; get_aircraft([]) a TypeError (unhashable); project_points of a list
+    # a TypeError, of a 1-D array an IndexError, at Z = 0 inf; head_on_attitude(nan) a NaN matrix
+    ("koschmieder_transmission('a', 1)", lambda: _scenes().koschmieder_transmission("a", 1.0), InvalidValueError, "range_m must be real numbers"),
+    ("koschmieder_transmission(1, None)", lambda: _scenes().koschmieder_transmission(1.0, None), InvalidValueError, "visibility_m must be > 0, got None"),
+    ("koschmieder_transmission(nan, 1000)", lambda: _scenes().koschmieder_transmission(float("nan"), 1000.0), InvalidValueError, "range_m must be finite and >= 0"),
+    ("koschmieder_transmission(-1e308, 1e-300)", lambda: _scenes().koschmieder_transmission(-1e308, 1e-300), InvalidValueError, "range_m must be finite and >= 0"),
+    ("get_aircraft([])", lambda: _scenes().get_aircraft([]), InvalidValueError, "unknown aircraft []"),
+    ("project_points Z = 0", lambda: _scenes().project_points(np.array([[1.0, 1.0, 0.0]]), 600.0, 0.0, 0.0), InvalidValueError, "points_cam: a point has no finite projection"),
+    ("project_points 1-D", lambda: _scenes().project_points(np.array([1.0, 1.0, 1.0]), 600.0, 0.0, 0.0), ShapeError, "points_cam must have shape (K, 3), got (3,)"),
+    ("project_points f_px None", lambda: _scenes().project_points(np.ones((1, 3)), None, 0.0, 0.0), InvalidValueError, "f_px must be a finite number"),
+    ("head_on_attitude(nan)", lambda: _scenes().head_on_attitude(float("nan")), InvalidValueError, "heading_offset_rad must be a finite number"),
+    ("head_on_attitude('a')", lambda: _scenes().head_on_attitude("a"), InvalidValueError, "heading_offset_rad must be a finite number"),
 ]
 
 

@@ -83,7 +83,7 @@ def get_aircraft(name: str) -> AircraftModel:
     """Look an aircraft model up by name (``'cessna172'`` or ``'scaneagle'``)."""
     try:
         return AIRCRAFT[name]()
-    except KeyError:
+    except (KeyError, TypeError):  # a list: TypeError (unhashable)
         raise InvalidValueError(
             f"unknown aircraft {name!r} (expected one of {', '.join(repr(k) for k in AIRCRAFT)})"
         ) from None

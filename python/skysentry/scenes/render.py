@@ -37,9 +37,25 @@ def koschmieder_transmission(range_m: float | np.ndarray, visibility_m: float) -
     Koschmieder's law: the apparent contrast against the horizon sky is ``C(R) = C₀ exp(-σ R)`` with the
     extinction coefficient ``σ = 3.912 / V`` for a visibility ``V`` (the range at which contrast falls to 2 %).
     """
-    if not visibility_m > 0:
+    if not (_is_number(visibility_m) and visibility_m > 0):  # None or 'a' was a TypeError
         raise InvalidValueError(f"visibility_m must be > 0, got {visibility_m!r}")
-    return np.exp(-KOSCHMIEDER_CONSTANT * np.asarray(range_m, dtype=np.float64) / visibility_m)  # type: ignore[no-any-return]
+    r = _numbers("range_m", range_m)
+    if not np.all(np.isfinite(r) & (r >= 0)):  # NaN gave NaN, -1e308 inf
+        raise InvalidValueError(f"range_m must be finite and >= 0, got {range_m!r:.60}")
+    with np.errstate(over="ignore"):  # 1e308 m of haze: exp(-inf) = 0, no contrast left
+        return np.exp(-KOSCHMIEDER_CONSTANT * r / visibility_m)  # type: ignore[no-any-return]
+
+
+def _is_number(v: object) -> bool:
+    return not isinstance(v, bool | np.bool_) and isinstance(v, int | float | np.integer | np.floating)
+
+
+def _numbers(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 array, or InvalidValueError naming ``name`` ('a' was numpy's ValueError)."""
+    a = np.asarray(value) if not isinstance(value, str) else None
+    if a is None or a.dtype.kind not in "iuf":
+        raise InvalidValueError(f"{name} must be real numbers, got {value!r:.60}")
+    return a.astype(np.float64)
 
 
 def head_on_attitude(heading_offset_rad: float = 0.0) -> np.ndarray:
@@ -47,6 +63,8 @@ def head_on_attitude(heading_offset_rad: float = 0.0) -> np.ndarray:
 
     Camera frame: X right, Y down, Z along the boresight. Intruder body frame: x forward, y right, z down.
     """
+    if not (_is_number(heading_offset_rad) and math.isfinite(heading_offset_rad)):  # NaN: a NaN matrix
+        raise InvalidValueError(f"heading_offset_rad must be a finite number, got {heading_offset_rad!r}")
     c, s = math.cos(heading_offset_rad), math.sin(heading_offset_rad)
     # head-on: forward = -Z, right wing = -X, down = +Y; then yaw by the offset about the camera Y axis.
     base = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
@@ -55,7 +73,24 @@ def head_on_attitude(heading_offset_rad: float = 0.0) -> np.ndarray:
 
 
 def project_points(points_cam: np.ndarray, f_px: float, cx: float, cy: float) -> np.ndarray:
-    """Pinhole projection of camera-frame points (K×3, Z forward) to pixel (column, row) coordinates."""
+    """Pinhole projection of camera-frame points (K×3, Z forward) to pixel (column, row) coordinates.
+
+    A typed error for what is not K×3 finite numbers (a list or a 1-D array was a TypeError or an
+    IndexError), a non-finite ``f_px``, ``cx``, ``cy``, or a point whose projection is not finite (Z = 0)."""
+    p = _numbers("points_cam", points_cam)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ShapeError(f"points_cam must have shape (K, 3), got {p.shape}")
+    for name, v in (("f_px", f_px), ("cx", cx), ("cy", cy)):
+        if not (_is_number(v) and math.isfinite(v)):
+            raise InvalidValueError(f"{name} must be a finite number, got {v!r}")
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        uv = _project(p, f_px, cx, cy)
+    if not np.all(np.isfinite(uv)):
+        raise InvalidValueError("points_cam: a point has no finite projection (Z = 0, or too large)")
+    return uv
+
+
+def _project(points_cam: np.ndarray, f_px: float, cx: float, cy: float) -> np.ndarray:
     z = points_cam[:, 2]
     return np.stack([cx + f_px * points_cam[:, 0] / z, cy + f_px * points_cam[:, 1] / z], axis=1)
 
@@ -219,7 +254,7 @@ class Renderer:
         for part in self.aircraft.parts:
             v = part @ rot.T + pos
             allv.append(v)
-            parts2d.append(project_points(v, f, cx, cy))
+            parts2d.append(_project(v, f, cx, cy))
         return parts2d, np.concatenate(allv)
 
     # -- rendering -------------------------------------------------------------------------------------
