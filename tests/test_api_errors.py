@@ -406,6 +406,12 @@ def _decide(kw: dict[str, float]) -> None:
     Decider(config)
 
 
+def _states(own_pos: object) -> None:
+    from skysentry.sim.core import ExplicitStates
+
+    ExplicitStates(own_pos=own_pos, own_vel=(20, 0, 0), intruder_pos=(1000, 0, -300), intruder_vel=(-20, 0, 0))  # type: ignore[arg-type]
+
+
 def _scenes() -> Any:
     import skysentry.scenes
 
@@ -526,6 +532,18 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("project_points f_px None", lambda: _scenes().project_points(np.ones((1, 3)), None, 0.0, 0.0), InvalidValueError, "f_px must be a finite number"),
     ("head_on_attitude(nan)", lambda: _scenes().head_on_attitude(float("nan")), InvalidValueError, "heading_offset_rad must be a finite number"),
     ("head_on_attitude('a')", lambda: _scenes().head_on_attitude("a"), InvalidValueError, "heading_offset_rad must be a finite number"),
+    # sim: ExplicitStates(own_pos=None or 5) was a TypeError from len(); EncounterConfig(decision=None)
+    # or autopilot=[1, 2] one from dict(); level_turn(20, 'x') a ValueError, a non-JSON autopilot value a
+    # TypeError from json.dumps
+    *(
+        (f"ExplicitStates(own_pos={p!r})", lambda p=p: _states(p), InvalidValueError, f"states.own_pos: expected 3 values, got {p!r}")
+        for p in (None, 5)
+    ),
+    ("EncounterConfig(decision=None)", lambda: _sim().EncounterConfig(decision=None), InvalidValueError, "decision: expected a mapping of parameter → value, got NoneType"),
+    ("EncounterConfig(autopilot=[1, 2])", lambda: _sim().EncounterConfig(autopilot=[1, 2]), InvalidValueError, "autopilot: expected a mapping"),
+    ("EncounterConfig(decision={'a': object()})", lambda: _sim().EncounterConfig(decision={"a": object()}), InvalidValueError, "decision: Object of type object is not JSON serializable"),
+    ("level_turn(20, 'x')", lambda: _sim().level_turn(20.0, "x"), InvalidValueError, "delta_deg: must be a number, got 'x'"),
+    ("level_turn(autopilot={'phi_max_deg': object()})", lambda: _sim().level_turn(20.0, autopilot={"phi_max_deg": object()}), InvalidValueError, "autopilot: Object of type object"),
 ]
 
 

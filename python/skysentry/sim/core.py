@@ -55,6 +55,16 @@ def _finite(name: str, v: Any, *, positive: bool = False, nonneg: bool = False) 
     return f
 
 
+def _overrides(name: str, v: Any) -> str:
+    """The JSON of a mapping of parameter overrides, or InvalidValueError naming ``name``."""
+    if not isinstance(v, Mapping):
+        raise InvalidValueError(f"{name}: expected a mapping of parameter → value, got {type(v).__name__}")
+    try:
+        return json.dumps(dict(v))
+    except (TypeError, ValueError) as exc:  # a value JSON cannot write (object()), a non-str key
+        raise InvalidValueError(f"{name}: {exc}") from None
+
+
 def _choice(name: str, v: str, options: tuple[str, ...]) -> str:
     if v not in options:
         opts = ", ".join(f"'{o}'" for o in options)
@@ -128,6 +138,8 @@ class ExplicitStates:
     def __post_init__(self) -> None:
         for n in ("own_pos", "own_vel", "intruder_pos", "intruder_vel"):
             v = getattr(self, n)
+            if not hasattr(v, "__len__") or isinstance(v, str):  # None or 5 was a TypeError from len()
+                raise InvalidValueError(f"states.{n}: expected 3 values, got {v!r}")
             if len(v) != 3:
                 raise InvalidValueError(f"states.{n}: expected 3 values, got {len(v)}")
             for c in v:
@@ -215,6 +227,8 @@ class EncounterConfig:
             raise InvalidValueError(f"seed: must be an integer in [0, 2**64), got {self.seed!r}")
         if self.sample_phase is not None:
             _finite("sample_phase", self.sample_phase, nonneg=True)
+        for n in ("decision", "autopilot"):  # None or [1, 2] was a TypeError from dict()
+            _overrides(n, getattr(self, n))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-serialisable), the core's field names."""
@@ -332,8 +346,9 @@ def level_turn(va: float, delta_deg: float = 90.0, *, autopilot: Mapping[str, An
     (array of t, north, east).
     """
     _finite("va", va, positive=True)
+    _finite("delta_deg", delta_deg)  # 'x' was a ValueError from float()
     t, dh, path = _core.level_turn(
-        float(va), float(delta_deg), autopilot_json=None if autopilot is None else json.dumps(dict(autopilot))
+        float(va), float(delta_deg), autopilot_json=None if autopilot is None else _overrides("autopilot", autopilot)
     )
     return {"time_s": t, "altitude_loss_m": dh, "path": np.asarray(path)}
 
