@@ -263,7 +263,8 @@ class Segmentation:
     params : ImageParams
         The measured parameters (pixel frame).
     background, noise, threshold : float
-        Robust background, robust noise level and the threshold used (in polarity-signed grey levels).
+        Robust background, robust noise level and the threshold used (in polarity-signed grey levels;
+        the threshold is NaN when the target is not resolved, ``params.ok`` False, as are its sizes).
     window : tuple of int
         ``(row0, row1, col0, col1)``: the final analysis window, half-open, in image pixels.
     mask : ndarray of bool
