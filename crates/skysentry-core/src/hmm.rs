@@ -85,7 +85,10 @@ impl Patch {
             ));
         }
         for (k, &(dr, dc)) in offsets.iter().enumerate() {
-            if dr.abs() > MAX_PATCH_OFFSET || dc.abs() > MAX_PATCH_OFFSET {
+            // unsigned_abs: i64::MIN.abs() wraps to i64::MIN (negative) in release builds and passed
+            if dr.unsigned_abs() > MAX_PATCH_OFFSET.unsigned_abs()
+                || dc.unsigned_abs() > MAX_PATCH_OFFSET.unsigned_abs()
+            {
                 return Err(CoreError::value(
                     "patch",
                     format!("offset ({dr}, {dc}) exceeds ±{MAX_PATCH_OFFSET}"),
@@ -1894,6 +1897,17 @@ mod tests {
         assert!(Patch::new(vec![(0, 0), (0, 0)], vec![0.5, 0.5]).is_err());
         assert!(Patch::new(vec![(0, 0), (0, 1)], vec![1.5, -0.5]).is_err());
         assert!(Patch::new(vec![(0, 0)], vec![1.0, 0.0]).is_err());
+        // offsets beyond ±MAX_PATCH_OFFSET, i64::MIN included (its abs() wraps to itself)
+        for off in [
+            MAX_PATCH_OFFSET + 1,
+            -MAX_PATCH_OFFSET - 1,
+            i64::MIN,
+            i64::MAX,
+        ] {
+            assert!(Patch::new(vec![(off, 0)], vec![1.0]).is_err(), "{off}");
+            assert!(Patch::new(vec![(0, off)], vec![1.0]).is_err(), "{off}");
+        }
+        assert!(Patch::new(vec![(-MAX_PATCH_OFFSET, MAX_PATCH_OFFSET)], vec![1.0]).is_ok());
         let bad = HmmParams {
             p_enter: 1.5,
             p_exit: 0.0,
