@@ -378,6 +378,13 @@ def _make_sequence(shape: object, n: object, seed: object = 0) -> None:
     make_sequence(shape, n, seed=seed)  # type: ignore[arg-type]
 
 
+def _with_at(v: float) -> np.ndarray:
+    """A 5×5 float64 evidence of ones with ``v`` at (2, 3)."""
+    z = np.ones((5, 5))
+    z[2, 3] = v
+    return z
+
+
 def _clutter_update(z: object, dy: object = 0.0, *, kappa: object = None, mask: object = None, warm: bool = True) -> None:
     """``ClutterBackground.update`` of ``z`` after one frame (``warm``), or ``update_evidence`` with ``kappa``."""
     from skysentry.detect.clutter import ClutterBackground
@@ -504,6 +511,18 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     *(
         (f"ClutterBackground.update(dy={dy!r})", lambda dy=dy: _clutter_update(np.ones((5, 5), np.float32), dy), InvalidValueError, needle)
         for dy, needle in (("a", "motion: expected two numbers"), (None, "motion: expected two numbers"), (1e19, "motion: at most 1e+06 px"), (1e300, "motion: at most"))
+    ),
+    # NaN / inf evidence entered the background and stayed (a NaN background pixel for good)
+    *(
+        (
+            f"ClutterBackground.{'update_evidence' if k else 'update'}({bad!r}, warm={warm})",
+            lambda bad=bad, k=k, warm=warm: _clutter_update(_with_at(bad), kappa=k, warm=warm),
+            InvalidValueError,
+            "evidence: non-finite value",
+        )
+        for bad in (float("nan"), float("inf"), -float("inf"), 1e39)
+        for k in (None, 0.5)
+        for warm in (True, False)
     ),
     ("ClutterBackground.update_evidence(kappa='a')", lambda: _clutter_update(np.ones((5, 5), np.float32), kappa="a"), InvalidValueError, "kappa: must be a number, got 'a'"),
     ("ClutterBackground.update_evidence(dy=1e300)", lambda: _clutter_update(np.ones((5, 5), np.float32), 1e300, kappa=0.5), InvalidValueError, "motion: at most"),

@@ -66,9 +66,13 @@ def shift_integer(img: np.ndarray, dy: int, dx: int, fill: np.ndarray | float = 
 MAX_SHIFT = 1.0e6
 
 
-def _evidence(z: object, shape: tuple[int, int]) -> np.ndarray:
+def _evidence(z: object, shape: tuple[int, int], *, finite: bool = True) -> np.ndarray:
     """``z`` as C-contiguous float32 of ``shape``; a typed error for what is not (a string or a
-    ragged list was numpy's ValueError, a complex array dropped its imaginary part)."""
+    ragged list was numpy's ValueError, a complex array dropped its imaginary part) and, with
+    ``finite``, for NaN or infinite values (they entered the background and stayed there: a NaN
+    evidence pixel became a NaN background for good, silently). The detector's own front end passes
+    ``finite=False``: its evidence comes from a frame already checked, and the scan would cost it
+    ≈ 1–3 % a frame."""
     try:
         a = np.asarray(z)
         ok = a.dtype.kind in "biuf"
@@ -79,7 +83,17 @@ def _evidence(z: object, shape: tuple[int, int]) -> np.ndarray:
         raise InvalidValueError(f"evidence: expected a 2-D array of real numbers, got {got}")
     if a.shape != shape:
         raise ShapeError(f"evidence: shape {a.shape} differs from the background's {shape}")
-    return np.ascontiguousarray(a, dtype=np.float32)
+    with np.errstate(over="ignore", invalid="ignore"):  # (beyond float32 → inf, refused below)
+        out = np.ascontiguousarray(a, dtype=np.float32)
+    # max and min propagate NaN; no frame-sized temporary (np.isfinite would allocate one). Values
+    # beyond float32 (1e39 as float64) became inf in the conversion and are refused here too.
+    if finite and out.size and not (math.isfinite(float(out.max())) and math.isfinite(float(out.min()))):
+        bad = np.argwhere(~np.isfinite(out))[0]
+        raise InvalidValueError(
+            f"evidence: non-finite value {out[tuple(bad)]} at (row, col) = ({bad[0]}, {bad[1]}) "
+            "(or beyond float32's range)"
+        )
+    return out
 
 
 def _motion(dy: object, dx: object) -> tuple[float, float]:
@@ -222,6 +236,7 @@ class ClutterBackground:
         mask: np.ndarray | None = None,
         search_mask: np.ndarray | None = None,
         y_out: np.ndarray | None = None,
+        _checked: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, tuple[float, tuple[int, int]]]:
         """:meth:`update` and the real front end's next stages in one Rust pass
         (``skysentry._core.clutter_evidence``): returns ``(e, y, (max, peak))`` with ``e`` the
@@ -234,12 +249,12 @@ class ClutterBackground:
         from .evidence import _check_likelihood, bounded_likelihood  # (evidence imports nothing from here)
 
         _check_likelihood(kappa, cap, floor)
-        z = _evidence(z, self.shape)
+        z = _evidence(z, self.shape, finite=not _checked)  # (_checked: the detector's front end)
         dy, dx = _motion(dy, dx)
         if mask is not None and np.shape(mask) != self.shape:  # the first frame's was numpy's ValueError
             raise ShapeError(f"mask: shape {np.shape(mask)} differs from the background's {self.shape}")
         if self.backend != "rust" or self._bg is None:
-            e = self.update(z, dy, dx)
+            e = self.update(z, dy, dx, _checked=True)
             if mask is not None:
                 e = e * mask.astype(np.float32)
             y = bounded_likelihood(e, kappa=kappa, cap=cap, floor=floor)
@@ -268,10 +283,11 @@ class ClutterBackground:
             self._bg_image = new_image
         return e, y, base
 
-    def update(self, z: np.ndarray, dy: float = 0.0, dx: float = 0.0) -> np.ndarray:
+    def update(self, z: np.ndarray, dy: float = 0.0, dx: float = 0.0, *, _checked: bool = False) -> np.ndarray:
         """Feed the evidence of the next frame and the scene motion since the previous one; return
-        the clutter-suppressed evidence ``e`` (float32, ≥ 0)."""
-        z = _evidence(z, self.shape)
+        the clutter-suppressed evidence ``e`` (float32, ≥ 0). Raises
+        :class:`~skysentry.errors.InvalidValueError` for NaN or infinite evidence."""
+        z = _evidence(z, self.shape, finite=not _checked)
         dy, dx = _motion(dy, dx)
         a = np.float32(self.alpha)
         if self._bg is None:

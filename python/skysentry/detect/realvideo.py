@@ -148,7 +148,7 @@ class RealVideoFrontEnd:
         lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         if self.clutter is not None:
             e, y, base_raw = self.clutter.update_evidence(
-                z, dy, dx, mask=self._mask, search_mask=self._searched, y_out=self._buffer("y"), **lik
+                z, dy, dx, mask=self._mask, search_mask=self._searched, y_out=self._buffer("y"), _checked=True, **lik
             )
         else:
             e = z if self._evmask is None else z * self._evmask
@@ -234,7 +234,7 @@ class RealVideoFrontEnd:
             dy, dx, _ok = self.motion.update(frame)
         else:
             dy = dx = 0.0
-        e = self.clutter.update(z, dy, dx) if self.clutter is not None else z
+        e = self.clutter.update(z, dy, dx, _checked=True) if self.clutter is not None else z
         if self._evmask is not None:
             e = e * self._evmask
         y = bounded_likelihood(e, kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
