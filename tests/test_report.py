@@ -352,11 +352,14 @@ def test_video_roundtrip_lossless(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("suffix", sorted(CODECS))
-def test_video_every_codec_readable(tmp_path: Path, suffix: str) -> None:
+def test_video_every_codec_readable(tmp_path: Path, suffix: str, capfd: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / f"v{suffix}"
     with OverlayVideoWriter(path, fps=10.0) as vw:
         for k in range(4):
             vw.write(np.full((32, 48), 40 * k, np.uint8))
+    # nothing from FFmpeg on file descriptor 2 (the .webm writer printed "tag 0x30385056/'VP80' is not
+    # supported with codec id 139 …" from C in every demo)
+    assert capfd.readouterr().err == ""
     cap = cv2.VideoCapture(str(path))
     n = 0
     while cap.read()[0]:

@@ -264,9 +264,11 @@ class OverlayVideoWriter:
             tmp = self._stack.enter_context(atomic_path(self.path))
             self._tmp = tmp
             custom = self.fourcc != CODECS.get(self.path.suffix.lower())
-            # a codec the caller chose (detect --record-fourcc) that FFmpeg does not know makes OpenCV print
-            # "OpenCV: FFMPEG: tag … is not found" from C: keep it off the one error line
-            with _quiet_stderr() if custom else contextlib.nullcontext():
+            # FFmpeg prints from C while the writer opens: for a codec the caller chose (detect
+            # --record-fourcc) that it does not know, "OpenCV: FFMPEG: tag … is not found" (kept off the
+            # one error line), and for our own .webm "tag 0x30385056/'VP80' is not supported with codec
+            # id 139 … fallback" before it writes VP8 all the same (noise in every demo's output)
+            with _quiet_stderr():
                 writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*self.fourcc), self.fps, size, True)
             if not writer.isOpened():
                 self.abort()
