@@ -385,6 +385,30 @@ def _with_at(v: float) -> np.ndarray:
     return z
 
 
+def _evaluate_events() -> Any:
+    import skysentry.evaluate.events
+
+    return skysentry.evaluate.events
+
+
+def _calibrate() -> Any:
+    import importlib  # (skysentry.evaluate.calibrate is also the package's calibrate() function)
+
+    return importlib.import_module("skysentry.evaluate.calibrate")
+
+
+def _imageparams() -> Any:
+    import skysentry.imageparams
+
+    return skysentry.imageparams
+
+
+def _report_video() -> Any:
+    import skysentry.report.video
+
+    return skysentry.report.video
+
+
 def _clutter_update(z: object, dy: object = 0.0, *, kappa: object = None, mask: object = None, warm: bool = True) -> None:
     """``ClutterBackground.update`` of ``z`` after one frame (``warm``), or ``update_evidence`` with ``kappa``."""
     from skysentry.detect.clutter import ClutterBackground
@@ -562,6 +586,17 @@ WRONG_TYPED: list[tuple[str, Callable[[], object], type[Exception], str]] = [
     ("EncounterConfig(autopilot=[1, 2])", lambda: _sim().EncounterConfig(autopilot=[1, 2]), InvalidValueError, "autopilot: expected a mapping"),
     ("EncounterConfig(decision={'a': object()})", lambda: _sim().EncounterConfig(decision={"a": object()}), InvalidValueError, "decision: Object of type object is not JSON serializable"),
     ("level_turn(20, 'x')", lambda: _sim().level_turn(20.0, "x"), InvalidValueError, "delta_deg: must be a number, got 'x'"),
+    # an int beyond float's range: float(10**400) and math.isfinite(10**400) raised OverflowError in every
+    # check below (skysentry._numbers.real_number takes it as ±inf, which the finiteness checks refuse)
+    ("Detector.step(motion=(10**400, 0))", lambda: _step_with_motion("real", (10**400, 0)), InvalidValueError, "motion: must be finite"),
+    ("ClutterBackground.update(dy=10**400)", lambda: _clutter_update(np.ones((5, 5), np.float32), 10**400), InvalidValueError, "motion: must be finite"),
+    ("ClutterBackground.update_evidence(kappa=10**400)", lambda: _clutter_update(np.ones((5, 5), np.float32), kappa=10**400), InvalidValueError, "kappa: must be finite"),
+    ("gap_frames(10**400, 30)", lambda: _evaluate_events().gap_frames(10**400, 30.0), InvalidValueError, "gap_s must be a finite number"),
+    ("check_far(-10**400)", lambda: _calibrate().check_far(-(10**400)), InvalidValueError, "--far: false-alarm rate must be a finite number"),
+    ("head_on_attitude(10**400)", lambda: _scenes().head_on_attitude(10**400), InvalidValueError, "heading_offset_rad must be a finite number"),
+    ("project_points(f_px=10**400)", lambda: _scenes().project_points(np.ones((1, 3)), 10**400, 0.0, 0.0), InvalidValueError, "f_px must be a finite number"),
+    ("euler_to_rotation(10**400, 0, 0)", lambda: _imageparams().euler_to_rotation(10**400, 0.0, 0.0), InvalidValueError, "roll must be finite"),
+    ("OverlayVideoWriter(fps=10**400)", lambda: _report_video().OverlayVideoWriter("x.webm", fps=10**400), InvalidValueError, "fps must be a positive number"),
     ("level_turn(autopilot={'phi_max_deg': object()})", lambda: _sim().level_turn(20.0, autopilot={"phi_max_deg": object()}), InvalidValueError, "autopilot: Object of type object"),
 ]
 
@@ -578,3 +613,19 @@ def test_motion_takes_two_numbers_of_any_numeric_type() -> None:
     frame = np.zeros((20, 20), np.uint8)
     assert det.step(frame, motion=np.array([1.5, 0.5])).motion == (1.5, 0.5)  # type: ignore[arg-type]
     assert det.step(frame, motion=(np.float32(1.0), np.int64(2))).motion == (1.0, 2.0)
+
+
+def test_real_number_takes_real_numbers_only() -> None:
+    """The one "is it a real number" test of the argument checks: ints, floats and numpy's scalars as
+    Python floats; bools, strings, complex and None refused; an int beyond float's range as ±inf."""
+    from skysentry._numbers import real_number
+
+    for v, want in ((3, 3.0), (-2.5, -2.5), (np.float32(1.5), 1.5), (np.int64(7), 7.0), (float("nan"), None)):
+        got = real_number(v)
+        if want is None:
+            assert got is not None and np.isnan(got)
+        else:
+            assert got == want and type(got) is float
+    assert real_number(10**400) == float("inf") and real_number(-(10**400)) == float("-inf")
+    for v in (True, np.bool_(False), "1", 1 + 0j, np.complex128(1), None, [1.0], np.array(1.0)):
+        assert real_number(v) is None, v

@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
 
 from ._io import atomic_path, read_json
+from ._numbers import real_number
 from .errors import DtypeError, InputError, InvalidValueError, ShapeError
 
 __all__ = ["FPS_RANGE", "IMAGE_SUFFIXES", "check_fps", "frame_count", "image_files", "read_frames", "write_frames", "write_video"]
@@ -250,10 +250,8 @@ def write_video(path: str | os.PathLike[str], frames: Iterable[np.ndarray], fps:
     if target.suffix.lower() not in (".mkv", ".avi"):
         raise InvalidValueError(f"path: FFV1 video needs a .mkv or .avi suffix, got '{target.suffix}'")
     # a number, not a bool ('30' and None were a TypeError from np.isfinite, True a 1 fps video)
-    rate = math.nan
-    if not isinstance(fps, bool | np.bool_) and isinstance(fps, int | float | np.integer | np.floating):
-        rate = float(fps) if abs(fps) <= sys.float_info.max else math.inf  # float(10**400): OverflowError
-    if not (math.isfinite(rate) and rate > 0):
+    rate = real_number(fps)
+    if rate is None or not (math.isfinite(rate) and rate > 0):
         raise InvalidValueError(f"fps: must be a positive finite number, got {fps!r}")
     frames = _frames(frames)
     with atomic_path(target) as tmp:

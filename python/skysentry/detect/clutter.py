@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 
 from .. import _core
+from .._numbers import real_number
 from ..errors import InvalidValueError, ShapeError
 from .config import check_shape
 from .registration import MAX_RADIUS, align_offset
@@ -97,10 +98,9 @@ def _evidence(z: object, shape: tuple[int, int], *, finite: bool = True) -> np.n
 
 
 def _motion(dy: object, dx: object) -> tuple[float, float]:
-    for v in (dy, dx):  # 'a' or None was a TypeError from math.isfinite
-        if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
-            raise InvalidValueError(f"motion: expected two numbers (dy, dx), got ({dy!r}, {dx!r})")
-    fy, fx = float(dy), float(dx)  # type: ignore[arg-type]
+    fy, fx = real_number(dy), real_number(dx)  # 'a' or None was a TypeError from math.isfinite
+    if fy is None or fx is None:
+        raise InvalidValueError(f"motion: expected two numbers (dy, dx), got ({dy!r}, {dx!r})")
     if not (math.isfinite(fy) and math.isfinite(fx)):
         raise InvalidValueError(f"motion: must be finite, got ({dy}, {dx})")
     if max(abs(fy), abs(fx)) > MAX_SHIFT:

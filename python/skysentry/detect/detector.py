@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from .._numbers import real_number
 from .._parallel import ensure_pool
 from ..errors import DtypeError, InvalidValueError, ShapeError, StateError
 from .config import FLOAT32_MAX, DetectorConfig, check_scale, check_shape
@@ -129,15 +130,10 @@ def _check_motion(motion: Any) -> tuple[float, float] | None:
         vals = tuple(motion)
     except TypeError:
         vals = ()
-    if (
-        isinstance(motion, str | bytes | Mapping)
-        or len(vals) != 2
-        or not all(
-            isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool) for v in vals
-        )
-    ):
+    nums = [real_number(v) for v in vals] if len(vals) == 2 else []
+    if isinstance(motion, str | bytes | Mapping) or len(nums) != 2 or None in nums:
         raise InvalidValueError(f"motion: expected None or (dy, dx) as two numbers, got {motion!r}")
-    dy, dx = float(vals[0]), float(vals[1])
+    dy, dx = nums
     if not (math.isfinite(dy) and math.isfinite(dx)):
         raise InvalidValueError(f"motion: must be finite, got {motion!r}")
     return dy, dx

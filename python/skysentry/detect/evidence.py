@@ -43,6 +43,7 @@ import cv2
 import numpy as np
 
 from .. import _core
+from .._numbers import real_number
 from ..errors import DtypeError, InvalidValueError, ShapeError
 
 __all__ = [
@@ -234,9 +235,12 @@ def bounded_likelihood_reference(
 
 
 def _check_likelihood(kappa: float, cap: float, floor: float) -> None:
+    checked = []
     for name, v in (("kappa", kappa), ("cap", cap), ("evidence_floor", floor)):  # 'a': a TypeError
-        if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
+        if (x := real_number(v)) is None:
             raise InvalidValueError(f"{name}: must be a number, got {v!r}")
+        checked.append(x)
+    kappa, cap, floor = checked  # 10**400 is inf here (math.isfinite(10**400) was an OverflowError)
     if not (math.isfinite(kappa) and kappa > 0):
         raise InvalidValueError(f"kappa: must be finite and > 0, got {kappa}")
     if not (math.isfinite(cap) and cap > 0) or kappa * cap > 80:

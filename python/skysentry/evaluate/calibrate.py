@@ -28,10 +28,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._numbers import real_number
 from ..errors import InvalidValueError
 from .dataset import Truth
 from .events import DEFAULT_GAP_S, EventBounds, event_bounds, gap_frames, off_target_statistics
-from .zfa import RuleTrack, check_scoring_inputs, number
+from .zfa import RuleTrack, check_scoring_inputs
 
 if TYPE_CHECKING:
     from .runner import EvaluateConfig, StatisticsSet
@@ -48,7 +49,7 @@ __all__ = [
 
 def check_far(far: Any) -> float:
     """R must be a finite number ≥ 0 (events per hour); numpy's too (``np.float32(1)`` was refused)."""
-    r = number(far)
+    r = real_number(far)
     if r is None or not math.isfinite(r) or r < 0:
         raise InvalidValueError(
             f"--far: false-alarm rate must be a finite number >= 0 events/hour, got {far!r}"

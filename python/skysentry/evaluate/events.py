@@ -30,9 +30,10 @@ import math
 
 import numpy as np
 
+from .._numbers import real_number
 from ..errors import InvalidValueError
 from .dataset import Truth
-from .zfa import RuleTrack, correct_frames, number
+from .zfa import RuleTrack, correct_frames
 
 __all__ = [
     "DEFAULT_GAP_S",
@@ -53,7 +54,7 @@ MAX_GAP_FRAMES = 2**62
 def gap_frames(gap_s: float, fps: float) -> int:
     """Frames of tolerated gap inside one event: ``⌊gap_s · fps⌋`` (0: only consecutive frames join);
     at most :data:`MAX_GAP_FRAMES` (a gap longer than a sequence joins all of it alike)."""
-    g = number(gap_s)
+    g = real_number(gap_s)
     if g is None or not (math.isfinite(g) and g >= 0):
         raise InvalidValueError(f"gap_s must be a finite number >= 0, got {gap_s!r}")
     frames = g * float(fps) + 1e-9  # finite × finite may overflow: int(inf) was an OverflowError

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .._numbers import real_number
 from ..errors import DtypeError, InvalidValueError, ShapeError
 from .dataset import Truth
 
@@ -53,14 +54,6 @@ VIEWS = ("paper", "continuous")
 
 def _describe(v: Any) -> str:
     return f"an array of dtype {v.dtype}" if isinstance(v, np.ndarray) else type(v).__name__
-
-
-def number(v: Any) -> float | None:
-    """``v`` as a float if it is a real number — numpy's too (``np.float32(1)``, ``np.int64(30)``) — else
-    None (bools, strings, complex numbers)."""
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
-        return None
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -193,7 +186,7 @@ class ZfaResult(DetectionCounts):
 
 def correct_frames(track: RuleTrack, truth: Truth, margin: float) -> np.ndarray:
     """Boolean per frame: would a declaration at the rule's peak pixel be correct?"""
-    m = number(margin)
+    m = real_number(margin)
     if m is None or not m >= 0:  # None or a string was a TypeError from '>='
         raise InvalidValueError(f"margin must be >= 0, got {margin!r}")
     if not isinstance(track, RuleTrack) or not isinstance(truth, Truth):  # None was an AttributeError
@@ -202,8 +195,8 @@ def correct_frames(track: RuleTrack, truth: Truth, margin: float) -> np.ndarray:
         )
     if track.stat.shape[0] != truth.n_frames:
         raise ShapeError(f"statistics have {track.stat.shape[0]} frames, truth has {truth.n_frames}")
-    hw = np.where(np.isfinite(truth.w), truth.w / 2.0, 0.0) + margin
-    hh = np.where(np.isfinite(truth.h), truth.h / 2.0, 0.0) + margin
+    hw = np.where(np.isfinite(truth.w), truth.w / 2.0, 0.0) + m
+    hh = np.where(np.isfinite(truth.h), truth.h / 2.0, 0.0) + m
     with np.errstate(invalid="ignore"):
         inside = (np.abs(track.col - truth.x) <= hw) & (np.abs(track.row - truth.y) <= hh)
     return truth.present & inside
@@ -309,11 +302,11 @@ def check_scoring_inputs(
             continue
         if seq not in fps:
             raise InvalidValueError(f"fps: no frame rate for sequence {seq!r}")
-        f = number(fps[seq])
+        f = real_number(fps[seq])
         if f is None or not (math.isfinite(f) and f > 0):
             raise InvalidValueError(f"fps[{seq!r}]: must be a finite number > 0, got {fps[seq]!r}")
         rates[seq] = f
-    m = number(margin)
+    m = real_number(margin)
     if m is None or not (math.isfinite(m) and m >= 0):
         raise InvalidValueError(f"margin: must be a finite number >= 0, got {margin!r}")
     if view is not None and view not in ("paper", "continuous"):
@@ -333,7 +326,7 @@ def score_rule(
 ) -> ZfaResult:
     """Score one rule on a data set at its ZFA threshold (or at ``threshold`` if given)."""
     fps, margin = check_scoring_inputs(tracks, truths, fps, margin=margin, view=view)
-    if threshold is not None and ((th := number(threshold)) is None or math.isnan(th)):
+    if threshold is not None and ((th := real_number(threshold)) is None or math.isnan(th)):
         raise InvalidValueError(f"threshold: must be a number (±inf allowed), got {threshold!r}")
     lim = limiting_false_alarm(tracks, truths, margin, view)
     if threshold is None:

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._numbers import real_number
 from ..errors import InvalidValueError, ShapeError
 from .extract import ImageParams
 
@@ -60,9 +61,9 @@ CAMERA_TO_BODY.setflags(write=False)
 
 
 def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+    v = real_number(value)
+    if v is None:
         raise InvalidValueError(f"{name} must be a real number, got {value!r}")
-    v = float(value)
     if not math.isfinite(v):
         raise InvalidValueError(f"{name} must be finite, got {value!r}")
     return v

@@ -73,6 +73,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from .._numbers import real_number
 from ..errors import DtypeError, InvalidValueError, ShapeError
 
 __all__ = [
@@ -298,9 +299,10 @@ class Segmentation:
 
 
 def _check_real(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+    v = real_number(value)
+    if v is None:
         raise InvalidValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(float(value)):
+    if not math.isfinite(v):
         raise InvalidValueError(f"{name} must be finite, got {value!r}")
 
 

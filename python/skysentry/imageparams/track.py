@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._numbers import real_number
 from ..errors import InvalidValueError
 from .egomotion import Camera, compensate_ego_motion
 from .extract import ExtractionConfig, ImageParams, segment
@@ -150,10 +151,7 @@ class ImageParamsTracker:
         if prefer not in ("declaration", "track"):
             raise InvalidValueError(f"unknown prefer {prefer!r} (expected 'declaration' or 'track')")
         if raw_switch_px is not None and (
-            isinstance(raw_switch_px, bool)
-            or not isinstance(raw_switch_px, int | float | np.integer | np.floating)
-            or not math.isfinite(float(raw_switch_px))
-            or raw_switch_px <= 0
+            (sw := real_number(raw_switch_px)) is None or not math.isfinite(sw) or sw <= 0
         ):
             raise InvalidValueError(f"raw_switch_px must be a positive number or None, got {raw_switch_px!r}")
         if raw_polarity not in ("dark", "bright"):
@@ -256,11 +254,7 @@ class ImageParamsTracker:
         Measurement or None
             None when there is nothing to seed from or the target is not resolved (a gap).
         """
-        if (
-            isinstance(t, bool)
-            or not isinstance(t, int | float | np.integer | np.floating)
-            or not math.isfinite(t)
-        ):
+        if (tt := real_number(t)) is None or not math.isfinite(tt):
             raise InvalidValueError(f"t must be a finite number, got {t!r}")
         if float(t) <= self._last_t:
             raise InvalidValueError(f"t must increase from frame to frame: {t} after {self._last_t}")

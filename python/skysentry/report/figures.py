@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from numpy.typing import ArrayLike, NDArray
 
+from .._numbers import real_number
 from ..errors import InvalidValueError, ShapeError
 
 __all__ = [
@@ -249,7 +250,7 @@ def plot_frame_with_detection(
     img, lo, hi = _display(np.asarray(frame), display_range)
     h, w = img.shape[:2]
     for name, v, n in (("row", row, h), ("col", col, w)):
-        if not (isinstance(v, int | float | np.integer | np.floating) and math.isfinite(float(v))):
+        if (x := real_number(v)) is None or not math.isfinite(x):
             raise InvalidValueError(f"{name} must be a finite number, got {v!r}")
         if not -0.5 <= float(v) < n - 0.5:
             raise InvalidValueError(f"{name} = {v} is outside the frame (size {n})")

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._io import atomic_path
+from .._numbers import real_number
 from ..errors import DtypeError, InputError, InvalidValueError, ShapeError, StateError
 
 __all__ = ["CODECS", "OverlayVideoWriter", "draw_overlay", "to_display"]
@@ -223,11 +224,7 @@ class OverlayVideoWriter:
             raise InvalidValueError(
                 f"{self.path}: unsupported video suffix {self.path.suffix!r} (expected one of {', '.join(CODECS)})"
             )
-        if (
-            isinstance(fps, bool)
-            or not isinstance(fps, int | float | np.integer | np.floating)
-            or not (math.isfinite(float(fps)) and float(fps) > 0)
-        ):
+        if (rate := real_number(fps)) is None or not (math.isfinite(rate) and rate > 0):
             raise InvalidValueError(f"fps must be a positive number, got {fps!r}")
         self.fps = float(fps)
         self.scale = _check_scale(scale)

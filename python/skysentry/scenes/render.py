@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
+from .._numbers import real_number
 from ..errors import InvalidValueError, ShapeError
 from .aircraft import AircraftModel, get_aircraft
 from .background import Background
@@ -37,17 +38,14 @@ def koschmieder_transmission(range_m: float | np.ndarray, visibility_m: float) -
     Koschmieder's law: the apparent contrast against the horizon sky is ``C(R) = C₀ exp(-σ R)`` with the
     extinction coefficient ``σ = 3.912 / V`` for a visibility ``V`` (the range at which contrast falls to 2 %).
     """
-    if not (_is_number(visibility_m) and visibility_m > 0):  # None or 'a' was a TypeError
+    vis = real_number(visibility_m)
+    if vis is None or not vis > 0:  # None or 'a' was a TypeError
         raise InvalidValueError(f"visibility_m must be > 0, got {visibility_m!r}")
     r = _numbers("range_m", range_m)
     if not np.all(np.isfinite(r) & (r >= 0)):  # NaN gave NaN, -1e308 inf
         raise InvalidValueError(f"range_m must be finite and >= 0, got {range_m!r:.60}")
     with np.errstate(over="ignore"):  # 1e308 m of haze: exp(-inf) = 0, no contrast left
-        return np.exp(-KOSCHMIEDER_CONSTANT * r / visibility_m)  # type: ignore[no-any-return]
-
-
-def _is_number(v: object) -> bool:
-    return not isinstance(v, bool | np.bool_) and isinstance(v, int | float | np.integer | np.floating)
+        return np.exp(-KOSCHMIEDER_CONSTANT * r / vis)  # type: ignore[no-any-return]
 
 
 def _numbers(name: str, value: object) -> np.ndarray:
@@ -63,9 +61,10 @@ def head_on_attitude(heading_offset_rad: float = 0.0) -> np.ndarray:
 
     Camera frame: X right, Y down, Z along the boresight. Intruder body frame: x forward, y right, z down.
     """
-    if not (_is_number(heading_offset_rad) and math.isfinite(heading_offset_rad)):  # NaN: a NaN matrix
+    a = real_number(heading_offset_rad)
+    if a is None or not math.isfinite(a):  # NaN: a NaN matrix
         raise InvalidValueError(f"heading_offset_rad must be a finite number, got {heading_offset_rad!r}")
-    c, s = math.cos(heading_offset_rad), math.sin(heading_offset_rad)
+    c, s = math.cos(a), math.sin(a)
     # head-on: forward = -Z, right wing = -X, down = +Y; then yaw by the offset about the camera Y axis.
     base = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
     yaw = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -81,7 +80,7 @@ def project_points(points_cam: np.ndarray, f_px: float, cx: float, cy: float) ->
     if p.ndim != 2 or p.shape[1] != 3:
         raise ShapeError(f"points_cam must have shape (K, 3), got {p.shape}")
     for name, v in (("f_px", f_px), ("cx", cx), ("cy", cy)):
-        if not (_is_number(v) and math.isfinite(v)):
+        if (x := real_number(v)) is None or not math.isfinite(x):
             raise InvalidValueError(f"{name} must be a finite number, got {v!r}")
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         uv = _project(p, f_px, cx, cy)
