@@ -311,7 +311,7 @@ def _check_gap(v: float | None) -> None:
 def _run(args: argparse.Namespace) -> int:
     from ..errors import InvalidValueError
     from .events import DEFAULT_GAP_S
-    from .report import fixed_markdown, summary_markdown
+    from .report import fixed_markdown, fixed_scores, summary_markdown
     from .runner import evaluate_dataset
 
     _check_gap(args.gap)
@@ -360,22 +360,13 @@ def _run(args: argparse.Namespace) -> int:
         ev = evaluate_dataset(args.dataset, cfg, out_dir=out_dir, thresholds=th, stats_cache=args.stats_cache)
     print(summary_markdown(ev))
     if th is not None:
-        from .fixed import score_thresholds
-
         for fps in sorted(set(ev.fps.values())):
             msg = th.frame_rate_mismatch(fps)
             if msg:
                 n = sum(1 for v in ev.fps.values() if v == fps)
                 print(f"skysentry: warning: {msg} ({n} sequence{'s' if n != 1 else ''})", file=sys.stderr)
 
-        fixed = score_thresholds(
-            ev.tracks,
-            ev.truths,
-            ev.fps,
-            {r: th.thresholds[r] for r in cfg.rules},
-            margin=cfg.margin,
-            gap_s=gap,
-        )
+        fixed = fixed_scores(ev, {r: th.thresholds[r] for r in cfg.rules}, margin=cfg.margin, gap_s=gap)
         print(fixed_markdown(fixed, str(th.path)))
     if args.out:
         print(f"results in {args.out} (review: {Path(args.out) / 'review.html'})")

@@ -12,16 +12,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._io import atomic_open, atomic_path, csv_ready
+from .fusion import UNIONS, score_union_fixed, union_label, unions_for
 from .rules import rule_label
 
 if TYPE_CHECKING:
     from ..detect.thresholds_file import ThresholdsFile
     from .fixed import FixedResult
     from .runner import EvaluateConfig, Evaluation
+    from .zfa import ZfaResult
 
 __all__ = [
     "PAIRS",
     "fixed_markdown",
+    "fixed_scores",
     "gain_line",
     "paired_difference",
     "paired_lines",
@@ -135,6 +138,18 @@ def summary_markdown(ev: Evaluation) -> str:
             lines.append(
                 f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | {_f(100 * r.on_target, 0)} % | {s['zfa_set_by'] or '–'} |"
             )
+        for (name, v), u in ev.unions.items():
+            if v != view:
+                continue
+            s = u.summary()
+            rng = (
+                f"{_f(s['mean_range_m'], 0)} ± {_f(s['se_range_m'], 0)} (n={s['n_ranges']})"
+                if s["n_ranges"]
+                else "–"
+            )
+            lines.append(
+                f"| {union_label(name)} | {s['thresholds']} | {u.n_detected}/{u.n_targets} | {_f(100 * u.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | – | each rule's own |"
+            )
         g = gain_line(ev, view)
         if g:
             lines += ["", g]
@@ -147,14 +162,24 @@ def summary_markdown(ev: Evaluation) -> str:
     return "\n".join(lines)
 
 
+def _view_results(ev: Evaluation, view: str) -> dict[str, ZfaResult]:
+    """The rules' and the fused alarms' results of ``view``, by name."""
+    return {r: res for (r, v), res in (*ev.results.items(), *ev.unions.items()) if v == view}
+
+
+def _label_any(name: str) -> str:
+    return union_label(name) if name in UNIONS else _label(name)
+
+
 def _per_sequence_markdown(ev: Evaluation, view: str) -> str:
-    rules = [r for (r, v) in ev.results if v == view]
-    head = "| sequence | " + " | ".join(f"{_label(r)} frame / range (m)" for r in rules) + " |"
+    results = _view_results(ev, view)
+    rules = list(results)
+    head = "| sequence | " + " | ".join(f"{_label_any(r)} frame / range (m)" for r in rules) + " |"
     lines = [f"### {view} view", "", head, "|---" * (len(rules) + 1) + "|"]
     for name in ev.truths:
         cells = []
         for r in rules:
-            s = next(x for x in ev.results[(r, view)].sequences if x.sequence == name)
+            s = next(x for x in results[r].sequences if x.sequence == name)
             if not s.has_target:
                 cells.append("no target" + ("" if not s.detected else " (?)"))
             elif s.detected:
@@ -169,7 +194,8 @@ def _write_csv(path: Path, rows: list[dict[str, object]]) -> None:
     with atomic_open(path, "w", newline="") as fh:
         if not rows:
             return
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        # the union of the rows' keys, first seen first (a fused alarm's row adds its rules' thresholds)
+        wr = csv.DictWriter(fh, fieldnames=list(dict.fromkeys(k for r in rows for k in r)), restval="")
         wr.writeheader()
         wr.writerows(csv_ready(r) for r in rows)  # (NaN: an empty cell)
 
@@ -238,13 +264,14 @@ def fig6(ev: Evaluation, path: Path, view: str = "paper") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rules = [r for (r, v) in ev.results if v == view]
+    results = _view_results(ev, view)
+    rules = list(results)
     names = [n for n, t in ev.truths.items() if t.has_target]
-    use_range = any(s.range_m is not None for r in rules for s in ev.results[(r, view)].sequences)
+    use_range = any(s.range_m is not None for r in rules for s in results[r].sequences)
     fig, ax = plt.subplots(figsize=(max(6, 0.45 * len(names) + 2), 4))
     x = np.arange(len(names))
     for i, rule in enumerate(rules):
-        res = ev.results[(rule, view)]
+        res = results[rule]
         byname = {s.sequence: s for s in res.sequences}
         vals = [
             (byname[n].range_m if use_range else byname[n].frame) if byname[n].detected else np.nan
@@ -252,7 +279,7 @@ def fig6(ev: Evaluation, path: Path, view: str = "paper") -> None:
         ]
         vals_f = np.array([np.nan if v is None else v for v in vals], dtype=float)
         off = (i - (len(rules) - 1) / 2) * 0.15
-        line = ax.plot(x + off, vals_f, "o", ms=5, label=_label(rule))[0]
+        line = ax.plot(x + off, vals_f, "o", ms=5, label=_label_any(rule))[0]
         if use_range and math.isfinite(res.mean_range_m):
             ax.axhline(res.mean_range_m, color=line.get_color(), lw=0.8, ls=":")
         missed = np.isnan(vals_f)
@@ -300,7 +327,7 @@ def fixed_markdown(fixed: Mapping[str, FixedResult], source: str) -> str:
             else "–"
         )
         lines.append(
-            f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % "
+            f"| {_label_any(rule)} | {s.get('thresholds') or _thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % "
             f"| {_f(s['latency_median_s'], 2)} / {_f(s['latency_p90_s'], 2)} | {rng} | {r.fa_events} "
             f"| {_f(r.events_per_hour, 2)} | {r.false_frames} |"
         )
@@ -342,6 +369,21 @@ def _shipped_marks(ev: Evaluation, cfg: EvaluateConfig) -> dict[str, tuple[float
     }
 
 
+def fixed_scores(
+    ev: Evaluation, thresholds: Mapping[str, float], *, margin: float, gap_s: float
+) -> dict[str, FixedResult]:
+    """Every rule of ``thresholds`` at its fixed threshold, then every fused alarm
+    (:mod:`skysentry.evaluate.fusion`) whose rules are all among them, at theirs."""
+    from .fixed import score_thresholds
+
+    fixed = score_thresholds(ev.tracks, ev.truths, ev.fps, thresholds, margin=margin, gap_s=gap_s)
+    for name, parts in unions_for(list(thresholds)).items():
+        fixed[name] = score_union_fixed(
+            name, parts, ev.tracks, ev.truths, ev.fps, thresholds, margin=margin, gap_s=gap_s
+        )
+    return fixed
+
+
 def write_report(
     ev: Evaluation, cfg: EvaluateConfig, out: Path, *, thresholds: ThresholdsFile | None = None
 ) -> None:
@@ -350,20 +392,12 @@ def write_report(
     detection rate per rule, :mod:`skysentry.evaluate.aot`) and, with ``thresholds``,
     ``fixed_summary.csv``, ``fixed_per_sequence.csv`` (scores at those thresholds)."""
     from .curve import operating_curve, plot_curves, write_curves
-    from .fixed import score_thresholds
     from .review import write_review
 
     fixed: dict[str, FixedResult] | None = None
     if thresholds is not None:
         rules = list(dict.fromkeys(r for r, _ in ev.results))
-        fixed = score_thresholds(
-            ev.tracks,
-            ev.truths,
-            ev.fps,
-            {r: thresholds.thresholds[r] for r in rules},
-            margin=cfg.margin,
-            gap_s=cfg.gap_s,
-        )
+        fixed = fixed_scores(ev, {r: thresholds.thresholds[r] for r in rules}, margin=cfg.margin, gap_s=cfg.gap_s)
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "summary.csv", ev.summary_rows())
     _write_csv(out / "per_sequence.csv", ev.sequence_rows())
@@ -387,7 +421,7 @@ def write_report(
     extra: dict[str, Any] = {"sequences": list(ev.truths), "errors": ev.errors, "masks": ev.masks}
     if thresholds is not None:
         extra["thresholds_file"] = str(thresholds.path)
-        extra["thresholds"] = {r: f.threshold for r, f in (fixed or {}).items()}
+        extra["thresholds"] = {r: f.threshold for r, f in (fixed or {}).items() if r not in UNIONS}
     save_config(out / "config.json", cfg, extra)
     seq = cfg.figure_sequence or _figure_sequence(ev)
     if seq in ev.truths:
@@ -401,7 +435,11 @@ def write_report(
     }
     write_curves(out / "curve.csv", curves)
     marks = (
-        {r: (f.events_per_hour, f.detection_rate, f"fixed h = {_thr(f.threshold)}") for r, f in fixed.items()}
+        {
+            r: (f.events_per_hour, f.detection_rate, f"fixed h = {_thr(f.threshold)}")
+            for r, f in fixed.items()
+            if r not in UNIONS  # (no curve of its own: its thresholds are its rules')
+        }
         if fixed
         else _shipped_marks(ev, cfg)
     )

@@ -284,17 +284,21 @@ def write_review(
         "frame in blue, target frames shaded.</p>"
     ]
     zfa_rows = []
-    for (rule, view), res in ev.results.items():
+    for res in (*ev.results.values(), *ev.unions.values()):
         s = res.summary()
+        s["zfa_threshold"] = s.get("thresholds") or s["zfa_threshold"]  # a fused alarm: its rules' thresholds
         zfa_rows.append({k: s[k] for k in ("rule", "view", "zfa_threshold", "detected",
                                            "sequences_with_target", "mean_range_m", "zfa_set_by")})  # fmt: skip
-        del rule, view
     parts.append(_table(zfa_rows, "Zero-false-alarm thresholds (chosen on this data set)"))
     if fixed:
         keys = ("rule", "threshold", "detected", "sequences_with_target", "latency_median_s",
                 "latency_p90_s", "fa_events", "events_per_hour", "false_frames")  # fmt: skip
         parts.append(
-            _table([{k: r.summary()[k] for k in keys} for r in fixed.values()], "At the fixed thresholds")
+            _table(
+                [{k: (sm := r.summary()).get("thresholds" if k == "threshold" else k, sm[k]) for k in keys}
+                 for r in fixed.values()],
+                "At the fixed thresholds",
+            )  # fmt: skip
         )
     counts = [{"rule": r, **{kind: sum(1 for i in items if i.rule == r and i.kind == kind)
                              for kind in ("false alarm", "missed", "late")}} for r in thresholds]  # fmt: skip

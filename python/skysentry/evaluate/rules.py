@@ -26,13 +26,14 @@ RULE_LABEL = {
     "baseline": "Single-frame",
 }
 #: the :class:`skysentry.detect.DetectorConfig` thresholds key of each rule (``isd`` is scored on the
-#: −log10 scale, which is the detector's ``isd_log10``); the single-frame baseline is not a detector rule.
+#: −log10 scale, which is the detector's ``isd_log10``); the single-frame baseline is a detector rule of
+#: the real-video profile only (``baseline``; the paper profile's is the morphology maximum, not declared).
 DETECTOR_RULE: dict[str, str | None] = {
     "greedy1": "greedy1",
     "greedy2": "greedy2",
     "isd": "isd_log10",
     "isd_log10": "isd_log10",
-    "baseline": None,
+    "baseline": "baseline",
 }
 
 

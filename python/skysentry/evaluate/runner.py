@@ -28,6 +28,7 @@ from .._io import progress
 from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
 from .dataset import Dataset, SequenceInfo, Truth, load_dataset
 from .events import DEFAULT_GAP_S
+from .fusion import UnionZfaResult, score_union_zfa, unions_for
 from .rules import ALL_RULES, DEFAULT_RULES, RULE_COLUMN, RULE_LABEL
 from .tables import STAT_COLUMNS, read_statistics, write_statistics
 from .zfa import VIEWS, RuleTrack, ZfaResult, score_rule
@@ -172,12 +173,14 @@ class Evaluation:
     errors: dict[str, str] = field(default_factory=dict)
     masks: dict[str, str] = field(default_factory=dict)  # sequence → 'auto', 'none', 'user', 'file'
     sequences: dict[str, SequenceInfo] = field(default_factory=dict)  # where the frames are (review page)
+    #: fused alarms (:mod:`skysentry.evaluate.fusion`) per (name, view), at their rules' ZFA thresholds
+    unions: dict[tuple[str, str], UnionZfaResult] = field(default_factory=dict)
 
     def summary_rows(self) -> list[dict[str, object]]:
-        return [r.summary() for r in self.results.values()]
+        return [r.summary() for r in (*self.results.values(), *self.unions.values())]
 
     def sequence_rows(self) -> list[dict[str, object]]:
-        return [s.to_dict() for r in self.results.values() for s in r.sequences]
+        return [s.to_dict() for r in (*self.results.values(), *self.unions.values()) for s in r.sequences]
 
 
 # -- statistics ----------------------------------------------------------------------------------------
@@ -443,6 +446,13 @@ def evaluate_dataset(
 def evaluation_from_statistics(st: StatisticsSet, cfg: EvaluateConfig) -> Evaluation:
     """ZFA scores of every rule in both views from a :class:`StatisticsSet`."""
     results = evaluate_tracks(st.tracks, st.truths, st.fps, rules=cfg.rules, margin=cfg.margin)
+    unions = {
+        (name, view): score_union_zfa(
+            name, parts, results, st.tracks, st.truths, st.fps, margin=cfg.margin, view=view
+        )
+        for name, parts in unions_for(cfg.rules).items()
+        for view in VIEWS
+    }
     return Evaluation(
         results=results,
         truths=st.truths,
@@ -451,4 +461,5 @@ def evaluation_from_statistics(st: StatisticsSet, cfg: EvaluateConfig) -> Evalua
         errors=st.errors,
         masks=st.masks,
         sequences=st.sequences,
+        unions=unions,
     )

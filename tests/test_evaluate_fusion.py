@@ -1,0 +1,255 @@
+"""The fused alarm Greedy 1 ∨ single-frame (skysentry.evaluate.fusion) against a frame-by-frame simulation
+of the two rules, hand-built cases, and the report / CLI rows."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skysentry.errors import InvalidValueError
+from skysentry.evaluate.dataset import Truth
+from skysentry.evaluate.fixed import score_fixed
+from skysentry.evaluate.fusion import (
+    UNIONS,
+    score_union,
+    score_union_fixed,
+    score_union_zfa,
+    union_label,
+    unions_for,
+)
+from skysentry.evaluate.report import fixed_scores, summary_markdown
+from skysentry.evaluate.runner import (
+    EvaluateConfig,
+    Evaluation,
+    StatisticsSet,
+    evaluate_tracks,
+    evaluation_from_statistics,
+)
+from skysentry.evaluate.zfa import RuleTrack
+
+N = math.nan
+FUSED = "greedy1|baseline"
+PARTS = ("greedy1", "baseline")
+
+
+def _truth(present, x, rng=None):
+    n = len(present)
+    f = lambda v: np.array(v, dtype=float)  # noqa: E731
+    xs = [x if p else N for p in present]
+    return Truth(
+        present=np.array(present, dtype=bool),
+        x=f(xs),
+        y=f(xs),
+        w=f([N] * n),
+        h=f([N] * n),
+        range_m=f(rng if rng is not None else [N] * n),
+    )
+
+
+def _track(stat, on):
+    """Peak at (5, 5) (the target's place in these truths) where ``on``, else at (30, 30)."""
+    p = np.array([5.0 if o else 30.0 for o in on])
+    return RuleTrack(stat=np.array(stat, float), row=p, col=p)
+
+
+# Sequence A: the filter (Greedy 1) is slow but clean; the single-frame rule sees the target at frame 2
+# and has an off-target peak of 4.0 at frame 0 (so its ZFA threshold is just above 4.0).
+# Sequence B: only Greedy 1 sees the target (frame 4); its off-target peak of 0.6 at frame 1 sets its
+# threshold. Sequence C: only the single-frame rule sees the target (frame 1, 9.0).
+TRUTHS = {
+    "A": _truth([1, 1, 1, 1, 1], 5.0, [3000, 2900, 2800, 2700, 2600]),
+    "B": _truth([0, 0, 1, 1, 1], 5.0, [N, N, 2000, 1900, 1800]),
+    "C": _truth([1, 1, 1], 5.0, [1000, 900, 800]),
+}
+TRACKS = {
+    "A": {
+        "greedy1": _track([0.1, 0.2, 0.3, 0.5, 0.9], [1, 1, 1, 1, 1]),
+        "baseline": _track([4.0, 3.0, 6.0, 7.0, 8.0], [0, 1, 1, 1, 1]),
+    },
+    "B": {
+        "greedy1": _track([0.1, 0.6, 0.2, 0.5, 0.8], [0, 0, 1, 1, 1]),
+        "baseline": _track([1.0, 2.0, 3.0, 3.5, 3.9], [0, 0, 1, 1, 1]),
+    },
+    "C": {
+        "greedy1": _track([0.3, 0.4, 0.5], [0, 0, 0]),
+        "baseline": _track([2.0, 9.0, 1.0], [1, 1, 1]),
+    },
+}
+FPS = {"A": 10.0, "B": 10.0, "C": 10.0}
+
+
+def _frames(res):
+    return {s.sequence: s.frame for s in res.sequences}
+
+
+def test_fusion_by_hand_at_the_rules_zfa_thresholds():
+    # Greedy 1's continuous ZFA threshold: just above 0.6 (B frame 1) — C's 0.5 off-target peaks are below
+    # it; A crosses at frame 4 (0.9), B at frame 4 (0.8), C never. Single-frame's: just above 4.0 (A frame
+    # 0); A crosses at frame 2 (6.0), B never (3.9), C at frame 1 (9.0).
+    results = evaluate_tracks(TRACKS, TRUTHS, FPS, rules=PARTS, margin=1.0)
+    u = score_union_zfa(FUSED, PARTS, results, TRACKS, TRUTHS, FPS, margin=1.0, view="continuous")
+    assert _frames(results[("greedy1", "continuous")]) == {"A": 4, "B": 4, "C": None}
+    assert _frames(results[("baseline", "continuous")]) == {"A": 2, "B": None, "C": 1}
+    assert _frames(u) == {"A": 2, "B": 4, "C": 1}
+    assert u.n_detected == 3 and u.fa_frames == 0
+    assert [s.range_m for s in u.sequences] == [2800.0, 1800.0, 900.0]
+    assert [s.latency_s for s in u.sequences] == [pytest.approx(0.2), pytest.approx(0.2), pytest.approx(0.1)]
+    # the statistic reported is the declaring rule's (A: the single-frame rule's 6.0 at frame 2)
+    assert [s.statistic for s in u.sequences] == [6.0, 0.8, 9.0]
+    s = u.summary()
+    assert math.isnan(s["zfa_threshold"]) and "Greedy 1 ≥ 0.6" in s["thresholds"]
+    assert "Single-frame ≥ 4" in s["thresholds"] and "B frame 1" in s["zfa_set_by"]
+
+
+def test_two_declarations_in_one_frame_one_wrong_are_a_false_alarm():
+    # at thresholds below the rules' ZFA thresholds: A frame 0 has Greedy 1 on target (0.1 ≥ 0.05) and the
+    # single-frame off target (4.0 ≥ 3.5): one frame, two alarms, one of them false
+    th = {"greedy1": 0.05, "baseline": 3.5}
+    tr = {"A": TRACKS["A"]}
+    u = score_union(FUSED, PARTS, tr, {"A": TRUTHS["A"]}, FPS, th, margin=1.0, view="continuous")
+    assert _frames(u) == {"A": 1} and u.fa_frames == 1  # frame 1 is the first frame without a wrong alarm
+    p = score_union(FUSED, PARTS, tr, {"A": TRUTHS["A"]}, FPS, th, margin=1.0, view="paper")
+    assert _frames(p) == {"A": None}  # the first fused declaration (frame 0) is a false alarm: a miss
+
+
+def _simulate(tracks, truths, th, margin, view):
+    """The fused alarm frame by frame (independent of fusion.py): per sequence the detection frame and the
+    number of false-alarm frames."""
+    det, fa = {}, 0
+    for name, t in truths.items():
+        det[name] = None
+        for k in range(t.n_frames):
+            decl = [(p, tracks[name][p]) for p in PARTS if tracks[name][p].stat[k] >= th[p]]
+            if not decl:
+                continue
+            ok = all(
+                bool(t.present[k]) and abs(tr.col[k] - t.x[k]) <= margin and abs(tr.row[k] - t.y[k]) <= margin
+                for _, tr in decl
+            )
+            if view == "paper":
+                det[name] = k if ok else None
+                fa += not ok
+                break
+            fa += not ok
+            if ok and det[name] is None:
+                det[name] = k
+    return det, fa
+
+
+@st.composite
+def datasets(draw):
+    tracks, truths, fps = {}, {}, {}
+    for i in range(draw(st.integers(1, 4))):
+        n = draw(st.integers(1, 10))
+        pres = draw(st.lists(st.booleans(), min_size=n, max_size=n))
+        seq = {}
+        for p, levels in (("greedy1", [0.1, 0.3, 0.5, 0.7, 0.9]), ("baseline", [1.0, 2.0, 4.0, 8.0])):
+            stat = draw(st.lists(st.sampled_from(levels), min_size=n, max_size=n))
+            on = draw(st.lists(st.booleans(), min_size=n, max_size=n))
+            seq[p] = _track(stat, on)
+        tracks[f"s{i}"], truths[f"s{i}"], fps[f"s{i}"] = seq, _truth(pres, 5.0), 10.0
+    return tracks, truths, fps
+
+
+@settings(max_examples=200, deadline=None)
+@given(datasets(), st.sampled_from(["paper", "continuous"]))
+def test_fusion_at_zfa_has_no_false_alarm_and_detects_the_earlier_of_its_rules(ds, view):
+    tracks, truths, fps = ds
+    results = evaluate_tracks(tracks, truths, fps, rules=PARTS, margin=1.0)
+    u = score_union_zfa(FUSED, PARTS, results, tracks, truths, fps, margin=1.0, view=view)
+    th = {p: results[(p, view)].threshold for p in PARTS}
+    det, fa = _simulate(tracks, truths, th, 1.0, view)
+    assert fa == 0 and u.fa_frames == 0
+    assert _frames(u) == det
+    # never fewer sequences, never later, than either rule
+    for p in PARTS:
+        for a, b in zip(u.sequences, results[(p, view)].sequences, strict=True):
+            assert a.detected >= b.detected
+            if b.detected:
+                assert a.frame <= b.frame
+    # continuous view: the pair is the least zero-false-alarm point — lowering either threshold to a false
+    # alarm's statistic (where there is one) brings a false alarm (in the paper view a rule's false alarm
+    # after the other's first declaration does not count, so the set can reach below the pair)
+    for p in PARTS if view == "continuous" else ():
+        lim = results[(p, view)].limiting
+        if lim is not None:
+            lower = {**th, p: lim.statistic}
+            assert _simulate(tracks, truths, lower, 1.0, view)[1] > 0
+
+
+@settings(max_examples=100, deadline=None)
+@given(datasets(), st.sampled_from([0.3, 0.5, 0.9]), st.sampled_from([2.0, 4.0, 8.0]))
+def test_fixed_thresholds_against_the_simulation(ds, h1, h2):
+    tracks, truths, fps = ds
+    th = {"greedy1": h1, "baseline": h2}
+    f = score_union_fixed(FUSED, PARTS, tracks, truths, fps, th, margin=1.0, gap_s=0.0)
+    det, fa = _simulate(tracks, truths, th, 1.0, "continuous")
+    assert {s.sequence: s.frame for s in f.sequences} == det
+    assert f.false_frames == fa
+    # with no gap merged an event is a run of consecutive false-alarm frames; at most the rules' events summed
+    per_rule = sum(
+        score_fixed(p, {n: t[p] for n, t in tracks.items()}, truths, fps, threshold=th[p], margin=1.0, gap_s=0.0).fa_events
+        for p in PARTS
+    )
+    assert f.fa_events <= per_rule
+    assert f.summary()["thresholds"] == f"Greedy 1 ≥ {h1:g} ∨ Single-frame ≥ {h2:g}"
+
+
+def test_bad_inputs_are_typed_errors():
+    with pytest.raises(InvalidValueError, match="no threshold for its rule 'baseline'"):
+        score_union(FUSED, PARTS, TRACKS, TRUTHS, FPS, {"greedy1": 0.5}, margin=1.0, view="continuous")
+    with pytest.raises(InvalidValueError, match="threshold of 'greedy1' must be a number"):
+        score_union(FUSED, PARTS, TRACKS, TRUTHS, FPS, {"greedy1": N, "baseline": 1.0}, margin=1.0, view="paper")
+    with pytest.raises(InvalidValueError, match="view must be one of"):
+        score_union(FUSED, PARTS, TRACKS, TRUTHS, FPS, {"greedy1": 1, "baseline": 1}, margin=1.0, view="x")
+    with pytest.raises(InvalidValueError, match="needs at least one rule"):
+        score_union(FUSED, (), TRACKS, TRUTHS, FPS, {}, margin=1.0, view="paper")
+    results = evaluate_tracks(TRACKS, TRUTHS, FPS, rules=("greedy1",), margin=1.0)
+    with pytest.raises(InvalidValueError, match="baseline not scored in the paper view"):
+        score_union_zfa(FUSED, PARTS, results, TRACKS, TRUTHS, FPS, margin=1.0, view="paper")
+
+
+def test_only_fusions_whose_rules_are_all_scored():
+    assert unions_for(("greedy1", "greedy2", "isd", "baseline")) == {FUSED: PARTS}
+    assert unions_for(("greedy1", "greedy2")) == {}
+    assert set(UNIONS) == {FUSED} and union_label(FUSED) == "Greedy 1 ∨ Single-frame"
+
+
+def _evaluation(rules=PARTS) -> Evaluation:
+    st_ = StatisticsSet(tracks=TRACKS, truths=TRUTHS, fps=FPS)
+    return evaluation_from_statistics(st_, EvaluateConfig(rules=rules, margin=1.0))
+
+
+def test_evaluation_reports_the_fused_alarm_in_every_table(tmp_path):
+    from skysentry.evaluate.report import _per_sequence_markdown, _write_csv
+
+    ev = _evaluation()
+    assert set(ev.unions) == {(FUSED, "paper"), (FUSED, "continuous")}
+    md = summary_markdown(ev)
+    row = next(line for line in md.splitlines() if line.startswith("| Greedy 1 ∨ Single-frame") and "3/3" in line)
+    assert "Greedy 1 ≥ 0.6" in row
+    assert "Greedy 1 ∨ Single-frame frame / range (m)" in _per_sequence_markdown(ev, "continuous")
+    _write_csv(tmp_path / "s.csv", ev.summary_rows())
+    with open(tmp_path / "s.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    fused = [r for r in rows if r["rule"] == FUSED]
+    assert len(fused) == 2 and fused[0]["detected"] == "3" and fused[0]["zfa_threshold"] == ""
+    assert rows[0]["thresholds"] == ""  # a rule's row leaves the fused alarm's column empty
+    seq = [r for r in ev.sequence_rows() if r["rule"] == FUSED and r["view"] == "continuous"]
+    assert [r["frame"] for r in seq] == [2, 4, 1]
+    # without the single-frame rule there is no fused alarm
+    assert _evaluation(("greedy1",)).unions == {}
+
+
+def test_fixed_scores_add_the_fused_alarm():
+    ev = _evaluation()
+    fx = fixed_scores(ev, {"greedy1": 0.7, "baseline": 5.0}, margin=1.0, gap_s=1.0)
+    assert list(fx) == ["greedy1", "baseline", FUSED]
+    assert {s.sequence: s.frame for s in fx[FUSED].sequences} == {"A": 2, "B": 4, "C": 1}
+    assert fx[FUSED].fa_events == 0
+    assert list(fixed_scores(ev, {"greedy1": 0.7}, margin=1.0, gap_s=1.0)) == ["greedy1"]
