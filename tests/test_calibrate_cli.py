@@ -3,6 +3,7 @@ to end on tiny data sets written to disk (the real detector), and their bad inpu
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -102,7 +103,10 @@ def test_calibrate_pools_data_sets_and_records_everything(sets, tmp_path, capsys
         assert rec["thresholds"][rule] == float(np.nextafter(v, np.inf)), rule
     th = load_thresholds(out)
     assert th.detector_thresholds()["isd_log10"] == rec["thresholds"]["isd"]
-    assert "baseline" not in th.detector_thresholds()
+    # the real profile declares its single-frame rule (the fused alarm); a paper-profile file's is not a rule
+    assert th.detector_thresholds()["baseline"] == rec["thresholds"]["baseline"]
+    paper = dataclasses.replace(th, detector={**th.detector, "profile": "paper"})
+    assert "baseline" not in paper.detector_thresholds() and "greedy1" in paper.detector_thresholds()
 
 
 def test_evaluate_with_thresholds_and_refusal(sets, tmp_path, capsys):
@@ -149,6 +153,7 @@ def test_detect_reads_the_thresholds_file(sets, tmp_path, capsys):
         "greedy1": rec["thresholds"]["greedy1"],
         "greedy2": rec["thresholds"]["greedy2"],
         "isd_log10": rec["thresholds"]["isd"],
+        "baseline": rec["thresholds"]["baseline"],  # the real profile declares its single-frame rule
     }
     rc, _, err = _run(capsys, "detect", frames, "--thresholds", out, "--threshold", "greedy1=0.5",
                       "--save-config", saved, "--no-progress")  # fmt: skip

@@ -820,7 +820,7 @@ def test_watch_on_a_video_uses_the_real_profile_with_the_shipped_thresholds(
     det = start["vision"]["detector"]
     assert det["profile"] == "real" and det["polarity"] in shipped["polarities"]
     want = {"greedy1": shipped["thresholds"]["greedy1"], "greedy2": shipped["thresholds"]["greedy2"],
-            "isd_log10": shipped["thresholds"]["isd"]}  # fmt: skip
+            "isd_log10": shipped["thresholds"]["isd"], "baseline": shipped["thresholds"]["baseline"]}  # fmt: skip
     assert det["thresholds"] == pytest.approx(want)
     for k, v in shipped["detector"].items():  # the configuration the file was calibrated for
         assert det[k] == v, k

@@ -55,8 +55,10 @@ CONFIRM_RULES = ("greedy1", "greedy2", "isd_log10", "baseline")
 DEFAULT_CONFIRM: Mapping[str, tuple[int, int]] = MappingProxyType(
     {"greedy1": (1, 1), "greedy2": (1, 1), "isd_log10": (2, 3), "baseline": (2, 3)}
 )
-#: Rule names (thresholds keys): eq. (8), eq. (9), ISD on 1 − X̂^{N+1}, ISD on −log10 X̂^{N+1}.
-RULES = ("greedy1", "greedy2", "isd", "isd_log10")
+#: Rule names (thresholds keys): eq. (8), eq. (9), ISD on 1 − X̂^{N+1}, ISD on −log10 X̂^{N+1}, and the
+#: real-video profile's single-frame rule on the evidence the filter sees (``baseline``, noise levels;
+#: confirmed as :data:`DEFAULT_CONFIRM` says: docs/evaluation.md, "Fused alarm").
+RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
 #: The paper's Fig. 3 patch: stay, left, right and the three pixels above (row −1 = up), equal weights.
 PAPER_PATCH: tuple[tuple[int, int], ...] = ((0, 0), (0, -1), (0, 1), (-1, -1), (-1, 0), (-1, 1))
 #: The full 3×3 neighbourhood.
@@ -75,6 +77,7 @@ THRESHOLD_RANGES: Mapping[str, tuple[float, float]] = {
     "greedy2": (-1.0, 1.0),
     "isd": (0.0, 1.0),
     "isd_log10": (0.0, math.inf),
+    "baseline": (0.0, math.inf),
 }
 #: Largest float32: b = s·y + 1 must stay below it (or every statistic becomes NaN).
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -328,9 +331,12 @@ class DetectorConfig:
         keep the 8-bit scale. Paper profile only (the real profile's evidence is scale-free).
     thresholds
         Rule → threshold ``h`` for ``'greedy1'``, ``'greedy2'``, ``'isd'`` (on ``1 − X̂^{N+1}``) and
-        ``'isd_log10'`` (on ``−log10 X̂^{N+1}``); a missing rule never declares. Default (None): the
-        paper profile's :data:`DEFAULT_THRESHOLDS`; the real profile's shipped calibration
-        (:func:`real_thresholds`). In the real profile they apply to the confirmed statistics.
+        ``'isd_log10'`` (on ``−log10 X̂^{N+1}``), and in the real profile ``'baseline'``, the
+        single-frame rule on the evidence the filter sees (noise levels); a missing rule never
+        declares. Default (None): the paper profile's :data:`DEFAULT_THRESHOLDS`; the real profile's
+        shipped calibration (:func:`real_thresholds`: every rule, the single-frame one included, so that
+        the detector's alarm is the fused Greedy 1 ∨ single-frame of docs/evaluation.md). In the real
+        profile they apply to the confirmed statistics.
     mask
         Optional boolean sky mask ``(H, W)``, ``True`` = sky: outside it ``b = 1`` (no evidence), and
         the maxima of Greedy 1 (eq. (8)) and Greedy 2 (eq. (9)), their peaks and hence the declarations
@@ -501,6 +507,11 @@ class DetectorConfig:
                     "(no frame could ever cross it, or every frame would)"
                 )
             th[k] = fv
+        if "baseline" in th and self.profile == "paper":
+            raise InvalidValueError(
+                "thresholds[baseline]: the single-frame rule on the normalised evidence is the real-video "
+                "profile's (the paper profile has no such evidence)"
+            )
         object.__setattr__(self, "thresholds", th)
         for name in ("mask", "search_mask"):
             if getattr(self, name) is None:

@@ -318,14 +318,14 @@ class Detector:
         g2, p2 = conf["greedy2"]
         il, pi = conf["isd_log10"]
         isd = -math.expm1(-il * math.log(10.0)) if math.isfinite(il) else (0.0 if il < 0 else 1.0)
-        values = {"greedy1": g1, "greedy2": g2, "isd": isd, "isd_log10": il}
-        peaks = {"greedy1": p1, "greedy2": p2, "isd": pi, "isd_log10": pi}
+        bv, bp = conf["baseline"]
+        values = {"greedy1": g1, "greedy2": g2, "isd": isd, "isd_log10": il, "baseline": bv}
+        peaks = {"greedy1": p1, "greedy2": p2, "isd": pi, "isd_log10": pi, "baseline": bp}
         decl = tuple(
             Declaration(k, rule, int(peaks[rule][0]), int(peaks[rule][1]), float(values[rule]))
             for rule, h in self._config.thresholds.items()
             if values[rule] >= h
         )
-        bv, bp = conf["baseline"]
         return FrameResult(
             frame=k,
             greedy1=float(g1),

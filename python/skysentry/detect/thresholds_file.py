@@ -82,9 +82,15 @@ _FILE_RANGES = {
     "isd_log10": (0.0, math.inf),
     "baseline": (0.0, math.inf),
 }
-_DETECTOR_RULE = {"greedy1": "greedy1", "greedy2": "greedy2", "isd": "isd_log10", "isd_log10": "isd_log10"}
+_DETECTOR_RULE = {
+    "greedy1": "greedy1",
+    "greedy2": "greedy2",
+    "isd": "isd_log10",
+    "isd_log10": "isd_log10",
+    "baseline": "baseline",
+}
 #: lowest value of each detector statistic (DetectorConfig's threshold ranges): where a -inf threshold goes
-_STAT_LOW = {"greedy1": 0.0, "greedy2": -1.0, "isd_log10": 0.0}
+_STAT_LOW = {"greedy1": 0.0, "greedy2": -1.0, "isd_log10": 0.0, "baseline": 0.0}
 _NOT_FINGERPRINT = ("thresholds", "mask", "search_mask", "polarity")
 
 
@@ -146,12 +152,15 @@ class ThresholdsFile:
 
     def detector_thresholds(self) -> dict[str, float]:
         """Thresholds as :class:`~skysentry.detect.DetectorConfig` keys (``isd`` → ``isd_log10``; the
-        single-frame ``baseline`` has none). A ``-inf`` threshold (no false alarm possible on the
-        calibration data) becomes the lowest value of the rule's statistic: it declares on every frame."""
+        single-frame ``baseline`` only for the real-video profile, whose detector declares it — the
+        paper profile's single-frame statistic, the morphology maximum, is not a detector rule). A
+        ``-inf`` threshold (no false alarm possible on the calibration data) becomes the lowest value of
+        the rule's statistic: it declares on every frame."""
+        paper = self.detector.get("profile") == "paper"
         out: dict[str, float] = {}
         for rule, h in self.thresholds.items():
             key = _DETECTOR_RULE.get(rule)
-            if key is not None:
+            if key is not None and not (paper and key == "baseline"):
                 out[key] = h if math.isfinite(h) else _STAT_LOW[key]
         return out
 

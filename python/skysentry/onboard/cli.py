@@ -182,7 +182,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     w.add_argument("--decision", metavar="FILE.json", help="a DecisionConfig JSON (default: the closed loop's, "
                    "thresholds derived for the camera's focal length)")  # fmt: skip
     w.add_argument(
-        "--rule", choices=("greedy1", "greedy2", "isd", "isd_log10"), help="seeding rule (default greedy1)"
+        "--rule",
+        choices=("greedy1", "greedy2", "isd", "isd_log10", "baseline"),
+        help="seeding rule (default greedy1; baseline: the real profile's single-frame rule)",
     )
     w.add_argument("--intruder-size", metavar="M", default=None, help="assumed intruder size R [m] for the "
                    "COLLISION miss distances, CPA x R (default 1, seed 001's small-UAV intruder: a lower bound "

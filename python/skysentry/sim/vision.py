@@ -83,7 +83,7 @@ __all__ = [
 #: Perception modes of the loop.
 PERCEPTIONS = ("ideal", "vision")
 #: Rules whose declarations can seed the image-parameter tracker.
-SEED_RULES = ("greedy1", "greedy2", "isd", "isd_log10")
+SEED_RULES = ("greedy1", "greedy2", "isd", "isd_log10", "baseline")
 
 
 def default_scene() -> SceneConfig:
