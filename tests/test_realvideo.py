@@ -393,6 +393,28 @@ def test_real_profile_declares_on_the_confirmed_statistic() -> None:
     assert det.frame_index == 0
 
 
+def test_real_profile_declares_its_single_frame_rule_on_the_confirmed_evidence() -> None:
+    frames, _truth = _panning_sequence(25, (0.0, 0.0))
+    cfg = DetectorConfig(thresholds={"baseline": 4.0}, clutter_alpha=None)
+    det = Detector(frames[0].shape, cfg)
+    seen = 0
+    for f in frames:
+        r = det.step(f)
+        want = r.evidence_max >= 4.0  # the confirmed single-frame statistic (2 of 3 by default)
+        got = [d for d in r.declarations if d.rule == "baseline"]
+        assert bool(got) == want and len(r.declarations) == len(got)
+        if got:
+            seen += 1
+            assert (got[0].row, got[0].col) == tuple(r.evidence_peak) and got[0].statistic == r.evidence_max
+    assert seen > 0
+    # the shipped thresholds hold every rule, the single-frame one included (the fused alarm)
+    assert set(DetectorConfig().thresholds) == {"greedy1", "greedy2", "isd_log10", "baseline"}
+    with pytest.raises(InvalidValueError, match=r"thresholds\[baseline\]: the single-frame rule"):
+        DetectorConfig(profile="paper", thresholds={"baseline": 4.0})
+    with pytest.raises(InvalidValueError, match=r"thresholds\[baseline\]: -1 is outside"):
+        DetectorConfig(thresholds={"baseline": -1.0})
+
+
 def test_pooled_greedy1_is_the_window_mass_of_the_posterior() -> None:
     """pool = p: Greedy 1 is max_i of the posterior summed over the (2p+1)² window around i (zero
     outside the image); pool = 0: eq. (8) per pixel."""
