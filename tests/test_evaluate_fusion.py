@@ -253,3 +253,12 @@ def test_fixed_scores_add_the_fused_alarm():
     assert {s.sequence: s.frame for s in fx[FUSED].sequences} == {"A": 2, "B": 4, "C": 1}
     assert fx[FUSED].fa_events == 0
     assert list(fixed_scores(ev, {"greedy1": 0.7}, margin=1.0, gap_s=1.0)) == ["greedy1"]
+
+
+def test_aot_confidence_of_the_single_frame_rule_is_monotone_in_the_evidence():
+    from skysentry.onboard.aot import aot_score
+
+    s = [aot_score("baseline", v) for v in (0.0, 1.0, 3.0, 53.9, 1e3, math.inf)]
+    assert s == sorted(s) and all(0 < x < 1 for x in s) and s[1] == pytest.approx(0.5)
+    assert s[3] < s[4] < 1 - 1e-6 + 1e-12  # not clipped flat at the shipped threshold's evidence
+    assert aot_score("baseline", N) == pytest.approx(1e-6)

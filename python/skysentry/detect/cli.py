@@ -219,7 +219,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--aot-rule",
         help="with --aot: the rule whose declarations are written (default: the first of greedy1, greedy2, "
-        "isd, isd_log10 with a threshold)",
+        "isd, isd_log10, baseline with a threshold)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_detect)

@@ -20,7 +20,8 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rules",
         default="greedy1,greedy2,isd,baseline",
-        help="comma-separated rules (greedy1, greedy2, isd, isd_log10, baseline)",
+        help="comma-separated rules (greedy1, greedy2, isd, isd_log10, baseline); with greedy1 and "
+        "baseline the tables add their fused alarm, 'Greedy 1 ∨ Single-frame' (each at its own threshold)",
     )
     p.add_argument(
         "--margin",

@@ -27,7 +27,7 @@ from .dataset import Truth
 from .events import DEFAULT_GAP_S, count_events, gap_frames, off_target_statistics
 from .zfa import DetectionCounts, RuleTrack, correct_frames
 
-__all__ = ["FixedResult", "FixedSequenceScore", "score_fixed", "score_thresholds"]
+__all__ = ["FixedResult", "FixedSequenceScore", "detection_timing", "score_fixed", "score_thresholds"]
 
 
 @dataclass(frozen=True)
@@ -115,6 +115,15 @@ class FixedResult(DetectionCounts):
         }
 
 
+def detection_timing(truth: Truth, fps: float, k: int) -> tuple[int | None, float | None, float | None]:
+    """Latency of a declaration at frame ``k`` from the target's first frame (frames, seconds; None
+    without a target onset) and the truth range there (None where it is not known)."""
+    onset = truth.onset
+    lat = k - onset if onset is not None else None
+    rng = float(truth.range_m[k])
+    return lat, (lat / fps if lat is not None else None), (rng if math.isfinite(rng) else None)
+
+
 def score_fixed(
     rule: str,
     tracks: Mapping[str, RuleTrack],
@@ -140,15 +149,11 @@ def score_fixed(
         hours = truth.n_frames / fps[name] / 3600.0
         if good.size:
             k = int(good[0])
-            onset = truth.onset
-            lat = k - onset if onset is not None else None
-            rng = float(truth.range_m[k])
+            lat, lat_s, rng = detection_timing(truth, fps[name], k)
             out.append(
                 FixedSequenceScore(
-                    name, rule, h, truth.has_target, True, k, lat,
-                    lat / fps[name] if lat is not None else None,
-                    rng if math.isfinite(rng) else None, float(tr.stat[k]), events, false, hours,
-                )  # fmt: skip
+                    name, rule, h, truth.has_target, True, k, lat, lat_s, rng, float(tr.stat[k]), events, false, hours
+                )
             )
         else:
             out.append(

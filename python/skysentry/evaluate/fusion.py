@@ -43,7 +43,7 @@ import numpy as np
 from ..errors import InvalidValueError
 from .dataset import Truth
 from .events import DEFAULT_GAP_S, count_events, gap_frames
-from .fixed import FixedResult, FixedSequenceScore
+from .fixed import FixedResult, FixedSequenceScore, detection_timing
 from .rules import rule_label
 from .zfa import VIEWS, RuleTrack, SequenceScore, ZfaResult, correct_frames
 
@@ -171,16 +171,8 @@ def score_union(
                 good = np.flatnonzero(fu.correct)
                 k = int(good[0]) if good.size else -1
         if k >= 0:
-            onset = truth.onset
-            lat = k - onset if onset is not None else None
-            rng = float(truth.range_m[k])
             stat = float(trs[int(fu.first_rule[k])].stat[k])
-            scores.append(
-                SequenceScore(
-                    seq, name, view, truth.has_target, True, k, lat,
-                    lat / fps[seq] if lat is not None else None, rng if math.isfinite(rng) else None, stat,
-                )  # fmt: skip
-            )
+            scores.append(SequenceScore(seq, name, view, truth.has_target, True, k, *detection_timing(truth, fps[seq], k), stat))
         else:
             scores.append(SequenceScore(seq, name, view, truth.has_target, False, None, None, None, None, None))
     return UnionZfaResult(
@@ -256,16 +248,9 @@ def score_union_fixed(
         good = np.flatnonzero(fu.correct)
         if good.size:
             k = int(good[0])
-            onset = truth.onset
-            lat = k - onset if onset is not None else None
-            rng = float(truth.range_m[k])
-            out.append(
-                FixedSequenceScore(
-                    seq, name, math.nan, truth.has_target, True, k, lat,
-                    lat / fps[seq] if lat is not None else None, rng if math.isfinite(rng) else None,
-                    float(trs[int(fu.first_rule[k])].stat[k]), events, false, hours,
-                )  # fmt: skip
-            )
+            stat = float(trs[int(fu.first_rule[k])].stat[k])
+            timing = detection_timing(truth, fps[seq], k)
+            out.append(FixedSequenceScore(seq, name, math.nan, truth.has_target, True, k, *timing, stat, events, false, hours))
         else:
             out.append(
                 FixedSequenceScore(

@@ -126,7 +126,7 @@ def summary_markdown(ev: Evaluation) -> str:
             "| rule | ZFA threshold | detected | rate | mean range ± SE (m) | mean latency (s) | peak on target | threshold set by |",
             "|---|---|---|---|---|---|---|---|",
         ]
-        for (rule, v), r in ev.results.items():
+        for (rule, v), r in (*ev.results.items(), *ev.unions.items()):
             if v != view:
                 continue
             s = r.summary()
@@ -135,20 +135,10 @@ def summary_markdown(ev: Evaluation) -> str:
                 if s["n_ranges"]
                 else "–"
             )
+            fused = rule in UNIONS  # its thresholds are its rules' own (set by the rows above)
             lines.append(
-                f"| {_label(rule)} | {_thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | {_f(100 * r.on_target, 0)} % | {s['zfa_set_by'] or '–'} |"
-            )
-        for (name, v), u in ev.unions.items():
-            if v != view:
-                continue
-            s = u.summary()
-            rng = (
-                f"{_f(s['mean_range_m'], 0)} ± {_f(s['se_range_m'], 0)} (n={s['n_ranges']})"
-                if s["n_ranges"]
-                else "–"
-            )
-            lines.append(
-                f"| {union_label(name)} | {s['thresholds']} | {u.n_detected}/{u.n_targets} | {_f(100 * u.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | – | each rule's own |"
+                f"| {_label_any(rule)} | {s['thresholds'] if fused else _thr(r.threshold)} | {r.n_detected}/{r.n_targets} | {_f(100 * r.detection_rate, 0)} % | {rng} | {_f(s['mean_latency_s'], 2)} | "
+                + ("– | each rule's own |" if fused else f"{_f(100 * r.on_target, 0)} % | {s['zfa_set_by'] or '–'} |")
             )
         g = gain_line(ev, view)
         if g:

@@ -41,11 +41,14 @@ _EPS = 1e-6
 
 def aot_score(rule: str, statistic: float) -> float:
     """A confidence in (0, 1) from a detection statistic: Greedy 1 (max posterior) and ISD (1 − X̂^{N+1})
-    are probabilities already; ``isd_log10`` v → 1 − 10^(−v); Greedy 2's ζ is clipped. Clipped to
+    are probabilities already; ``isd_log10`` v → 1 − 10^(−v); the real profile's single-frame
+    ``baseline`` (evidence in noise levels, ≥ 0) v → v / (1 + v); Greedy 2's ζ is clipped. Clipped to
     [1e-6, 1 − 1e-6] (the starter kit asserts 0 < s < 1)."""
     v = float(statistic)
     if rule == "isd_log10":
         v = 1.0 - 10.0 ** (-v) if math.isfinite(v) else 1.0
+    elif rule == "baseline":
+        v = v / (1.0 + v) if math.isfinite(v) and v >= 0 else (1.0 if v > 0 else 0.0)
     if not math.isfinite(v):
         v = 0.0
     return min(max(v, _EPS), 1.0 - _EPS)
