@@ -106,15 +106,18 @@ def test_fusion_by_hand_at_the_rules_zfa_thresholds():
     assert "Single-frame ≥ 4" in s["thresholds"] and "B frame 1" in s["zfa_set_by"]
 
 
-def test_two_declarations_in_one_frame_one_wrong_are_a_false_alarm():
+def test_two_declarations_in_one_frame_one_wrong_are_a_detection_and_a_false_alarm():
     # at thresholds below the rules' ZFA thresholds: A frame 0 has Greedy 1 on target (0.1 ≥ 0.05) and the
-    # single-frame off target (4.0 ≥ 3.5): one frame, two alarms, one of them false
+    # single-frame off target (4.0 ≥ 3.5): one frame, two alarms, one on the target and one beside it
     th = {"greedy1": 0.05, "baseline": 3.5}
     tr = {"A": TRACKS["A"]}
     u = score_union(FUSED, PARTS, tr, {"A": TRUTHS["A"]}, FPS, th, margin=1.0, view="continuous")
-    assert _frames(u) == {"A": 1} and u.fa_frames == 1  # frame 1 is the first frame without a wrong alarm
+    assert _frames(u) == {"A": 0} and u.fa_frames == 1
+    assert u.sequences[0].statistic == 0.1  # the statistic of the rule declaring on the target
+    f = score_union_fixed(FUSED, PARTS, tr, {"A": TRUTHS["A"]}, FPS, th, margin=1.0)
+    assert f.sequences[0].frame == 0 and f.false_frames == 1 and f.fa_events == 1
     p = score_union(FUSED, PARTS, tr, {"A": TRUTHS["A"]}, FPS, th, margin=1.0, view="paper")
-    assert _frames(p) == {"A": None}  # the first fused declaration (frame 0) is a false alarm: a miss
+    assert _frames(p) == {"A": None}  # the first fused declaration (frame 0) has one beside: a miss
 
 
 def _simulate(tracks, truths, th, margin, view):
@@ -124,19 +127,19 @@ def _simulate(tracks, truths, th, margin, view):
     for name, t in truths.items():
         det[name] = None
         for k in range(t.n_frames):
-            decl = [(p, tracks[name][p]) for p in PARTS if tracks[name][p].stat[k] >= th[p]]
+            decl = [tracks[name][p] for p in PARTS if tracks[name][p].stat[k] >= th[p]]
             if not decl:
                 continue
-            ok = all(
+            on = [
                 bool(t.present[k]) and abs(tr.col[k] - t.x[k]) <= margin and abs(tr.row[k] - t.y[k]) <= margin
-                for _, tr in decl
-            )
+                for tr in decl
+            ]
             if view == "paper":
-                det[name] = k if ok else None
-                fa += not ok
+                det[name] = k if all(on) else None
+                fa += not all(on)
                 break
-            fa += not ok
-            if ok and det[name] is None:
+            fa += not all(on)
+            if any(on) and det[name] is None:
                 det[name] = k
     return det, fa
 
@@ -197,6 +200,11 @@ def test_fixed_thresholds_against_the_simulation(ds, h1, h2):
         for p in PARTS
     )
     assert f.fa_events <= per_rule
+    # at any thresholds: every sequence one of its rules detects, no later
+    for p in PARTS:
+        one = score_fixed(p, {n: t[p] for n, t in tracks.items()}, truths, fps, threshold=th[p], margin=1.0)
+        for a, b in zip(f.sequences, one.sequences, strict=True):
+            assert a.detected >= b.detected and (not b.detected or a.frame <= b.frame)
     assert f.summary()["thresholds"] == f"Greedy 1 ≥ {h1:g} ∨ Single-frame ≥ {h2:g}"
 
 
@@ -262,3 +270,22 @@ def test_aot_confidence_of_the_single_frame_rule_is_monotone_in_the_evidence():
     assert s == sorted(s) and all(0 < x < 1 for x in s) and s[1] == pytest.approx(0.5)
     assert s[3] < s[4] < 1 - 1e-6 + 1e-12  # not clipped flat at the shipped threshold's evidence
     assert aot_score("baseline", N) == pytest.approx(1e-6)
+
+
+def test_cross_validation_holds_out_the_fused_alarm_at_each_folds_thresholds():
+    from skysentry.evaluate.folds import cross_validate
+
+    cv = cross_validate(TRACKS, TRUTHS, FPS, PARTS, far=0.0, folds=3, seed=0, margin=1.0, gap_s=0.0)
+    rows = cv["per_fold"][FUSED]
+    assert [r["fold"] for r in rows] == [0, 1, 2]
+    detected = 0
+    for i, test in enumerate(cv["assignment"]):
+        th = {p: cv["per_fold"][p][i]["threshold"] for p in PARTS}
+        assert rows[i]["thresholds"] == th
+        det, _ = _simulate({n: TRACKS[n] for n in test}, {n: TRUTHS[n] for n in test}, th, 1.0, "continuous")
+        assert rows[i]["detected"] == sum(k is not None for k in det.values())
+        assert rows[i]["fa_events"] <= sum(cv["per_fold"][p][i]["fa_events"] for p in PARTS)
+        detected += rows[i]["detected"]
+    ho = cv["held_out"][FUSED]
+    assert ho["detected"] == detected and ho["targets"] == 3
+    assert ho["detected"] >= max(cv["held_out"][p]["detected"] for p in PARTS)

@@ -382,6 +382,7 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     from .events import DEFAULT_GAP_S
     from .fixed import score_thresholds
     from .folds import cross_validate, split_folds
+    from .fusion import with_unions
     from .report import fixed_markdown
     from .runner import StatisticsSet, collect_statistics
 
@@ -427,6 +428,7 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     cal = calibrate(st.tracks, st.truths, st.fps, cfg.rules, far=far, margin=cfg.margin, gap_s=gap)
     thresholds = {r: c.threshold for r, c in cal.items()}
     fixed = score_thresholds(st.tracks, st.truths, st.fps, thresholds, margin=cfg.margin, gap_s=gap)
+    fixed = with_unions(fixed, st.tracks, st.truths, st.fps, thresholds, margin=cfg.margin, gap_s=gap)
     cv = None
     if args.folds is not None:
         cv = cross_validate(
@@ -446,16 +448,17 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     print(fixed_markdown(fixed, "in sample"))
     if cv is not None:
         print(f"### {args.folds}-fold cross-validation by sequence (seed {args.seed})\n")
+        from .fusion import UNIONS, union_label
         from .rules import rule_label
 
         print(
             "| rule | in-sample detected | in-sample FA events / h | held-out detected | held-out FA events / h |"
         )
         print("|---|---|---|---|---|")
-        for r in cfg.rules:
+        for r in [*cfg.rules, *(u for u in UNIONS if u in cv["held_out"])]:
             ho, ins = cv["held_out"][r], fixed[r]
             print(
-                f"| {rule_label(r)} | {ins.n_detected}/{ins.n_targets} ({100 * ins.detection_rate:.0f} %) | "
+                f"| {union_label(r) if r in UNIONS else rule_label(r)} | {ins.n_detected}/{ins.n_targets} ({100 * ins.detection_rate:.0f} %) | "
                 f"{ins.fa_events} / {ins.hours:.4f} h = {ins.events_per_hour:.2f} | "
                 f"{ho['detected']}/{ho['targets']} ({100 * ho['detection_rate']:.0f} %) | "
                 f"{ho['fa_events']} / {ho['hours']:.4f} h = {ho['events_per_hour']:.2f} |"

@@ -23,6 +23,7 @@ from .calibrate import calibrate
 from .dataset import Truth
 from .events import DEFAULT_GAP_S
 from .fixed import score_thresholds
+from .fusion import score_union_fixed, unions_for
 from .zfa import RuleTrack
 
 __all__ = ["cross_validate", "split_folds"]
@@ -73,7 +74,9 @@ def cross_validate(
 
     Returns ``{"folds": K, "seed": S, "far_per_hour": R, "assignment": [[seq, ...], ...],
     "per_fold": {rule: [{fold, threshold, detected, targets, fa_events, hours}, ...]},
-    "held_out": {rule: {detected, targets, detection_rate, fa_events, hours, events_per_hour}}}``.
+    "held_out": {rule: {detected, targets, detection_rate, fa_events, hours, events_per_hour}}}``;
+    a fused alarm (:mod:`skysentry.evaluate.fusion`) whose rules are all calibrated adds its rows, each
+    rule at its fold's threshold (``thresholds`` in place of ``threshold``).
     """
     parts = split_folds(list(tracks), folds, seed)
     per_fold: dict[str, list[dict[str, Any]]] = {r: [] for r in rules}
@@ -92,6 +95,17 @@ def cross_validate(
             margin=margin,
             gap_s=gap_s,
         )
+        th = {r: c.threshold for r, c in cal.items()}
+        for name, fused in unions_for(rules).items():
+            u = score_union_fixed(
+                name, fused, {n: tracks[n] for n in test}, truths, fps, th, margin=margin, gap_s=gap_s
+            )
+            row = {"fold": i, "thresholds": {p: th[p] for p in fused}, "detected": u.n_detected,
+                   "targets": u.n_targets, "fa_events": u.fa_events, "hours": u.hours}  # fmt: skip
+            per_fold.setdefault(name, []).append(row)
+            acc = sums.setdefault(name, {"detected": 0, "targets": 0, "fa_events": 0, "hours": 0.0})
+            for key in ("detected", "targets", "fa_events", "hours"):
+                acc[key] += row[key]
         for r in rules:
             s = scores[r]
             row = {
@@ -112,5 +126,5 @@ def cross_validate(
         "gap_s": gap_s,
         "assignment": parts,
         "per_fold": per_fold,
-        "held_out": {r: _totals(sums[r]) for r in rules},
+        "held_out": {r: _totals(v) for r, v in sums.items()},
     }

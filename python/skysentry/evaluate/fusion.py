@@ -11,9 +11,11 @@ when ``G1_k ≥ h_G1`` or ``SF_k ≥ h_SF``, at the peak of each declaring rule.
 Scoring (the protocols of :mod:`skysentry.evaluate.zfa` and :mod:`skysentry.evaluate.fixed` applied to
 the fused alarm):
 
-* a fused frame is **correct** when every rule declaring in it declares at a peak inside the grown
-  truth box, and a **false alarm** when any of them declares outside it (two declarations in one frame,
-  one of them wrong, are a false alarm: the pilot sees both);
+* a fused frame **detects** the target when a rule declaring in it declares at a peak inside the
+  grown truth box, and is a **false alarm** when one of them declares outside it (two declarations in
+  one frame, one on the target and one beside it, are both: the pilot sees both alarms). In the paper
+  view, where the first declaration of a sequence decides, that first fused frame must have every
+  declaring peak on the target;
 * **zero false alarms.** In the continuous view the thresholds for which the fusion has no false alarm
   over a data set are exactly those for which each of its rules has none: the set is a product of
   half-lines, and its least element is the pair of the rules' own ZFA thresholds. In the paper view the
@@ -57,6 +59,7 @@ __all__ = [
     "score_union_fixed",
     "score_union_zfa",
     "unions_for",
+    "with_unions",
 ]
 
 #: The fused alarms the evaluator scores when all their rules are scored: name → rules.
@@ -80,28 +83,30 @@ def unions_for(rules: Sequence[str]) -> dict[str, tuple[str, ...]]:
 
 @dataclass(frozen=True)
 class _SeqFusion:
-    """One sequence under the fused alarm: the fused declaration frames, which are correct, which rule
-    declared first in each, and the frames whose declaration is a false alarm."""
+    """One sequence under the fused alarm: the fused declaration frames, those with a declaration on the
+    target (and which rule made the first of them), and those with a declaration beside it."""
 
     declared: np.ndarray  # bool per frame
-    correct: np.ndarray  # bool per frame (declared and every declaring rule correct)
-    wrong: np.ndarray  # bool per frame (some declaring rule off target)
-    first_rule: np.ndarray  # int per frame: index of the first declaring rule (−1 where none)
+    hit: np.ndarray  # bool per frame: some declaring rule on the target
+    wrong: np.ndarray  # bool per frame: some declaring rule off the target
+    hit_rule: np.ndarray  # int per frame: index of the first rule declaring on the target (−1 where none)
 
 
 def _fuse(tracks: Sequence[RuleTrack], thresholds: Sequence[float], truth: Truth, margin: float) -> _SeqFusion:
     n = truth.n_frames
     declared = np.zeros(n, bool)
+    hit = np.zeros(n, bool)
     wrong = np.zeros(n, bool)
     first = np.full(n, -1, np.int64)
     for i, (tr, h) in enumerate(zip(tracks, thresholds, strict=True)):
         with np.errstate(invalid="ignore"):
             d = tr.stat >= h  # NaN never declares
-        ok = correct_frames(tr, truth, margin)
+        ok = d & correct_frames(tr, truth, margin)
         wrong |= d & ~ok
-        first[(first < 0) & d] = i
+        first[(first < 0) & ok] = i
+        hit |= ok
         declared |= d
-    return _SeqFusion(declared, declared & ~wrong, wrong, first)
+    return _SeqFusion(declared, hit, wrong, first)
 
 
 def _check_parts(name: str, parts: Sequence[str], thresholds: Mapping[str, float]) -> list[float]:
@@ -148,9 +153,10 @@ def score_union(
     view: str,
 ) -> UnionZfaResult:
     """The fused alarm of ``parts`` (``tracks[seq][rule]``) at the given thresholds of its rules, in
-    ``view``: ``paper`` — the first fused declaration of a sequence decides (a false alarm there is a
-    miss); ``continuous`` — the first correct fused declaration. ``fa_frames`` counts the fused
-    false-alarm frames (0 at the rules' ZFA thresholds, see the module docs)."""
+    ``view``: ``paper`` — the first fused declaration of a sequence decides (a declaration beside the
+    target there is a miss); ``continuous`` — the first fused frame with a declaration on the target.
+    ``fa_frames`` counts the fused false-alarm frames (0 at the rules' ZFA thresholds, see the module
+    docs)."""
     if view not in VIEWS:
         raise InvalidValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     hs = _check_parts(name, parts, thresholds)
@@ -165,13 +171,14 @@ def score_union(
         k = -1
         if decl.size:
             if view == "paper":
-                k = int(decl[0]) if fu.correct[decl[0]] else -1
-                fa += int(not fu.correct[decl[0]])
+                ok = bool(fu.hit[decl[0]] and not fu.wrong[decl[0]])
+                k = int(decl[0]) if ok else -1
+                fa += int(not ok)
             else:
-                good = np.flatnonzero(fu.correct)
+                good = np.flatnonzero(fu.hit)
                 k = int(good[0]) if good.size else -1
         if k >= 0:
-            stat = float(trs[int(fu.first_rule[k])].stat[k])
+            stat = float(trs[int(fu.hit_rule[k])].stat[k])
             scores.append(SequenceScore(seq, name, view, truth.has_target, True, k, *detection_timing(truth, fps[seq], k), stat))
         else:
             scores.append(SequenceScore(seq, name, view, truth.has_target, False, None, None, None, None, None))
@@ -217,6 +224,7 @@ class UnionFixedResult(FixedResult):
 
     def summary(self) -> dict[str, object]:
         d = super().summary()
+        d["threshold"] = None  # (no single one: JSON has no NaN)
         d["thresholds"] = union_thresholds_label(self.parts)
         return d
 
@@ -233,8 +241,10 @@ def score_union_fixed(
     gap_s: float = DEFAULT_GAP_S,
 ) -> UnionFixedResult:
     """The fused alarm at fixed thresholds of its rules, scored as
-    :func:`skysentry.evaluate.fixed.score_fixed` scores one rule: the first correct fused declaration,
-    false-alarm events (runs of fused false-alarm frames, gaps ≤ ``gap_s`` merged) and false frames."""
+    :func:`skysentry.evaluate.fixed.score_fixed` scores one rule: the first fused frame with a
+    declaration on the target, false-alarm events (runs of fused false-alarm frames, gaps ≤ ``gap_s``
+    merged) and false frames — so it detects every sequence one of its rules detects, no later, at
+    any thresholds."""
     hs = _check_parts(name, parts, thresholds)
     out = []
     for seq, t in tracks.items():
@@ -245,10 +255,10 @@ def score_union_fixed(
         events = count_events(f, 1.0, gap_frames(gap_s, fps[seq]))
         false = int(fu.wrong.sum())
         hours = truth.n_frames / fps[seq] / 3600.0
-        good = np.flatnonzero(fu.correct)
+        good = np.flatnonzero(fu.hit)
         if good.size:
             k = int(good[0])
-            stat = float(trs[int(fu.first_rule[k])].stat[k])
+            stat = float(trs[int(fu.hit_rule[k])].stat[k])
             timing = detection_timing(truth, fps[seq], k)
             out.append(FixedSequenceScore(seq, name, math.nan, truth.has_target, True, k, *timing, stat, events, false, hours))
         else:
@@ -261,3 +271,19 @@ def score_union_fixed(
         rule=name, threshold=math.nan, sequences=tuple(out), gap_s=gap_s, parts=tuple(zip(parts, hs, strict=True))
     )
 
+
+def with_unions(
+    fixed: dict[str, FixedResult],
+    tracks: Mapping[str, Mapping[str, RuleTrack]],
+    truths: Mapping[str, Truth],
+    fps: Mapping[str, float],
+    thresholds: Mapping[str, float],
+    *,
+    margin: float,
+    gap_s: float = DEFAULT_GAP_S,
+) -> dict[str, FixedResult]:
+    """``fixed`` (rules at fixed ``thresholds``) with every fused alarm of :data:`UNIONS` whose rules
+    are all among ``thresholds`` added, at theirs (:func:`score_union_fixed`)."""
+    for name, parts in unions_for(list(thresholds)).items():
+        fixed[name] = score_union_fixed(name, parts, tracks, truths, fps, thresholds, margin=margin, gap_s=gap_s)
+    return fixed

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._io import atomic_open, atomic_path, csv_ready
-from .fusion import UNIONS, score_union_fixed, union_label, unions_for
+from .fusion import UNIONS, union_label, with_unions
 from .rules import rule_label
 
 if TYPE_CHECKING:
@@ -367,11 +367,7 @@ def fixed_scores(
     from .fixed import score_thresholds
 
     fixed = score_thresholds(ev.tracks, ev.truths, ev.fps, thresholds, margin=margin, gap_s=gap_s)
-    for name, parts in unions_for(list(thresholds)).items():
-        fixed[name] = score_union_fixed(
-            name, parts, ev.tracks, ev.truths, ev.fps, thresholds, margin=margin, gap_s=gap_s
-        )
-    return fixed
+    return with_unions(fixed, ev.tracks, ev.truths, ev.fps, thresholds, margin=margin, gap_s=gap_s)
 
 
 def write_report(
