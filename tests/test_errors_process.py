@@ -117,29 +117,25 @@ def test_signal_during_demo_leaves_nothing(tmp_path: Path, sig: signal.Signals, 
     (``timeout``, a scheduler, systemd) and SIGHUP (a closed terminal), which used to end the process
     at once and leave the hidden staging folder: they clean up as Ctrl-C does and exit with 128 + the
     signal's number, as a process killed by it would."""
-    for _attempt in range(3):
-        p = subprocess.Popen(
-            _cmd("demo", "--out", "demo", "--size", "320x240", "--no-video"),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=ENV,
-            cwd=tmp_path,
-        )
-        end = time.monotonic() + 120
-        while time.monotonic() < end and p.poll() is None:
-            if any((d / "config.json").exists() for d in tmp_path.glob(".demo.*.tmp")):
-                break
-            time.sleep(0.005)
-        assert p.poll() is None, "the demo ended before the signal could be sent"
-        p.send_signal(sig)
-        _, err = p.communicate(timeout=60)
-        if p.returncode != 0:
+    p = subprocess.Popen(
+        _cmd("demo", "--out", "demo", "--size", "320x240", "--no-video"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        cwd=tmp_path,
+        # the signal at its default in the command, as from a terminal: a test run under `nohup` (or any
+        # parent that ignores SIGHUP) passes the ignored disposition on, and the command rightly keeps it
+        preexec_fn=lambda: signal.signal(sig, signal.SIG_DFL),
+    )
+    end = time.monotonic() + 120
+    while time.monotonic() < end and p.poll() is None:
+        if any((d / "config.json").exists() for d in tmp_path.glob(".demo.*.tmp")):
             break
-        # a signal that lands after the outputs are committed (a loaded machine delivers it late): the
-        # run is complete, with every output and no staging folder left — a race, not a failure; again
-        assert sorted(os.listdir(tmp_path)) == ["demo"] and (tmp_path / "demo" / "report.html").exists(), err
-        shutil.rmtree(tmp_path / "demo")
+        time.sleep(0.005)
+    assert p.poll() is None, "the demo ended before the signal could be sent"
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
     assert p.returncode == rc, err
     assert err.strip().splitlines()[-1] == f"skysentry: error: {line}" and "Traceback" not in err
     assert sorted(os.listdir(tmp_path)) == [], os.listdir(tmp_path)
