@@ -217,6 +217,20 @@ def test_bad_inputs_are_typed_errors():
         score_union(FUSED, PARTS, TRACKS, TRUTHS, FPS, {"greedy1": 1, "baseline": 1}, margin=1.0, view="x")
     with pytest.raises(InvalidValueError, match="needs at least one rule"):
         score_union(FUSED, (), TRACKS, TRUTHS, FPS, {}, margin=1.0, view="paper")
+    ok = {"greedy1": 0.5, "baseline": 1.0}
+    with pytest.raises(InvalidValueError, match=r"tracks\['A'\]: no track of the rule 'baseline'"):
+        score_union(FUSED, PARTS, {"A": {"greedy1": TRACKS["A"]["greedy1"]}}, TRUTHS, FPS, ok, margin=1.0, view="paper")
+    with pytest.raises(InvalidValueError, match="truths: no truth for sequence 'A'"):
+        score_union_fixed(FUSED, PARTS, TRACKS, {}, FPS, ok, margin=1.0)
+    with pytest.raises(InvalidValueError, match=r"fps\['A'\]: must be a finite number > 0"):
+        score_union_fixed(FUSED, PARTS, TRACKS, TRUTHS, {**FPS, "A": 0.0}, ok, margin=1.0)
+    with pytest.raises(InvalidValueError, match="margin: must be a finite number >= 0"):
+        score_union(FUSED, PARTS, TRACKS, TRUTHS, FPS, ok, margin=-1.0, view="paper")
+    with pytest.raises(InvalidValueError, match="tracks: expected a mapping"):
+        score_union_fixed(FUSED, PARTS, [TRACKS], TRUTHS, FPS, ok, margin=1.0)
+    # numpy scalars are the numbers they hold
+    f32 = score_union_fixed(FUSED, PARTS, TRACKS, TRUTHS, FPS, {"greedy1": np.float32(0.7), "baseline": np.int64(5)}, margin=1.0)
+    assert f32.parts == (("greedy1", float(np.float32(0.7))), ("baseline", 5.0))
     results = evaluate_tracks(TRACKS, TRUTHS, FPS, rules=("greedy1",), margin=1.0)
     with pytest.raises(InvalidValueError, match="baseline not scored in the paper view"):
         score_union_zfa(FUSED, PARTS, results, TRACKS, TRUTHS, FPS, margin=1.0, view="paper")

@@ -42,12 +42,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._numbers import real_number
 from ..errors import InvalidValueError
 from .dataset import Truth
 from .events import DEFAULT_GAP_S, count_events, gap_frames
 from .fixed import FixedResult, FixedSequenceScore, detection_timing
 from .rules import rule_label
-from .zfa import VIEWS, RuleTrack, SequenceScore, ZfaResult, correct_frames
+from .zfa import VIEWS, RuleTrack, SequenceScore, ZfaResult, check_scoring_inputs, correct_frames
 
 __all__ = [
     "UNIONS",
@@ -109,18 +110,41 @@ def _fuse(tracks: Sequence[RuleTrack], thresholds: Sequence[float], truth: Truth
     return _SeqFusion(declared, hit, wrong, first)
 
 
-def _check_parts(name: str, parts: Sequence[str], thresholds: Mapping[str, float]) -> list[float]:
+def _check_parts(
+    name: str,
+    parts: Sequence[str],
+    thresholds: Mapping[str, float],
+    tracks: Mapping[str, Mapping[str, RuleTrack]],
+    truths: Mapping[str, Truth],
+    fps: Mapping[str, float],
+    margin: float,
+) -> tuple[list[float], dict[str, float], float]:
+    """The thresholds of ``parts`` as floats, the frame rates and the margin, after the checks every
+    scoring function makes (:func:`~skysentry.evaluate.zfa.check_scoring_inputs`, for each rule's
+    tracks): typed errors naming the argument, before any work."""
     if not parts:
         raise InvalidValueError(f"{name}: a fusion needs at least one rule")
-    out = []
+    if not isinstance(thresholds, Mapping):
+        raise InvalidValueError(f"{name}: thresholds must be a mapping rule → threshold")
+    hs = []
     for p in parts:
         if p not in thresholds:
             raise InvalidValueError(f"{name}: no threshold for its rule {p!r}")
-        h = thresholds[p]
-        if not isinstance(h, int | float) or math.isnan(h):
-            raise InvalidValueError(f"{name}: threshold of {p!r} must be a number (±inf allowed), got {h!r}")
-        out.append(float(h))
-    return out
+        h = real_number(thresholds[p])
+        if h is None or math.isnan(h):
+            raise InvalidValueError(
+                f"{name}: threshold of {p!r} must be a number (±inf allowed), got {thresholds[p]!r}"
+            )
+        hs.append(h)
+    if not isinstance(tracks, Mapping):
+        raise InvalidValueError(f"tracks: expected a mapping of sequence names, got {type(tracks).__name__}")
+    rates: dict[str, float] = {}
+    for p in parts:
+        bad = [s for s, t in tracks.items() if not isinstance(t, Mapping) or p not in t]
+        if bad:
+            raise InvalidValueError(f"tracks[{bad[0]!r}]: no track of the rule {p!r}")
+        rates, margin = check_scoring_inputs({s: t[p] for s, t in tracks.items()}, truths, fps, margin=margin)
+    return hs, rates, margin
 
 
 @dataclass(frozen=True)
@@ -159,7 +183,7 @@ def score_union(
     docs)."""
     if view not in VIEWS:
         raise InvalidValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
-    hs = _check_parts(name, parts, thresholds)
+    hs, fps, margin = _check_parts(name, parts, thresholds, tracks, truths, fps, margin)
     scores = []
     fa = 0
     for seq, t in tracks.items():
@@ -245,7 +269,7 @@ def score_union_fixed(
     declaration on the target, false-alarm events (runs of fused false-alarm frames, gaps ≤ ``gap_s``
     merged) and false frames — so it detects every sequence one of its rules detects, no later, at
     any thresholds."""
-    hs = _check_parts(name, parts, thresholds)
+    hs, fps, margin = _check_parts(name, parts, thresholds, tracks, truths, fps, margin)
     out = []
     for seq, t in tracks.items():
         truth = truths[seq]
