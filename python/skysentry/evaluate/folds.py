@@ -23,7 +23,7 @@ from .calibrate import calibrate
 from .dataset import Truth
 from .events import DEFAULT_GAP_S
 from .fixed import score_thresholds
-from .fusion import score_union_fixed, unions_for
+from .fusion import UNIONS, with_unions
 from .zfa import RuleTrack
 
 __all__ = ["cross_validate", "split_folds"]
@@ -87,38 +87,24 @@ def cross_validate(
         cal = calibrate(
             {n: tracks[n] for n in train}, truths, fps, rules, far=far, margin=margin, gap_s=gap_s
         )
-        scores = score_thresholds(
-            {n: tracks[n] for n in test},
-            truths,
-            fps,
-            {r: c.threshold for r, c in cal.items()},
-            margin=margin,
-            gap_s=gap_s,
-        )
         th = {r: c.threshold for r, c in cal.items()}
-        for name, fused in unions_for(rules).items():
-            u = score_union_fixed(
-                name, fused, {n: tracks[n] for n in test}, truths, fps, th, margin=margin, gap_s=gap_s
-            )
-            row = {"fold": i, "thresholds": {p: th[p] for p in fused}, "detected": u.n_detected,
-                   "targets": u.n_targets, "fa_events": u.fa_events, "hours": u.hours}  # fmt: skip
-            per_fold.setdefault(name, []).append(row)
-            acc = sums.setdefault(name, {"detected": 0, "targets": 0, "fa_events": 0, "hours": 0.0})
-            for key in ("detected", "targets", "fa_events", "hours"):
-                acc[key] += row[key]
-        for r in rules:
-            s = scores[r]
+        test_tracks = {n: tracks[n] for n in test}
+        scores = score_thresholds(test_tracks, truths, fps, th, margin=margin, gap_s=gap_s)
+        scores = with_unions(scores, test_tracks, truths, fps, th, margin=margin, gap_s=gap_s)
+        for r, sc in scores.items():
+            fused = UNIONS.get(r)
             row = {
                 "fold": i,
-                "threshold": cal[r].threshold,
-                "detected": s.n_detected,
-                "targets": s.n_targets,
-                "fa_events": s.fa_events,
-                "hours": s.hours,
+                **({"thresholds": {p: th[p] for p in fused}} if fused else {"threshold": th[r]}),
+                "detected": sc.n_detected,
+                "targets": sc.n_targets,
+                "fa_events": sc.fa_events,
+                "hours": sc.hours,
             }
-            per_fold[r].append(row)
+            per_fold.setdefault(r, []).append(row)
+            acc = sums.setdefault(r, {"detected": 0, "targets": 0, "fa_events": 0, "hours": 0.0})
             for key in ("detected", "targets", "fa_events", "hours"):
-                sums[r][key] += row[key]
+                acc[key] += row[key]
     return {
         "folds": folds,
         "seed": seed,

@@ -295,8 +295,8 @@ def write_review(
                 "latency_p90_s", "fa_events", "events_per_hour", "false_frames")  # fmt: skip
         parts.append(
             _table(
-                [{k: (sm := r.summary()).get("thresholds" if k == "threshold" else k, sm[k]) for k in keys}
-                 for r in fixed.values()],
+                [{k: sm.get("thresholds") or sm[k] if k == "threshold" else sm[k] for k in keys}
+                 for sm in (r.summary() for r in fixed.values())],
                 "At the fixed thresholds",
             )  # fmt: skip
         )
