@@ -1,5 +1,6 @@
-"""The fused alarm Greedy 1 ∨ single-frame (skysentry.evaluate.fusion) against a frame-by-frame simulation
-of the two rules, hand-built cases, and the report / CLI rows."""
+"""The fused alarms Greedy 1 ∨ single-frame and Greedy 1 ∨ Greedy 2 ∨ ISD ∨ single-frame (the detector's own
+alarm; skysentry.evaluate.fusion) against a frame-by-frame simulation of their rules, hand-built cases, and the
+report / CLI rows."""
 
 from __future__ import annotations
 
@@ -35,6 +36,15 @@ from skysentry.evaluate.zfa import RuleTrack
 N = math.nan
 FUSED = "greedy1|baseline"
 PARTS = ("greedy1", "baseline")
+ANY = "greedy1|greedy2|isd|baseline"
+ANY_PARTS = ("greedy1", "greedy2", "isd", "baseline")
+#: every rule's levels in the random data sets (a window mass, ζ, −log10 of the out-of-image mass, evidence)
+LEVELS = {
+    "greedy1": [0.1, 0.3, 0.5, 0.7, 0.9],
+    "greedy2": [-0.2, 0.0, 0.2, 0.4],
+    "isd": [0.5, 1.0, 2.0, 4.0],
+    "baseline": [1.0, 2.0, 4.0, 8.0],
+}
 
 
 def _truth(present, x, rng=None):
@@ -120,14 +130,14 @@ def test_two_declarations_in_one_frame_one_wrong_are_a_detection_and_a_false_ala
     assert _frames(p) == {"A": None}  # the first fused declaration (frame 0) has one beside: a miss
 
 
-def _simulate(tracks, truths, th, margin, view):
-    """The fused alarm frame by frame (independent of fusion.py): per sequence the detection frame and the
-    number of false-alarm frames."""
+def _simulate(tracks, truths, th, margin, view, parts=PARTS):
+    """The fused alarm of ``parts`` frame by frame (independent of fusion.py): per sequence the detection
+    frame and the number of false-alarm frames."""
     det, fa = {}, 0
     for name, t in truths.items():
         det[name] = None
         for k in range(t.n_frames):
-            decl = [tracks[name][p] for p in PARTS if tracks[name][p].stat[k] >= th[p]]
+            decl = [tracks[name][p] for p in parts if tracks[name][p].stat[k] >= th[p]]
             if not decl:
                 continue
             on = [
@@ -151,7 +161,7 @@ def datasets(draw):
         n = draw(st.integers(1, 10))
         pres = draw(st.lists(st.booleans(), min_size=n, max_size=n))
         seq = {}
-        for p, levels in (("greedy1", [0.1, 0.3, 0.5, 0.7, 0.9]), ("baseline", [1.0, 2.0, 4.0, 8.0])):
+        for p, levels in LEVELS.items():
             stat = draw(st.lists(st.sampled_from(levels), min_size=n, max_size=n))
             on = draw(st.lists(st.booleans(), min_size=n, max_size=n))
             seq[p] = _track(stat, on)
@@ -160,52 +170,68 @@ def datasets(draw):
 
 
 @settings(max_examples=200, deadline=None)
-@given(datasets(), st.sampled_from(["paper", "continuous"]))
-def test_fusion_at_zfa_has_no_false_alarm_and_detects_the_earlier_of_its_rules(ds, view):
+@given(datasets(), st.sampled_from(["paper", "continuous"]), st.sampled_from([FUSED, ANY]))
+def test_fusion_at_zfa_has_no_false_alarm_and_detects_the_earlier_of_its_rules(ds, view, name):
     tracks, truths, fps = ds
-    results = evaluate_tracks(tracks, truths, fps, rules=PARTS, margin=1.0)
-    u = score_union_zfa(FUSED, PARTS, results, tracks, truths, fps, margin=1.0, view=view)
-    th = {p: results[(p, view)].threshold for p in PARTS}
-    det, fa = _simulate(tracks, truths, th, 1.0, view)
+    parts = UNIONS[name]
+    results = evaluate_tracks(tracks, truths, fps, rules=ANY_PARTS, margin=1.0)
+    u = score_union_zfa(name, parts, results, tracks, truths, fps, margin=1.0, view=view)
+    th = {p: results[(p, view)].threshold for p in parts}
+    det, fa = _simulate(tracks, truths, th, 1.0, view, parts)
     assert fa == 0 and u.fa_frames == 0
     assert _frames(u) == det
-    # never fewer sequences, never later, than either rule
-    for p in PARTS:
+    # never fewer sequences, never later, than any of its rules
+    for p in parts:
         for a, b in zip(u.sequences, results[(p, view)].sequences, strict=True):
             assert a.detected >= b.detected
             if b.detected:
                 assert a.frame <= b.frame
-    # continuous view: the pair is the least zero-false-alarm point — lowering either threshold to a false
+    # continuous view: the tuple is the least zero-false-alarm point — lowering any threshold to a false
     # alarm's statistic (where there is one) brings a false alarm (in the paper view a rule's false alarm
-    # after the other's first declaration does not count, so the set can reach below the pair)
-    for p in PARTS if view == "continuous" else ():
+    # after another's first declaration does not count, so the set can reach below the tuple)
+    for p in parts if view == "continuous" else ():
         lim = results[(p, view)].limiting
         if lim is not None:
             lower = {**th, p: lim.statistic}
-            assert _simulate(tracks, truths, lower, 1.0, view)[1] > 0
+            assert _simulate(tracks, truths, lower, 1.0, view, parts)[1] > 0
+    # the detector's alarm is never later than Greedy 1 ∨ single-frame at their zero-false-alarm points
+    if name == ANY:
+        two = score_union_zfa(FUSED, PARTS, results, tracks, truths, fps, margin=1.0, view="continuous")
+        four = u if view == "continuous" else score_union_zfa(ANY, ANY_PARTS, results, tracks, truths, fps, margin=1.0, view="continuous")
+        for a, b in zip(four.sequences, two.sequences, strict=True):
+            assert a.detected >= b.detected and (not b.detected or a.frame <= b.frame)
 
 
 @settings(max_examples=100, deadline=None)
-@given(datasets(), st.sampled_from([0.3, 0.5, 0.9]), st.sampled_from([2.0, 4.0, 8.0]))
-def test_fixed_thresholds_against_the_simulation(ds, h1, h2):
+@given(
+    datasets(),
+    st.sampled_from([0.3, 0.5, 0.9]),
+    st.sampled_from([2.0, 4.0, 8.0]),
+    st.sampled_from([0.0, 0.3]),
+    st.sampled_from([1.0, 3.0]),
+    st.sampled_from([FUSED, ANY]),
+)
+def test_fixed_thresholds_against_the_simulation(ds, h1, h2, h3, h4, name):
     tracks, truths, fps = ds
-    th = {"greedy1": h1, "baseline": h2}
-    f = score_union_fixed(FUSED, PARTS, tracks, truths, fps, th, margin=1.0, gap_s=0.0)
-    det, fa = _simulate(tracks, truths, th, 1.0, "continuous")
+    parts = UNIONS[name]
+    th = {"greedy1": h1, "baseline": h2, "greedy2": h3, "isd": h4}
+    f = score_union_fixed(name, parts, tracks, truths, fps, th, margin=1.0, gap_s=0.0)
+    det, fa = _simulate(tracks, truths, th, 1.0, "continuous", parts)
     assert {s.sequence: s.frame for s in f.sequences} == det
     assert f.false_frames == fa
     # with no gap merged an event is a run of consecutive false-alarm frames; at most the rules' events summed
     per_rule = sum(
         score_fixed(p, {n: t[p] for n, t in tracks.items()}, truths, fps, threshold=th[p], margin=1.0, gap_s=0.0).fa_events
-        for p in PARTS
+        for p in parts
     )
     assert f.fa_events <= per_rule
     # at any thresholds: every sequence one of its rules detects, no later
-    for p in PARTS:
+    for p in parts:
         one = score_fixed(p, {n: t[p] for n, t in tracks.items()}, truths, fps, threshold=th[p], margin=1.0)
         for a, b in zip(f.sequences, one.sequences, strict=True):
             assert a.detected >= b.detected and (not b.detected or a.frame <= b.frame)
-    assert f.summary()["thresholds"] == f"Greedy 1 ≥ {h1:g} ∨ Single-frame ≥ {h2:g}"
+    want = {"greedy1": f"Greedy 1 ≥ {h1:g}", "greedy2": f"Greedy 2 ≥ {h3:g}", "isd": f"ISD ≥ {h4:g}", "baseline": f"Single-frame ≥ {h2:g}"}
+    assert f.summary()["thresholds"] == " ∨ ".join(want[p] for p in parts)
 
 
 def test_bad_inputs_are_typed_errors():
@@ -237,9 +263,20 @@ def test_bad_inputs_are_typed_errors():
 
 
 def test_only_fusions_whose_rules_are_all_scored():
-    assert unions_for(("greedy1", "greedy2", "isd", "baseline")) == {FUSED: PARTS}
+    assert unions_for(("greedy1", "greedy2", "isd", "baseline")) == {FUSED: PARTS, ANY: ANY_PARTS}
+    assert unions_for(("greedy1", "baseline")) == {FUSED: PARTS}
     assert unions_for(("greedy1", "greedy2")) == {}
-    assert set(UNIONS) == {FUSED} and union_label(FUSED) == "Greedy 1 ∨ Single-frame"
+    assert set(UNIONS) == {FUSED, ANY} and union_label(FUSED) == "Greedy 1 ∨ Single-frame"
+    assert union_label(ANY) == "Greedy 1 ∨ Greedy 2 ∨ ISD ∨ Single-frame"
+
+
+def test_the_detectors_alarm_is_every_rule_of_the_shipped_thresholds():
+    # the fused alarm named the detector's is the set of rules the real profile declares at the shipped
+    # thresholds (a declaration of any rule with a threshold raises the detector's alarm)
+    from skysentry.detect.config import real_thresholds
+
+    # (the detector's key of the ISD threshold, −log10 of the out-of-image mass, is ``isd_log10``)
+    assert {"isd" if k == "isd_log10" else k for k in real_thresholds()} == set(ANY_PARTS)
 
 
 def _evaluation(rules=PARTS) -> Evaluation:
@@ -303,3 +340,31 @@ def test_cross_validation_holds_out_the_fused_alarm_at_each_folds_thresholds():
     ho = cv["held_out"][FUSED]
     assert ho["detected"] == detected and ho["targets"] == 3
     assert ho["detected"] >= max(cv["held_out"][p]["detected"] for p in PARTS)
+
+
+def test_evaluation_of_every_rule_reports_the_detectors_alarm(tmp_path):
+    from skysentry.evaluate.report import write_report
+
+    # Greedy 2 as Greedy 1 one frame later; the ISD sees sequence B at frame 2, before Greedy 1 (frame 4)
+    tracks = {
+        n: {
+            **t,
+            "greedy2": RuleTrack(stat=np.r_[0.0, t["greedy1"].stat[:-1]], row=t["greedy1"].row, col=t["greedy1"].col),
+            "isd": _track([0.0, 0.0, 3.0, 3.0, 3.0] if n == "B" else [0.0] * len(t["greedy1"].stat), [1] * len(t["greedy1"].stat)),
+        }
+        for n, t in TRACKS.items()
+    }
+    st_ = StatisticsSet(tracks=tracks, truths=TRUTHS, fps=FPS)
+    ev = evaluation_from_statistics(st_, EvaluateConfig(rules=ANY_PARTS, margin=1.0))
+    assert set(ev.unions) == {(u, v) for u in (FUSED, ANY) for v in ("paper", "continuous")}
+    four = {s.sequence: s.frame for s in ev.unions[(ANY, "continuous")].sequences}
+    two = {s.sequence: s.frame for s in ev.unions[(FUSED, "continuous")].sequences}
+    assert two == {"A": 2, "B": 4, "C": 1} and four == {"A": 2, "B": 2, "C": 1}
+    cfg = EvaluateConfig(rules=ANY_PARTS, margin=1.0)
+    write_report(ev, cfg, tmp_path)
+    md = (tmp_path / "summary.md").read_text()
+    assert sum(line.startswith("| Greedy 1 ∨ Greedy 2 ∨ ISD ∨ Single-frame |") for line in md.splitlines()) == 2
+    with open(tmp_path / "per_sequence.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["rule"] == ANY and r["view"] == "continuous"]
+    assert [r["frame"] for r in rows] == ["2", "2", "1"]
+    assert (tmp_path / "fig6.png").stat().st_size > 0

@@ -6,7 +6,8 @@ frames; the single-frame rule on the same noise-normalised evidence (confirmed 2
 a target that appears strongly — on ``paper15`` every intruder appears at frame 180 in one step, and the
 single-frame rule sees it tens of frames before the filter has concentrated its mass (docs/evaluation.md,
 "`paper15` under the real-video profile"). The fusion **Greedy 1 ∨ single-frame** declares at frame ``k``
-when ``G1_k ≥ h_G1`` or ``SF_k ≥ h_SF``, at the peak of each declaring rule.
+when ``G1_k ≥ h_G1`` or ``SF_k ≥ h_SF``, at the peak of each declaring rule (any number of rules
+fuse the same way).
 
 Scoring (the protocols of :mod:`skysentry.evaluate.zfa` and :mod:`skysentry.evaluate.fixed` applied to
 the fused alarm):
@@ -18,16 +19,24 @@ the fused alarm):
   declaring peak on the target;
 * **zero false alarms.** In the continuous view the thresholds for which the fusion has no false alarm
   over a data set are exactly those for which each of its rules has none: the set is a product of
-  half-lines, and its least element is the pair of the rules' own ZFA thresholds. In the paper view the
-  pair is zero-false-alarm too (at those thresholds the first declaration of each rule is correct, so
-  the first fused declaration — the earlier of the two — is too), but not always the least such point
-  (a rule's false alarm after the other's first declaration does not count there). The fusion is scored
-  at that pair in both views, so at ZFA it detects every sequence that one of its rules detects, at the
+  half-lines, and its least element is the tuple of the rules' own ZFA thresholds. In the paper view
+  that tuple is zero-false-alarm too (at those thresholds the first declaration of each rule is correct,
+  so the first fused declaration — the earliest of theirs — is too), but not always the least such point
+  (a rule's false alarm after another's first declaration does not count there). The fusion is scored
+  at that tuple in both views, so at ZFA it detects every sequence that one of its rules detects, at the
   earlier of their frames: **never fewer sequences, never later, than its best rule** — on any data
   set, not only the one a threshold was read off;
 * **fixed thresholds** (a thresholds file): each rule at its calibrated threshold; false-alarm events are
   the runs of fused false-alarm frames (gaps merged as for one rule), so the fused rate is at most the sum
-  of the rules' rates. A user who must hold a total rate R calibrates each rule at R / 2.
+  of the rules' rates. A user who must hold a total rate R calibrates each of n rules at R / n.
+
+Two fusions are scored (:data:`UNIONS`): **Greedy 1 ∨ single-frame**, the filter's best rule with the
+rule that complements it, and **Greedy 1 ∨ Greedy 2 ∨ ISD ∨ single-frame**, the alarm the real-profile
+detector actually raises with the shipped thresholds (a declaration of any rule that has a threshold).
+The second can only be earlier than the first at its zero-false-alarm point (the same argument, over
+four half-lines) and, at fixed thresholds, pays for it in false-alarm exposure: the union of four rules'
+events. For the paper profile the single-frame statistic is the evaluator's baseline (the morphology
+maximum), not a detector rule, so both rows are views of the evaluator there, not its detector's alarm.
 
 There is no single fused statistic (the rules' scales differ: a window mass near 1 and an evidence in
 noise levels), so the fusion has no operating curve of its own and no threshold in a thresholds file:
@@ -63,8 +72,13 @@ __all__ = [
     "with_unions",
 ]
 
-#: The fused alarms the evaluator scores when all their rules are scored: name → rules.
-UNIONS: dict[str, tuple[str, ...]] = {"greedy1|baseline": ("greedy1", "baseline")}
+#: The fused alarms the evaluator scores when all their rules are scored: name → rules. The last is the
+#: real-profile detector's own alarm with the shipped thresholds, which hold every rule: a declaration of
+#: any of them raises it (docs/detection.md); the first is its two complementary rules alone.
+UNIONS: dict[str, tuple[str, ...]] = {
+    "greedy1|baseline": ("greedy1", "baseline"),
+    "greedy1|greedy2|isd|baseline": ("greedy1", "greedy2", "isd", "baseline"),
+}
 
 
 def union_label(name: str) -> str:
