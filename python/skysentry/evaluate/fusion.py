@@ -24,7 +24,7 @@ the fused alarm):
   so the first fused declaration — the earliest of theirs — is too), but not always the least such point
   (a rule's false alarm after another's first declaration does not count there). The fusion is scored
   at that tuple in both views, so at ZFA it detects every sequence that one of its rules detects, at the
-  earlier of their frames: **never fewer sequences, never later, than its best rule** — on any data
+  earliest of their frames: **never fewer sequences, never later, than its best rule** — on any data
   set, not only the one a threshold was read off;
 * **fixed thresholds** (a thresholds file): each rule at its calibrated threshold; false-alarm events are
   the runs of fused false-alarm frames (gaps merged as for one rule), so the fused rate is at most the sum
