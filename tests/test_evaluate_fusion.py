@@ -194,11 +194,11 @@ def test_fusion_at_zfa_has_no_false_alarm_and_detects_the_earlier_of_its_rules(d
         if lim is not None:
             lower = {**th, p: lim.statistic}
             assert _simulate(tracks, truths, lower, 1.0, view, parts)[1] > 0
-    # the detector's alarm is never later than Greedy 1 ∨ single-frame at their zero-false-alarm points
+    # the detector's alarm is never later than Greedy 1 ∨ single-frame at their zero-false-alarm points, in
+    # either view (in the paper view each rule's first declaration is correct at its own threshold)
     if name == ANY:
-        two = score_union_zfa(FUSED, PARTS, results, tracks, truths, fps, margin=1.0, view="continuous")
-        four = u if view == "continuous" else score_union_zfa(ANY, ANY_PARTS, results, tracks, truths, fps, margin=1.0, view="continuous")
-        for a, b in zip(four.sequences, two.sequences, strict=True):
+        two = score_union_zfa(FUSED, PARTS, results, tracks, truths, fps, margin=1.0, view=view)
+        for a, b in zip(u.sequences, two.sequences, strict=True):
             assert a.detected >= b.detected and (not b.detected or a.frame <= b.frame)
 
 
