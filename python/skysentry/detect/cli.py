@@ -155,6 +155,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="real profile: learning rate of the clutter background (default 0.05; off = no clutter model)",
     )
     p.add_argument(
+        "--defect-frames",
+        metavar="N|off",
+        help="real profile: frames a one-pixel spike must stay put while the scene moves to be taken for a "
+        "stuck sensor pixel and removed (default 10; off = no defect removal)",
+    )
+    p.add_argument(
         "--confirm", metavar="M/N", help="real profile: M-of-N confirmation, M/N for every rule or RULE=M/N,… "
         "(rules greedy1, greedy2, isd, baseline; default greedy1=1/1,greedy2=1/1,isd=2/3,baseline=2/3; 1/1 = off)"
     )
@@ -240,6 +246,22 @@ def parse_p_stay(text: str) -> float | None:
     return v
 
 
+def parse_defect_frames(text: str) -> int | None:
+    """``--defect-frames`` value: a number of frames in [2, 255], or ``off`` (None)."""
+    from ..errors import InvalidValueError
+    from .defects import MAX_FRAMES
+
+    if text.strip().lower() in ("off", "none"):
+        return None
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if not 2 <= v <= MAX_FRAMES:
+        raise InvalidValueError(f"--defect-frames: expected an integer in [2, {MAX_FRAMES}] or 'off', got '{text}'")
+    return v
+
+
 def parse_clutter_alpha(text: str) -> float | None:
     """``--clutter-alpha`` value: a learning rate, or ``off`` (None)."""
     from ..errors import InvalidValueError
@@ -309,6 +331,8 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["bank"] = args.bank
     if args.clutter_alpha is not None:
         over["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
+    if args.defect_frames is not None:
+        over["defect_frames"] = parse_defect_frames(args.defect_frames)
     if args.confirm is not None:
         over["confirm"] = parse_confirm(args.confirm)
     if args.scales is not None:
@@ -354,6 +378,7 @@ def _build_config(args: argparse.Namespace) -> Any:
             "polarity": "--polarity",
             "patch": "--patch",
             "clutter_alpha": "--clutter-alpha",
+            "defect_frames": "--defect-frames",
             "confirm": "--confirm",
             "profile": "--profile",
             "motion": "--motion",

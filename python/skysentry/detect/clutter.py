@@ -192,6 +192,7 @@ class ClutterBackground:
         self._bg: np.ndarray | None = None
         self._spare: np.ndarray | None = None  # a buffer for the next background (update_evidence)
         self._carry = [0.0, 0.0]
+        self.last_shift = (0, 0)
 
     def reset(self) -> None:
         self._bg = None
@@ -199,6 +200,9 @@ class ClutterBackground:
         self._bg_image = None
         self._carry = [0.0, 0.0]
         self.corrections = 0
+        #: the whole-pixel shift ``(iy, ix)`` the background took at the last frame (motion and
+        #: registration): how far the scene moved against the image (:mod:`.defects` reads it)
+        self.last_shift = (0, 0)
 
     @property
     def background(self) -> np.ndarray | None:
@@ -222,6 +226,7 @@ class ClutterBackground:
             if oy or ox:
                 self.corrections += 1
                 iy, ix = iy + oy, ix + ox
+        self.last_shift = (iy, ix)
         return iy, ix
 
     def update_evidence(

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._io import atomic_open, read_json
 from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
+from .defects import check_defects
 
 __all__ = [
     "BANKS",
@@ -415,6 +416,12 @@ class DetectorConfig:
         the peak on the large thermal aircraft it never reached, but costs the ISD (67 → 48) and the
         small synthetic targets of ``paper15`` (15 → 13 of 15, 220 m later); ``(1, 4)`` the same
         104 / 104 with the ISD at 62, but ``paper15`` seed 1 at 10 of 15 — so it is an option.
+    defect_frames, defect_motion, defect_contrast
+        Real profile: defective sensor pixels (:mod:`skysentry.detect.defects`). A pixel of the
+        evidence that has been an isolated spike (more than ``defect_contrast`` noise levels above its
+        8 neighbours) at the same place for ``defect_frames`` consecutive frames, while the camera
+        moved at least ``defect_motion`` px, is a stuck or hot pixel. Its evidence is replaced by its
+        neighbours' maximum. Defaults 10 frames, 2 px and 3 noise levels; ``defect_frames=None`` is off.
     """
 
     profile: str = "real"
@@ -443,6 +450,9 @@ class DetectorConfig:
     confirm: Any = None
     confirm_radius: float = 3.0
     scales: tuple[int, ...] = (1,)
+    defect_frames: int | None = 10
+    defect_motion: float = 2.0
+    defect_contrast: float = 3.0
 
     def __post_init__(self) -> None:
         # numpy scalars (np.float32(0.01), np.int64(47)) are the numbers they hold: as Python scalars,
@@ -594,6 +604,10 @@ class DetectorConfig:
         object.__setattr__(self, "confirm", _normalise_confirm(self.confirm))
         if not _finite(self.confirm_radius) or self.confirm_radius < 0:
             raise InvalidValueError(f"confirm_radius: must be finite and ≥ 0, got {self.confirm_radius!r}")
+        df, dm, dc = check_defects(self.defect_frames, self.defect_motion, self.defect_contrast)
+        object.__setattr__(self, "defect_frames", df)
+        object.__setattr__(self, "defect_motion", dm)
+        object.__setattr__(self, "defect_contrast", dc)
 
     def patches(self) -> list[tuple[list[tuple[int, int]], list[float]]]:
         """The bank's ``(offsets, weights)`` pairs."""

@@ -37,6 +37,7 @@ import numpy as np
 from .. import _core
 from .clutter import ClutterBackground
 from .confirm import Confirmation
+from .defects import DefectivePixels
 from .evidence import add_coarse_evidence, bounded_likelihood, normalised_evidence
 from .motion import PhaseCorrelationMotion, ground_band
 
@@ -94,6 +95,14 @@ class RealVideoFrontEnd:
             if cfg.clutter_alpha
             else None
         )
+        # stuck / hot pixels: only with a motion estimate (a still camera leaves them to the background)
+        self.defects = (
+            DefectivePixels(
+                shape, frames=cfg.defect_frames, motion=cfg.defect_motion, contrast=cfg.defect_contrast
+            )
+            if cfg.defect_frames is not None and cfg.motion != "off"
+            else None
+        )
         self.confirm = {
             r: Confirmation(*cfg.confirm[r], radius=cfg.confirm_radius, floor=STAT_FLOOR[r]) for r in STAT_RULES
         }
@@ -119,6 +128,8 @@ class RealVideoFrontEnd:
             self.motion.reset()
         if self.clutter is not None:
             self.clutter.reset()
+        if self.defects is not None:
+            self.defects.reset()
         for c in self.confirm.values():
             c.reset()
         self.hat = np.zeros(self.shape, dtype=np.float32)
@@ -145,6 +156,8 @@ class RealVideoFrontEnd:
         if len(cfg.scales) > 1:
             add_coarse_evidence(z, frame, **self._coarse_kw())
         dy, dx = self._motion(frame, motion)
+        if self.defects is not None:
+            self.defects.update(z, *self._scene_shift(dy, dx))
         lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         if self.clutter is not None:
             e, y, base_raw = self.clutter.update_evidence(
@@ -167,6 +180,15 @@ class RealVideoFrontEnd:
         self.evidence = e
         self.last_motion = (dy, dx)
         return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+
+    def _scene_shift(self, dy: float, dx: float) -> tuple[float, float]:
+        """How far the scene moved against the image, for :mod:`.defects`: the clutter background's
+        whole-pixel shift of the previous frame (motion and registration: the displacement that leaves
+        a stuck pixel unexplained by the background), else this frame's motion estimate."""
+        if self.clutter is not None:
+            iy, ix = self.clutter.last_shift
+            return float(iy), float(ix)
+        return dy, dx
 
     def _coarse_kw(self) -> dict[str, Any]:
         cfg = self.cfg
@@ -234,6 +256,8 @@ class RealVideoFrontEnd:
             dy, dx, _ok = self.motion.update(frame)
         else:
             dy = dx = 0.0
+        if self.defects is not None:
+            z = self.defects.update(z, *self._scene_shift(dy, dx))
         e = self.clutter.update(z, dy, dx, _checked=True) if self.clutter is not None else z
         if self._evmask is not None:
             e = e * self._evmask

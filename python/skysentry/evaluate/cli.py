@@ -108,6 +108,12 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         "--clutter-mode", choices=("scene", "relative"), default=None, help="real profile: clutter model"
     )
     p.add_argument(
+        "--defect-frames",
+        default=None,
+        metavar="N|off",
+        help="real profile: frames before a stuck sensor pixel is removed (default 10; off)",
+    )
+    p.add_argument(
         "--clutter-register",
         type=nonneg_int(8),
         default=None,
@@ -226,12 +232,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
-    from ..detect.cli import load_patch_file, parse_clutter_alpha, parse_confirm, parse_p_stay, parse_scales
+    from ..detect.cli import (
+        load_patch_file,
+        parse_clutter_alpha,
+        parse_confirm,
+        parse_defect_frames,
+        parse_p_stay,
+        parse_scales,
+    )
     from .runner import EvaluateConfig
 
     det: dict[str, Any] = {}
     if args.clutter_alpha is not None:
         det["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
+    if args.defect_frames is not None:
+        det["defect_frames"] = parse_defect_frames(args.defect_frames)
     if args.confirm is not None:
         det["confirm"] = parse_confirm(args.confirm)
     if args.scales is not None:
