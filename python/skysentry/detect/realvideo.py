@@ -6,6 +6,9 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
 2. noise normalisation (:mod:`.evidence`): ``z = y / local level`` — CFAR-like, scene-independent;
 3. camera motion (:mod:`.motion`): the scene's shift ``(dy, dx)`` since the previous frame, measured on
    the ground band of the mask where there is one (``motion='ground'``);
+3a. defective sensor pixels (:mod:`.defects`): an isolated one-pixel spike of ``z`` that stays on the
+   same pixel for ``defect_frames`` frames while the scene moves against the image is a stuck or hot
+   pixel, and its evidence is replaced by its neighbours' maximum (before the background learns it);
 4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
    moves with the scene, its whole-pixel shift refined against the frame (:mod:`.registration`);
 5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·clip(e − e₀, 0, e_max))``;
