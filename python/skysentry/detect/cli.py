@@ -246,38 +246,34 @@ def parse_p_stay(text: str) -> float | None:
     return v
 
 
-def parse_defect_frames(text: str) -> int | None:
-    """``--defect-frames`` value: a number of frames in [2, 255], or ``off`` (None)."""
+def _value_or_off(text: str, option: str, convert: Any, ok: Any, expected: str) -> Any:
+    """An option's value converted by ``convert`` and accepted by ``ok``, or ``off`` / ``none`` (None);
+    anything else is one error naming the option and what it expects."""
     from ..errors import InvalidValueError
-    from .defects import MAX_FRAMES
 
     if text.strip().lower() in ("off", "none"):
         return None
     try:
-        v = int(text)
+        v = convert(text)
     except ValueError:
-        v = -1
-    if not 2 <= v <= MAX_FRAMES:
-        raise InvalidValueError(f"--defect-frames: expected an integer in [2, {MAX_FRAMES}] or 'off', got '{text}'")
+        v = None
+    if v is None or not ok(v):  # (NaN fails every range test)
+        raise InvalidValueError(f"{option}: expected {expected} or 'off', got '{text}'")
     return v
+
+
+def parse_defect_frames(text: str) -> int | None:
+    """``--defect-frames`` value: a number of frames in [2, 255], or ``off`` (None)."""
+    from .defects import MAX_FRAMES
+
+    return _value_or_off(text, "--defect-frames", int, lambda v: 2 <= v <= MAX_FRAMES, f"an integer in [2, {MAX_FRAMES}]")
 
 
 def parse_clutter_alpha(text: str) -> float | None:
     """``--clutter-alpha`` value: a learning rate, or ``off`` (None)."""
-    from ..errors import InvalidValueError
     from .clutter import MIN_ALPHA
 
-    if text.strip().lower() in ("off", "none"):
-        return None
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not MIN_ALPHA <= v <= 1:  # (NaN fails too)
-        raise InvalidValueError(
-            f"--clutter-alpha: expected a number in [{MIN_ALPHA:g}, 1] or 'off', got '{text}'"
-        )
-    return v
+    return _value_or_off(text, "--clutter-alpha", float, lambda v: MIN_ALPHA <= v <= 1, f"a number in [{MIN_ALPHA:g}, 1]")
 
 
 def parse_confirm(text: str) -> tuple[int, int] | dict[str, tuple[int, int]]:
