@@ -88,6 +88,7 @@ def area_reduce(
 def argmax_masked(
     x: npt.NDArray[np.float32], search_mask: npt.NDArray[np.bool_] | None = None
 ) -> tuple[float, tuple[int, int]]: ...
+def isolated_spikes(x: npt.NDArray[np.float32], contrast: float) -> npt.NDArray[np.int64]: ...
 
 @final
 class HmmFilter:

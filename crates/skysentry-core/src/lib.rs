@@ -10,6 +10,7 @@
 pub mod error;
 
 // --- detection (seed 000) ---
+pub mod defects;
 pub mod detector;
 pub mod hmm;
 pub mod morphology;

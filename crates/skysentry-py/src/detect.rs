@@ -493,6 +493,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pooled_rules, m)?)?;
     m.add_function(wrap_pyfunction!(clutter_evidence, m)?)?;
     m.add_function(wrap_pyfunction!(argmax_masked, m)?)?;
+    m.add_function(wrap_pyfunction!(isolated_spikes, m)?)?;
     m.add_function(wrap_pyfunction!(area_reduce, m)?)?;
     Ok(())
 }
@@ -922,6 +923,26 @@ fn argmax_masked(
         .detach(|| skysentry_core::realvideo::argmax_masked(xs, h, w, m))
         .py()?;
     Ok((v as f64, (i / w, i % w)))
+}
+
+/// Flat indices (int64, increasing) of the interior pixels of `x` above each of their 8 neighbours by
+/// `contrast` and by a factor of two: the candidates of `skysentry.detect.defects`.
+#[pyfunction]
+#[pyo3(signature = (x, contrast))]
+fn isolated_spikes<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f32>,
+    contrast: f32,
+) -> PyResult<Bound<'py, numpy::PyArray1<i64>>> {
+    let (xs, h, w) = f32_image("x", &x)?;
+    let idx = py
+        .detach(|| skysentry_core::defects::isolated_spikes(xs, h, w, contrast))
+        .py()?;
+    Ok(idx
+        .into_iter()
+        .map(|i| i as i64)
+        .collect::<Vec<i64>>()
+        .into_pyarray(py))
 }
 
 /// The `reduce × reduce` block means (float32) of a uint8 or uint16 frame whose sides are multiples

@@ -36,9 +36,9 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 
+from .. import _core
 from .._numbers import real_number
 from ..errors import InvalidValueError
 
@@ -120,31 +120,14 @@ class DefectivePixels:
             raise InvalidValueError(f"z: shape {z.shape} differs from the detector's {self.shape}")
         if z.dtype != np.float32 or not z.flags.c_contiguous:
             raise InvalidValueError("z: expected a C-contiguous float32 image (it is modified in place)")
-        h, w = self.shape
         py, px = self._pos[-1]
         self._pos.append((py + float(dy), px + float(dx)))
         if len(self._pos) > self.frames:
             del self._pos[0]
-        # candidates: a spike is above its neighbours (≥ 0) by `contrast`, so above `contrast` itself;
-        # the image's outer rows and columns are never spikes (their neighbourhood is cut)
-        if h < 3 or w < 3:
-            return z
-        # (OpenCV's compare and findNonZero: a few tenths of a millisecond at 1920×1080, where numpy's
-        # nonzero over the frame took ≈ 5 ms)
-        pts = cv2.findNonZero(cv2.compare(z, float(self.contrast), cv2.CMP_GT))
-        if pts is None:
-            cand = np.zeros(0, np.intp)
-        else:
-            xy = pts.reshape(-1, 2).astype(np.intp)  # (x, y) pairs
-            x, y = xy[:, 0], xy[:, 1]
-            inner = (y >= 1) & (y <= h - 2) & (x >= 1) & (x <= w - 2)
-            cand = np.sort(y[inner] * w + x[inner])
-        ring = self._ring_max(z, cand)
-        vals = z.ravel()[cand]
-        # isolated: above every neighbour by `contrast` and by a factor of two (a target spread over two
-        # pixels, its second one at half its evidence or more, is not a spike)
-        thr = np.maximum(ring + np.float32(self.contrast), ring * np.float32(2.0))
-        spikes = cand[vals > thr]  # sorted (row-major)
+        # the isolated spikes (one Rust pass: above every neighbour by `contrast` and by a factor of two,
+        # so a target spread over two pixels, its second one at half its evidence or more, is not one;
+        # the image's outer rows and columns never are, their neighbourhood being cut)
+        spikes = _core.isolated_spikes(z, float(self.contrast)).astype(np.intp)
         # consecutive frames as a spike (counted on from the last frame where it was one already)
         n = len(self._spikes)
         if n:
