@@ -6,8 +6,8 @@ it: that background lives in scene coordinates and moves with the camera. When t
 stuck pixel moves against the scene and so keeps its evidence. The morphology answers to such a spike
 as strongly as to a point target. Four stuck pixels injected into each of the 68 thermal dev clips gave
 the detector without this stage 19 false-alarm events (97 an hour) at its shipped thresholds, every
-declaring peak on an injected pixel; with it 6, all in the first frames a mark needs or just after a
-stuck pixel re-enters a moving scene (docs/evaluation.md, "Defective pixels").
+off-target peak on an injected pixel or next to it; with it 6, most in the first frames a mark needs
+(docs/evaluation.md, "Defective pixels").
 
 :class:`DefectivePixels` marks a pixel as defective when, in the evidence ``z`` (morphology ÷ local
 level, in noise levels), it has been an **isolated spike** for ``frames`` consecutive frames at exactly
