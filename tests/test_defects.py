@@ -63,6 +63,62 @@ def test_still_camera_moving_spike_or_extended_blob_is_never_marked():
     assert not d.marked.any()
 
 
+class _DenseReference:
+    """The stage as first written, dense over the image (independent of defects.py): per-pixel counters
+    of consecutive spike frames and of quiet frames, the 8-neighbour maximum by an explicit loop."""
+
+    def __init__(self, shape, frames, motion, contrast):
+        self.frames, self.motion, self.contrast = frames, motion, np.float32(contrast)
+        self.count = np.zeros(shape, int)
+        self.quiet = np.zeros(shape, int)
+        self.marked = np.zeros(shape, bool)
+        self.pos = [(0.0, 0.0)]
+
+    def update(self, z, dy, dx):
+        h, w = z.shape
+        self.pos = (self.pos + [(self.pos[-1][0] + dy, self.pos[-1][1] + dx)])[-self.frames :]
+        ring = np.full((h, w), np.inf, np.float32)  # the outer pixels can never be spikes
+        inner = np.full((h - 2, w - 2), -np.inf, np.float32)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr or dc:
+                    inner = np.maximum(inner, z[1 + dr : h - 1 + dr, 1 + dc : w - 1 + dc])
+        ring[1:-1, 1:-1] = inner
+        spike = z > np.maximum(ring + self.contrast, ring * np.float32(2.0))
+        self.count = np.where(spike, self.count + 1, 0)
+        self.quiet = np.where(spike, 0, self.quiet + 1)
+        (y0, x0), (y1, x1) = self.pos[0], self.pos[-1]
+        if len(self.pos) >= self.frames and np.hypot(y1 - y0, x1 - x0) >= self.motion:
+            self.marked |= self.count >= self.frames
+        self.marked &= self.quiet < self.frames
+        z[self.marked] = ring[self.marked]
+        return z
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_equals_a_dense_reference_on_random_sequences(seed):
+    # random spikes that stay, move, vanish and come back, over a camera that moves in bursts
+    rng = np.random.default_rng(seed)
+    stuck = [(int(rng.integers(1, SHAPE[0] - 1)), int(rng.integers(1, SHAPE[1] - 1))) for _ in range(6)]
+    d = DefectivePixels(SHAPE, frames=6, motion=2.0, contrast=3.0)
+    ref = _DenseReference(SHAPE, 6, 2.0, 3.0)
+    marked_ever = 0
+    for k in range(80):
+        z = rng.uniform(0.0, 2.0, SHAPE).astype(np.float32)
+        for i, (r, c) in enumerate(stuck):
+            if (k // (7 + i)) % 3 != 2:  # each present two thirds of the time, in runs
+                z[r, c] = 40.0 + i
+        for _ in range(5):  # transient spikes
+            z[rng.integers(0, SHAPE[0]), rng.integers(0, SHAPE[1])] = 30.0
+        dy, dx = (1.0, 0.5) if (k // 10) % 2 == 0 else (0.0, 0.0)
+        got = d.update(z.copy(), dy, dx)
+        want = ref.update(z.copy(), dy, dx)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(d.marked, ref.marked)
+        marked_ever += int(ref.marked.any())
+    assert marked_ever > 10  # the sequences do mark pixels (the comparison is not of two empty sets)
+
+
 def test_a_marked_pixel_is_released_only_after_its_frames_without_the_spike():
     # stuck from frame 0 to 19, absent 20–24 (over a bright cloud), stuck again 25–29, absent from 30
     def spikes(k):
@@ -70,7 +126,7 @@ def test_a_marked_pixel_is_released_only_after_its_frames_without_the_spike():
 
     d, out = _run(45, spikes, lambda k: (1.0, 0.0), frames=10, motion=2.0)
     assert all(o[10, 12] < 1.0 for o in out[25:30])  # still marked when it comes back
-    assert d.marked[10, 12] is np.False_ or not d.marked[10, 12]  # released 10 frames after frame 29
+    assert not d.marked[10, 12]  # released 10 frames after frame 29
     d2, _ = _run(38, spikes, lambda k: (1.0, 0.0), frames=10, motion=2.0)
     assert d2.marked[10, 12]  # 8 quiet frames: still marked
     d.reset()
