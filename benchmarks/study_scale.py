@@ -10,6 +10,13 @@ column unchanged), its ``meta.json`` copied with a note. Half size stands for a 
 distance (or a sensor of half the resolution), twice the size for one at half the distance. Existing
 outputs are kept (delete OUT to redo them).
 
+``--zoom Z`` (Z > 1) enlarges every frame Z times (``INTER_LINEAR``) and crops it back to its original
+size around one fixed point per sequence, the median of its truth centres (clamped so that the crop
+lies inside the enlarged frame): a lens of Z times the focal length on the same sensor, so a target Z
+times larger (a nearer one, or a narrower field of view) with the same image size and frame rate.
+Truth centres move with the crop; a frame whose centre falls outside the crop is written
+``present = 0``. ``--zoom`` and ``--factor`` are not combined.
+
 ``--every K`` keeps frames 0, K, 2K, … of every sequence (a camera at 1/K of the frame rate: the same
 flight, a K times larger image motion between frames): the truth rows of the kept frames, numbered
 again from 0, and ``fps`` ÷ K in ``meta.json``. Both options together do both.
@@ -20,6 +27,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import statistics
 import sys
 from pathlib import Path
 
@@ -29,21 +37,44 @@ from skysentry.evaluate.dataset import load_dataset
 from skysentry.video import read_frames, write_video
 
 
-def rescale_sequence(src: Path, source: Path, dst: Path, factor: float, every: int = 1) -> None:
+def _zoom_origin(rows: list[dict[str, str]], shape: tuple[int, int], zoom: float) -> tuple[int, int]:
+    """Top-left corner (row, column) in the enlarged frame of the crop centred on the median truth
+    centre, clamped to the frame."""
+    h, w = shape
+    xs = [float(r["x"]) for r in rows if r.get("present") == "1"]
+    ys = [float(r["y"]) for r in rows if r.get("present") == "1"]
+    cx = ((statistics.median(xs) if xs else (w - 1) / 2) + 0.5) * zoom - 0.5
+    cy = ((statistics.median(ys) if ys else (h - 1) / 2) + 0.5) * zoom - 0.5
+    big_h, big_w = round(h * zoom), round(w * zoom)
+    r0 = min(max(round(cy - h / 2), 0), big_h - h)
+    c0 = min(max(round(cx - w / 2), 0), big_w - w)
+    return r0, c0
+
+
+def rescale_sequence(
+    src: Path, source: Path, dst: Path, factor: float, every: int = 1, zoom: float = 1.0
+) -> None:
     """Write ``src`` (a sequence folder whose frames are ``source``) re-sampled by ``factor`` in space
-    and keeping every ``every``-th frame to ``dst``."""
+    (or enlarged by ``zoom`` and cropped back to its size) and keeping every ``every``-th frame to
+    ``dst``."""
     dst.mkdir(parents=True, exist_ok=True)
+    if zoom != 1:
+        factor = zoom
     interp = cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR
+    first = next(iter(read_frames(source)))
+    shape = first.shape[:2]
 
     def frames():
         for k, f in enumerate(read_frames(source)):
             if k % every:
                 continue
             g = f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY)
-            yield g if factor == 1 else cv2.resize(g, None, fx=factor, fy=factor, interpolation=interp)
+            g = g if factor == 1 else cv2.resize(g, None, fx=factor, fy=factor, interpolation=interp)
+            yield g[r0 : r0 + shape[0], c0 : c0 + shape[1]] if zoom != 1 else g
 
     with open(src / "truth.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
+    r0, c0 = _zoom_origin(rows, shape, zoom) if zoom != 1 else (0, 0)
     with open(dst / "truth.csv", "w", newline="") as fh:
         w = csv.DictWriter(
             fh, fieldnames=list(rows[0].keys()) if rows else ["frame", "present", "x", "y", "w", "h"]
@@ -55,14 +86,21 @@ def rescale_sequence(src: Path, source: Path, dst: Path, factor: float, every: i
                 continue
             r["frame"] = str(k // every)
             if r.get("present") == "1":
-                for c in ("x", "y"):
-                    r[c] = f"{(float(r[c]) + 0.5) * factor - 0.5:.2f}"
+                for c, off in (("x", c0), ("y", r0)):
+                    r[c] = f"{(float(r[c]) + 0.5) * factor - 0.5 - off:.2f}"
+                if zoom != 1 and not (
+                    -0.5 <= float(r["x"]) < shape[1] - 0.5 and -0.5 <= float(r["y"]) < shape[0] - 0.5
+                ):
+                    r.update(present="0", x="", y="", w="", h="")
                 for c in ("w", "h"):
                     if r.get(c):
                         r[c] = f"{float(r[c]) * factor:.2f}"
             w.writerow(r)
     meta = json.loads((src / "meta.json").read_text())
-    what = [f"re-sampled x{factor}"] if factor != 1 else []
+    if zoom != 1:
+        what = [f"enlarged x{zoom} and cropped to {shape[1]}x{shape[0]} at ({c0}, {r0})"]
+    else:
+        what = [f"re-sampled x{factor}"] if factor != 1 else []
     if every != 1:
         what.append(f"one frame in {every}")
         meta["fps"] = float(meta["fps"]) / every
@@ -76,11 +114,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("dataset", type=Path)
     ap.add_argument("out", type=Path)
     ap.add_argument("--factor", type=float, default=1.0, help="scale factor (e.g. 0.5 or 2; default 1)")
+    ap.add_argument("--zoom", type=float, default=1.0, help="enlarge and crop back (e.g. 3; default 1)")
     ap.add_argument("--every", type=int, default=1, help="keep every K-th frame (default 1: all)")
     ap.add_argument("--prefix", default="", help="only sequences whose name starts with this")
     args = ap.parse_args(argv)
     if not 0.05 <= args.factor <= 8:
         ap.error("--factor: must be in [0.05, 8]")
+    if not 1 <= args.zoom <= 8 or (args.zoom != 1 and args.factor != 1):
+        ap.error("--zoom: must be in [1, 8], and not with --factor")
     if args.every < 1:
         ap.error("--every: must be ≥ 1")
     ds = load_dataset(args.dataset)
@@ -89,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         dst = args.out / seq.name
         if (dst / "video.mkv").exists():
             continue
-        rescale_sequence(seq.path, Path(seq.source), dst, args.factor, args.every)
+        rescale_sequence(seq.path, Path(seq.source), dst, args.factor, args.every, args.zoom)
         print(f"[{k + 1}/{len(seqs)}] {seq.name}", file=sys.stderr)
     return 0
 

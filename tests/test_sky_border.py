@@ -1,6 +1,7 @@
 """The automatic sky mask's small-ground and border-object steps (``skysentry.detect.sky``, steps 2 and 5):
 a small corner of dark ground is ground, a wire entering a sky-only frame from the border is removed on
-the side of the brightness prior, and a cloud edge or the block edges of a compressed sky are not."""
+the side of the brightness prior, and a cloud edge or the block edges of a compressed sky are not —
+neither as objects entering from the border (step 5) nor as structure joined to the ground (step 3)."""
 
 from __future__ import annotations
 
@@ -123,6 +124,100 @@ def test_compression_block_edges_are_not_objects() -> None:
     assert estimate_sky_mask(img, ground="darker") is None
 
 
+def _blocky_sky_over_ground(seed: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A sky flat to the grey level whose codec blocks differ by one grey level (a clear sky in 8-bit
+    video, enlarged three times as ``benchmarks/study_scale.py --zoom 3`` does), dark textured ground below row 200 and a dark pole
+    standing on it up to row 100. Returns the frame, the sky rows' pixels away from the pole, and the
+    pole's pixels."""
+    rng = np.random.default_rng(seed)
+    # 8×8 blocks, three in ten one grey level up, enlarged three times and rounded like 8-bit video
+    small = 150.0 + np.kron((rng.random((11, 14)) < 0.3).astype(np.float64), np.ones((8, 8)))
+    img = np.round(cv2.resize(small, None, fx=3.0, fy=3.0, interpolation=cv2.INTER_LINEAR))[:256, :320]
+    img[200:] = np.round(70.0 + 15.0 * rng.standard_normal((56, 320)))  # integers, as in video
+    img[100:200, 240:244] = 60.0
+    sky = np.zeros(img.shape, dtype=bool)
+    sky[:190] = True
+    sky[:, 230:254] = False
+    pole = np.zeros(img.shape, dtype=bool)
+    pole[104:200, 240:244] = True
+    return img, sky, pole
+
+
+def test_block_edges_of_a_flat_sky_do_not_join_the_ground() -> None:
+    """Step 3 on a sky flat to the grey level: the robust texture threshold is 0 there and every block
+    edge passes it; the pieces of the grid that touch the ground (or the pole) joined it and were
+    removed (as with ``structure_floor=0``, the test before session 16). With the floor of one
+    grey-level step the sky is kept, and the pole is still removed."""
+    img, sky, pole = _blocky_sky_over_ground()
+    assert estimate_horizon(img, ground="darker").has_ground
+    m = estimate_sky_mask(img, ground="darker")
+    assert m is not None
+    assert m[sky].all()
+    assert not m[pole].any()
+    assert not m[205:].any()
+    old = estimate_sky_mask(img, ground="darker", structure_floor=0.0)
+    assert old is not None and old[sky].mean() < 0.9
+    assert not old[pole].any()
+    # the floor is in the frame's own grey-level steps: the same frame stored as 16 bits (× 257)
+    # gives the same mask
+    wide = (img.clip(0, 255).astype(np.uint16) * 257).astype(np.uint16)
+    narrow = img.clip(0, 255).astype(np.uint8)
+    assert np.array_equal(
+        estimate_sky_mask(wide, ground="darker"), estimate_sky_mask(narrow, ground="darker")
+    )
+
+
+def test_structure_below_one_grey_level_step_is_not_joined_to_the_ground() -> None:
+    """A 4-px pole standing on the ground one grey level darker than a sky flat to the grey level
+    (texture ≈ 0.3) passes the robust texture test, whose threshold is 0 there, but not the floor of
+    one step: it stays in the search region. 15 grey levels deep (texture ≈ 4) it is removed."""
+    rng = np.random.default_rng(6)
+    rows, cols = np.mgrid[0:256, 0:320]
+    # flat to the grey level but for a smooth bright cloud far from the pole
+    img = np.round(150.0 + 50.0 * np.exp(-((rows - 40.0) ** 2 + (cols - 60.0) ** 2) / (2 * 25.0**2)))
+    img[200:] = np.round(70.0 + 15.0 * rng.standard_normal((56, 320)))  # integers, as in video
+    pole = np.zeros(img.shape, dtype=bool)
+    pole[104:200, 240:244] = True
+    for depth, removed in ((1.0, False), (15.0, True)):
+        f = img.copy()
+        f[100:200, 240:244] -= depth
+        m = estimate_sky_mask(f, ground="darker", border_objects=False)
+        assert m is not None and not m[205:].any()
+        assert m[:190, :200].all()
+        if removed:
+            assert not m[pole].any()
+        else:
+            assert m[pole].mean() > 0.9
+    # the faint pole is removed by the robust test alone
+    f = img.copy()
+    f[100:200, 240:244] -= 1.0
+    m = estimate_sky_mask(f, ground="darker", border_objects=False, structure_floor=0.0)
+    assert m is not None and m[pole].mean() < 0.1
+
+
+def test_faint_texture_below_a_flat_sky_is_not_ground() -> None:
+    """Step 2 on a sky flat to the grey level: below row 80 16×16 blocks, half of them one grey level
+    darker (median 7×7 texture ≈ 0.04 grey levels, less than quantisation noise makes). With the
+    sky's median texture at 0 the texture ratio was ≈ 4·10⁴ and 69 % of the frame was "ground"
+    (``texture_floor=0``); with the floor of 0.25 steps both sides count as 0.25 and the frame is sky."""
+    rng = np.random.default_rng(7)
+    img = np.full((256, 320), 150.0)
+    img[80:] -= np.kron((rng.random((16, 20)) < 0.5).astype(np.float64), np.ones((16, 16)))[80:]
+    hor = estimate_horizon(img, ground="darker")
+    assert not hor.has_ground
+    assert hor.stats["sky_texture"] == 0.0 and 0 < hor.stats["ground_texture"] < 0.1
+    assert hor.stats["texture_ratio"] == pytest.approx(1.0)
+    assert estimate_sky_mask(img, ground="darker") is None
+    old = estimate_horizon(img, ground="darker", texture_floor=0.0)
+    assert old.has_ground and old.stats["texture_ratio"] > 1e4 and old.stats["ground_fraction"] > 0.6
+    m = estimate_sky_mask(img, ground="darker", texture_floor=0.0)
+    assert m is not None and m.mean() < 0.4
+    # real ground below such a sky is still ground
+    real = img.copy()
+    real[200:] = np.round(70.0 + 15.0 * rng.standard_normal((56, 320)))
+    assert estimate_horizon(real, ground="darker").has_ground
+
+
 def test_a_large_textured_border_region_is_not_an_object() -> None:
     """Border-connected structure over more than ``border_max_fraction`` of the frame is texture: the
     frame is left unmasked (a smaller cap removes a wire, too)."""
@@ -134,6 +229,11 @@ def test_a_large_textured_border_region_is_not_an_object() -> None:
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
+        ({"structure_floor": -0.1}, "structure_floor"),
+        ({"structure_floor": float("inf")}, "structure_floor"),
+        ({"structure_floor": "1"}, "structure_floor"),
+        ({"texture_floor": float("nan")}, "texture_floor"),
+        ({"texture_floor": True}, "texture_floor"),
         ({"border_min_pixels": 0}, "border_min_pixels"),
         ({"border_min_pixels": 2.5}, "border_min_pixels"),
         ({"border_contrast": -0.1}, "border_contrast"),
@@ -163,3 +263,43 @@ def test_sensor_of_source(tmp_path) -> None:
     (seq / "meta.json").write_text("{not json")
     with pytest.raises(InputError, match=r"meta\.json: not a readable JSON file"):
         sensor_of_source(video)
+
+
+def test_the_floors_follow_the_detector_profile(tmp_path, monkeypatch) -> None:
+    """The paper profile's automatic mask keeps no floors (its ``paper15`` numbers were measured
+    before them), the real-video profile the defaults: what ``floors_for_profile`` says and what
+    ``evaluate``'s statistics extraction passes to the mask (the call recorded)."""
+    from skysentry.detect import sky as sky_mod
+    from skysentry.evaluate.dataset import load_dataset
+    from skysentry.evaluate.runner import EvaluateConfig, extract_statistics
+
+    assert sky_mod.floors_for_profile("paper") == {"texture_floor": 0.0, "structure_floor": 0.0}
+    assert sky_mod.floors_for_profile("real") == {}
+    seq_dir = tmp_path / "ds" / "SEQ"
+    (seq_dir / "frames").mkdir(parents=True)
+    img, sky, _pole = _blocky_sky_over_ground()
+    for k in range(4):
+        cv2.imwrite(str(seq_dir / "frames" / f"{k:06d}.png"), img.clip(0, 255).astype(np.uint8))
+    rows = ["frame,present,x,y,w,h,range_m"] + [f"{k},1,100,50,3,3," for k in range(4)]
+    (seq_dir / "truth.csv").write_text("\n".join(rows) + "\n")
+    meta = {"fps": 30.0, "polarity": "dark", "sensor": "visible", "source": "test", "licence": "CC0-1.0"}
+    (seq_dir / "meta.json").write_text(json.dumps(meta))
+    seq = load_dataset(tmp_path / "ds").sequences[0]
+    seen: list[dict[str, object]] = []
+    masks: list[np.ndarray | None] = []
+    real = sky_mod.sky_mask_for_source
+
+    def spy(source, **kw):
+        seen.append(kw)
+        masks.append(real(source, **kw))
+        return masks[-1]
+
+    monkeypatch.setattr(sky_mod, "sky_mask_for_source", spy)
+    extract_statistics(seq, EvaluateConfig(detector={"profile": "paper"}))
+    extract_statistics(seq, EvaluateConfig())
+    assert seen[0]["texture_floor"] == 0.0 and seen[0]["structure_floor"] == 0.0
+    assert "texture_floor" not in seen[1] and "structure_floor" not in seen[1]
+    assert seen[0]["ground"] == "any" and seen[1]["ground"] == "darker"  # (the profiles' priors)
+    paper_mask, real_mask = masks
+    assert paper_mask is not None and real_mask is not None
+    assert real_mask[sky].all() and paper_mask[sky].mean() < 0.9  # the block edges' grid

@@ -1,5 +1,5 @@
 """benchmarks/study_scale.py: the re-sampled data sets behind docs/evaluation.md's robustness tables
-(image scale and frame rate) keep frames, truth and meta consistent with the original."""
+(image scale, field of view and frame rate) keep frames, truth and meta consistent with the original."""
 
 from __future__ import annotations
 
@@ -80,7 +80,51 @@ def test_factor_scales_boxes_about_pixel_centres(tmp_path, study):
     assert json.loads((out / "meta.json").read_text())["fps"] == 30.0
 
 
-@pytest.mark.parametrize("args", [["--every", "0"], ["--factor", "0.01"]])
+def test_zoom_enlarges_and_crops_about_the_median_centre(tmp_path, study):
+    """``--zoom 2``: each frame enlarged twice (bilinear) and cropped back to 24×32 about the median
+    truth centre (x = 6 … 13, median 9.5; y = 7.5), the truth moved with the crop."""
+    frames = _dataset(tmp_path / "in", n=10)
+    assert study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--zoom", "2"]) == 0
+    out = tmp_path / "out" / "SEQ"
+    got = list(read_frames(out / "video.mkv"))
+    assert len(got) == 10 and got[0].shape == (24, 32)
+    # the crop's corner: centre (9.5 + ½)·2 − ½ = 19.5 → column round(19.5 − 16) = 4, row
+    # (7.5 + ½)·2 − ½ = 15.5 → round(15.5 − 12) = 4
+    big = cv2.resize(frames[5], None, fx=2.0, fy=2.0, interpolation=cv2.INTER_LINEAR)
+    np.testing.assert_array_equal(got[5], big[4:28, 4:36])
+    rows = _rows(out / "truth.csv")
+    assert [r["present"] for r in rows[:2]] == ["0", "0"]
+    for k in range(2, 10):
+        x_big = (4.0 + k + 0.5) * 2 - 0.5
+        assert float(rows[k]["x"]) == pytest.approx(x_big - 4, abs=0.005)
+        assert float(rows[k]["y"]) == pytest.approx((7.5 + 0.5) * 2 - 0.5 - 4, abs=0.005)
+        assert float(rows[k]["w"]) == pytest.approx(6.0) and float(rows[k]["h"]) == pytest.approx(4.0)
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["fps"] == 30.0 and "enlarged x2.0 and cropped to 32x24 at (4, 4)" in meta["note"]
+    assert [s.name for s in load_dataset(tmp_path / "out").sequences] == ["SEQ"]
+
+
+def test_zoom_writes_a_centre_outside_the_crop_absent(tmp_path, study):
+    """A target that runs across the frame: at four times, the crop about its median centre loses
+    the first and last positions, which are written ``present = 0`` with blank cells."""
+    seq = tmp_path / "in" / "SEQ"
+    (seq / "frames").mkdir(parents=True)
+    for k in range(5):
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), np.full((24, 32), 40 * k, np.uint8))
+    rows = ["frame,present,x,y,w,h,range_m"] + [f"{k},1,{1.0 + 7.0 * k:.2f},12.00,2,2," for k in range(5)]
+    (seq / "truth.csv").write_text("\n".join(rows) + "\n")
+    meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
+    (seq / "meta.json").write_text(json.dumps(meta))
+    assert study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--zoom", "4"]) == 0
+    got = _rows(tmp_path / "out" / "SEQ" / "truth.csv")
+    assert [r["present"] for r in got] == ["0", "0", "1", "0", "0"]
+    assert got[0]["x"] == got[0]["y"] == got[0]["w"] == got[0]["h"] == ""
+    assert 0 <= float(got[2]["x"]) < 32
+
+
+@pytest.mark.parametrize(
+    "args", [["--every", "0"], ["--factor", "0.01"], ["--zoom", "0.5"], ["--zoom", "2", "--factor", "2"]]
+)
 def test_bad_options_are_refused(tmp_path, study, args, capsys):
     _dataset(tmp_path / "in", n=2)
     with pytest.raises(SystemExit) as e:

@@ -466,6 +466,7 @@ def run_detect(args: argparse.Namespace) -> int:
         import dataclasses
 
         from .sky import (
+            floors_for_profile,
             ground_option_for_profile,
             resolve_ground_prior,
             sensor_of_source,
@@ -474,7 +475,8 @@ def run_detect(args: argparse.Namespace) -> int:
 
         option = ground_option_for_profile(args.sky_ground, cfg.profile)
         ground = resolve_ground_prior(option, sensor_of_source(src) if option == "auto" else None)
-        sky = sky_mask_for_source(src, margin=4, ground=ground)  # None when no sampled frame has ground
+        # None when no sampled frame has ground
+        sky = sky_mask_for_source(src, margin=4, ground=ground, **floors_for_profile(cfg.profile))
         if sky is not None:
             cfg = dataclasses.replace(cfg, mask=sky)
             print(f"sky mask: automatic, {100.0 * float(sky.mean()):.1f} % of the frame searched")

@@ -17,8 +17,15 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
 2. **Is there ground?** — the best split is accepted only if the lower side covers at least
    ``min_ground_fraction`` of the frame (2 %: about 10 rows of a 512-row frame; 3 % until session 6
    lost a true mountain corner of 2.8 % in V_HELICOPTER_043, and on the dev + real clips without the
-   prior 2 % and 3 % give the same statistics), is much more textured than the sky (``texture_ratio``) or
-   differs from it strongly in intensity (``min_separation`` pooled standard deviations). With the
+   prior 2 % and 3 % give the same statistics), is much more textured than the sky (``texture_ratio``
+   of the sides' median 7×7 textures, each at least ``texture_floor`` = 0.25 grey-level steps) or
+   differs from it strongly in intensity (``min_separation`` pooled standard deviations). The floor
+   matters on a sky flat to the grey level, whose median texture is 0 (quantisation noise alone
+   makes ≈ 0.08): there any faint texture below a line made a ratio of 10⁴–10⁵, and a split with
+   97 % of an enlarged frame below it and 0.06 grey levels between the sides' means was taken for
+   ground (docs/evaluation.md §"Robustness to a narrower field of view"). The real ground of the dev
+   clips has a median texture of 1.07 grey levels or more (5 % below 3.0), and the floor changes no
+   dev frame's decision (at 0.5 neither). With the
    brightness prior ``ground='darker'`` only lines whose lower side is darker than the side above them
    compete in step 1 (a constrained search: a bright cloud bank does not hide a darker strip of real
    ground below it). Otherwise the frame is all sky and the function returns None.
@@ -35,7 +42,15 @@ Method (per frame, on a copy downscaled to at most ``work_width`` columns):
    sky, so no prior is used there (``ground='any'``).
 3. **Objects above the line** — trees, poles, masts and buildings that stick up above the horizon:
    pixels above the line whose fine texture (3×3 standard deviation) exceeds the sky's median by
-   ``structure_k`` robust standard deviations are structure; structure connected to the ground joins it.
+   ``structure_k`` robust standard deviations, and by at least ``structure_floor`` (1) grey-level
+   steps, are structure; structure connected to the ground joins it. The grey-level step is the
+   smallest difference between two grey levels of the frame (1 in 8-bit video, 257 in 8-bit video
+   stored as 16 bits): on a sky flat to the grey level (a clear sky in 8-bit video; a frame enlarged
+   or denoised) the robust threshold alone collapses to 0, and the video codec's block edges — steps
+   of one grey level, whose texture is at most ≈ 0.5 — pass it, as a grid that joined the ground and
+   removed most of the sky with the target in it (docs/evaluation.md §"Robustness to a narrower field
+   of view"). On the dev clips the robust threshold is 1.6–3.7 grey levels, so the floor does not act
+   there.
 4. The ground is grown by ``margin`` pixels (the morphology responds within its structuring element of
    an edge) and the mask is the rest.
 5. **Objects entering from the image border** (``border_objects``) — a wire, a branch or a pole that
@@ -81,6 +96,7 @@ __all__ = [
     "HorizonEstimate",
     "estimate_horizon",
     "estimate_sky_mask",
+    "floors_for_profile",
     "ground_option_for_profile",
     "ground_prior",
     "resolve_ground_prior",
@@ -115,6 +131,14 @@ def ground_option_for_profile(option: str | None, profile: str) -> str:
     if option is None:
         return "any" if profile == "paper" else "auto"
     return option
+
+
+def floors_for_profile(profile: str) -> dict[str, float]:
+    """The grey-level floors of steps 2 and 3 (``texture_floor``, ``structure_floor``) a detector
+    profile's automatic mask uses: none for the paper profile, whose ``paper15`` numbers were measured
+    before them (its rendered cloud skies, flat to the grey level, are where they act: 5–7 of each
+    seed's 18 masks differ by 0.2–2.2 % of the frame), the defaults for the real-video profile."""
+    return {"texture_floor": 0.0, "structure_floor": 0.0} if profile == "paper" else {}
 
 
 def resolve_ground_prior(option: str, sensor: object) -> str:
@@ -238,10 +262,13 @@ def estimate_horizon(
     texture_ratio: float = 2.0,
     min_separation: float = 3.0,
     ground: str = "any",
+    texture_floor: float = 0.25,
 ) -> HorizonEstimate:
     """Find the horizon line of one frame and decide whether the frame has ground (steps 1–2 above;
-    ``ground`` the brightness prior of step 2)."""
+    ``ground`` the brightness prior of step 2, ``texture_floor`` its least texture in grey-level
+    steps)."""
     _check_prior(ground)
+    _check_floor("texture_floor", texture_floor)
     a = _as_frame(frame)
     h0, w0 = a.shape
     scale = min(1.0, work_width / w0)
@@ -270,7 +297,10 @@ def estimate_horizon(
         sep = abs(diff) / pooled
     else:
         diff, sep = 0.0, 0.0
-    ratio = (tex_g + 1e-6) / (tex_s + 1e-6)
+    # textures below `texture_floor` grey-level steps count as that floor: on a sky flat to the grey
+    # level the sky's median texture is 0 and any faint texture below a line was "much more textured"
+    floor = texture_floor * _grey_step(a)
+    ratio = (max(tex_g, floor) + 1e-6) / (max(tex_s, floor) + 1e-6)
     has_ground = frac >= min_ground_fraction and (ratio >= texture_ratio or sep >= min_separation)
     if not math.isfinite(jbest):  # no line satisfies the prior
         has_ground = False
@@ -283,6 +313,8 @@ def estimate_horizon(
         "texture_ratio": ratio,
         "separation": sep,
         "ground_minus_sky": diff,  # mean grey level of the ground side minus the sky side
+        "sky_texture": tex_s,  # median 7×7 texture of each side (grey levels)
+        "ground_texture": tex_g,
         "scale": scale,
     }
     cx = (w0 - 1) / 2.0
@@ -292,7 +324,13 @@ def estimate_horizon(
 
 
 def _mask_one(
-    a: np.ndarray, hor: HorizonEstimate, *, work_width: int, margin: int, structure_k: float
+    a: np.ndarray,
+    hor: HorizonEstimate,
+    *,
+    work_width: int,
+    margin: int,
+    structure_k: float,
+    structure_floor: float = 1.0,
 ) -> np.ndarray:
     h0, w0 = a.shape
     scale = min(1.0, work_width / w0)
@@ -314,7 +352,10 @@ def _mask_one(
     t_s = tex3[sky]
     med_t = float(np.median(t_s))
     mad_t = float(np.median(np.abs(t_s - med_t))) * 1.4826 + 1e-3
-    struct = sky & (tex3 > med_t + structure_k * mad_t)
+    # ... and by at least `structure_floor` grey-level steps: on a sky flat to the grey level the
+    # median and the MAD are 0, and the robust test alone would pass every one-step edge
+    thr = max(med_t + structure_k * mad_t, structure_floor * _grey_step(a))
+    struct = sky & (tex3 > thr)
     seed = ground | struct
     n, lab = cv2.connectedComponents(seed.astype(np.uint8), connectivity=8)
     touching = np.unique(lab[ground])
@@ -324,6 +365,22 @@ def _mask_one(
         kern = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * margin + 1, 2 * margin + 1))
         full = cv2.dilate(full.astype(np.uint8), kern).astype(bool)
     return ~full
+
+
+def _check_floor(name: str, v: object) -> None:
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, int | float | np.integer | np.floating)
+        or not (math.isfinite(v) and v >= 0)
+    ):
+        raise InvalidValueError(f"{name} must be a finite number >= 0, got {v!r}")
+
+
+def _grey_step(a: np.ndarray) -> float:
+    """The smallest positive difference between two grey levels of ``a`` (frames above 10⁶ pixels
+    are read at every other row and column); 0 for a constant frame."""
+    v = np.unique(a[::2, ::2] if a.size > 1_000_000 else a)
+    return float(np.diff(v).min()) if v.size > 1 else 0.0
 
 
 def _border_objects(
@@ -413,6 +470,8 @@ def estimate_sky_mask(
     texture_ratio: float = 2.0,
     min_separation: float = 3.0,
     structure_k: float = 8.0,
+    structure_floor: float = 1.0,
+    texture_floor: float = 0.25,
     ground: str = "any",
     border_objects: bool = True,
     border_min_pixels: int = 20,
@@ -433,6 +492,9 @@ def estimate_sky_mask(
         Frames are segmented downscaled to at most this many columns.
     max_tilt_deg, min_ground_fraction, texture_ratio, min_separation, structure_k
         See the module docstring (steps 1–3).
+    texture_floor, structure_floor
+        The least texture steps 2 and 3 count, in grey-level steps (the smallest difference between
+        two grey levels of the frame): 0.25 and 1 (module docstring).
     ground : str
         Brightness prior of the ground side (step 2): ``'any'`` (default), ``'darker'`` (visible
         imagery: the sky is brighter than the ground) or ``'brighter'``; :func:`ground_prior` picks
@@ -463,13 +525,18 @@ def estimate_sky_mask(
     if not 0 < min_ground_fraction < 1:
         raise InvalidValueError(f"min_ground_fraction must be in (0, 1), got {min_ground_fraction!r}")
     _check_prior(ground)
+    _check_floor("structure_floor", structure_floor)
+    _check_floor("texture_floor", texture_floor)
     if (
         isinstance(border_min_pixels, bool)
         or not isinstance(border_min_pixels, int | np.integer)
         or border_min_pixels < 1
     ):
         raise InvalidValueError(f"border_min_pixels must be a positive integer, got {border_min_pixels!r}")
-    for name, v in (("border_contrast", border_contrast), ("border_max_fraction", border_max_fraction)):
+    for name, v in (
+        ("border_contrast", border_contrast),
+        ("border_max_fraction", border_max_fraction),
+    ):
         if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
             raise InvalidValueError(f"{name} must be a number in [0, 1], got {v!r}")
     if isinstance(frames, np.ndarray) and frames.ndim == 2:
@@ -499,9 +566,17 @@ def estimate_sky_mask(
             texture_ratio=texture_ratio,
             min_separation=min_separation,
             ground=ground,
+            texture_floor=texture_floor,
         )
         m = (
-            _mask_one(a, hor, work_width=work_width, margin=int(margin), structure_k=structure_k)
+            _mask_one(
+                a,
+                hor,
+                work_width=work_width,
+                margin=int(margin),
+                structure_k=structure_k,
+                structure_floor=float(structure_floor),
+            )
             if hor.has_ground
             else None
         )

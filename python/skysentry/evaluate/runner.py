@@ -209,7 +209,7 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
     Table columns: :data:`STAT_COLUMNS` (rows and columns of each rule's peak pixel; -1 when none).
     """
     from ..detect import Detector, DetectorConfig
-    from ..detect.sky import resolve_ground_prior, sky_mask_for_source
+    from ..detect.sky import floors_for_profile, resolve_ground_prior, sky_mask_for_source
     from ._frames import read_frames
 
     frames = read_frames(seq.source)
@@ -227,7 +227,10 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
         mask, kind = _load_mask(seq.mask_path, shape), "file"
     elif config.sky == "auto":
         ground = resolve_ground_prior(config.sky_ground, seq.meta.get("sensor"))
-        mask = sky_mask_for_source(seq.source, margin=config.sky_margin, ground=ground)
+        profile = config.detector.get("profile", "real")
+        mask = sky_mask_for_source(
+            seq.source, margin=config.sky_margin, ground=ground, **floors_for_profile(profile)
+        )
         kind = "auto" if mask is not None else "none"
     search: np.ndarray | None = None
     if config.border > 0:
