@@ -1,5 +1,6 @@
-"""Study (not a test): a data set re-sampled to another image scale or frame rate, for the robustness
-tables of docs/evaluation.md §"Robustness to image scale" and §"Robustness to frame rate".
+"""Study (not a test): a data set re-sampled to another image scale, field of view, frame rate or
+sample format, for the robustness tables of docs/evaluation.md (§"Robustness to image scale", §"…
+to a narrower field of view", §"… to frame rate", §"… to the sample format").
 
 Run: ``python benchmarks/study_scale.py DATASET OUT [--factor F] [--every K] [--prefix IR_]`` then
 ``skysentry evaluate OUT --out EVAL``. Every sequence of DATASET (the layout of docs/datasets.md; video
@@ -17,6 +18,10 @@ times larger (a nearer one, or a narrower field of view) with the same image siz
 Truth centres move with the crop; a frame whose centre falls outside the crop is written
 ``present = 0``. ``--zoom`` and ``--factor`` are not combined.
 
+``--word16 A,B`` writes the frames as 16-bit PNG files (``frames/*.png``) holding ``A·v + B``
+instead of the 8-bit video: a radiometric camera's samples (e.g. ``64,4000``: a 10-bit signal with an
+offset in a 16-bit word). It combines with the other options.
+
 ``--every K`` keeps frames 0, K, 2K, … of every sequence (a camera at 1/K of the frame rate: the same
 flight, a K times larger image motion between frames): the truth rows of the kept frames, numbered
 again from 0, and ``fps`` ÷ K in ``meta.json``. Both options together do both.
@@ -32,6 +37,7 @@ import sys
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from skysentry.evaluate.dataset import load_dataset
 from skysentry.video import read_frames, write_video
@@ -52,7 +58,13 @@ def _zoom_origin(rows: list[dict[str, str]], shape: tuple[int, int], zoom: float
 
 
 def rescale_sequence(
-    src: Path, source: Path, dst: Path, factor: float, every: int = 1, zoom: float = 1.0
+    src: Path,
+    source: Path,
+    dst: Path,
+    factor: float,
+    every: int = 1,
+    zoom: float = 1.0,
+    word16: tuple[int, int] | None = None,
 ) -> None:
     """Write ``src`` (a sequence folder whose frames are ``source``) re-sampled by ``factor`` in space
     (or enlarged by ``zoom`` and cropped back to its size) and keeping every ``every``-th frame to
@@ -106,7 +118,17 @@ def rescale_sequence(
         meta["fps"] = float(meta["fps"]) / every
     meta["note"] = (meta.get("note", "") + f"; {', '.join(what)} (benchmarks/study_scale.py)").lstrip("; ")
     (dst / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
-    write_video(dst / "video.mkv", frames(), fps=float(meta["fps"]))
+    if word16 is None:
+        write_video(dst / "video.mkv", frames(), fps=float(meta["fps"]))
+        return
+    a, b = word16
+    meta["note"] += f"; 16-bit samples {a}*v+{b}"
+    (dst / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    tmp = dst / ".frames.partial"
+    tmp.mkdir(exist_ok=True)
+    for k, g in enumerate(frames()):
+        cv2.imwrite(str(tmp / f"{k:06d}.png"), g.astype(np.uint16) * np.uint16(a) + np.uint16(b))
+    tmp.rename(dst / "frames")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -115,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--factor", type=float, default=1.0, help="scale factor (e.g. 0.5 or 2; default 1)")
     ap.add_argument("--zoom", type=float, default=1.0, help="enlarge and crop back (e.g. 3; default 1)")
+    ap.add_argument("--word16", default=None, help="16-bit PNG frames holding A*v+B, as A,B (e.g. 64,4000)")
     ap.add_argument("--every", type=int, default=1, help="keep every K-th frame (default 1: all)")
     ap.add_argument("--prefix", default="", help="only sequences whose name starts with this")
     args = ap.parse_args(argv)
@@ -122,15 +145,24 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--factor: must be in [0.05, 8]")
     if not 1 <= args.zoom <= 8 or (args.zoom != 1 and args.factor != 1):
         ap.error("--zoom: must be in [1, 8], and not with --factor")
+    word16 = None
+    if args.word16 is not None:
+        try:
+            a, b = (int(v) for v in args.word16.split(","))
+        except ValueError:
+            ap.error("--word16: must be two integers A,B")
+        if a < 1 or b < 0 or 255 * a + b > 65535:
+            ap.error("--word16: needs A >= 1, B >= 0 and 255*A + B <= 65535")
+        word16 = (a, b)
     if args.every < 1:
         ap.error("--every: must be ≥ 1")
     ds = load_dataset(args.dataset)
     seqs = [s for s in sorted(ds.sequences, key=lambda s: s.name) if s.name.startswith(args.prefix)]
     for k, seq in enumerate(seqs):
         dst = args.out / seq.name
-        if (dst / "video.mkv").exists():
+        if (dst / "video.mkv").exists() or (dst / "frames").exists():
             continue
-        rescale_sequence(seq.path, Path(seq.source), dst, args.factor, args.every, args.zoom)
+        rescale_sequence(seq.path, Path(seq.source), dst, args.factor, args.every, args.zoom, word16)
         print(f"[{k + 1}/{len(seqs)}] {seq.name}", file=sys.stderr)
     return 0
 

@@ -122,8 +122,34 @@ def test_zoom_writes_a_centre_outside_the_crop_absent(tmp_path, study):
     assert 0 <= float(got[2]["x"]) < 32
 
 
+def test_word16_writes_16_bit_samples(tmp_path, study):
+    """``--word16 64,4000``: 16-bit PNG frames holding 64·v + 4000, read back as uint16 by the
+    project's reader; truth unchanged; a valid data set."""
+    frames = _dataset(tmp_path / "in", n=3)
+    assert study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--word16", "64,4000"]) == 0
+    out = tmp_path / "out" / "SEQ"
+    assert not (out / "video.mkv").exists() and not (out / ".frames.partial").exists()
+    got = list(read_frames(out / "frames"))
+    assert len(got) == 3
+    for g, f in zip(got, frames, strict=True):
+        assert g.dtype == np.uint16
+        np.testing.assert_array_equal(g, f.astype(np.uint16) * 64 + 4000)
+    assert _rows(out / "truth.csv") == _rows(tmp_path / "in" / "SEQ" / "truth.csv")
+    assert "16-bit samples 64*v+4000" in json.loads((out / "meta.json").read_text())["note"]
+    assert [s.name for s in load_dataset(tmp_path / "out").sequences] == ["SEQ"]
+
+
 @pytest.mark.parametrize(
-    "args", [["--every", "0"], ["--factor", "0.01"], ["--zoom", "0.5"], ["--zoom", "2", "--factor", "2"]]
+    "args",
+    [
+        ["--every", "0"],
+        ["--factor", "0.01"],
+        ["--zoom", "0.5"],
+        ["--zoom", "2", "--factor", "2"],
+        ["--word16", "64"],
+        ["--word16", "300,0"],
+        ["--word16", "0,10"],
+    ],
 )
 def test_bad_options_are_refused(tmp_path, study, args, capsys):
     _dataset(tmp_path / "in", n=2)
