@@ -167,6 +167,18 @@ def test_block_edges_of_a_flat_sky_do_not_join_the_ground() -> None:
     )
 
 
+def test_a_colour_frame_is_masked_like_its_grey_conversion() -> None:
+    """8-bit colour is converted in its own grey levels, as the video reader converts it, so a BGR
+    frame is masked exactly like the reader's grey frame (the floors count in whole grey-level
+    steps); the blocky sky is kept and the pole removed."""
+    img, sky, pole = _blocky_sky_over_ground()
+    grey = img.clip(0, 255).astype(np.uint8)
+    bgr = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+    m = estimate_sky_mask(bgr, ground="darker")
+    assert m is not None and np.array_equal(m, estimate_sky_mask(grey, ground="darker"))
+    assert m[sky].all() and not m[pole].any()
+
+
 def test_structure_below_one_grey_level_step_is_not_joined_to_the_ground() -> None:
     """A 4-px pole standing on the ground one grey level darker than a sky flat to the grey level
     (texture ≈ 0.3) passes the robust texture test, whose threshold is 0 there, but not the floor of

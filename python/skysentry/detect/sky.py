@@ -188,7 +188,10 @@ class HorizonEstimate:
 def _as_frame(frame: np.ndarray, name: str = "frame") -> np.ndarray:
     a = np.asarray(frame)
     if a.ndim == 3 and a.shape[2] in (3, 4):
-        a = cv2.cvtColor(a.astype(np.float32), cv2.COLOR_BGR2GRAY if a.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+        code = cv2.COLOR_BGR2GRAY if a.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        # 8- and 16-bit colour stays in its own grey levels (the floors of steps 2 and 3 count in
+        # them), as `skysentry.video` converts it; other types in float32
+        a = cv2.cvtColor(a if a.dtype in (np.uint8, np.uint16) else a.astype(np.float32), code)
     if a.ndim != 2:
         raise ShapeError(f"{name} must be a 2-D grey image, got shape {a.shape}")
     if a.shape[0] < 16 or a.shape[1] < 16:
