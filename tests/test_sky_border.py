@@ -169,14 +169,20 @@ def test_block_edges_of_a_flat_sky_do_not_join_the_ground() -> None:
 
 def test_a_colour_frame_is_masked_like_its_grey_conversion() -> None:
     """8-bit colour is converted in its own grey levels, as the video reader converts it, so a BGR
-    frame is masked exactly like the reader's grey frame (the floors count in whole grey-level
-    steps); the blocky sky is kept and the pole removed."""
+    frame is masked exactly like the reader's grey frame. The ground's channels vary independently,
+    as in a real scene: converted in float32 (the code before session 16) its grey levels take every
+    fraction, the grey-level step falls to ≈ 10⁻⁵, the floors vanish and the blocky sky is lost."""
     img, sky, pole = _blocky_sky_over_ground()
     grey = img.clip(0, 255).astype(np.uint8)
     bgr = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+    noise = np.random.default_rng(9).integers(-6, 7, (56, 320, 3))
+    bgr[200:] = np.clip(grey[200:, :, None].astype(int) + noise, 0, 255)
     m = estimate_sky_mask(bgr, ground="darker")
-    assert m is not None and np.array_equal(m, estimate_sky_mask(grey, ground="darker"))
+    assert m is not None
+    assert np.array_equal(m, estimate_sky_mask(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), ground="darker"))
     assert m[sky].all() and not m[pole].any()
+    as_float = estimate_sky_mask(cv2.cvtColor(bgr.astype(np.float32), cv2.COLOR_BGR2GRAY), ground="darker")
+    assert as_float is not None and as_float[sky].mean() < 0.9
 
 
 def test_structure_below_one_grey_level_step_is_not_joined_to_the_ground() -> None:
@@ -219,6 +225,7 @@ def test_faint_texture_below_a_flat_sky_is_not_ground() -> None:
     assert not hor.has_ground
     assert hor.stats["sky_texture"] == 0.0 and 0 < hor.stats["ground_texture"] < 0.1
     assert hor.stats["texture_ratio"] == pytest.approx(1.0)
+    assert hor.stats["grey_step"] == 1.0
     assert estimate_sky_mask(img, ground="darker") is None
     old = estimate_horizon(img, ground="darker", texture_floor=0.0)
     assert old.has_ground and old.stats["texture_ratio"] > 1e4 and old.stats["ground_fraction"] > 0.6

@@ -302,7 +302,8 @@ def estimate_horizon(
         diff, sep = 0.0, 0.0
     # textures below `texture_floor` grey-level steps count as that floor: on a sky flat to the grey
     # level the sky's median texture is 0 and any faint texture below a line was "much more textured"
-    floor = texture_floor * _grey_step(a)
+    step = _grey_step(a)
+    floor = texture_floor * step
     ratio = (max(tex_g, floor) + 1e-6) / (max(tex_s, floor) + 1e-6)
     has_ground = frac >= min_ground_fraction and (ratio >= texture_ratio or sep >= min_separation)
     if not math.isfinite(jbest):  # no line satisfies the prior
@@ -318,6 +319,7 @@ def estimate_horizon(
         "ground_minus_sky": diff,  # mean grey level of the ground side minus the sky side
         "sky_texture": tex_s,  # median 7×7 texture of each side (grey levels)
         "ground_texture": tex_g,
+        "grey_step": step,  # the frame's smallest difference between two grey levels (the floors' unit)
         "scale": scale,
     }
     cx = (w0 - 1) / 2.0
@@ -357,7 +359,7 @@ def _mask_one(
     mad_t = float(np.median(np.abs(t_s - med_t))) * 1.4826 + 1e-3
     # ... and by at least `structure_floor` grey-level steps: on a sky flat to the grey level the
     # median and the MAD are 0, and the robust test alone would pass every one-step edge
-    thr = max(med_t + structure_k * mad_t, structure_floor * _grey_step(a))
+    thr = max(med_t + structure_k * mad_t, structure_floor * hor.stats["grey_step"])  # (from step 2)
     struct = sky & (tex3 > thr)
     seed = ground | struct
     n, lab = cv2.connectedComponents(seed.astype(np.uint8), connectivity=8)
