@@ -22,6 +22,14 @@ Truth centres move with the crop; a frame whose centre falls outside the crop is
 instead of the 8-bit video: a radiometric camera's samples (e.g. ``64,4000``: a 10-bit signal with an
 offset in a 16-bit word). It combines with the other options.
 
+``--noise SIGMA`` adds zero-mean Gaussian noise of standard deviation SIGMA grey levels to every
+pixel of every kept frame (after the re-sampling, rounded and clipped to 0…255): a noisier sensor
+watching the same scene. The draws are seeded per sequence (``--seed`` and the sequence's name), so
+a study is repeatable. ``--jpeg Q`` then passes every frame through JPEG at quality Q (OpenCV's
+encoder, 4:2:0 is moot on grey frames): the 8×8 block artefacts and the lost fine detail of a lossy
+link, written back losslessly so that only the JPEG step is lossy. Both combine with the other
+options (noise first, as a sensor's noise is in the signal a codec sees).
+
 ``--every K`` keeps frames 0, K, 2K, … of every sequence (a camera at 1/K of the frame rate: the same
 flight, a K times larger image motion between frames): the truth rows of the kept frames, numbered
 again from 0, and ``fps`` ÷ K in ``meta.json``. Both options together do both.
@@ -34,6 +42,7 @@ import csv
 import json
 import statistics
 import sys
+import zlib
 from pathlib import Path
 
 import cv2
@@ -65,6 +74,9 @@ def rescale_sequence(
     every: int = 1,
     zoom: float = 1.0,
     word16: tuple[int, int] | None = None,
+    noise: float = 0.0,
+    jpeg: int | None = None,
+    seed: int = 0,
 ) -> None:
     """Write ``src`` (a sequence folder whose frames are ``source``) re-sampled by ``factor`` in space
     (or enlarged by ``zoom`` and cropped back to its size) and keeping every ``every``-th frame to
@@ -76,13 +88,25 @@ def rescale_sequence(
     first = next(iter(read_frames(source)))
     shape = first.shape[:2]
 
+    rng = np.random.default_rng([seed, zlib.crc32(src.name.encode())])
+
+    def degrade(g: np.ndarray) -> np.ndarray:
+        if noise > 0:
+            g = np.clip(np.rint(g + rng.normal(0.0, noise, g.shape)), 0, 255).astype(np.uint8)
+        if jpeg is not None:
+            ok, buf = cv2.imencode(".jpg", g, [cv2.IMWRITE_JPEG_QUALITY, jpeg])
+            if not ok:
+                raise RuntimeError(f"{src.name}: JPEG encoding failed")
+            g = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+        return g
+
     def frames():
         for k, f in enumerate(read_frames(source)):
             if k % every:
                 continue
             g = f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY)
             g = g if factor == 1 else cv2.resize(g, None, fx=factor, fy=factor, interpolation=interp)
-            yield g[r0 : r0 + shape[0], c0 : c0 + shape[1]] if zoom != 1 else g
+            yield degrade(g[r0 : r0 + shape[0], c0 : c0 + shape[1]] if zoom != 1 else g)
 
     with open(src / "truth.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -113,6 +137,10 @@ def rescale_sequence(
         what = [f"enlarged x{zoom} and cropped to {shape[1]}x{shape[0]} at ({c0}, {r0})"]
     else:
         what = [f"re-sampled x{factor}"] if factor != 1 else []
+    if noise > 0:
+        what.append(f"Gaussian noise sigma {noise:g} (seed {seed})")
+    if jpeg is not None:
+        what.append(f"JPEG quality {jpeg}")
     if every != 1:
         what.append(f"one frame in {every}")
         meta["fps"] = float(meta["fps"]) / every
@@ -139,8 +167,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--zoom", type=float, default=1.0, help="enlarge and crop back (e.g. 3; default 1)")
     ap.add_argument("--word16", default=None, help="16-bit PNG frames holding A*v+B, as A,B (e.g. 64,4000)")
     ap.add_argument("--every", type=int, default=1, help="keep every K-th frame (default 1: all)")
+    ap.add_argument("--noise", type=float, default=0.0, help="add Gaussian noise of this sigma (grey levels)")
+    ap.add_argument("--jpeg", type=int, default=None, help="pass every frame through JPEG at this quality")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the noise draws (default 0)")
     ap.add_argument("--prefix", default="", help="only sequences whose name starts with this")
     args = ap.parse_args(argv)
+    if not 0 <= args.noise <= 64:
+        ap.error("--noise: must be in [0, 64] grey levels")
+    if args.jpeg is not None and not 1 <= args.jpeg <= 100:
+        ap.error("--jpeg: must be in [1, 100]")
+    if args.seed < 0:
+        ap.error("--seed: must be >= 0")
     if not 0.05 <= args.factor <= 8:
         ap.error("--factor: must be in [0.05, 8]")
     if not 1 <= args.zoom <= 8 or (args.zoom != 1 and args.factor != 1):
@@ -162,7 +199,18 @@ def main(argv: list[str] | None = None) -> int:
         dst = args.out / seq.name
         if (dst / "video.mkv").exists() or (dst / "frames").exists():
             continue
-        rescale_sequence(seq.path, Path(seq.source), dst, args.factor, args.every, args.zoom, word16)
+        rescale_sequence(
+            seq.path,
+            Path(seq.source),
+            dst,
+            args.factor,
+            args.every,
+            args.zoom,
+            word16,
+            noise=args.noise,
+            jpeg=args.jpeg,
+            seed=args.seed,
+        )
         print(f"[{k + 1}/{len(seqs)}] {seq.name}", file=sys.stderr)
     return 0
 

@@ -139,9 +139,56 @@ def test_word16_writes_16_bit_samples(tmp_path, study):
     assert [s.name for s in load_dataset(tmp_path / "out").sequences] == ["SEQ"]
 
 
+def test_noise_is_gaussian_of_the_given_sigma_and_seeded(tmp_path, study):
+    """``--noise 3``: each frame differs from the original by rounded N(0, 3²) draws (mid-grey frames,
+    so nothing is clipped); the same seed repeats the study exactly, another seed does not; truth
+    unchanged."""
+    seq = tmp_path / "in" / "SEQ"
+    (seq / "frames").mkdir(parents=True)
+    rng = np.random.default_rng(1)
+    frames = [rng.integers(100, 156, (64, 80), dtype=np.uint8) for _ in range(4)]
+    for k, f in enumerate(frames):
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), f)
+    (seq / "truth.csv").write_text("frame,present,x,y,w,h,range_m\n" + "".join(f"{k},1,9,9,2,2,\n" for k in range(4)))
+    meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
+    (seq / "meta.json").write_text(json.dumps(meta))
+    outs = {}
+    for name, extra in (("a", []), ("b", []), ("c", ["--seed", "7"])):
+        assert study.main([str(tmp_path / "in"), str(tmp_path / name), "--noise", "3", *extra]) == 0
+        outs[name] = list(read_frames(tmp_path / name / "SEQ" / "video.mkv"))
+    d = np.stack([g.astype(float) - f for g, f in zip(outs["a"], frames, strict=True)])
+    assert abs(d.mean()) < 0.1 and d.std() == pytest.approx(np.sqrt(9 + 1 / 12), rel=0.05)
+    assert np.all(d == np.rint(d)) and np.abs(d).max() < 6 * 3
+    for g, h in zip(outs["a"], outs["b"], strict=True):
+        np.testing.assert_array_equal(g, h)
+    assert any(not np.array_equal(g, h) for g, h in zip(outs["a"], outs["c"], strict=True))
+    got = _rows(tmp_path / "a" / "SEQ" / "truth.csv")
+    assert [(float(r["x"]), float(r["w"]), r["present"]) for r in got] == [(9.0, 2.0, "1")] * 4
+    assert "Gaussian noise sigma 3 (seed 0)" in json.loads((tmp_path / "a" / "SEQ" / "meta.json").read_text())["note"]
+
+
+def test_jpeg_passes_every_frame_through_the_codec(tmp_path, study):
+    """``--jpeg 30``: every written frame is OpenCV's JPEG decode of the JPEG encode of the original
+    at quality 30 (stored losslessly after it), not the original."""
+    frames = _dataset(tmp_path / "in", n=3)
+    assert study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--jpeg", "30"]) == 0
+    got = list(read_frames(tmp_path / "out" / "SEQ" / "video.mkv"))
+    for g, f in zip(got, frames, strict=True):
+        ok, buf = cv2.imencode(".jpg", f, [cv2.IMWRITE_JPEG_QUALITY, 30])
+        assert ok
+        np.testing.assert_array_equal(g, cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE))
+        assert not np.array_equal(g, f)
+    assert "JPEG quality 30" in json.loads((tmp_path / "out" / "SEQ" / "meta.json").read_text())["note"]
+
+
 @pytest.mark.parametrize(
     "args",
     [
+        ["--noise", "-1"],
+        ["--noise", "100"],
+        ["--jpeg", "0"],
+        ["--jpeg", "101"],
+        ["--seed", "-3"],
         ["--every", "0"],
         ["--factor", "0.01"],
         ["--zoom", "0.5"],
