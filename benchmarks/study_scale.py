@@ -1,6 +1,7 @@
 """Study (not a test): a data set re-sampled to another image scale, field of view, frame rate or
-sample format, for the robustness tables of docs/evaluation.md (§"Robustness to image scale", §"…
-to a narrower field of view", §"… to frame rate", §"… to the sample format").
+sample format, or degraded by sensor noise or lossy compression, for the robustness tables of
+docs/evaluation.md (§"Robustness to image scale", §"… to a narrower field of view", §"… to frame
+rate", §"… to the sample format", §"… to sensor noise and lossy compression").
 
 Run: ``python benchmarks/study_scale.py DATASET OUT [--factor F] [--every K] [--prefix IR_]`` then
 ``skysentry evaluate OUT --out EVAL``. Every sequence of DATASET (the layout of docs/datasets.md; video

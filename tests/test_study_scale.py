@@ -1,5 +1,6 @@
 """benchmarks/study_scale.py: the re-sampled data sets behind docs/evaluation.md's robustness tables
-(image scale, field of view and frame rate) keep frames, truth and meta consistent with the original."""
+(image scale, field of view, frame rate, sample format, noise, compression) keep frames, truth and meta
+consistent with the original."""
 
 from __future__ import annotations
 
