@@ -92,6 +92,8 @@ def rescale_sequence(
     rng = np.random.default_rng([seed, zlib.crc32(src.name.encode())])
 
     def degrade(g: np.ndarray) -> np.ndarray:
+        if (noise > 0 or jpeg is not None) and g.dtype != np.uint8:
+            raise SystemExit(f"study_scale: {src.name}: --noise and --jpeg take 8-bit frames, got {g.dtype}")
         if noise > 0:
             g = np.clip(np.rint(g + rng.normal(0.0, noise, g.shape)), 0, 255).astype(np.uint8)
         if jpeg is not None:

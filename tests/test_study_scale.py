@@ -182,10 +182,25 @@ def test_jpeg_passes_every_frame_through_the_codec(tmp_path, study):
     assert "JPEG quality 30" in json.loads((tmp_path / "out" / "SEQ" / "meta.json").read_text())["note"]
 
 
+def test_noise_refuses_16_bit_frames(tmp_path, study):
+    """A 16-bit source would be clipped to 0…255 by the noise step: refused, naming the sequence."""
+    seq = tmp_path / "in" / "SEQ"
+    (seq / "frames").mkdir(parents=True)
+    for k in range(2):
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), np.full((16, 16), 4000 + k, np.uint16))
+    (seq / "truth.csv").write_text("frame,present,x,y,w,h,range_m\n0,0,,,,,\n1,0,,,,,\n")
+    meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
+    (seq / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(SystemExit, match="SEQ: --noise and --jpeg take 8-bit frames, got uint16"):
+        study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--noise", "2"])
+    assert not (tmp_path / "out" / "SEQ" / "video.mkv").exists()  # no partial video to skip next time
+
+
 @pytest.mark.parametrize(
     "args",
     [
         ["--noise", "-1"],
+        ["--noise", "nan"],
         ["--noise", "100"],
         ["--jpeg", "0"],
         ["--jpeg", "101"],
