@@ -82,18 +82,23 @@ def rescale_sequence(
     """Write ``src`` (a sequence folder whose frames are ``source``) re-sampled by ``factor`` in space
     (or enlarged by ``zoom`` and cropped back to its size) and keeping every ``every``-th frame to
     ``dst``."""
-    dst.mkdir(parents=True, exist_ok=True)
     if zoom != 1:
         factor = zoom
     interp = cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR
     first = next(iter(read_frames(source)))
     shape = first.shape[:2]
+    if (noise > 0 or jpeg is not None) and first.dtype != np.uint8:
+        # checked before anything is written: a 16-bit source would be clipped to 0…255
+        print(
+            f"study_scale: error: {src.name}: --noise and --jpeg take 8-bit frames, got {first.dtype}",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
+    dst.mkdir(parents=True, exist_ok=True)
 
     rng = np.random.default_rng([seed, zlib.crc32(src.name.encode())])
 
     def degrade(g: np.ndarray) -> np.ndarray:
-        if (noise > 0 or jpeg is not None) and g.dtype != np.uint8:
-            raise SystemExit(f"study_scale: {src.name}: --noise and --jpeg take 8-bit frames, got {g.dtype}")
         if noise > 0:
             g = np.clip(np.rint(g + rng.normal(0.0, noise, g.shape)), 0, 255).astype(np.uint8)
         if jpeg is not None:

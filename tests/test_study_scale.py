@@ -150,7 +150,9 @@ def test_noise_is_gaussian_of_the_given_sigma_and_seeded(tmp_path, study):
     frames = [rng.integers(100, 156, (64, 80), dtype=np.uint8) for _ in range(4)]
     for k, f in enumerate(frames):
         cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), f)
-    (seq / "truth.csv").write_text("frame,present,x,y,w,h,range_m\n" + "".join(f"{k},1,9,9,2,2,\n" for k in range(4)))
+    (seq / "truth.csv").write_text(
+        "frame,present,x,y,w,h,range_m\n" + "".join(f"{k},1,9,9,2,2,\n" for k in range(4))
+    )
     meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
     (seq / "meta.json").write_text(json.dumps(meta))
     outs = {}
@@ -165,7 +167,10 @@ def test_noise_is_gaussian_of_the_given_sigma_and_seeded(tmp_path, study):
     assert any(not np.array_equal(g, h) for g, h in zip(outs["a"], outs["c"], strict=True))
     got = _rows(tmp_path / "a" / "SEQ" / "truth.csv")
     assert [(float(r["x"]), float(r["w"]), r["present"]) for r in got] == [(9.0, 2.0, "1")] * 4
-    assert "Gaussian noise sigma 3 (seed 0)" in json.loads((tmp_path / "a" / "SEQ" / "meta.json").read_text())["note"]
+    assert (
+        "Gaussian noise sigma 3 (seed 0)"
+        in json.loads((tmp_path / "a" / "SEQ" / "meta.json").read_text())["note"]
+    )
 
 
 def test_jpeg_passes_every_frame_through_the_codec(tmp_path, study):
@@ -182,8 +187,9 @@ def test_jpeg_passes_every_frame_through_the_codec(tmp_path, study):
     assert "JPEG quality 30" in json.loads((tmp_path / "out" / "SEQ" / "meta.json").read_text())["note"]
 
 
-def test_noise_refuses_16_bit_frames(tmp_path, study):
-    """A 16-bit source would be clipped to 0…255 by the noise step: refused, naming the sequence."""
+def test_noise_refuses_16_bit_frames(tmp_path, study, capsys):
+    """A 16-bit source would be clipped to 0…255 by the noise step: refused with one error line
+    naming the sequence, exit 2, before anything of the sequence is written."""
     seq = tmp_path / "in" / "SEQ"
     (seq / "frames").mkdir(parents=True)
     for k in range(2):
@@ -191,9 +197,12 @@ def test_noise_refuses_16_bit_frames(tmp_path, study):
     (seq / "truth.csv").write_text("frame,present,x,y,w,h,range_m\n0,0,,,,,\n1,0,,,,,\n")
     meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
     (seq / "meta.json").write_text(json.dumps(meta))
-    with pytest.raises(SystemExit, match="SEQ: --noise and --jpeg take 8-bit frames, got uint16"):
+    with pytest.raises(SystemExit) as e:
         study.main([str(tmp_path / "in"), str(tmp_path / "out"), "--noise", "2"])
-    assert not (tmp_path / "out" / "SEQ" / "video.mkv").exists()  # no partial video to skip next time
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["study_scale: error: SEQ: --noise and --jpeg take 8-bit frames, got uint16"]
+    assert not (tmp_path / "out" / "SEQ").exists()
 
 
 @pytest.mark.parametrize(
