@@ -118,7 +118,7 @@ def test_the_detector_finds_an_extended_body_only_with_coarse_scales() -> None:
     frames, centres = _moving_body()
     on = {}
     for scales in ((1,), (1, 2, 4)):
-        cfg = DetectorConfig(polarity="bright", scales=scales, confirm=(1, 1))
+        cfg = DetectorConfig(polarity="bright", scales=scales, confirm=(1, 1), noise_gate=None)
         det = Detector(frames[0].shape, cfg)
         hits = 0
         for k, f in enumerate(frames):
@@ -140,7 +140,7 @@ def test_without_the_clutter_model_the_body_builds_a_track() -> None:
     for scales in ((1,), (1, 2, 4)):
         det = Detector(
             frames[0].shape,
-            DetectorConfig(polarity="bright", scales=scales, confirm=(1, 1), clutter_alpha=None),
+            DetectorConfig(polarity="bright", scales=scales, confirm=(1, 1), clutter_alpha=None, noise_gate=None),
         )
         for f in frames:
             r = det.step(f)

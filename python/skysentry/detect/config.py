@@ -416,6 +416,14 @@ class DetectorConfig:
         the peak on the large thermal aircraft it never reached, but costs the ISD (67 → 48) and the
         small synthetic targets of ``paper15`` (15 → 13 of 15, 220 m later); ``(1, 4)`` the same
         104 / 104 with the ISD at 62, but ``paper15`` seed 1 at 10 of 15 — so it is an option.
+    noise_gate, noise_scales
+        Real profile: the noise gate of the coarse scales (:mod:`skysentry.detect.noise`). The white
+        noise of the frames is estimated (Immerkær's mask, trimmed mean, every 30 frames, a running
+        average, in grey-level steps); while it is at least ``noise_gate`` steps (and until it falls
+        below 0.8 of that) the evidence uses the factors ``noise_scales`` instead of ``scales``, because
+        an aircraft's evidence is then limited by the noise, which the frame averaged down by 4 has a
+        fourth of. Defaults 2.5 steps and ``(1, 4)``; ``noise_gate=None`` is off (docs/evaluation.md,
+        §"The noise gate").
     defect_frames, defect_motion, defect_contrast
         Real profile: defective sensor pixels (:mod:`skysentry.detect.defects`). A pixel of the
         evidence that has been an isolated spike (more than ``defect_contrast`` noise levels above its
@@ -450,6 +458,8 @@ class DetectorConfig:
     confirm: Any = None
     confirm_radius: float = 3.0
     scales: tuple[int, ...] = (1,)
+    noise_gate: float | None = 2.5
+    noise_scales: tuple[int, ...] = (1, 4)
     defect_frames: int | None = 10
     defect_motion: float = 2.0
     defect_contrast: float = 3.0
@@ -546,22 +556,13 @@ class DetectorConfig:
             object.__setattr__(self, "thresholds", real_thresholds(self))
 
     def _check_real_video(self) -> None:
-        sc = self.scales
-        try:
-            ok = (
-                len(sc) >= 1
-                and all(not isinstance(f, bool) and isinstance(f, int | np.integer) for f in sc)
-                and int(sc[0]) == 1
-                and all(int(a) < int(b) for a, b in zip(sc, sc[1:], strict=False))
-                and int(sc[-1]) <= 16
-            )
-        except (TypeError, KeyError):  # a dict: KeyError 0
-            ok = False
-        if not ok:
-            raise InvalidValueError(
-                f"scales: expected increasing integer factors from 1 up to 16, 1 first (e.g. (1, 2, 4)), got {sc!r}"
-            )
-        object.__setattr__(self, "scales", tuple(int(f) for f in sc))
+        for name in ("scales", "noise_scales"):
+            object.__setattr__(self, name, _check_scales(getattr(self, name), name))
+        from .noise import check_noise_gate
+
+        check_noise_gate(self.noise_gate)
+        if self.noise_gate is not None:
+            object.__setattr__(self, "noise_gate", float(self.noise_gate))
         if self.motion not in MOTIONS:
             raise InvalidValueError(
                 f"motion: unknown value '{self.motion}' (expected 'ground', 'phase' or 'off')"
@@ -620,6 +621,7 @@ class DetectorConfig:
         d["thresholds"] = dict(self.thresholds)
         d["confirm"] = {r: list(v) for r, v in self.confirm.items()}
         d["scales"] = list(self.scales)
+        d["noise_scales"] = list(self.noise_scales)
         for name in ("mask", "search_mask"):
             m = getattr(self, name)
             d[name] = None if m is None else m.astype(np.uint8).tolist()
@@ -674,3 +676,22 @@ class DetectorConfig:
 
     def __hash__(self) -> int:
         return hash(json.dumps(self.to_dict(), sort_keys=True))
+
+
+def _check_scales(sc: Any, name: str) -> tuple[int, ...]:
+    """``scales`` / ``noise_scales`` as a tuple of ints, or an InvalidValueError naming the field."""
+    try:
+        ok = (
+            len(sc) >= 1
+            and all(not isinstance(f, bool) and isinstance(f, int | np.integer) for f in sc)
+            and int(sc[0]) == 1
+            and all(int(a) < int(b) for a, b in zip(sc, sc[1:], strict=False))
+            and int(sc[-1]) <= 16
+        )
+    except (TypeError, KeyError):  # a dict: KeyError 0
+        ok = False
+    if not ok:
+        raise InvalidValueError(
+            f"{name}: expected increasing integer factors from 1 up to 16, 1 first (e.g. (1, 2, 4)), got {sc!r}"
+        )
+    return tuple(int(f) for f in sc)

@@ -76,6 +76,10 @@ class FrameResult:
     motion: tuple[float, float] | None = None
     #: real profile: the unconfirmed statistics ``{rule: value}`` (the fields above are confirmed)
     raw: dict[str, float] | None = None
+    #: real profile: the noise gate's running estimate of the frames' white noise (grey-level steps;
+    #: None with ``noise_gate=None``) and whether the evidence used ``noise_scales`` this frame
+    noise_sigma: float | None = None
+    coarse: bool | None = None
 
 
 def _check_frame(frame: Any, arg: str = "frame") -> np.ndarray:
@@ -340,6 +344,8 @@ class Detector:
             evidence_peak=bp,
             motion=out["motion"],
             raw={r: v for r, (v, _p) in out["raw"].items()},
+            noise_sigma=out["noise"]["sigma"],
+            coarse=out["noise"]["coarse"],
         )
 
     @contextlib.contextmanager

@@ -43,6 +43,7 @@ from .confirm import Confirmation
 from .defects import DefectivePixels
 from .evidence import add_coarse_evidence, bounded_likelihood, normalised_evidence
 from .motion import PhaseCorrelationMotion, ground_band
+from .noise import NoiseGate
 
 if TYPE_CHECKING:
     from .config import DetectorConfig
@@ -106,8 +107,15 @@ class RealVideoFrontEnd:
             if cfg.defect_frames is not None and cfg.motion != "off"
             else None
         )
+        # the white noise of the frames: the coarse evidence scales while it is high (module noise).
+        # Only the factors that leave the frame at least the structuring element's size: the gate is
+        # the detector's own choice and must not refuse a small frame that `scales` would not.
+        kh, kw = _core.structuring_element(cfg.se).shape
+        self._noise_scales = tuple(f for f in cfg.noise_scales if h // f >= kh and w // f >= kw)
+        self.noise = NoiseGate(cfg.noise_gate if len(self._noise_scales) > 1 else None)
         self.confirm = {
-            r: Confirmation(*cfg.confirm[r], radius=cfg.confirm_radius, floor=STAT_FLOOR[r]) for r in STAT_RULES
+            r: Confirmation(*cfg.confirm[r], radius=cfg.confirm_radius, floor=STAT_FLOOR[r])
+            for r in STAT_RULES
         }
         searched = cfg.search_mask if cfg.search_mask is not None else cfg.mask
         self._searched = None if searched is None else np.ascontiguousarray(searched, dtype=bool)
@@ -133,6 +141,7 @@ class RealVideoFrontEnd:
             self.clutter.reset()
         if self.defects is not None:
             self.defects.reset()
+        self.noise.reset()
         for c in self.confirm.values():
             c.reset()
         self.hat = np.zeros(self.shape, dtype=np.float32)
@@ -156,15 +165,21 @@ class RealVideoFrontEnd:
         # kept from frame to frame
         zbuf = self._buffer("z") if self.clutter is not None else None
         z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor, out=zbuf)
-        if len(cfg.scales) > 1:
-            add_coarse_evidence(z, frame, **self._coarse_kw())
+        self._add_coarse(z, frame)
         dy, dx = self._motion(frame, motion)
         if self.defects is not None:
             self.defects.update(z, *self._scene_shift(dy, dx))
         lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         if self.clutter is not None:
             e, y, base_raw = self.clutter.update_evidence(
-                z, dy, dx, mask=self._mask, search_mask=self._searched, y_out=self._buffer("y"), _checked=True, **lik
+                z,
+                dy,
+                dx,
+                mask=self._mask,
+                search_mask=self._searched,
+                y_out=self._buffer("y"),
+                _checked=True,
+                **lik,
             )
         else:
             e = z if self._evmask is None else z * self._evmask
@@ -182,7 +197,7 @@ class RealVideoFrontEnd:
         self.hat = hat
         self.evidence = e
         self.last_motion = (dy, dx)
-        return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+        return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx), "noise": self._noise_state()}
 
     def _scene_shift(self, dy: float, dx: float) -> tuple[float, float]:
         """How far the scene moved against the image, for :mod:`.defects`: the clutter background's
@@ -193,11 +208,25 @@ class RealVideoFrontEnd:
             return float(iy), float(ix)
         return dy, dx
 
-    def _coarse_kw(self) -> dict[str, Any]:
+    def _noise_state(self) -> dict[str, Any]:
+        """The noise gate's running estimate (grey-level steps; None with the gate off) and state."""
+        return {"sigma": self.noise.sigma, "coarse": self.noise.open}
+
+    def _add_coarse(self, z: np.ndarray, frame: np.ndarray) -> None:
+        """Raise ``z`` to the evidence at the coarser scales: ``noise_scales`` (those that fit the
+        frame) while the noise gate is open for this frame, else ``scales`` (nothing to do for ``(1,)``)."""
         cfg = self.cfg
-        return dict(
-            scales=cfg.scales, se=cfg.se, polarity=cfg.polarity, box=cfg.norm_box, floor_fraction=cfg.norm_floor
-        )
+        scales = self._noise_scales if self.noise.update(frame) else cfg.scales
+        if len(scales) > 1:
+            add_coarse_evidence(
+                z,
+                frame,
+                scales=scales,
+                se=cfg.se,
+                polarity=cfg.polarity,
+                box=cfg.norm_box,
+                floor_fraction=cfg.norm_floor,
+            )
 
     def _buffer(self, name: str) -> np.ndarray:
         """A float32 frame-sized scratch array of the fast path, kept between frames."""
@@ -249,8 +278,7 @@ class RealVideoFrontEnd:
         cfg = self.cfg
         hat = _core.morphology(frame, se=cfg.se, polarity=cfg.polarity)
         z = normalised_evidence(hat, box=cfg.norm_box, floor_fraction=cfg.norm_floor)
-        if len(cfg.scales) > 1:
-            add_coarse_evidence(z, frame, **self._coarse_kw())
+        self._add_coarse(z, frame)
         if motion is not None:
             dy, dx = float(motion[0]), float(motion[1])
             if self.motion is not None:
@@ -300,7 +328,7 @@ class RealVideoFrontEnd:
         self.hat = hat
         self.evidence = e
         self.last_motion = (dy, dx)
-        return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx)}
+        return {"raw": raw, "confirmed": confirmed, "motion": (dy, dx), "noise": self._noise_state()}
 
     @property
     def n_filters(self) -> int:
