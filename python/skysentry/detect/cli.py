@@ -161,8 +161,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "stuck sensor pixel and removed (default 10; off = no defect removal)",
     )
     p.add_argument(
-        "--confirm", metavar="M/N", help="real profile: M-of-N confirmation, M/N for every rule or RULE=M/N,… "
-        "(rules greedy1, greedy2, isd, baseline; default greedy1=1/1,greedy2=1/1,isd=2/3,baseline=2/3; 1/1 = off)"
+        "--confirm",
+        metavar="M/N",
+        help="real profile: M-of-N confirmation, M/N for every rule or RULE=M/N,… "
+        "(rules greedy1, greedy2, isd, baseline; default greedy1=1/1,greedy2=1/1,isd=2/3,baseline=2/3; 1/1 = off)",
     )
     p.add_argument(
         "--scales",
@@ -170,6 +172,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="real profile: pyramid factors of the evidence, 1 first (e.g. 1,2,4: also aircraft 2-4 times "
         "the hat's size; default 1 = off; docs/evaluation.md)",
     )
+    add_noise_options(p)
     p.add_argument(
         "--threshold",
         action="append",
@@ -266,14 +269,52 @@ def parse_defect_frames(text: str) -> int | None:
     """``--defect-frames`` value: a number of frames in [2, 255], or ``off`` (None)."""
     from .defects import MAX_FRAMES
 
-    return _value_or_off(text, "--defect-frames", int, lambda v: 2 <= v <= MAX_FRAMES, f"an integer in [2, {MAX_FRAMES}]")
+    return _value_or_off(
+        text, "--defect-frames", int, lambda v: 2 <= v <= MAX_FRAMES, f"an integer in [2, {MAX_FRAMES}]"
+    )
+
+
+def parse_noise_gate(text: str) -> float | None:
+    """``--noise-gate`` value: a noise level in grey-level steps, in (0, 1e6], or ``off`` (None)."""
+    return _value_or_off(
+        text, "--noise-gate", float, lambda v: 0 < v <= 1e6, "a noise level in (0, 1e6] grey-level steps"
+    )
+
+
+def add_noise_options(p: argparse.ArgumentParser) -> None:
+    """``--noise-gate`` and ``--noise-scales`` (detect, evaluate, calibrate)."""
+    p.add_argument(
+        "--noise-gate",
+        default=None,
+        metavar="STEPS|off",
+        help="real profile: white noise of the frames (grey-level steps) from which the evidence uses "
+        "--noise-scales instead of --scales (default 2.5; off = never; docs/evaluation.md)",
+    )
+    p.add_argument(
+        "--noise-scales",
+        default=None,
+        metavar="F,F,...",
+        help="real profile: pyramid factors of the evidence while the noise gate is open (default 1,4)",
+    )
+
+
+def noise_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The detector fields set by ``--noise-gate`` / ``--noise-scales``."""
+    out: dict[str, Any] = {}
+    if args.noise_gate is not None:
+        out["noise_gate"] = parse_noise_gate(args.noise_gate)
+    if args.noise_scales is not None:
+        out["noise_scales"] = parse_scales(args.noise_scales, "--noise-scales")
+    return out
 
 
 def parse_clutter_alpha(text: str) -> float | None:
     """``--clutter-alpha`` value: a learning rate, or ``off`` (None)."""
     from .clutter import MIN_ALPHA
 
-    return _value_or_off(text, "--clutter-alpha", float, lambda v: MIN_ALPHA <= v <= 1, f"a number in [{MIN_ALPHA:g}, 1]")
+    return _value_or_off(
+        text, "--clutter-alpha", float, lambda v: MIN_ALPHA <= v <= 1, f"a number in [{MIN_ALPHA:g}, 1]"
+    )
 
 
 def parse_confirm(text: str) -> tuple[int, int] | dict[str, tuple[int, int]]:
@@ -301,14 +342,15 @@ def parse_confirm(text: str) -> tuple[int, int] | dict[str, tuple[int, int]]:
     return out
 
 
-def parse_scales(text: str) -> tuple[int, ...]:
-    """``--scales`` value ``1,2,4`` (checked by :class:`~skysentry.detect.DetectorConfig`)."""
+def parse_scales(text: str, option: str = "--scales") -> tuple[int, ...]:
+    """``--scales`` (or ``--noise-scales``) value ``1,2,4`` (checked by
+    :class:`~skysentry.detect.DetectorConfig`)."""
     from ..errors import InvalidValueError
 
     try:
         return tuple(int(x) for x in text.split(","))
     except ValueError:
-        raise InvalidValueError(f"--scales: expected integer factors like 1,2,4, got '{text}'") from None
+        raise InvalidValueError(f"{option}: expected integer factors like 1,2,4, got '{text}'") from None
 
 
 def _build_config(args: argparse.Namespace) -> Any:
@@ -333,6 +375,7 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["confirm"] = parse_confirm(args.confirm)
     if args.scales is not None:
         over["scales"] = parse_scales(args.scales)
+    over.update(noise_overrides(args))
     if args.polarity is not None:
         over["polarity"] = args.polarity
     if args.se is not None:
@@ -380,6 +423,8 @@ def _build_config(args: argparse.Namespace) -> Any:
             "motion": "--motion",
             "bank": "--bank",
             "scales": "--scales",
+            "noise_gate": "--noise-gate",
+            "noise_scales": "--noise-scales",
         }
         msg = str(exc)
         head, _, rest = msg.partition(":")
@@ -456,7 +501,9 @@ def run_detect(args: argparse.Namespace) -> int:
         pol = source_meta(src).get("polarity") if src.exists() else None
         if pol is not None:
             if pol not in ("dark", "bright", "both"):
-                raise InputError(f"{src}: its meta.json's polarity must be 'dark', 'bright' or 'both', got {pol!r}")
+                raise InputError(
+                    f"{src}: its meta.json's polarity must be 'dark', 'bright' or 'both', got {pol!r}"
+                )
             args.polarity = pol
             print(f"polarity: {pol} (meta.json)")
     cfg = _build_config(args)
@@ -487,6 +534,8 @@ def run_detect(args: argparse.Namespace) -> int:
     rows: list[tuple[Any, ...]] = []
     decls: list[tuple[Any, ...]] = []
     first: dict[str, Any] = {}
+    coarse_frames = 0  # frames whose evidence used the noise scales (real profile, noise gate)
+    noise: float | None = None  # the noise gate's last running estimate
     with commit_outputs():  # all of --stats, --detections, --plot, --save-config, --record, --aot, or none
         try:
             for frame in progress(
@@ -504,6 +553,8 @@ def run_detect(args: argparse.Namespace) -> int:
                 for d in r.declarations:
                     decls.append((d.frame, d.rule, d.row, d.col, d.statistic))
                     first.setdefault(d.rule, d)
+                coarse_frames += bool(r.coarse)
+                noise = r.noise_sigma
                 extras.add(frame, r)
             if det is None:
                 raise InputError(f"{src}: no frames")
@@ -532,6 +583,12 @@ def run_detect(args: argparse.Namespace) -> int:
             with atomic_open(args.save_config, what="--save-config") as fh:
                 fh.write(cfg.to_json() + "\n")
     print(f"frames: {len(rows)} ({det.shape[0]}x{det.shape[1]})")
+    if noise is not None:
+        scales = ",".join(map(str, cfg.noise_scales))
+        print(
+            f"noise: {noise:.2f} grey-level steps (gate {cfg.noise_gate:g}); evidence scales {scales} in "
+            f"{coarse_frames} of {len(rows)} frames"
+        )
     from .config import RULES
 
     if not any(rule in cfg.thresholds for rule in RULES):

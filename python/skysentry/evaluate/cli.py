@@ -14,6 +14,7 @@ __all__ = ["register"]
 def _add_statistics_options(p: argparse.ArgumentParser) -> None:
     """Options that decide the per-frame statistics (shared by evaluate and calibrate)."""
     from .._args import finite_float, nonneg_int, probability
+    from ..detect.cli import add_noise_options
     from ..detect.config import FLOAT32_MAX
     from ..detect.sky import GROUND_OPTIONS
 
@@ -135,6 +136,7 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         metavar="F,F,...",
         help="real profile: pyramid factors of the evidence, 1 first (e.g. 1,2,4; default 1 = off)",
     )
+    add_noise_options(p)
     p.add_argument(
         "--p-enter", type=probability, default=None, help="detector: probability of entering the image"
     )
@@ -196,7 +198,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="use --thresholds even if the file was calibrated with another configuration (warns)",
     )
     p.add_argument(
-        "--review-worst", type=int_range(0, 10_000), default=10, metavar="N",
+        "--review-worst",
+        type=int_range(0, 10_000),
+        default=10,
+        metavar="N",
         help="false alarms per rule on review.html (10)",
     )
     p.add_argument(
@@ -224,8 +229,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     c.add_argument("datasets", metavar="DATASET", nargs="+", help="data set folder(s), pooled")
     c.add_argument("--far", type=float, required=True, metavar="R", help="false-alarm events per hour (>= 0)")
     c.add_argument("--out", required=True, metavar="FILE.json", help="thresholds file to write")
-    c.add_argument("--folds", type=int_range(2, MAX_FOLDS), default=None, metavar="K",
-                   help=f"K-fold cross-validation by sequence (2 ≤ K ≤ {MAX_FOLDS:,}, at most the sequences)")
+    c.add_argument(
+        "--folds",
+        type=int_range(2, MAX_FOLDS),
+        default=None,
+        metavar="K",
+        help=f"K-fold cross-validation by sequence (2 ≤ K ≤ {MAX_FOLDS:,}, at most the sequences)",
+    )
     c.add_argument("--seed", type=seed, default=0, help="seed of the fold assignment (default 0)")
     _add_statistics_options(c)
     c.set_defaults(func=_run_calibrate)
@@ -234,6 +244,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
     from ..detect.cli import (
         load_patch_file,
+        noise_overrides,
         parse_clutter_alpha,
         parse_confirm,
         parse_defect_frames,
@@ -251,6 +262,7 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         det["confirm"] = parse_confirm(args.confirm)
     if args.scales is not None:
         det["scales"] = parse_scales(args.scales)
+    det.update(noise_overrides(args))
     keys = (
         "profile",
         "motion",
