@@ -400,6 +400,11 @@ ONE_OFF: list[Case] = [
     C("evaluate ds --noise-scales 4,1", "--noise-scales", ds_D="dataset"),
     C("calibrate ds --far 1 --out t.json --noise-gate nan", "--noise-gate", ds_D="dataset"),
     C("calibrate ds --far 1 --out t.json --noise-scales 1,32", "--noise-scales", ds_D="dataset"),
+    # an option of the real profile with the paper profile is refused, not silently ignored
+    C("detect frames --profile paper --noise-gate 3", "--noise-gate", frames_D="frames"),
+    C("detect frames --profile paper --scales 1,4", "--scales", frames_D="frames"),
+    C("evaluate ds --profile paper --confirm 2/3", "--confirm", ds_D="dataset"),
+    C("calibrate ds --far 1 --out t.json --profile paper --motion off", "--motion", ds_D="dataset"),
     C("detect frames --stats s.csv", "meta.json", frames_D="frames", **{"frames/meta.json": "json_deep"}),
     C("evaluate ds --thresholds t.json", "t.json", ds_D="dataset", t__json="json_deep"),
     C("render d.json --out r", "d.json", d__json="json_deep"),

@@ -251,3 +251,32 @@ def test_detect_prints_the_noise_estimate_and_the_frames_on_coarse_scales(tmp_pa
     assert line.endswith("evidence scales 1,4 in 12 of 12 frames"), line
     off = subprocess.run([*cmd, "--noise-gate", "off"], capture_output=True, text=True, check=True).stdout
     assert "noise: " not in off
+
+
+def test_real_profile_options_are_refused_with_a_paper_config_file(tmp_path) -> None:
+    """A paper-profile ``--config`` with ``--noise-gate`` is an error naming the option (exit 2, one
+    line, nothing written); without it the same command runs."""
+    import json
+    import subprocess
+    import sys
+
+    import cv2
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for k, f in enumerate(_moving_target(0.5, n=4)):
+        cv2.imwrite(str(frames / f"f{k:03d}.png"), f)
+    cfg = tmp_path / "paper.json"
+    cfg.write_text(json.dumps(DetectorConfig(profile="paper", polarity="bright").to_dict()))
+    stats = tmp_path / "s.csv"
+    cmd = [sys.executable, "-m", "skysentry.cli", "detect", str(frames), "--no-progress", "--config", str(cfg)]
+    bad = subprocess.run([*cmd, "--noise-gate", "3", "--stats", str(stats)], capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines() == [
+        "skysentry: error: --noise-gate: an option of the real profile; the paper profile "
+        "(seed 000 exactly) has no such stage (drop --profile paper)"
+    ]
+    assert not stats.exists()
+    ok = subprocess.run([*cmd, "--stats", str(stats)], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert stats.exists()

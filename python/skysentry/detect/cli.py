@@ -353,6 +353,38 @@ def parse_scales(text: str, option: str = "--scales") -> tuple[int, ...]:
         raise InvalidValueError(f"{option}: expected integer factors like 1,2,4, got '{text}'") from None
 
 
+#: detector options of the real profile only (field → option): given with ``--profile paper``
+#: (or a paper-profile ``--config``) they are refused rather than silently ignored
+REAL_ONLY_OPTIONS = {
+    "motion": "--motion",
+    "bank": "--bank",
+    "clutter_alpha": "--clutter-alpha",
+    "clutter_mode": "--clutter-mode",
+    "clutter_register": "--clutter-register",
+    "pool": "--pool",
+    "defect_frames": "--defect-frames",
+    "confirm": "--confirm",
+    "scales": "--scales",
+    "noise_gate": "--noise-gate",
+    "noise_scales": "--noise-scales",
+}
+
+
+def check_real_only(profile: str, given: Any) -> None:
+    """InvalidValueError naming the first real-profile option among the fields ``given`` when the
+    configuration's ``profile`` is ``'paper'`` (whose front end is seed 000's exactly)."""
+    from ..errors import InvalidValueError
+
+    if profile != "paper":
+        return
+    for field in given:
+        if field in REAL_ONLY_OPTIONS:
+            raise InvalidValueError(
+                f"{REAL_ONLY_OPTIONS[field]}: an option of the real profile; the paper profile "
+                "(seed 000 exactly) has no such stage (drop --profile paper)"
+            )
+
+
 def _build_config(args: argparse.Namespace) -> Any:
     import dataclasses
 
@@ -441,6 +473,7 @@ def _build_config(args: argparse.Namespace) -> Any:
             "--scale: the measurement scale of the paper profile; the real profile's evidence is "
             "scale-free (add --profile paper)"
         )
+    check_real_only(cfg.profile, over)
     if th_file is not None:
         import sys
 

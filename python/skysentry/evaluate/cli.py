@@ -243,6 +243,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
     from ..detect.cli import (
+        check_real_only,
         load_patch_file,
         noise_overrides,
         parse_clutter_alpha,
@@ -289,6 +290,7 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
             "--scale: the measurement scale of the paper profile; the real profile's evidence is "
             "scale-free (add --profile paper)"
         )
+    check_real_only(det.get("profile", "real"), det)
     if args.evidence_border is not None and args.border is not None and args.evidence_border > args.border:
         from ..errors import InvalidValueError
 
