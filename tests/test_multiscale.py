@@ -76,6 +76,20 @@ def test_a_factor_that_shrinks_the_frame_below_the_element_is_an_error(fn, shape
     )
 
 
+@pytest.mark.parametrize("se", ["rect:x", "disk:-1", 5, None])
+def test_a_bad_structuring_element_is_an_error_every_time(se) -> None:
+    """The element's size is validated once per spelling (a cache): a bad one is still an error
+    naming ``se`` on every call, and a good one used before and after gives the same evidence."""
+    f = np.random.default_rng(3).integers(0, 255, (40, 48), dtype=np.uint8)
+    z = _fine(f, "dark")
+    before = add_coarse_evidence(z.copy(), f, scales=(1, 4), se="rect:5", polarity="dark")
+    for _ in range(2):
+        with pytest.raises(InvalidValueError, match="se"):
+            add_coarse_evidence(z.copy(), f, scales=(1, 4), se=se, polarity="dark")
+    after = add_coarse_evidence(z.copy(), f, scales=(1, 4), se="rect:5", polarity="dark")
+    np.testing.assert_array_equal(before, after)
+
+
 @pytest.mark.parametrize("fn", [add_coarse_evidence, add_coarse_evidence_reference])
 def test_mismatched_or_malformed_inputs_are_errors(fn) -> None:
     f = _frame(np.uint8)
