@@ -93,6 +93,11 @@ def test_statistics_match_a_direct_detector_run_and_cv2(dataset, tmp_path, borde
             )
             assert tab["greedy2"][k] == r.greedy2 and tab["isd_log10"][k] == r.isd_log10
             bh = cv2.morphologyEx(f, cv2.MORPH_CLOSE, se, borderType=cv2.BORDER_REPLICATE).astype(float) - f
+            if profile == "real":  # the noise gate's state, as the detector reports it
+                assert tab["noise_sigma"][k] == pytest.approx(r.noise_sigma, rel=1e-15)
+                assert tab["coarse"][k] == float(r.coarse)
+            else:
+                assert np.isnan(tab["noise_sigma"][k]) and np.isnan(tab["coarse"][k])
             if profile == "real":  # the single-frame baseline on the evidence the filter sees
                 assert tab["baseline"][k] == r.evidence_max
                 assert (tab["baseline_row"][k], tab["baseline_col"][k]) == r.evidence_peak
@@ -223,3 +228,53 @@ def test_cli_detector_options(dataset, tmp_path, capsys):
     assert "--p-stay" in capsys.readouterr().err
     assert main(["evaluate", str(root), "--p-stay", "often"]) == 2
     assert "--p-stay" in capsys.readouterr().err
+
+
+def test_the_noise_gate_is_reported_per_sequence(tmp_path, capsys):
+    """A sequence with σ = 4 grey levels of noise opens the gate in every frame and one with σ = 1
+    in none: the summary (stdout and summary.md) says so, config.json keeps the per-sequence
+    estimates, and the stats tables hold them per frame."""
+    root = tmp_path / "ds"
+    write_seq(root, "quiet", onset=8, seed=1)
+    seq = root / "noisy"
+    (seq / "frames").mkdir(parents=True)
+    rng = np.random.default_rng(5)
+    for k in range(N):
+        f = np.clip(np.rint(150 + rng.normal(0, 4.0, (H, W))), 0, 255).astype(np.uint8)
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), f)
+    (seq / "truth.csv").write_text("frame,present,x,y,w,h,range_m\n" + "".join(f"{k},0,,,,,\n" for k in range(N)))
+    (seq / "meta.json").write_text(json.dumps(META))
+    out = tmp_path / "out"
+    assert main(["evaluate", str(root), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    line = next(ln for ln in printed.splitlines() if ln.startswith("noise gate: "))
+    assert line.startswith("noise gate: coarse evidence scales in 1 of 2 sequences; ")
+    assert line.endswith("(noisy 100 % of their frames)")
+    assert line in (out / "summary.md").read_text()
+    noise = json.loads((out / "config.json").read_text())["noise"]
+    assert noise["noisy"]["coarse_fraction"] == 1.0 and noise["quiet"]["coarse_fraction"] == 0.0
+    assert noise["noisy"]["sigma_median"] == pytest.approx(4.0, rel=0.2)
+    assert noise["quiet"]["sigma_median"] == pytest.approx(1.0, rel=0.35)
+    tab = read_statistics(out / "stats" / "noisy.csv")
+    assert (tab["coarse"] == 1.0).all() and np.isfinite(tab["noise_sigma"]).all()
+    # with the gate off: no line, no estimates
+    off = tmp_path / "off"
+    assert main(["evaluate", str(root), "--out", str(off), "--noise-gate", "off"]) == 0
+    assert "noise gate: " not in capsys.readouterr().out
+    assert "noise" not in json.loads((off / "config.json").read_text())
+    assert np.isnan(read_statistics(off / "stats" / "noisy.csv")["noise_sigma"]).all()
+
+
+def test_a_statistics_table_from_before_the_noise_gate_still_reads(tmp_path):
+    """The header without ``noise_sigma,coarse`` (tables written before session 19) reads, the two
+    columns NaN; any other header is refused, naming the file."""
+    from skysentry.evaluate.tables import STAT_COLUMNS
+
+    legacy = [c for c in STAT_COLUMNS if c not in ("noise_sigma", "coarse")]
+    p = tmp_path / "old.csv"
+    p.write_text(",".join(legacy) + "\n" + ",".join(["1"] * len(legacy)) + "\n")
+    tab = read_statistics(p)
+    assert tab["greedy1"].tolist() == [1.0] and np.isnan(tab["noise_sigma"]).all() and np.isnan(tab["coarse"]).all()
+    p.write_text(",".join(legacy[:-1]) + "\n")
+    with pytest.raises(InputError, match="old.csv: line 1: expected header"):
+        read_statistics(p)

@@ -46,6 +46,7 @@ __all__ = [
     "collect_statistics",
     "evaluate_tracks",
     "extract_statistics",
+    "noise_summary",
     "read_statistics",
     "write_statistics",
 ]
@@ -173,6 +174,8 @@ class Evaluation:
     errors: dict[str, str] = field(default_factory=dict)
     masks: dict[str, str] = field(default_factory=dict)  # sequence → 'auto', 'none', 'user', 'file'
     sequences: dict[str, SequenceInfo] = field(default_factory=dict)  # where the frames are (review page)
+    #: the real profile's noise gate per sequence (:func:`noise_summary`; absent when it was off)
+    noise: dict[str, dict[str, float]] = field(default_factory=dict)
     #: fused alarms (:mod:`skysentry.evaluate.fusion`) per (name, view), at their rules' ZFA thresholds
     unions: dict[tuple[str, str], UnionZfaResult] = field(default_factory=dict)
 
@@ -279,6 +282,9 @@ def extract_statistics(seq: SequenceInfo, config: EvaluateConfig) -> tuple[dict[
         table["isd"][k] = res.isd
         table["isd_log10"][k] = res.isd_log10
         table["isd_row"][k], table["isd_col"][k] = _peak(res.isd_peak)
+        if res.noise_sigma is not None:  # the real profile's noise gate (NaN when off or paper)
+            table["noise_sigma"][k] = res.noise_sigma
+            table["coarse"][k] = 1.0 if res.coarse else 0.0
         if res.evidence_max is not None and res.evidence_peak is not None:
             # real profile: the single-frame baseline on the evidence the filter sees (confirmed)
             table["baseline"][k] = res.evidence_max
@@ -353,6 +359,7 @@ class StatisticsSet:
     polarities: dict[str, str] = field(default_factory=dict)
     sequences: dict[str, SequenceInfo] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)
+    noise: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def hours(self) -> float:
@@ -360,7 +367,7 @@ class StatisticsSet:
         return sum(self.truths[n].n_frames / self.fps[n] for n in self.truths) / 3600.0
 
     def update(self, other: StatisticsSet) -> None:
-        for name in ("tracks", "truths", "fps", "masks", "polarities", "sequences", "errors"):
+        for name in ("tracks", "truths", "fps", "masks", "polarities", "sequences", "errors", "noise"):
             getattr(self, name).update(getattr(other, name))
 
 
@@ -408,7 +415,25 @@ def collect_statistics(
         st.masks[key] = kind
         st.polarities[key] = seq.polarity if cfg.polarity == "auto" else cfg.polarity
         st.sequences[key] = seq
+        gate = noise_summary(table)
+        if gate is not None:
+            st.noise[key] = gate
     return st
+
+
+def noise_summary(table: dict[str, np.ndarray]) -> dict[str, float] | None:
+    """The noise gate over one sequence's statistics table: the median of the running noise estimate
+    (grey-level steps) and the fraction of frames whose evidence used the coarse scales; None when
+    the table has no estimate (paper profile, gate off, a table from before the gate)."""
+    sigma = np.asarray(table.get("noise_sigma", ()), dtype=np.float64)
+    coarse = np.asarray(table.get("coarse", ()), dtype=np.float64)
+    ok = np.isfinite(sigma)
+    if not ok.any():
+        return None
+    return {
+        "sigma_median": float(np.median(sigma[ok])),
+        "coarse_fraction": float(np.mean(coarse[ok] > 0.5)),
+    }
 
 
 def evaluate_dataset(
@@ -464,5 +489,6 @@ def evaluation_from_statistics(st: StatisticsSet, cfg: EvaluateConfig) -> Evalua
         errors=st.errors,
         masks=st.masks,
         sequences=st.sequences,
+        noise=st.noise,
         unions=unions,
     )
