@@ -832,6 +832,32 @@ def test_watch_on_a_video_uses_the_real_profile_with_the_shipped_thresholds(
     assert json.loads(ev2.read_text().splitlines()[0])["vision"]["detector"]["profile"] == "paper"
 
 
+def test_watch_tells_when_the_noise_gate_switches_the_evidence_scales(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path
+) -> None:
+    """30 frames of σ = 4 grey levels of noise, then 100 of σ = 0.5: the gate opens at frame 0 and,
+    its running estimate (weight 1/4 every 30 frames: 4 → 3.1 → 2.5 → 2.0) falling below 0.8 × 2.5,
+    closes at frame 90 — one stderr line and one ``noise`` event each."""
+    from skysentry.video import write_video
+
+    rng = np.random.default_rng(4)
+    frames = [
+        np.clip(np.rint(150.0 + rng.normal(0.0, 4.0 if k < 30 else 0.5, (48, 64))), 0, 255).astype(np.uint8)
+        for k in range(130)
+    ]
+    video = tmp_path / "n.mkv"
+    write_video(video, frames, fps=30.0)
+    ev = tmp_path / "e.jsonl"
+    assert main(["watch", str(video), "--camera", str(camera_file), "--events", str(ev)]) == 0
+    said = [x for x in capsys.readouterr().err.splitlines() if x.startswith("watch: noise ")]
+    assert len(said) == 2 and said[0].endswith("steps: coarse scales on") and said[1].endswith("scales off")
+    noise = [r for r in map(json.loads, ev.read_text().splitlines()) if r["event"] == "noise"]
+    assert [(r["frame"], r["coarse"]) for r in noise] == [(0, True), (90, False)]
+    assert noise[0]["sigma"] == pytest.approx(4.0, rel=0.2)
+    assert noise[1]["sigma"] < 2.0
+    assert float(said[0].split()[2]) == pytest.approx(noise[0]["sigma"], abs=0.05)
+
+
 def test_attitude_drives_the_real_profile_detectors_camera_motion() -> None:
     """With a real-profile detector, the chain hands the detector the scene shift the attitude change
     predicts (f·tan of the yaw step, to the left) instead of its image estimate; without attitude it

@@ -367,6 +367,8 @@ class Watch:
         self.clear_sent = 0
         self.stale_attitude = 0
         self.attitude_mode: str | None = None
+        #: the real profile's noise gate as last reported (None: not yet, or no gate)
+        self.noise_coarse: bool | None = None
         self._last_collision: dict[int, float] = {}
         self._last_los: dict[int, float] = {}
         self._stop = threading.Event()
@@ -401,6 +403,19 @@ class Watch:
         if link is None and frame.attitude is not None:
             return frame.attitude, "source"
         return None, "none"
+
+    def _noise_gate(self, frame: Frame, st: ChainStep) -> None:
+        """Tell the operator when the real profile's noise gate switches the evidence to the coarse
+        scales and back (stderr, STATUSTEXT; a ``noise`` event on every change, the first included)."""
+        coarse = getattr(st.result, "coarse", None)
+        if coarse is None or coarse == self.noise_coarse:
+            return
+        sigma = float(st.result.noise_sigma)
+        if coarse or self.noise_coarse is not None:
+            state = "on" if coarse else "off"
+            self._say(f"noise {sigma:.1f} steps: coarse scales {state}")
+        self._emit("noise", frame=frame.index, t=frame.t, sigma=sigma, coarse=bool(coarse))
+        self.noise_coarse = bool(coarse)
 
     def _say(self, text: str, *, severity: int | None = None) -> None:
         print(f"watch: {text}", file=sys.stderr, flush=True)
@@ -635,6 +650,7 @@ class Watch:
                     self._emit("attitude", frame=frame.index, t=frame.t, source=mode)
                     self.attitude_mode = mode
                 st = self.chain.step(frame, attitude)
+                self._noise_gate(frame, st)
                 if st.alert_changed and st.alert:
                     self.alerts += 1
                 self._mavlink(frame, st)
