@@ -251,6 +251,9 @@ def test_the_noise_gate_is_reported_per_sequence(tmp_path, capsys):
     assert line.startswith("noise gate: coarse evidence scales in 1 of 2 sequences; ")
     assert line.endswith("(noisy 100 % of their frames)")
     assert line in (out / "summary.md").read_text()
+    import html
+
+    assert f"<p>{html.escape(line)}</p>" in (out / "review.html").read_text()
     noise = json.loads((out / "config.json").read_text())["noise"]
     assert noise["noisy"]["coarse_fraction"] == 1.0 and noise["quiet"]["coarse_fraction"] == 0.0
     assert noise["noisy"]["sigma_median"] == pytest.approx(4.0, rel=0.2)

@@ -341,7 +341,7 @@ def _check_gap(v: float | None) -> None:
 def _run(args: argparse.Namespace) -> int:
     from ..errors import InvalidValueError
     from .events import DEFAULT_GAP_S
-    from .report import fixed_markdown, fixed_scores, noise_line, summary_markdown
+    from .report import fixed_markdown, fixed_scores, summary_markdown
     from .runner import evaluate_dataset
 
     _check_gap(args.gap)
@@ -389,7 +389,7 @@ def _run(args: argparse.Namespace) -> int:
     with commit_outputs(), atomic_dir(args.out, what="--out") if args.out else nullcontext() as out_dir:
         ev = evaluate_dataset(args.dataset, cfg, out_dir=out_dir, thresholds=th, stats_cache=args.stats_cache)
     print(summary_markdown(ev))
-    gate = noise_line(ev)
+    gate = ev.noise_line()
     if gate is not None:
         print(gate + "\n")
     if th is not None:

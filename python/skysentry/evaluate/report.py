@@ -26,7 +26,6 @@ __all__ = [
     "fixed_markdown",
     "fixed_scores",
     "gain_line",
-    "noise_line",
     "paired_difference",
     "paired_lines",
     "save_config",
@@ -111,29 +110,6 @@ def paired_lines(ev: Evaluation, view: str = "paper") -> list[str]:
             f"{p['mean_m']:+.0f} ± {_f(p['se_m'], 0)} m, earlier in {int(p['n_earlier'])}/{int(p['n'])}"
         )
     return out
-
-
-def noise_line(ev: Evaluation, most: int = 8) -> str | None:
-    """One line on the real profile's noise gate over the evaluated sequences (None when it was off
-    or the profile is the paper's): in how many the evidence used the coarse scales, the sequences
-    with the largest share of such frames (at most ``most``), and the range of the per-sequence
-    median noise estimates."""
-    if not ev.noise:
-        return None
-    opened = sorted(
-        ((v["coarse_fraction"], k) for k, v in ev.noise.items() if v["coarse_fraction"] > 0),
-        key=lambda t: (-t[0], t[1]),
-    )
-    sig = [v["sigma_median"] for v in ev.noise.values()]
-    head = (
-        f"noise gate: coarse evidence scales in {len(opened)} of {len(ev.noise)} sequences; "
-        f"median noise per sequence {min(sig):.2f}–{max(sig):.2f} grey-level steps"
-    )
-    if not opened:
-        return head
-    shown = ", ".join(f"{k} {100 * f:.0f} %" for f, k in opened[:most])
-    more = f", and {len(opened) - most} more" if len(opened) > most else ""
-    return f"{head} ({shown}{more} of their frames)"
 
 
 def summary_markdown(ev: Evaluation) -> str:
@@ -417,7 +393,7 @@ def write_report(
         f"margin {cfg.margin} px; masks: " + ", ".join(f"{k}={v}" for k, v in ev.masks.items()),
         "",
     ]
-    gate = noise_line(ev)
+    gate = ev.noise_line()
     if gate is not None:
         md += [gate, ""]
     md.append(summary_markdown(ev))

@@ -283,6 +283,9 @@ def write_review(
         f"{cfg.margin:g} px margin). Strips: statistic over ±{STRIP} frames, threshold dashed red, the "
         "frame in blue, target frames shaded.</p>"
     ]
+    gate = ev.noise_line()
+    if gate is not None:
+        parts.append(f"<p>{html.escape(gate)}</p>")
     zfa_rows = []
     for res in (*ev.results.values(), *ev.unions.values()):
         s = res.summary()

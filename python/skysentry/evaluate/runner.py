@@ -185,6 +185,28 @@ class Evaluation:
     def sequence_rows(self) -> list[dict[str, object]]:
         return [s.to_dict() for r in (*self.results.values(), *self.unions.values()) for s in r.sequences]
 
+    def noise_line(self, most: int = 8) -> str | None:
+        """One line on the real profile's noise gate over the evaluated sequences (None when it was
+        off or the profile is the paper's): in how many the evidence used the coarse scales, the
+        sequences with the largest share of such frames (at most ``most``), and the range of the
+        per-sequence median noise estimates."""
+        if not self.noise:
+            return None
+        opened = sorted(
+            ((v["coarse_fraction"], k) for k, v in self.noise.items() if v["coarse_fraction"] > 0),
+            key=lambda t: (-t[0], t[1]),
+        )
+        sig = [v["sigma_median"] for v in self.noise.values()]
+        head = (
+            f"noise gate: coarse evidence scales in {len(opened)} of {len(self.noise)} sequences; "
+            f"median noise per sequence {min(sig):.2f}–{max(sig):.2f} grey-level steps"
+        )
+        if not opened:
+            return head
+        shown = ", ".join(f"{k} {100 * f:.0f} %" for f, k in opened[:most])
+        more = f", and {len(opened) - most} more" if len(opened) > most else ""
+        return f"{head} ({shown}{more} of their frames)"
+
 
 # -- statistics ----------------------------------------------------------------------------------------
 def _load_mask(path: str | os.PathLike[str], shape: tuple[int, int]) -> np.ndarray:
