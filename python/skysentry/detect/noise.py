@@ -104,11 +104,11 @@ def _plane(frame: np.ndarray) -> np.ndarray:
 class NoiseGate:
     """Whether a stream of frames is noise-limited: the coarse evidence scales' switch.
 
-    Every ``every`` frames (default 30: a second of 30 fps video; and on the first) :func:`noise_sigma` is measured and folded into a
-    running estimate ``σ̄ ← σ̄ + w·(σ̂ − σ̄)`` (w = 0.25; the first estimate starts it). The gate opens
-    when ``σ̄ ≥ level`` grey-level steps and closes again below ``0.8·level`` (hysteresis, so a clip
-    whose noise sits at the level does not switch every estimate). The grey-level step is read from
-    the first frame. ``level=None`` keeps the gate closed. :meth:`update` returns the state for the
+    On the first frame and every ``every`` frames after it (default 30: a second of 30 fps video)
+    :func:`noise_sigma` is measured and folded into a running estimate ``σ̄ ← σ̄ + w·(σ̂ − σ̄)``
+    (w = 0.25; the first estimate starts it). The gate opens when ``σ̄ ≥ level`` grey-level steps
+    and closes again below ``0.8·level`` (hysteresis, so a clip whose noise sits at the level does
+    not switch every estimate). The grey-level step is read from the first frame. ``level=None`` keeps the gate closed. :meth:`update` returns the state for the
     frame it is given, so the decision is causal.
     """
 
