@@ -210,7 +210,7 @@ def test_the_detector_reports_the_gate() -> None:
     assert r.coarse is True and r.noise_sigma == pytest.approx(4.0, rel=0.25)
     det = Detector(frames[0].shape, DetectorConfig(polarity="bright", noise_gate=None))
     r = det.step(frames[0])
-    assert r.coarse is False and r.noise_sigma is None
+    assert r.coarse is None and r.noise_sigma is None
     paper = Detector(frames[0].shape, DetectorConfig(profile="paper")).step(frames[0])
     assert paper.coarse is None and paper.noise_sigma is None
 
@@ -225,7 +225,7 @@ def test_frames_too_small_for_the_noise_scales_keep_the_gate_shut(shape) -> None
     det = Detector(shape, DetectorConfig(polarity="bright", motion="off"))
     for _ in range(3):
         r = det.step(np.clip(100 + rng.normal(0, 8, shape), 0, 255).astype(np.uint8))
-    assert r.coarse is False and r.noise_sigma is None
+    assert r.coarse is None and r.noise_sigma is None
     assert 0.0 <= r.greedy1 <= 1.0
 
 

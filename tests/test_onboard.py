@@ -858,6 +858,28 @@ def test_watch_tells_when_the_noise_gate_switches_the_evidence_scales(
     assert float(said[0].split()[2]) == pytest.approx(noise[0]["sigma"], abs=0.05)
 
 
+def test_watch_with_the_noise_gate_off_says_nothing_of_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], camera_file: Path
+) -> None:
+    """A real-profile ``--config`` with ``noise_gate: null`` on noisy frames: no ``noise`` line or
+    event (the gate has no estimate to report), and the run completes."""
+    from skysentry.detect import DetectorConfig
+    from skysentry.video import write_video
+
+    rng = np.random.default_rng(6)
+    frames = [
+        np.clip(np.rint(150.0 + rng.normal(0.0, 4.0, (48, 64))), 0, 255).astype(np.uint8) for _ in range(6)
+    ]
+    video = tmp_path / "n.mkv"
+    write_video(video, frames, fps=30.0)
+    cfg = tmp_path / "det.json"
+    cfg.write_text(json.dumps(DetectorConfig(noise_gate=None, thresholds={"greedy1": 0.9999}).to_dict()))
+    ev = tmp_path / "e.jsonl"
+    assert main(["watch", str(video), "--camera", str(camera_file), "--config", str(cfg), "--events", str(ev)]) == 0
+    assert "watch: noise " not in capsys.readouterr().err
+    assert not [r for r in map(json.loads, ev.read_text().splitlines()) if r["event"] == "noise"]
+
+
 def test_attitude_drives_the_real_profile_detectors_camera_motion() -> None:
     """With a real-profile detector, the chain hands the detector the scene shift the attitude change
     predicts (f·tan of the yaw step, to the left) instead of its image estimate; without attitude it

@@ -76,8 +76,8 @@ class FrameResult:
     motion: tuple[float, float] | None = None
     #: real profile: the unconfirmed statistics ``{rule: value}`` (the fields above are confirmed)
     raw: dict[str, float] | None = None
-    #: real profile: the noise gate's running estimate of the frames' white noise (grey-level steps;
-    #: None with ``noise_gate=None``) and whether the evidence used ``noise_scales`` this frame
+    #: real profile: the noise gate's running estimate of the frames' white noise (grey-level steps)
+    #: and whether the evidence used ``noise_scales`` this frame; both None with ``noise_gate=None``
     noise_sigma: float | None = None
     coarse: bool | None = None
 

@@ -209,8 +209,9 @@ class RealVideoFrontEnd:
         return dy, dx
 
     def _noise_state(self) -> dict[str, Any]:
-        """The noise gate's running estimate (grey-level steps; None with the gate off) and state."""
-        return {"sigma": self.noise.sigma, "coarse": self.noise.open}
+        """The noise gate's running estimate (grey-level steps) and state; both None with the gate off."""
+        sigma = self.noise.sigma
+        return {"sigma": sigma, "coarse": None if sigma is None else self.noise.open}
 
     def _add_coarse(self, z: np.ndarray, frame: np.ndarray) -> None:
         """Raise ``z`` to the evidence at the coarser scales: ``noise_scales`` (those that fit the

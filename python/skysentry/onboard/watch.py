@@ -408,9 +408,10 @@ class Watch:
         """Tell the operator when the real profile's noise gate switches the evidence to the coarse
         scales and back (stderr, STATUSTEXT; a ``noise`` event on every change, the first included)."""
         coarse = getattr(st.result, "coarse", None)
-        if coarse is None or coarse == self.noise_coarse:
-            return
-        sigma = float(st.result.noise_sigma)
+        sigma = getattr(st.result, "noise_sigma", None)
+        if coarse is None or sigma is None or coarse == self.noise_coarse:
+            return  # the paper profile, the gate off, or no change
+        sigma = float(sigma)
         if coarse or self.noise_coarse is not None:
             state = "on" if coarse else "off"
             self._say(f"noise {sigma:.1f} steps: coarse scales {state}")
