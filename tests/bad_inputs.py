@@ -234,6 +234,9 @@ ONE_OFF: list[Case] = [
     C("detect frames --config c.json", "greedy1", frames_D="frames", c__json="json_bad_threshold"),
     C("detect f32 --sky off", "f32", f32_D="frames_f32_extreme"),
     C("detect f32", "f32", f32_D="frames_f32_extreme"),
+    # a NaN pixel in a frame the automatic sky mask samples: the folder and the frame are named
+    C("detect nanf --stats s.csv", "nanf: frame 0", nanf_D="frames_f32_nan"),
+    C("detect nanf --sky off --stats s.csv", "nanf: frame 0", nanf_D="frames_f32_nan"),
     C("detect f32 --profile paper --scale 1e-30", "f32", f32_D="frames_f32_extreme"),
     C("detect f32big --profile paper --scale 2", "scale", f32big_D="frames_f32_large"),
     C("detect frames --scale 2", "--scale", frames_D="frames"),  # the real profile has no scale

@@ -50,6 +50,16 @@ def _frames_f32(folder: Path) -> None:
         cv2.imwrite(str(folder / f"{k:06d}.tif"), img)
 
 
+def _frames_f32_nan(folder: Path) -> None:
+    """Float frames, one NaN pixel in frame 0 (a sampled frame of the automatic sky mask)."""
+    folder.mkdir()
+    for k in range(3):
+        img = np.full((24, 32), 100.0, np.float32)
+        if k == 0:
+            img[5, 7] = np.nan
+        cv2.imwrite(str(folder / f"{k:06d}.tif"), img)
+
+
 def _frames_f32_large(folder: Path) -> None:
     folder.mkdir()
     for k in range(3):
@@ -117,6 +127,7 @@ FILE_KINDS: dict[str, Callable[[Path], None]] = {
     "frames_mixed_sizes": _frames_mixed,
     "frames_f32_extreme": _frames_f32,
     "frames_f32_large": _frames_f32_large,
+    "frames_f32_nan": _frames_f32_nan,
     "frames_u16": _frames_u16,
     "truncated_mkv": _truncated_mkv,
     "png_8x8": lambda p: _png(p, np.full((8, 8), 255, np.uint8)),

@@ -622,13 +622,16 @@ def sky_mask_for_source(
     want = set(
         np.unique(np.linspace(0, max(n - 1, 0), min(max_frames, max(n, 1))).round().astype(int)).tolist()
     )
-    sample = [f for k, f in enumerate(read_frames(source)) if k in want]
-    if not sample:
+    numbered = [(k, f) for k, f in enumerate(read_frames(source)) if k in want]
+    if not numbered:
         raise ShapeError(f"{source}: no frames")
     try:
-        mask = estimate_sky_mask(sample, margin=margin, max_frames=max_frames, **kwargs)
-    except ShapeError as exc:  # (frames too small to segment, …): name the source
-        raise ShapeError(f"{source}: {exc}") from None
+        # checked here under the source's own frame numbers (estimate_sky_mask numbers its sample)
+        for k, f in numbered:
+            _as_frame(f, f"frame {k}")
+        mask = estimate_sky_mask([f for _, f in numbered], margin=margin, max_frames=max_frames, **kwargs)
+    except (ShapeError, InvalidValueError) as exc:  # (frames too small, NaN pixels, …): name the source
+        raise type(exc)(f"{source}: {exc}") from None
     if mask is not None and not mask.any():
         # A detector restricted to no pixel cannot run: say so instead of failing later on the mask.
         raise InputError(
