@@ -34,6 +34,15 @@ options (noise first, as a sensor's noise is in the signal a codec sees).
 ``--every K`` keeps frames 0, K, 2K, … of every sequence (a camera at 1/K of the frame rate: the same
 flight, a K times larger image motion between frames): the truth rows of the kept frames, numbered
 again from 0, and ``fps`` ÷ K in ``meta.json``. Both options together do both.
+
+``--remove-target G`` paints the target out of every frame where the truth has it: its box grown by
+G pixels on each side (a box of size 0, or blank sizes, is its centre pixel grown by G) is filled by
+OpenCV's inpainting (Telea, radius 3) from the pixels around it, after the re-sampling and before
+noise or compression. The truth is written unchanged, so ``skysentry evaluate`` still excludes the
+box (and its margin) from the false alarms, while the rest of the frame is as recorded: the clutter
+statistics of the same scenes without a target, which the single-target filter of seed 000 lets
+compete for its posterior (docs/evaluation.md §"Clutter without the target"). Detections on such a
+set mean nothing; its false alarms and zero-false-alarm thresholds are what it is for.
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import statistics
 import sys
 import zlib
@@ -67,6 +77,30 @@ def _zoom_origin(rows: list[dict[str, str]], shape: tuple[int, int], zoom: float
     return r0, c0
 
 
+def paint_out(g: np.ndarray, row: dict[str, str], grow: int) -> np.ndarray:
+    """``g`` with the target of truth ``row`` (if present) painted out: its box grown by ``grow`` px,
+    filled by ``cv2.inpaint`` (Telea, radius 3). Other frames are returned unchanged."""
+    if row.get("present") != "1":
+        return g
+    x, y = float(row["x"]), float(row["y"])
+    w, h = float(row.get("w") or 0), float(row.get("h") or 0)
+
+    def span(c: float, size: float, n: int) -> tuple[int, int]:
+        # the pixels whose centres lie in the box (pixel centres at integers), at least the centre's
+        lo, hi = math.ceil(c - size / 2), math.floor(c + size / 2)
+        if lo > hi:
+            lo = hi = round(c)
+        return max(lo - grow, 0), min(hi + grow, n - 1)
+
+    c0, c1 = span(x, w, g.shape[1])
+    r0, r1 = span(y, h, g.shape[0])
+    if c0 > c1 or r0 > r1:  # the box lies outside the frame
+        return g
+    mask = np.zeros(g.shape, np.uint8)
+    mask[r0 : r1 + 1, c0 : c1 + 1] = 255
+    return cv2.inpaint(g, mask, 3, cv2.INPAINT_TELEA)
+
+
 def rescale_sequence(
     src: Path,
     source: Path,
@@ -78,6 +112,7 @@ def rescale_sequence(
     noise: float = 0.0,
     jpeg: int | None = None,
     seed: int = 0,
+    remove_target: int | None = None,
 ) -> None:
     """Write ``src`` (a sequence folder whose frames are ``source``) re-sampled by ``factor`` in space
     (or enlarged by ``zoom`` and cropped back to its size) and keeping every ``every``-th frame to
@@ -109,12 +144,17 @@ def rescale_sequence(
         return g
 
     def frames():
+        # run after the truth below is written: ``rows[k]`` is then frame k's row in the new
+        # coordinates (rows are consecutive from frame 0, docs/datasets.md)
         for k, f in enumerate(read_frames(source)):
             if k % every:
                 continue
             g = f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY)
             g = g if factor == 1 else cv2.resize(g, None, fx=factor, fy=factor, interpolation=interp)
-            yield degrade(g[r0 : r0 + shape[0], c0 : c0 + shape[1]] if zoom != 1 else g)
+            g = g[r0 : r0 + shape[0], c0 : c0 + shape[1]] if zoom != 1 else g
+            if remove_target is not None:
+                g = paint_out(g, rows[k] if k < len(rows) else {}, remove_target)
+            yield degrade(g)
 
     with open(src / "truth.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -149,6 +189,8 @@ def rescale_sequence(
         what.append(f"Gaussian noise sigma {noise:g} (seed {seed})")
     if jpeg is not None:
         what.append(f"JPEG quality {jpeg}")
+    if remove_target is not None:
+        what.append(f"target painted out (box grown by {remove_target} px)")
     if every != 1:
         what.append(f"one frame in {every}")
         meta["fps"] = float(meta["fps"]) / every
@@ -179,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jpeg", type=int, default=None, help="pass every frame through JPEG at this quality")
     ap.add_argument("--seed", type=int, default=0, help="seed of the noise draws (default 0)")
     ap.add_argument("--prefix", default="", help="only sequences whose name starts with this")
+    ap.add_argument(
+        "--remove-target", type=int, default=None, metavar="G", help="paint the target out (box grown by G px)"
+    )
     args = ap.parse_args(argv)
     if not 0 <= args.noise <= 64:
         ap.error("--noise: must be in [0, 64] grey levels")
@@ -201,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         word16 = (a, b)
     if args.every < 1:
         ap.error("--every: must be ≥ 1")
+    if args.remove_target is not None and not 0 <= args.remove_target <= 64:
+        ap.error("--remove-target: must be in [0, 64] pixels")
     ds = load_dataset(args.dataset)
     seqs = [s for s in sorted(ds.sequences, key=lambda s: s.name) if s.name.startswith(args.prefix)]
     for k, seq in enumerate(seqs):
@@ -218,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
             noise=args.noise,
             jpeg=args.jpeg,
             seed=args.seed,
+            remove_target=args.remove_target,
         )
         print(f"[{k + 1}/{len(seqs)}] {seq.name}", file=sys.stderr)
     return 0

@@ -187,6 +187,60 @@ def test_jpeg_passes_every_frame_through_the_codec(tmp_path, study):
     assert "JPEG quality 30" in json.loads((tmp_path / "out" / "SEQ" / "meta.json").read_text())["note"]
 
 
+def _blob_dataset(root: Path, n: int = 6) -> list[np.ndarray]:
+    """One sequence of ``n`` 48×64 frames: a smooth sky gradient, a dark 3×3 target moving 2 px a
+    frame from frame 1 (truth box 3×3 at its centre), and a dark clutter blob that never moves."""
+    seq = root / "SEQ"
+    (seq / "frames").mkdir(parents=True)
+    yy, xx = np.mgrid[0:48, 0:64]
+    sky = (120 + 0.5 * yy + 0.2 * xx).astype(np.uint8)
+    frames, rows = [], ["frame,present,x,y,w,h,range_m"]
+    for k in range(n):
+        f = sky.copy()
+        f[30:33, 50:53] = 40  # clutter, never in the truth
+        if k >= 1:
+            cx = 10 + 2 * k
+            f[19:22, cx - 1 : cx + 2] = 30
+            rows.append(f"{k},1,{cx},20,3,3,")
+        else:
+            rows.append(f"{k},0,,,,,")
+        frames.append(f)
+        cv2.imwrite(str(seq / "frames" / f"{k:06d}.png"), f)
+    (seq / "truth.csv").write_text("\n".join(rows) + "\n")
+    meta = {"fps": 30.0, "polarity": "dark", "sensor": "test", "source": "test", "licence": "CC0-1.0"}
+    (seq / "meta.json").write_text(json.dumps(meta))
+    return frames
+
+
+@pytest.mark.parametrize("every", [1, 2])
+def test_remove_target_paints_out_the_truth_box_only(tmp_path, study, every):
+    """``--remove-target 2``: in every frame with the target, its box grown by 2 px is filled from
+    the sky around it (no pixel there darker than the sky's own range, the dark target gone); every
+    pixel outside the grown box, the clutter blob included, is as recorded; frames without the target
+    are unchanged; the truth is written as it was (renumbered with ``--every``)."""
+    frames = _blob_dataset(tmp_path / "in")
+    args = [str(tmp_path / "in"), str(tmp_path / "out"), "--remove-target", "2", "--every", str(every)]
+    assert study.main(args) == 0
+    out = tmp_path / "out" / "SEQ"
+    got = list(read_frames(out / "video.mkv"))
+    kept = list(range(0, len(frames), every))
+    assert len(got) == len(kept)
+    rows = _rows(out / "truth.csv")
+    for g, k, r in zip(got, kept, rows, strict=True):
+        f = frames[k]
+        assert r["present"] == ("1" if k >= 1 else "0")
+        if k == 0:
+            np.testing.assert_array_equal(g, f)
+            continue
+        cx = 10 + 2 * k
+        assert float(r["x"]) == cx and float(r["w"]) == 3.0
+        box = np.zeros(f.shape, bool)
+        box[19 - 2 : 22 + 2, cx - 1 - 2 : cx + 2 + 2] = True
+        np.testing.assert_array_equal(g[~box], f[~box])  # the clutter blob stays, all else too
+        assert g[box].min() >= 120 and g[box].max() <= 160  # the sky's range: the target is gone
+    assert "target painted out" in json.loads((out / "meta.json").read_text())["note"]
+
+
 def test_noise_refuses_16_bit_frames(tmp_path, study, capsys):
     """A 16-bit source would be clipped to 0…255 by the noise step: refused with one error line
     naming the sequence, exit 2, before anything of the sequence is written."""
@@ -221,6 +275,9 @@ def test_noise_refuses_16_bit_frames(tmp_path, study, capsys):
         ["--word16", "64"],
         ["--word16", "300,0"],
         ["--word16", "0,10"],
+        ["--remove-target", "-1"],
+        ["--remove-target", "65"],
+        ["--remove-target", "abc"],
     ],
 )
 def test_bad_options_are_refused(tmp_path, study, args, capsys):
