@@ -6,6 +6,8 @@ kernels against numpy; bad input to the new bindings."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -91,6 +93,31 @@ def test_fast_front_end_equals_reference_on_a_panning_sequence(name: str) -> Non
         for f in frames:
             fe.step(f)
         assert fe.clutter is not None and fe.clutter.register == 1 and fe.clutter.corrections > 0
+
+
+@pytest.mark.parametrize("name", ["mask", "clutter_off", "relative"])
+def test_fast_front_end_equals_reference_with_a_mast_on_the_ground(name: str) -> None:
+    """A dark mast from the ground band up into the sky, a lamp head on it: the pole stage's zone is
+    not empty, and the fast path (e and y zeroed after the fused pass, the single-frame peak searched
+    again where it fell in the zone) equals the reference bit for bit."""
+    h, w = 144, 176
+    frames = []
+    for f in _target_sequence(h, w, 12, seed=5):
+        g = f.copy()
+        g[40 : int(0.85 * h), 120] = 10  # the mast, its foot in the ground band (rows ≥ 108)
+        g[37:41, 118:123] = 5  # its lamp head
+        frames.append(g)
+    cfg = _configs(h, w)[name]
+    _run_both(cfg, frames)
+    fe = RealVideoFrontEnd((h, w), cfg)
+    counts = []
+    for f in frames:
+        fe.step(f)
+        counts.append(fe.poles.last_count)
+        assert fe.evidence[37:41, 118:123].max() == 0.0 if fe.poles.last_count else True
+    assert sum(c > 0 for c in counts) >= 10
+    off = RealVideoFrontEnd((h, w), dataclasses.replace(cfg, pole_length=None))
+    assert off.poles is None
 
 
 @pytest.mark.parametrize("name", ["default", "mask", "relative"])

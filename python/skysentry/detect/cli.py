@@ -161,6 +161,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "stuck sensor pixel and removed (default 10; off = no defect removal)",
     )
     p.add_argument(
+        "--pole-length",
+        metavar="N|off",
+        help="real profile: vertical evidence runs at least N px long that reach the ground (masts, poles, "
+        "lamp posts) lose their evidence, and 3 px around them (default 15; off = no pole stage)",
+    )
+    p.add_argument(
         "--confirm",
         metavar="M/N",
         help="real profile: M-of-N confirmation, M/N for every rule or RULE=M/N,… "
@@ -274,6 +280,15 @@ def parse_defect_frames(text: str) -> int | None:
     )
 
 
+def parse_pole_length(text: str) -> int | None:
+    """``--pole-length`` value: a number of pixels in [3, 1001], or ``off`` (None)."""
+    from .poles import MAX_LENGTH
+
+    return _value_or_off(
+        text, "--pole-length", int, lambda v: 3 <= v <= MAX_LENGTH, f"an integer in [3, {MAX_LENGTH}] pixels"
+    )
+
+
 def parse_noise_gate(text: str) -> float | None:
     """``--noise-gate`` value: a noise level in grey-level steps, in (0, 1e6], or ``off`` (None)."""
     return _value_or_off(
@@ -363,6 +378,7 @@ REAL_ONLY_OPTIONS = {
     "clutter_register": "--clutter-register",
     "pool": "--pool",
     "defect_frames": "--defect-frames",
+    "pole_length": "--pole-length",
     "confirm": "--confirm",
     "scales": "--scales",
     "noise_gate": "--noise-gate",
@@ -403,6 +419,8 @@ def _build_config(args: argparse.Namespace) -> Any:
         over["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
     if args.defect_frames is not None:
         over["defect_frames"] = parse_defect_frames(args.defect_frames)
+    if args.pole_length is not None:
+        over["pole_length"] = parse_pole_length(args.pole_length)
     if args.confirm is not None:
         over["confirm"] = parse_confirm(args.confirm)
     if args.scales is not None:
@@ -450,6 +468,7 @@ def _build_config(args: argparse.Namespace) -> Any:
             "patch": "--patch",
             "clutter_alpha": "--clutter-alpha",
             "defect_frames": "--defect-frames",
+            "pole_length": "--pole-length",
             "confirm": "--confirm",
             "profile": "--profile",
             "motion": "--motion",

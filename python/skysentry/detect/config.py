@@ -17,6 +17,7 @@ import numpy as np
 from .._io import atomic_open, read_json
 from ..errors import DtypeError, InputError, InvalidValueError, ShapeError
 from .defects import check_defects
+from .poles import check_poles
 
 __all__ = [
     "BANKS",
@@ -430,6 +431,13 @@ class DetectorConfig:
         8 neighbours) at the same place for ``defect_frames`` consecutive frames, while the camera
         moved at least ``defect_motion`` px, is a stuck or hot pixel. Its evidence is replaced by its
         neighbours' maximum. Defaults 10 frames, 2 px and 3 noise levels; ``defect_frames=None`` is off.
+    pole_length, pole_level, pole_radius
+        Real profile: ground-anchored vertical structure (:mod:`skysentry.detect.poles`). The vertical
+        runs of evidence ≥ ``pole_level`` noise levels at least ``pole_length`` px long whose line
+        reaches the ground (outside ``mask``, or the frame's bottom rows) — masts, poles, lamp posts
+        — and ``pole_radius`` px around them have their evidence set to 0 after the clutter
+        background (which still learns them). Defaults 15 px, 2 noise levels and 3 px;
+        ``pole_length=None`` is off (docs/evaluation.md, §"Ground-anchored vertical structure").
     """
 
     profile: str = "real"
@@ -463,6 +471,9 @@ class DetectorConfig:
     defect_frames: int | None = 10
     defect_motion: float = 2.0
     defect_contrast: float = 3.0
+    pole_length: int | None = 15
+    pole_level: float = 2.0
+    pole_radius: int = 3
 
     def __post_init__(self) -> None:
         # numpy scalars (np.float32(0.01), np.int64(47)) are the numbers they hold: as Python scalars,
@@ -609,6 +620,10 @@ class DetectorConfig:
         object.__setattr__(self, "defect_frames", df)
         object.__setattr__(self, "defect_motion", dm)
         object.__setattr__(self, "defect_contrast", dc)
+        pl, pv, pr = check_poles(self.pole_length, self.pole_level, self.pole_radius)
+        object.__setattr__(self, "pole_length", pl)
+        object.__setattr__(self, "pole_level", pv)
+        object.__setattr__(self, "pole_radius", pr)
 
     def patches(self) -> list[tuple[list[tuple[int, int]], list[float]]]:
         """The bank's ``(offsets, weights)`` pairs."""

@@ -11,6 +11,8 @@ One frame goes through, in order (each stage its own module; docs/detection.md �
    pixel, and its evidence is replaced by its neighbours' maximum (before the background learns it);
 4. persistent-clutter suppression (:mod:`.clutter`): ``e = max(z − B, 0)`` against a background that
    moves with the scene, its whole-pixel shift refined against the frame (:mod:`.registration`);
+4a. ground-anchored vertical structure (:mod:`.poles`): ``e = 0`` on and around the vertical lines of
+   ``z`` that reach the ground (mast, pole and lamp-post tops); the background still learns ``z``;
 5. bounded likelihood (:mod:`.evidence`): ``b = exp(κ·clip(e − e₀, 0, e_max))``;
 6. the HMM filter of eqs. (1)–(2) (Rust core, unchanged), full 3×3 patch, run for the motion
    hypotheses of ``config.bank``: the *scene* filter (default) has its posterior moved with the camera
@@ -44,6 +46,7 @@ from .defects import DefectivePixels
 from .evidence import add_coarse_evidence, bounded_likelihood, normalised_evidence
 from .motion import PhaseCorrelationMotion, ground_band
 from .noise import NoiseGate
+from .poles import GroundPoles
 
 if TYPE_CHECKING:
     from .config import DetectorConfig
@@ -105,6 +108,19 @@ class RealVideoFrontEnd:
                 shape, frames=cfg.defect_frames, motion=cfg.defect_motion, contrast=cfg.defect_contrast
             )
             if cfg.defect_frames is not None and cfg.motion != "off"
+            else None
+        )
+        # mast, pole and lamp-post tops: vertical lines of the evidence that reach the ground (the
+        # pixels outside the mask, and the frame's bottom rows)
+        self.poles = (
+            GroundPoles(
+                shape,
+                None if cfg.mask is None else ~np.asarray(cfg.mask, dtype=bool),
+                length=cfg.pole_length,
+                level=cfg.pole_level,
+                radius=cfg.pole_radius,
+            )
+            if cfg.pole_length is not None
             else None
         )
         # the white noise of the frames: the coarse evidence scales while it is high (module noise).
@@ -170,6 +186,7 @@ class RealVideoFrontEnd:
         if self.defects is not None:
             self.defects.update(z, *self._scene_shift(dy, dx))
         lik = dict(kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
+        zone = self.poles.zone(z) if self.poles is not None else None
         if self.clutter is not None:
             e, y, base_raw = self.clutter.update_evidence(
                 z,
@@ -181,8 +198,16 @@ class RealVideoFrontEnd:
                 _checked=True,
                 **lik,
             )
+            if zone is not None:
+                # e = 0 has the likelihood b = 1, y = b − 1 = 0 exactly: the reference's values
+                e[zone] = 0.0
+                y[zone] = 0.0
+                if zone[base_raw[1]]:
+                    base_raw = _core.argmax_masked(e, self._searched)
         else:
             e = z if self._evmask is None else z * self._evmask
+            if zone is not None:
+                e[zone] = 0.0
             y = bounded_likelihood(e, **lik)
             base_raw = _core.argmax_masked(e, self._searched)
         best1, best2, best_out, post = self._filters(y, dy, dx)
@@ -290,9 +315,11 @@ class RealVideoFrontEnd:
             dy = dx = 0.0
         if self.defects is not None:
             z = self.defects.update(z, *self._scene_shift(dy, dx))
-        e = self.clutter.update(z, dy, dx, _checked=True) if self.clutter is not None else z
+        e = self.clutter.update(z, dy, dx, _checked=True) if self.clutter is not None else z.copy()
         if self._evmask is not None:
             e = e * self._evmask
+        if self.poles is not None:
+            self.poles.apply(e, z)
         y = bounded_likelihood(e, kappa=cfg.kappa, cap=cfg.evidence_cap, floor=cfg.evidence_floor)
         best1 = (-math.inf, (0, 0))
         best2 = (-math.inf, (0, 0))

@@ -115,6 +115,13 @@ def _add_statistics_options(p: argparse.ArgumentParser) -> None:
         help="real profile: frames before a stuck sensor pixel is removed (default 10; off)",
     )
     p.add_argument(
+        "--pole-length",
+        default=None,
+        metavar="N|off",
+        help="real profile: ground-anchored vertical runs (masts, poles) this long lose their evidence "
+        "(px; default 15; off)",
+    )
+    p.add_argument(
         "--clutter-register",
         type=nonneg_int(8),
         default=None,
@@ -250,6 +257,7 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         parse_confirm,
         parse_defect_frames,
         parse_p_stay,
+        parse_pole_length,
         parse_scales,
     )
     from .runner import EvaluateConfig
@@ -259,6 +267,8 @@ def _config(args: argparse.Namespace, gap_s: float, **extra: Any) -> Any:
         det["clutter_alpha"] = parse_clutter_alpha(args.clutter_alpha)
     if args.defect_frames is not None:
         det["defect_frames"] = parse_defect_frames(args.defect_frames)
+    if args.pole_length is not None:
+        det["pole_length"] = parse_pole_length(args.pole_length)
     if args.confirm is not None:
         det["confirm"] = parse_confirm(args.confirm)
     if args.scales is not None:
