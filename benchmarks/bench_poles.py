@@ -7,7 +7,7 @@ Per size, on the evidence ``z`` of the bench's panning scene (``skysentry bench 
 ten masts standing on a ground band (the bottom quarter, outside the mask): ours (OpenCV dilate, a
 vertical-line opening and connected components) and the peer (``scipy.ndimage`` binary dilation,
 opening and ``label``), best of ``--repeat`` calls each, the ratio, and the two zones' agreement
-(printed: the number of pixels in which they differ, which must be 0). Then the real front end per
+(printed: the number of pixels inside the mask in which they differ, which must be 0). Then the real front end per
 frame with the stage on and off (best of ``--repeat`` passes over 30 frames).
 """
 
@@ -35,7 +35,8 @@ def scipy_zone(z: np.ndarray, ground: np.ndarray, length: int, level: float, rad
     lab, _n = ndimage.label(line, structure=np.ones((3, 3), bool))
     g = ground.copy()
     g[-2:] = True
-    keep = np.isin(lab, np.unique(lab[line & g])[1:] if (line & g).any() else [])
+    seeds = np.unique(lab[line & g])
+    keep = np.isin(lab, seeds[seeds > 0])
     return ndimage.binary_dilation(keep, structure=np.ones((2 * radius + 1,) * 2, bool))
 
 
@@ -67,7 +68,8 @@ def measure(w: int, h: int, repeat: int) -> str:
     peer = best(lambda: scipy_zone(z, ~mask, 15, 2.0, 3), repeat)
     za = poles.zone(z)
     za = np.zeros((h, w), bool) if za is None else za
-    diff = int(np.count_nonzero(za != scipy_zone(z, ~mask, 15, 2.0, 3)))
+    # compared inside the mask: outside it the evidence is 0, and ours does not compute the zone there
+    diff = int(np.count_nonzero((za != scipy_zone(z, ~mask, 15, 2.0, 3)) & mask))
 
     def run(c: DetectorConfig) -> float:
         def once() -> None:

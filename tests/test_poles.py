@@ -34,7 +34,8 @@ def test_a_mast_standing_on_the_ground_is_in_the_zone_with_its_lamp_head() -> No
     z[27:31, 38:43] = 12.0  # the lamp head, wider than the pole
     zone = GroundPoles((H, W), _ground()).zone(z)
     assert zone is not None
-    assert zone[27:31, 38:43].all() and zone[30 : H - 20, 40].all()
+    # (inside the mask and within 3 px of it: the ground beyond, where the evidence is 0, is not computed)
+    assert zone[27:31, 38:43].all() and zone[30 : H - 30 + 3, 40].all()
     # 3 px around the structure and no further
     assert zone[24, 40] and not zone[23, 40] and not zone[60, 45]
 
@@ -147,8 +148,9 @@ def _scipy_zone(z: np.ndarray, ground: np.ndarray, length: int, level: float, ra
 
 @pytest.mark.parametrize("seed", range(6))
 def test_zone_equals_a_scipy_reference_on_random_structure(seed: int) -> None:
-    """Random frames with random vertical, leaning and floating lines, blobs and noise above the level:
-    the zone equals the scipy.ndimage form of the same definition, pixel for pixel."""
+    """Random frames with random vertical, leaning and floating lines, blobs and noise above the level
+    (in the ground too): inside the mask (where the evidence is not 0 anyway) the zone equals the
+    scipy.ndimage form of the same definition on the whole frame, pixel for pixel."""
     rng = np.random.default_rng(seed)
     z = rng.uniform(0.0, 2.5, (H, W)).astype(np.float32)  # some noise pixels above the level of 2
     for _ in range(8):
@@ -163,5 +165,6 @@ def test_zone_equals_a_scipy_reference_on_random_structure(seed: int) -> None:
     ours = GroundPoles((H, W), ground, length=length, level=2.0, radius=radius).zone(z)
     ours = np.zeros((H, W), bool) if ours is None else ours
     ref = _scipy_zone(z, ground, length, 2.0, radius)
-    assert ref.any()  # the cases hold anchored structure
-    np.testing.assert_array_equal(ours, ref)
+    sky = ~ground
+    assert (ref & sky).any()  # the cases hold anchored structure reaching into the sky
+    np.testing.assert_array_equal(ours & sky, ref & sky)

@@ -96,8 +96,22 @@ class GroundPoles:
         g = np.zeros((h, w), bool) if ground is None else np.array(ground, dtype=bool, copy=True)
         if g.shape != (h, w):
             raise InvalidValueError(f"ground: shape {g.shape} differs from the frame's {(h, w)}")
+        # Only the zone inside the mask matters (outside it the evidence is 0 anyway), so the lines
+        # are labelled within max(radius, 1) px of it (and in the bottom rows): a piece of an anchored
+        # line that reaches into the mask keeps a ground pixel within 1 px of it, so it stays anchored,
+        # and the zone inside the mask is that of the whole frame. Ground texture further away is not
+        # labelled.
+        if ground is None:
+            self._region: np.ndarray | None = None
+        else:
+            r = max(self.radius, 1)
+            region = cv2.dilate((~g).view(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+            region[max(h - 2, 0) :, :] = 1
+            self._region = region
         g[max(h - 2, 0) :, :] = True
         self.ground = g
+        anchors = g if self._region is None else g & self._region.view(bool)
+        self._anchors = np.flatnonzero(anchors)
         self._widen = np.ones((1, 3), np.uint8)
         self._line = np.ones((self.length, 1), np.uint8)
         self._grow = np.ones((2 * self.radius + 1, 2 * self.radius + 1), np.uint8)
@@ -105,20 +119,30 @@ class GroundPoles:
         self.last_count = 0
 
     def zone(self, z: np.ndarray) -> np.ndarray | None:
-        """The zone of ``z`` (boolean ``(H, W)``), or None when it is empty."""
+        """The zone of ``z`` (boolean ``(H, W)``), or None when it is empty. Outside the mask's
+        ``max(radius, 1)``-px neighbourhood (where the evidence is 0) it is not computed: empty."""
         b = (z >= np.float32(self.level)).view(np.uint8)
         b = cv2.dilate(b, self._widen)
         line = cv2.morphologyEx(b, cv2.MORPH_OPEN, self._line)
-        if not line.any():
+        if self._region is not None:
+            cv2.bitwise_and(line, self._region, dst=line)
+        if not cv2.countNonZero(line):
             self.last_count = 0
             return None
-        _n, labels = cv2.connectedComponents(line, connectivity=8)
-        anchored = np.unique(labels[(line > 0) & self.ground])
-        anchored = anchored[anchored > 0]
-        if anchored.size == 0:
+        # the 8-connected components of the lines that hold an anchor pixel, filled from those pixels
+        # (OpenCV's flood fill: as labelling every component and keeping the anchored labels, without
+        # a look-up over the whole label image)
+        flat = line.ravel()
+        seeds = self._anchors[flat[self._anchors] == 1]
+        if seeds.size == 0:
             self.last_count = 0
             return None
-        keep = np.isin(labels, anchored).view(np.uint8)
+        w = line.shape[1]
+        for i in seeds.tolist():
+            r, c = divmod(i, w)
+            if line[r, c] == 1:
+                cv2.floodFill(line, None, (c, r), 2, flags=8)
+        keep = (line == 2).view(np.uint8)
         zone = cv2.dilate(keep, self._grow).view(bool)
         self.last_count = int(np.count_nonzero(zone))
         return zone
@@ -127,5 +151,5 @@ class GroundPoles:
         """Set ``e`` to 0 (in place) in the zone of ``z``; return the zone (None when empty)."""
         zone = self.zone(z)
         if zone is not None:
-            e[zone] = 0.0
+            np.copyto(e, np.float32(0.0), where=zone)
         return zone

@@ -200,14 +200,14 @@ class RealVideoFrontEnd:
             )
             if zone is not None:
                 # e = 0 has the likelihood b = 1, y = b − 1 = 0 exactly: the reference's values
-                e[zone] = 0.0
-                y[zone] = 0.0
+                np.copyto(e, np.float32(0.0), where=zone)
+                np.copyto(y, np.float32(0.0), where=zone)
                 if zone[base_raw[1]]:
                     base_raw = _core.argmax_masked(e, self._searched)
         else:
             e = z if self._evmask is None else z * self._evmask
             if zone is not None:
-                e[zone] = 0.0
+                np.copyto(e, np.float32(0.0), where=zone)
             y = bounded_likelihood(e, **lik)
             base_raw = _core.argmax_masked(e, self._searched)
         best1, best2, best_out, post = self._filters(y, dy, dx)
