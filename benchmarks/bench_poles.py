@@ -18,26 +18,16 @@ import dataclasses
 import time
 
 import numpy as np
-from scipy import ndimage
 
 from skysentry.detect.bench import _pan_frames
 from skysentry.detect.config import DetectorConfig
-from skysentry.detect.poles import GroundPoles
+from skysentry.detect.poles import GroundPoles, zone_reference
 from skysentry.detect.realvideo import RealVideoFrontEnd
 
 
 def scipy_zone(z: np.ndarray, ground: np.ndarray, length: int, level: float, radius: int) -> np.ndarray:
-    """The same zone with scipy.ndimage (the peer; the frame's bottom rows anchor as in ours)."""
-    b = ndimage.binary_dilation(z >= level, structure=np.ones((1, 3), bool))
-    # OpenCV's morphology takes the outside as set in an erosion, unset in a dilation
-    vert = np.ones((length, 1), bool)
-    line = ndimage.binary_dilation(ndimage.binary_erosion(b, vert, border_value=1), vert, border_value=0)
-    lab, _n = ndimage.label(line, structure=np.ones((3, 3), bool))
-    g = ground.copy()
-    g[-2:] = True
-    seeds = np.unique(lab[line & g])
-    keep = np.isin(lab, seeds[seeds > 0])
-    return ndimage.binary_dilation(keep, structure=np.ones((2 * radius + 1,) * 2, bool))
+    """The peer: the zone by its definition with scipy.ndimage (:func:`skysentry.detect.poles.zone_reference`)."""
+    return zone_reference(z, ground, length=length, level=level, radius=radius)
 
 
 def best(fn, repeat: int) -> float:

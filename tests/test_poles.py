@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skysentry.detect.poles import GroundPoles, check_poles
+from skysentry.detect.poles import GroundPoles, check_poles, zone_reference
 from skysentry.errors import InvalidValueError
 
 H, W = 120, 160
@@ -130,22 +130,6 @@ def test_off_and_ground_shape() -> None:
         GroundPoles((H, W), None, length=None)  # type: ignore[arg-type]
 
 
-def _scipy_zone(z: np.ndarray, ground: np.ndarray, length: int, level: float, radius: int) -> np.ndarray:
-    """An independent reference: the same four steps with scipy.ndimage (OpenCV's morphology takes the
-    frame's outside as set in an erosion and as unset in a dilation: scipy's ``border_value``)."""
-    from scipy import ndimage
-
-    b = ndimage.binary_dilation(z >= level, structure=np.ones((1, 3), bool))
-    vert = np.ones((length, 1), bool)
-    line = ndimage.binary_dilation(ndimage.binary_erosion(b, vert, border_value=1), vert, border_value=0)
-    lab, _n = ndimage.label(line, structure=np.ones((3, 3), bool))
-    g = ground.copy()
-    g[-2:] = True
-    seeds = np.unique(lab[line & g])
-    keep = np.isin(lab, seeds[seeds > 0])
-    return ndimage.binary_dilation(keep, structure=np.ones((2 * radius + 1,) * 2, bool))
-
-
 @pytest.mark.parametrize("seed", range(6))
 def test_zone_equals_a_scipy_reference_on_random_structure(seed: int) -> None:
     """Random frames with random vertical, leaning and floating lines, blobs and noise above the level
@@ -164,7 +148,7 @@ def test_zone_equals_a_scipy_reference_on_random_structure(seed: int) -> None:
     length, radius = int(rng.choice([9, 15, 21])), int(rng.integers(0, 5))
     ours = GroundPoles((H, W), ground, length=length, level=2.0, radius=radius).zone(z)
     ours = np.zeros((H, W), bool) if ours is None else ours
-    ref = _scipy_zone(z, ground, length, 2.0, radius)
+    ref = zone_reference(z, ground, length=length, level=2.0, radius=radius)
     sky = ~ground
     assert (ref & sky).any()  # the cases hold anchored structure reaching into the sky
     np.testing.assert_array_equal(ours & sky, ref & sky)

@@ -39,7 +39,7 @@ import numpy as np
 from .._numbers import real_number
 from ..errors import InvalidValueError
 
-__all__ = ["GroundPoles", "MAX_LENGTH", "check_poles"]
+__all__ = ["GroundPoles", "MAX_LENGTH", "check_poles", "zone_reference"]
 
 #: Longest vertical run :class:`GroundPoles` can require (pixels).
 MAX_LENGTH = 1001
@@ -153,3 +153,27 @@ class GroundPoles:
         if zone is not None:
             np.copyto(e, np.float32(0.0), where=zone)
         return zone
+
+
+def zone_reference(
+    z: np.ndarray, ground: np.ndarray | None, *, length: int = 15, level: float = 2.0, radius: int = 3
+) -> np.ndarray:
+    """The zone by its definition, on the whole frame, with ``scipy.ndimage`` (the reference of the
+    tests and the benchmark; :class:`GroundPoles` agrees with it inside the mask, ``~ground``).
+    OpenCV's morphology takes the frame's outside as set in an erosion and unset in a dilation:
+    scipy's ``border_value``."""
+    from scipy import ndimage
+
+    length_, lv, r = check_poles(length, level, radius)
+    if length_ is None:
+        raise InvalidValueError("pole_length: the reference needs a length")
+    zf = np.asarray(z, dtype=np.float32)
+    b = ndimage.binary_dilation(zf >= np.float32(lv), structure=np.ones((1, 3), bool))
+    vert = np.ones((length_, 1), bool)
+    line = ndimage.binary_dilation(ndimage.binary_erosion(b, vert, border_value=1), vert, border_value=0)
+    lab, _n = ndimage.label(line, structure=np.ones((3, 3), bool))
+    g = np.zeros(zf.shape, bool) if ground is None else np.array(ground, dtype=bool, copy=True)
+    g[max(zf.shape[0] - 2, 0) :, :] = True
+    seeds = np.unique(lab[line & g])
+    keep = np.isin(lab, seeds[seeds > 0])
+    return ndimage.binary_dilation(keep, structure=np.ones((2 * r + 1, 2 * r + 1), bool))
