@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 
 import numpy as np
 
+from bench_noise import best  # (the benchmarks folder is on sys.path when run as a script)
 from skysentry.detect.bench import _pan_frames
 from skysentry.detect.config import DetectorConfig
 from skysentry.detect.poles import GroundPoles, zone_reference
@@ -28,15 +28,6 @@ from skysentry.detect.realvideo import RealVideoFrontEnd
 def scipy_zone(z: np.ndarray, ground: np.ndarray, length: int, level: float, radius: int) -> np.ndarray:
     """The peer: the zone by its definition with scipy.ndimage (:func:`skysentry.detect.poles.zone_reference`)."""
     return zone_reference(z, ground, length=length, level=level, radius=radius)
-
-
-def best(fn, repeat: int) -> float:
-    t = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        t.append(time.perf_counter() - t0)
-    return min(t)
 
 
 def measure(w: int, h: int, repeat: int) -> str:

@@ -93,7 +93,7 @@ def test_apply_zeroes_the_evidence_in_the_zone_only() -> None:
     e = z.copy()
     poles = GroundPoles((H, W), _ground())
     zone = poles.apply(e, z)
-    assert zone is not None and poles.last_count == int(zone.sum())
+    assert zone is not None and poles.last_zone is zone
     assert (e[zone] == 0).all()
     np.testing.assert_array_equal(e[~zone], z[~zone])
     assert e[60:64, 120:124].min() == 15.0  # the target kept

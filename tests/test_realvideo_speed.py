@@ -110,12 +110,16 @@ def test_fast_front_end_equals_reference_with_a_mast_on_the_ground(name: str) ->
     cfg = _configs(h, w)[name]
     _run_both(cfg, frames)
     fe = RealVideoFrontEnd((h, w), cfg)
-    counts = []
+    active = 0
     for f in frames:
         fe.step(f)
-        counts.append(fe.poles.last_count)
-        assert fe.evidence[37:41, 118:123].max() == 0.0 if fe.poles.last_count else True
-    assert sum(c > 0 for c in counts) >= 10
+        zone = fe.poles.last_zone
+        if zone is not None:
+            active += 1
+            assert zone[37:41, 118:123].all()  # the lamp head is in the zone …
+            assert fe.evidence[37:41, 118:123].max() == 0.0  # … and has no evidence
+            assert not zone[:30, :].any()  # nothing above the mast's top
+    assert active >= 10
     off = RealVideoFrontEnd((h, w), dataclasses.replace(cfg, pole_length=None))
     assert off.poles is None
 

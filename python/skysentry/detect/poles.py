@@ -75,8 +75,8 @@ def check_poles(length: object, level: object, radius: object) -> tuple[int | No
 class GroundPoles:
     """The zone of ground-anchored vertical structure in a frame's evidence (module docstring).
 
-    ``ground``: the boolean ``(H, W)`` image of the pixels that count as ground (outside the search
-    mask); the frame's bottom two rows are added to it.
+    ``ground``: the boolean ``(H, W)`` image of the pixels that count as ground (outside the mask;
+    None: no mask); the frame's bottom two rows are added to it.
     """
 
     def __init__(
@@ -115,8 +115,8 @@ class GroundPoles:
         self._widen = np.ones((1, 3), np.uint8)
         self._line = np.ones((self.length, 1), np.uint8)
         self._grow = np.ones((2 * self.radius + 1, 2 * self.radius + 1), np.uint8)
-        #: pixels in the last frame's zone (0 when none)
-        self.last_count = 0
+        #: the last frame's zone (None when it was empty)
+        self.last_zone: np.ndarray | None = None
 
     def zone(self, z: np.ndarray) -> np.ndarray | None:
         """The zone of ``z`` (boolean ``(H, W)``), or None when it is empty. Outside the mask's
@@ -126,8 +126,8 @@ class GroundPoles:
         line = cv2.morphologyEx(b, cv2.MORPH_OPEN, self._line)
         if self._region is not None:
             cv2.bitwise_and(line, self._region, dst=line)
+        self.last_zone = None
         if not cv2.countNonZero(line):
-            self.last_count = 0
             return None
         # the 8-connected components of the lines that hold an anchor pixel, filled from those pixels
         # (OpenCV's flood fill: as labelling every component and keeping the anchored labels, without
@@ -135,7 +135,6 @@ class GroundPoles:
         flat = line.ravel()
         seeds = self._anchors[flat[self._anchors] == 1]
         if seeds.size == 0:
-            self.last_count = 0
             return None
         w = line.shape[1]
         for i in seeds.tolist():
@@ -144,7 +143,7 @@ class GroundPoles:
                 cv2.floodFill(line, None, (c, r), 2, flags=8)
         keep = (line == 2).view(np.uint8)
         zone = cv2.dilate(keep, self._grow).view(bool)
-        self.last_count = int(np.count_nonzero(zone))
+        self.last_zone = zone
         return zone
 
     def apply(self, e: np.ndarray, z: np.ndarray) -> np.ndarray | None:
